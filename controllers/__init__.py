@@ -1,0 +1,10 @@
+"""Whole-body controllers for ANYmal: pure control over Pinocchio, numpy and proxsuite.
+
+Nothing in this package knows about MuJoCo or Gymnasium.
+"""
+
+from controllers.legs import JOINT_NAMES, LEGS
+from controllers.robot import RobotModel, load_robot_model
+from controllers.state import RobotState
+
+__all__ = ["JOINT_NAMES", "LEGS", "RobotModel", "RobotState", "load_robot_model"]

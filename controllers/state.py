@@ -1,0 +1,60 @@
+"""The read-only robot state a controller consumes, in Pinocchio conventions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _readonly(x: np.ndarray, size: int, name: str) -> np.ndarray:
+    arr = np.array(x, dtype=np.float64, copy=True).reshape(-1)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have {size} entries, got shape {np.shape(x)}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf: {arr}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """Configuration and velocity of the floating-base robot (Pinocchio conventions).
+
+    Attributes:
+        q: 19 entries: base position in world [m], base quaternion (x, y, z, w), 12 joint angles [rad]
+            in :data:`controllers.legs.JOINT_NAMES` order.
+        v: 18 entries: base linear velocity in the base frame [m/s], base angular velocity in the base
+            frame [rad/s], 12 joint velocities [rad/s].
+        t: simulated time [s].
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    t: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "q", _readonly(self.q, 19, "q"))
+        object.__setattr__(self, "v", _readonly(self.v, 18, "v"))
+        if not np.isfinite(self.t):
+            raise ValueError(f"t must be finite, got {self.t}")
+
+    @property
+    def base_position(self) -> np.ndarray:
+        """Base origin in world [m]."""
+        return self.q[:3]
+
+    @property
+    def base_quaternion_xyzw(self) -> np.ndarray:
+        """Base orientation as a unit quaternion (x, y, z, w)."""
+        return self.q[3:7]
+
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """12 joint angles [rad]."""
+        return self.q[7:]
+
+    @property
+    def joint_velocities(self) -> np.ndarray:
+        """12 joint velocities [rad/s]."""
+        return self.v[6:]

@@ -1,0 +1,146 @@
+"""The only place where MuJoCo and Pinocchio conventions meet.
+
+=================  ====================================  ====================================
+quantity           MuJoCo (``qpos``, ``qvel``, ``ctrl``)   Pinocchio / controllers
+=================  ====================================  ====================================
+base quaternion    (w, x, y, z)                          (x, y, z, w)
+base linear vel.   world frame                           base (local) frame
+base angular vel.  base (local) frame                    base (local) frame
+joint order        LF, RF, LH, RH (URDF order)           LF, LH, RF, RH (``controllers.legs``)
+=================  ====================================  ====================================
+
+With R the base rotation (base → world), ``v_pin = T v_mj`` with ``T = blockdiag(Rᵀ, I3, Π)``, Π the
+joint permutation, and hence ``M_mj = Tᵀ M_pin T`` and ``J_mj = J_pin T`` for world-frame point
+Jacobians. Accelerations pick up the derivative of T: the base linear part is
+``a_pin = Rᵀ a_mj - ω_b × (Rᵀ v_mj)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from controllers.legs import JOINT_NAMES
+from controllers.state import RobotState
+
+
+def quat_wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
+    """Reorder a quaternion from MuJoCo's (w, x, y, z) to Pinocchio's (x, y, z, w)."""
+    return np.array([quat[1], quat[2], quat[3], quat[0]])
+
+
+def quat_xyzw_to_wxyz(quat: np.ndarray) -> np.ndarray:
+    """Reorder a quaternion from Pinocchio's (x, y, z, w) to MuJoCo's (w, x, y, z)."""
+    return np.array([quat[3], quat[0], quat[1], quat[2]])
+
+
+def rotation_from_wxyz(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrix (body → world) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class EngineMap:
+    """Index maps between one compiled MuJoCo model and the controller's conventions.
+
+    Attributes:
+        joint_perm: ``joint_perm[i]`` is the MuJoCo joint slot (0..11 after the free joint) of the
+            controller's joint ``i``.
+        actuator_perm: ``actuator_perm[i]`` is the MuJoCo actuator driving the controller's joint ``i``.
+    """
+
+    joint_perm: np.ndarray
+    actuator_perm: np.ndarray
+
+    @staticmethod
+    def from_model(model: mujoco.MjModel) -> EngineMap:
+        """Build the maps from joint and actuator names; raises ``ValueError`` if a joint is missing."""
+        if model.nq != 19 or model.nv != 18 or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"expected a free-floating 12-joint robot, got nq={model.nq}, nv={model.nv}")
+        slots = {}
+        for j in range(1, model.njnt):
+            slots[model.joint(j).name] = model.jnt_dofadr[j] - 6
+        acts = {model.actuator(a).name: a for a in range(model.nu)}
+        missing = [n for n in JOINT_NAMES if n not in slots or n not in acts]
+        if missing:
+            raise ValueError(f"MuJoCo model lacks joints/actuators {missing}")
+        joint_perm = np.array([slots[n] for n in JOINT_NAMES])
+        actuator_perm = np.array([acts[n] for n in JOINT_NAMES])
+        joint_perm.setflags(write=False)
+        actuator_perm.setflags(write=False)
+        return EngineMap(joint_perm=joint_perm, actuator_perm=actuator_perm)
+
+    # --- configuration -------------------------------------------------------------------------
+    def q_to_pin(self, qpos: np.ndarray) -> np.ndarray:
+        """MuJoCo ``qpos`` (19) → Pinocchio ``q`` (19)."""
+        q = np.empty(19)
+        q[:3] = qpos[:3]
+        q[3:7] = quat_wxyz_to_xyzw(qpos[3:7])
+        q[7:] = qpos[7:][self.joint_perm]
+        return q
+
+    def q_to_mj(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio ``q`` (19) → MuJoCo ``qpos`` (19)."""
+        qpos = np.empty(19)
+        qpos[:3] = q[:3]
+        qpos[3:7] = quat_xyzw_to_wxyz(q[3:7])
+        qpos[7:][self.joint_perm] = q[7:]
+        return qpos
+
+    # --- velocity ------------------------------------------------------------------------------
+    def velocity_transform(self, qpos: np.ndarray) -> np.ndarray:
+        """T (18×18) with ``v_pin = T v_mj`` at configuration ``qpos``."""
+        T = np.zeros((18, 18))
+        T[:3, :3] = rotation_from_wxyz(qpos[3:7]).T
+        T[3:6, 3:6] = np.eye(3)
+        T[6 + np.arange(12), 6 + self.joint_perm] = 1.0
+        return T
+
+    def v_to_pin(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        """MuJoCo ``qvel`` (18) → Pinocchio ``v`` (18) at configuration ``qpos``."""
+        v = np.empty(18)
+        v[:3] = rotation_from_wxyz(qpos[3:7]).T @ qvel[:3]
+        v[3:6] = qvel[3:6]
+        v[6:] = qvel[6:][self.joint_perm]
+        return v
+
+    def v_to_mj(self, qpos: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Pinocchio ``v`` (18) → MuJoCo ``qvel`` (18) at configuration ``qpos``."""
+        qvel = np.empty(18)
+        qvel[:3] = rotation_from_wxyz(qpos[3:7]) @ v[:3]
+        qvel[3:6] = v[3:6]
+        qvel[6:][self.joint_perm] = v[6:]
+        return qvel
+
+    def a_to_pin(self, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray) -> np.ndarray:
+        """MuJoCo ``qacc`` → Pinocchio ``a`` (the time derivative of ``v_pin``)."""
+        R = rotation_from_wxyz(qpos[3:7])
+        a = np.empty(18)
+        a[:3] = R.T @ qacc[:3] - np.cross(qvel[3:6], R.T @ qvel[:3])
+        a[3:6] = qacc[3:6]
+        a[6:] = qacc[6:][self.joint_perm]
+        return a
+
+    # --- actuation -----------------------------------------------------------------------------
+    def torques_to_ctrl(self, tau: np.ndarray) -> np.ndarray:
+        """Joint torques (12, controller order) [N·m] → MuJoCo ``ctrl`` (actuator order)."""
+        ctrl = np.empty(12)
+        ctrl[self.actuator_perm] = tau
+        return ctrl
+
+    def ctrl_to_torques(self, ctrl: np.ndarray) -> np.ndarray:
+        """MuJoCo ``ctrl`` → joint torques in the controller's order."""
+        return np.asarray(ctrl)[self.actuator_perm].copy()
+
+    def robot_state(self, data: mujoco.MjData) -> RobotState:
+        """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
+        return RobotState(q=self.q_to_pin(data.qpos), v=self.v_to_pin(data.qpos, data.qvel), t=float(data.time))

@@ -1,0 +1,238 @@
+"""Scenario configuration (frozen dataclasses with units) and the MuJoCo world it builds.
+
+A scenario is everything about the *world* that a controller is not told: floor friction, the
+incline, a payload welded to the torso, and a schedule of external wrenches (pushes) on the torso.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from quad_env.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_spec
+
+PAYLOAD_BODY = "payload"
+FLOOR_GEOM = "floor"
+
+
+def _finite(name: str, value: float) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value}")
+    return value
+
+
+def _vec3(name: str, value: Any) -> tuple[float, float, float]:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+@dataclass(frozen=True)
+class Push:
+    """An external wrench on the torso, constant over ``[start_s, start_s + duration_s)``.
+
+    The force acts at the torso's centre of mass and, like the torque, is expressed in the world frame.
+
+    Attributes:
+        start_s: start time [s].
+        duration_s: duration [s].
+        force_N: force (x, y, z) in world [N]; a downward 30 N push is ``(0, 0, -30)``.
+        torque_Nm: torque (x, y, z) in world [N·m].
+    """
+
+    start_s: float
+    duration_s: float
+    force_N: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if _finite("push start_s", self.start_s) < 0:
+            raise ValueError(f"push start_s must be >= 0 s, got {self.start_s}")
+        if not _finite("push duration_s", self.duration_s) > 0:
+            raise ValueError(f"push duration_s must be > 0 s, got {self.duration_s}")
+        object.__setattr__(self, "force_N", _vec3("push force_N", self.force_N))
+        object.__setattr__(self, "torque_Nm", _vec3("push torque_Nm", self.torque_Nm))
+
+    def active(self, t: float) -> bool:
+        """Whether the push acts at simulated time ``t`` [s]."""
+        return self.start_s <= t < self.start_s + self.duration_s
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """The simulated world. All fields have units in their names.
+
+    Attributes:
+        floor_mu: Coulomb friction coefficient of the floor (or slope) [-], > 0.
+        slope_deg: incline of the ground plane about the world y axis [deg], in [0, 45]; the ground
+            rises towards +x, so walking forward is walking uphill.
+        payload_kg: mass rigidly fixed to the torso, unknown to the controller [kg], >= 0.
+        payload_offset_m: payload centre in the base frame [m].
+        payload_start_s: time at which the payload starts to be lowered onto the torso [s].
+        payload_ramp_s: duration over which its mass ramps from 0 to ``payload_kg`` [s]; 0 = present
+            from the start.
+        pushes: schedule of external wrenches on the torso.
+        timestep_s: physics time step [s].
+        control_hz: control rate [Hz]; ``1 / (control_hz * timestep_s)`` must be an integer.
+        torque_limit_Nm: motor torque limit [N·m].
+    """
+
+    floor_mu: float = 1.0
+    slope_deg: float = 0.0
+    payload_kg: float = 0.0
+    payload_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.15)
+    payload_start_s: float = 0.0
+    payload_ramp_s: float = 0.0
+    pushes: tuple[Push, ...] = field(default_factory=tuple)
+    timestep_s: float = 0.0005
+    control_hz: float = 400.0
+    torque_limit_Nm: float = 40.0
+
+    def __post_init__(self) -> None:
+        if not _finite("floor_mu", self.floor_mu) > 0:
+            raise ValueError(f"floor_mu must be > 0, got {self.floor_mu}")
+        if not 0.0 <= _finite("slope_deg", self.slope_deg) <= 45.0:
+            raise ValueError(f"slope_deg must be in [0, 45] deg, got {self.slope_deg}")
+        if _finite("payload_kg", self.payload_kg) < 0:
+            raise ValueError(f"payload_kg must be >= 0 kg, got {self.payload_kg}")
+        object.__setattr__(self, "payload_offset_m", _vec3("payload_offset_m", self.payload_offset_m))
+        if _finite("payload_start_s", self.payload_start_s) < 0:
+            raise ValueError(f"payload_start_s must be >= 0 s, got {self.payload_start_s}")
+        if _finite("payload_ramp_s", self.payload_ramp_s) < 0:
+            raise ValueError(f"payload_ramp_s must be >= 0 s, got {self.payload_ramp_s}")
+        pushes = tuple(p if isinstance(p, Push) else Push(**dict(p)) for p in self.pushes)
+        object.__setattr__(self, "pushes", pushes)
+        if not _finite("timestep_s", self.timestep_s) > 0:
+            raise ValueError(f"timestep_s must be > 0 s, got {self.timestep_s}")
+        if not _finite("control_hz", self.control_hz) > 0:
+            raise ValueError(f"control_hz must be > 0 Hz, got {self.control_hz}")
+        ratio = 1.0 / (self.control_hz * self.timestep_s)
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"1 / (control_hz * timestep_s) must be a positive integer, got {ratio} "
+                f"(control_hz={self.control_hz}, timestep_s={self.timestep_s})"
+            )
+        if not _finite("torque_limit_Nm", self.torque_limit_Nm) > 0:
+            raise ValueError(f"torque_limit_Nm must be > 0 N·m, got {self.torque_limit_Nm}")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control tick."""
+        return round(1.0 / (self.control_hz * self.timestep_s))
+
+    @property
+    def control_dt_s(self) -> float:
+        """Control period [s]."""
+        return self.substeps * self.timestep_s
+
+    @property
+    def ground_normal(self) -> np.ndarray:
+        """Unit normal of the ground plane in world."""
+        a = math.radians(self.slope_deg)
+        return np.array([-math.sin(a), 0.0, math.cos(a)])
+
+    def payload_mass_at(self, t: float) -> float:
+        """Payload mass [kg] at simulated time ``t`` [s] (linear ramp)."""
+        if self.payload_kg == 0.0:
+            return 0.0
+        if self.payload_ramp_s == 0.0:
+            return self.payload_kg if t >= self.payload_start_s else 0.0
+        s = (t - self.payload_start_s) / self.payload_ramp_s
+        return self.payload_kg * min(1.0, max(0.0, s))
+
+    def external_wrench_at(self, t: float) -> np.ndarray:
+        """Sum of the active pushes at time ``t``: (force [N], torque [N·m]) in world, shape (6,)."""
+        w = np.zeros(6)
+        for p in self.pushes:
+            if p.active(t):
+                w[:3] += p.force_N
+                w[3:] += p.torque_Nm
+        return w
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form (JSON-serialisable)."""
+        return dataclasses.asdict(self)
+
+
+def make_scenario(base: ScenarioConfig | None = None, **overrides: Any) -> ScenarioConfig:
+    """``base`` (default scenario if None) with ``overrides``; an unknown field raises ``ValueError``."""
+    names = {f.name for f in dataclasses.fields(ScenarioConfig)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise ValueError(f"unknown scenario field(s) {unknown}; expected some of {sorted(names)}")
+    return dataclasses.replace(base or ScenarioConfig(), **overrides)
+
+
+def scenario_from(value: ScenarioConfig | Mapping[str, Any] | None) -> ScenarioConfig:
+    """Accept a ``ScenarioConfig``, a mapping of its fields, or None (default)."""
+    if value is None:
+        return ScenarioConfig()
+    if isinstance(value, ScenarioConfig):
+        return value
+    if isinstance(value, Mapping):
+        return make_scenario(**dict(value))
+    raise ValueError(f"scenario must be a ScenarioConfig or a dict of its fields, got {type(value).__name__}")
+
+
+def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
+    """Compile the MuJoCo world of ``scenario``: robot, ground plane, payload body, light, camera."""
+    spec = robot_spec(scenario.torque_limit_Nm)
+    spec.option.timestep = scenario.timestep_s
+    # Elliptic cone with a high impedance ratio: no friction creep of stance feet (paper-math §9, trap 3).
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 100.0
+    # Without the no-slip post-pass, soft friction lets loaded feet creep ~1 mm/s on a 30° slope at a
+    # friction ratio of 0.64 < mu = 1; three iterations bring it below 0.03 mm/s (measured).
+    spec.option.noslip_iterations = 3
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.visual.global_.offwidth = 640
+    spec.visual.global_.offheight = 480
+
+    world = spec.worldbody
+    angle = math.radians(scenario.slope_deg)
+    # Rotation about y by -angle tilts +x upwards.
+    quat = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0]
+    floor = world.add_geom(
+        name=FLOOR_GEOM,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0.0, 0.0, 0.05],
+        quat=quat,
+        rgba=[0.55, 0.6, 0.65, 1.0],
+    )
+    floor.contype = WORLD_CONTYPE
+    floor.conaffinity = ROBOT_CONTYPE
+    floor.condim = 3
+    # The floor's friction wins over the robot's (higher priority): floor_mu is the contact's mu.
+    floor.priority = 1
+    floor.friction = [scenario.floor_mu, 0.005, 0.0001]
+    world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+
+    payload = spec.body("base").add_body(name=PAYLOAD_BODY, pos=list(scenario.payload_offset_m))
+    m0 = max(scenario.payload_mass_at(0.0), 0.0)
+    payload.mass = m0
+    payload.inertia = list(payload_inertia(m0))
+    payload.explicitinertial = True
+    box = payload.add_geom(
+        name="payload_box", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.1, 0.08, 0.04],
+        rgba=[0.8, 0.3, 0.2, 0.8 if scenario.payload_kg > 0 else 0.0],
+    )
+    box.contype = 0
+    box.conaffinity = 0
+    box.mass = 0.0
+    box.density = 0.0
+    spec.body("base").add_camera(name="track", pos=[0.0, -2.2, 0.6], xyaxes=[1, 0, 0, 0, 0.3, 1])
+    return spec.compile()
+
+
+def payload_inertia(mass_kg: float) -> tuple[float, float, float]:
+    """Principal inertia [kg·m²] of the 0.2 × 0.16 × 0.08 m payload box of mass ``mass_kg``."""
+    a, b, c = 0.2, 0.16, 0.08
+    return (mass_kg * (b * b + c * c) / 12, mass_kg * (a * a + c * c) / 12, mass_kg * (a * a + b * b) / 12)

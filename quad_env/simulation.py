@@ -1,0 +1,193 @@
+"""One MuJoCo world driven at the control rate: the physics core under both Gymnasium envs.
+
+:class:`Simulation` owns ``MjModel``/``MjData`` for a :class:`~quad_env.scene.ScenarioConfig`,
+applies the scenario's time-varying parts (payload mass ramp, scheduled pushes) at every physics step,
+and reads out what controllers and envs need: the robot state in the controller's conventions
+(through :mod:`quad_env.conventions`, nowhere else), contact forces per foot, and fall/divergence
+flags.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from controllers.legs import LEGS, nominal_joint_vector
+from controllers.state import RobotState
+from quad_env.conventions import EngineMap, rotation_from_wxyz
+from quad_env.scene import FLOOR_GEOM, PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
+
+TORSO_BODY = "base_inertia"
+"""Body that carries the torso's inertia; pushes act at its centre of mass."""
+
+
+@dataclass(frozen=True)
+class FallThresholds:
+    """When the robot counts as fallen.
+
+    Attributes:
+        min_height_m: base origin height above the ground plane (along its normal) [m].
+        max_tilt_rad: angle between the base z axis and the ground normal [rad].
+    """
+
+    min_height_m: float = 0.25
+    max_tilt_rad: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.min_height_m) and self.min_height_m >= 0):
+            raise ValueError(f"min_height_m must be a finite number >= 0 m, got {self.min_height_m}")
+        if not (0 < self.max_tilt_rad <= math.pi):
+            raise ValueError(f"max_tilt_rad must be in (0, pi] rad, got {self.max_tilt_rad}")
+
+
+class Simulation:
+    """The MuJoCo world of one scenario, stepped one control tick at a time."""
+
+    def __init__(self, scenario: ScenarioConfig, falls: FallThresholds | None = None) -> None:
+        self.scenario = scenario
+        self.falls = falls or FallThresholds()
+        self.model = build_model(scenario)
+        self.data = mujoco.MjData(self.model)
+        self.map = EngineMap.from_model(self.model)
+        self.torso_id = self.model.body(TORSO_BODY).id
+        self.payload_id = self.model.body(PAYLOAD_BODY).id
+        self.floor_id = self.model.geom(FLOOR_GEOM).id
+        self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in LEGS])
+        self.foot_center_site_ids = np.array([self.model.site(f"{leg}_FOOT_CENTER").id for leg in LEGS])
+        self.robot_mass_kg = float(sum(self.model.body_mass)) - float(self.model.body_mass[self.payload_id])
+        self._normal = scenario.ground_normal
+        self._nominal_qpos = self._nominal_standing_qpos()
+        self.diverged = False
+
+    # --- initial state -------------------------------------------------------------------------
+    def _nominal_standing_qpos(self) -> np.ndarray:
+        """Nominal posture, base parallel to the ground, foot spheres 1 mm above it."""
+        q_pin = np.zeros(19)
+        q_pin[6] = 1.0
+        q_pin[7:] = nominal_joint_vector()
+        self.data.qpos[:] = self.map.q_to_mj(q_pin)
+        mujoco.mj_kinematics(self.model, self.data)
+        centers = self.data.site_xpos[self.foot_center_site_ids]
+        radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
+        height = -float(centers[:, 2].min()) + radius + 0.001
+        angle = math.radians(self.scenario.slope_deg)
+        qpos = self.data.qpos.copy()
+        qpos[:3] = height * self._normal
+        qpos[3:7] = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0]
+        return qpos
+
+    @property
+    def nominal_qpos(self) -> np.ndarray:
+        """Standing configuration used at reset (MuJoCo ``qpos``)."""
+        return self._nominal_qpos.copy()
+
+    def reset(self, qpos: np.ndarray | None = None, qvel: np.ndarray | None = None) -> None:
+        """Reset to ``qpos``/``qvel`` (nominal standing, at rest, when None)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self._nominal_qpos if qpos is None else qpos
+        self.data.qvel[:] = 0.0 if qvel is None else qvel
+        self._apply_time_varying()
+        mujoco.mj_forward(self.model, self.data)
+        self.diverged = False
+
+    # --- stepping ------------------------------------------------------------------------------
+    def _apply_time_varying(self) -> None:
+        t = float(self.data.time)
+        mass = self.scenario.payload_mass_at(t)
+        if self.model.body_mass[self.payload_id] != mass:
+            self.model.body_mass[self.payload_id] = mass
+            self.model.body_inertia[self.payload_id] = payload_inertia(mass)
+        self.data.xfrc_applied[self.torso_id] = self.scenario.external_wrench_at(t)
+
+    def step(self, tau: np.ndarray) -> None:
+        """Hold joint torques ``tau`` [N·m] (controller order) for one control tick.
+
+        Torques beyond the motor limit are clamped by MuJoCo (``ctrlrange``). If the physics diverges
+        (non-finite state or MuJoCo's bad-acceleration warning), the state is restored to the last
+        finite one and :attr:`diverged` is set.
+        """
+        self.data.ctrl[:] = self.map.torques_to_ctrl(tau)
+        qpos0, qvel0, t0 = self.data.qpos.copy(), self.data.qvel.copy(), self.data.time
+        warn0 = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        for _ in range(self.scenario.substeps):
+            self._apply_time_varying()
+            mujoco.mj_step(self.model, self.data)
+        bad = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > warn0
+        if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+            self.data.qpos[:], self.data.qvel[:] = qpos0, qvel0
+            self.data.time = t0
+            mujoco.mj_forward(self.model, self.data)
+            self.diverged = True
+
+    # --- read-out ------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    def robot_state(self) -> RobotState:
+        """Base pose, base twist, joint positions and velocities in the controller's conventions."""
+        return self.map.robot_state(self.data)
+
+    @property
+    def ground_normal(self) -> np.ndarray:
+        """Unit normal of the ground plane in world."""
+        return self._normal.copy()
+
+    def base_height(self) -> float:
+        """Height of the base origin above the ground plane, along its normal [m]."""
+        return float(self._normal @ self.data.qpos[:3])
+
+    def base_tilt(self) -> float:
+        """Angle between the base z axis and the ground normal [rad]."""
+        z_axis = rotation_from_wxyz(self.data.qpos[3:7])[:, 2]
+        return float(math.acos(max(-1.0, min(1.0, float(z_axis @ self._normal)))))
+
+    def fallen(self) -> bool:
+        """Whether the robot has fallen (see :class:`FallThresholds`)."""
+        return self.base_height() < self.falls.min_height_m or self.base_tilt() > self.falls.max_tilt_rad
+
+    def contact_forces(self) -> np.ndarray:
+        """Ground reaction force on each foot in world [N], shape (4, 3), rows in ``LEGS`` order."""
+        forces = np.zeros((4, 3))
+        wrench = np.zeros(6)
+        for i in range(self.data.ncon):
+            con = self.data.contact[i]
+            g1, g2 = con.geom1, con.geom2
+            hit = np.nonzero((self.foot_geom_ids == g1) | (self.foot_geom_ids == g2))[0]
+            if hit.size == 0:
+                continue
+            mujoco.mj_contactForce(self.model, self.data, i, wrench)
+            # The contact frame's rows are (normal, tangent1, tangent2); the force acts on geom2.
+            f_world = con.frame.reshape(3, 3).T @ wrench[:3]
+            forces[hit[0]] += f_world if self.foot_geom_ids[hit[0]] == g2 else -f_world
+        return forces
+
+    def total_contact_force(self) -> np.ndarray:
+        """Sum of all ground contact forces on the robot in world [N] (feet and any other part)."""
+        total = np.zeros(3)
+        wrench = np.zeros(6)
+        for i in range(self.data.ncon):
+            con = self.data.contact[i]
+            if self.floor_id not in (con.geom1, con.geom2):
+                continue
+            mujoco.mj_contactForce(self.model, self.data, i, wrench)
+            f_world = con.frame.reshape(3, 3).T @ wrench[:3]
+            total += f_world if con.geom2 != self.floor_id else -f_world
+        return total
+
+    def foot_velocities(self) -> np.ndarray:
+        """Linear velocity of each foot sphere's centre in world [m/s], shape (4, 3)."""
+        out = np.zeros((4, 3))
+        vel = np.zeros(6)
+        for k, sid in enumerate(self.foot_center_site_ids):
+            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
+            out[k] = vel[3:]
+        return out
+
+    def foot_positions(self) -> np.ndarray:
+        """Position of each foot sphere's centre in world [m], shape (4, 3)."""
+        return self.data.site_xpos[self.foot_center_site_ids].copy()

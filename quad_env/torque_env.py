@@ -1,0 +1,211 @@
+"""``quad_env/AnymalTorque-v0``: ANYmal in MuJoCo, commanded by 12 joint torques at 400 Hz."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+
+from controllers.state import RobotState
+from quad_env.observations import TORQUE_OBSERVATION_BLOCKS, gravity_in_base, observation_structure
+from quad_env.scene import ScenarioConfig, make_scenario, scenario_from
+from quad_env.simulation import FallThresholds, Simulation
+
+
+def validate_action(action: Any, size: int) -> np.ndarray:
+    """Return ``action`` as a float64 vector of ``size``; raise ``ValueError`` naming what is wrong."""
+    try:
+        arr = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be numeric with shape ({size},), got {action!r}") from None
+    if arr.shape != (size,):
+        raise ValueError(f"action must have shape ({size},), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.nonzero(~np.isfinite(arr))[0].tolist()
+        raise ValueError(f"action contains NaN or inf at indices {bad}: {arr.tolist()}")
+    return arr
+
+
+class AnymalTorqueEnv(gym.Env, EzPickle):
+    """ANYmal B on a MuJoCo floor, driven by joint torques.
+
+    ## Action
+    ``Box(-1, 1, (12,), float32)``: joint torques divided by the torque limit (``torque_limit_Nm``,
+    default 40 N·m), joints in the controller's order LF, LH, RF, RH × HAA, HFE, KFE. One action is
+    held for one 400 Hz control tick (5 physics steps of 0.5 ms by default). Finite values outside
+    [-1, 1] are clipped and counted in ``info["action_clipped"]``; a wrong shape, NaN or inf raises
+    ``ValueError``.
+
+    ## Observation
+    ``Box(50,)`` float64, the blocks of ``observation_structure`` in order:
+
+    ==============  ====  ===========================================================
+    block           size  content
+    ==============  ====  ===========================================================
+    base_height     1     m, base origin above the ground plane (along its normal)
+    gravity_b       3     direction of gravity in the base frame (unit vector)
+    base_lin_vel_b  3     m/s, base linear velocity, base frame
+    base_ang_vel_b  3     rad/s, base angular velocity, base frame
+    joint_pos       12    rad, joint angles
+    joint_vel       12    rad/s, joint velocities
+    foot_contact    4     1 if the foot touches the ground (LF, LH, RF, RH)
+    last_action     12    previous normalised action
+    ==============  ====  ===========================================================
+
+    ## Reward
+    ``reward = reward_survive + reward_forward + reward_ctrl`` with ``reward_survive = 1``,
+    ``reward_forward`` = base velocity along world x [m/s], ``reward_ctrl = -1e-3·‖action‖²``; every
+    term is in ``info``.
+
+    ## Episode end
+    Terminated when the base origin is less than ``fall_height_m`` (0.25 m) above the ground or the
+    base tilts more than ``fall_tilt_rad`` (1.0 rad) from the ground normal. Truncated by the
+    registration's ``max_episode_steps`` (4000 ticks = 10 s), or when the physics diverges
+    (``info["diverged"]``).
+
+    ## Full state for a controller
+    :meth:`robot_state` returns a :class:`controllers.RobotState` (Pinocchio conventions).
+
+    ## Arguments
+    ``scenario`` (ScenarioConfig or dict of its fields), ``reset_noise_scale`` (uniform joint-angle
+    noise at reset [rad], default 0.02), ``fall_height_m``, ``fall_tilt_rad``, ``render_mode``
+    (``"rgb_array"``), ``width``/``height`` of rendered frames. ``reset(options={"scenario": {...}})``
+    rebuilds the world with changed scenario fields.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        scenario: ScenarioConfig | dict[str, Any] | None = None,
+        reset_noise_scale: float = 0.02,
+        fall_height_m: float = 0.25,
+        fall_tilt_rad: float = 1.0,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+    ) -> None:
+        EzPickle.__init__(
+            self, scenario, reset_noise_scale, fall_height_m, fall_tilt_rad, render_mode, width, height
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if not (math.isfinite(reset_noise_scale) and reset_noise_scale >= 0):
+            raise ValueError(f"reset_noise_scale must be a finite number >= 0 rad, got {reset_noise_scale}")
+        self.scenario = scenario_from(scenario)
+        self.falls = FallThresholds(min_height_m=fall_height_m, max_tilt_rad=fall_tilt_rad)
+        self.reset_noise_scale = float(reset_noise_scale)
+        self.render_mode = render_mode
+        self.width, self.height = int(width), int(height)
+        self.sim = Simulation(self.scenario, self.falls)
+        self._renderer: mujoco.Renderer | None = None
+        self.observation_structure = observation_structure(TORQUE_OBSERVATION_BLOCKS)
+        n_obs = sum(self.observation_structure.values())
+        self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
+        self._last_action = np.zeros(12)
+        self._clipped = 0
+
+    # --- Gymnasium API -------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        if "scenario" in options:
+            new = options.pop("scenario")
+            self.scenario = make_scenario(self.scenario, **new) if isinstance(new, dict) else scenario_from(new)
+            self._close_renderer()
+            self.sim = Simulation(self.scenario, self.falls)
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)}; expected 'scenario'")
+        qpos = self.sim.nominal_qpos
+        qpos[7:] += self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, 12)
+        self.sim.reset(qpos=qpos)
+        self._last_action = np.zeros(12)
+        self._clipped = 0
+        return self._observation(), self._info()
+
+    def step(self, action: Any):
+        a = validate_action(action, 12)
+        clipped = np.clip(a, -1.0, 1.0)
+        n_clipped = int(np.count_nonzero(clipped != a))
+        self._clipped += n_clipped
+        self.sim.step(clipped * self.scenario.torque_limit_Nm)
+        self._last_action = clipped
+        terms = self._reward_terms(clipped)
+        reward = float(sum(terms.values()))
+        terminated = self.sim.fallen()
+        truncated = bool(self.sim.diverged)
+        info = self._info()
+        info.update(terms)
+        info["action_clipped"] = n_clipped
+        return self._observation(), reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.sim.model, height=self.height, width=self.width)
+        self._renderer.update_scene(self.sim.data, camera="track")
+        return self._renderer.render()
+
+    def close(self) -> None:
+        self._close_renderer()
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --- full state ----------------------------------------------------------------------------
+    def robot_state(self) -> RobotState:
+        """Base pose, base twist, joint positions and velocities in the controller's conventions.
+
+        See :class:`controllers.RobotState`: q = (base position [m], quaternion x, y, z, w, 12 joint
+        angles [rad]); v = (base linear and angular velocity in the base frame, 12 joint velocities).
+        """
+        return self.sim.robot_state()
+
+    # --- internals -----------------------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        state = self.sim.robot_state()
+        contact = (np.linalg.norm(self.sim.contact_forces(), axis=1) > 1e-6).astype(np.float64)
+        return np.concatenate(
+            [
+                [self.sim.base_height()],
+                gravity_in_base(state),
+                state.v[:3],
+                state.v[3:6],
+                state.joint_positions,
+                state.joint_velocities,
+                contact,
+                self._last_action,
+            ]
+        )
+
+    def _reward_terms(self, action: np.ndarray) -> dict[str, float]:
+        return {
+            "reward_survive": 1.0,
+            "reward_forward": float(self.sim.data.qvel[0]),
+            "reward_ctrl": -1e-3 * float(action @ action),
+        }
+
+    def _info(self) -> dict[str, Any]:
+        d = self.sim.data
+        return {
+            "time_s": self.sim.time,
+            "base_pos_w": d.qpos[:3].copy(),
+            "base_quat_wxyz": d.qpos[3:7].copy(),
+            "base_lin_vel_w": d.qvel[:3].copy(),
+            "base_ang_vel_b": d.qvel[3:6].copy(),
+            "contact_forces_N": self.sim.contact_forces(),
+            "external_wrench_w": self.scenario.external_wrench_at(self.sim.time),
+            "payload_kg": self.scenario.payload_mass_at(self.sim.time),
+            "diverged": bool(self.sim.diverged),
+            "actions_clipped_total": self._clipped,
+            "scenario": self.scenario,
+        }

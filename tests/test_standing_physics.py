@@ -1,0 +1,85 @@
+"""Physics of the scene under a simple joint-space PD (a test fixture, not the product's controller)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.legs import nominal_joint_vector
+from quad_env.scene import Push, ScenarioConfig
+from quad_env.simulation import Simulation
+
+G = 9.81
+
+
+def _hold(sim: Simulation, seconds: float, record=None) -> None:
+    """Joint PD around the nominal posture: tau = Kp (q0 - q) - Kd qdot."""
+    q0 = np.array(nominal_joint_vector())
+    for _ in range(round(seconds * sim.scenario.control_hz)):
+        state = sim.robot_state()
+        sim.step(300.0 * (q0 - state.joint_positions) - 8.0 * state.joint_velocities)
+        if record is not None:
+            record(sim)
+
+
+@pytest.mark.parametrize("payload_kg", [0.0, 10.0])
+def test_standing_robot_rests_on_four_feet_carrying_its_weight(payload_kg):
+    sim = Simulation(ScenarioConfig(payload_kg=payload_kg))
+    sim.reset()
+    _hold(sim, 2.0)
+    forces = sim.contact_forces()
+    assert np.all(forces[:, 2] > 20.0), f"every foot must be loaded, got {forces[:, 2]}"
+    weight = (sim.robot_mass_kg + payload_kg) * G
+    assert forces[:, 2].sum() == pytest.approx(weight, rel=0.01)
+    assert not sim.fallen()
+
+
+def test_only_the_four_feet_touch_the_ground_when_standing():
+    sim = Simulation(ScenarioConfig())
+    sim.reset()
+    _hold(sim, 1.0)
+    total = sim.total_contact_force()
+    np.testing.assert_allclose(sim.contact_forces().sum(axis=0), total, atol=1e-6)
+
+
+def test_robot_does_not_slide_on_a_30_degree_plane_with_mu_1():
+    sim = Simulation(ScenarioConfig(slope_deg=30.0, floor_mu=1.0))
+    sim.reset()
+    _hold(sim, 1.5)
+    feet_before = sim.foot_positions()
+    _hold(sim, 2.0)
+    drift = np.linalg.norm(sim.foot_positions() - feet_before, axis=1)
+    assert drift.max() < 2e-3, f"feet drifted {drift} m in 2 s"
+    forces = sim.contact_forces()
+    n = sim.ground_normal
+    assert forces.sum(axis=0) @ np.array([0, 0, 1.0]) == pytest.approx(sim.robot_mass_kg * G, rel=0.01)
+    tangential = forces - np.outer(forces @ n, n)
+    # The slope asks for tan(30°) ≈ 0.58 of friction overall.
+    ratio = np.linalg.norm(tangential.sum(axis=0)) / (forces @ n).sum()
+    assert ratio == pytest.approx(np.tan(np.radians(30.0)), rel=0.02)
+
+
+def test_a_scheduled_30N_push_is_exactly_that_wrench_on_the_torso():
+    push = Push(start_s=1.0, duration_s=1.5, force_N=(0.0, 0.0, -30.0))
+    sim = Simulation(ScenarioConfig(pushes=(push,)))
+    sim.reset()
+    seen = []
+    _hold(sim, 0.9, record=lambda s: seen.append(s.data.xfrc_applied[s.torso_id].copy()))
+    assert np.all(np.array(seen) == 0.0)
+    _hold(sim, 1.1)  # well inside the push, after settling
+    np.testing.assert_array_equal(sim.data.xfrc_applied[sim.torso_id], [0, 0, -30.0, 0, 0, 0])
+    others = np.delete(sim.data.xfrc_applied, sim.torso_id, axis=0)
+    assert np.all(others == 0.0), "the push acts on the torso only"
+    assert sim.contact_forces()[:, 2].sum() == pytest.approx(sim.robot_mass_kg * G + 30.0, rel=0.01)
+    _hold(sim, 1.0)  # push over at t = 2.5 s
+    assert np.all(sim.data.xfrc_applied == 0.0)
+    assert sim.contact_forces()[:, 2].sum() == pytest.approx(sim.robot_mass_kg * G, rel=0.01)
+
+
+def test_payload_ramp_changes_the_weight_on_the_feet():
+    sim = Simulation(ScenarioConfig(payload_kg=10.0, payload_start_s=1.0, payload_ramp_s=1.0))
+    sim.reset()
+    _hold(sim, 0.9)
+    assert sim.contact_forces()[:, 2].sum() == pytest.approx(sim.robot_mass_kg * G, rel=0.01)
+    _hold(sim, 1.6)
+    assert sim.contact_forces()[:, 2].sum() == pytest.approx((sim.robot_mass_kg + 10.0) * G, rel=0.01)

@@ -1,0 +1,105 @@
+"""AnymalTorque-v0 follows the Gymnasium API, is deterministic under a seed and pickles."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import quad_env  # noqa: F401  (registers the envs)
+
+ENV_ID = "quad_env/AnymalTorque-v0"
+
+
+def test_gymnasium_env_checker_passes():
+    env = gym.make(ENV_ID)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_stable_baselines3_env_checker_passes():
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(gym.make(ENV_ID).unwrapped, warn=True)
+
+
+def _rollout(seed: int, actions: np.ndarray):
+    env = gym.make(ENV_ID)
+    obs, _ = env.reset(seed=seed)
+    traj = [obs]
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(a)
+        traj.append(np.r_[obs, reward, info["contact_forces_N"].ravel()])
+        if terminated or truncated:
+            break
+    return np.concatenate(traj)
+
+
+def test_same_seed_and_actions_give_identical_trajectories():
+    actions = np.random.default_rng(0).uniform(-0.3, 0.3, (60, 12)).astype(np.float32)
+    a, b = _rollout(5, actions), _rollout(5, actions)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, _rollout(6, actions)), "a different seed must change the reset noise"
+
+
+def test_env_pickles_and_the_copy_behaves_identically():
+    env = gym.make(ENV_ID)
+    clone = pickle.loads(pickle.dumps(env))
+    o1, _ = env.reset(seed=3)
+    o2, _ = clone.reset(seed=3)
+    assert np.array_equal(o1, o2)
+    a = np.full(12, 0.1, dtype=np.float32)
+    assert np.array_equal(env.step(a)[0], clone.step(a)[0])
+
+
+def test_observation_structure_sums_to_the_observation_size():
+    env = gym.make(ENV_ID)
+    structure = env.unwrapped.observation_structure
+    assert sum(structure.values()) == env.observation_space.shape[0]
+    obs, _ = env.reset(seed=0)
+    assert obs[0] == pytest.approx(env.unwrapped.sim.base_height())
+
+
+def test_episode_is_truncated_by_the_registered_time_limit():
+    assert gym.spec(ENV_ID).max_episode_steps == 4000
+
+
+def test_robot_state_is_in_pinocchio_conventions():
+    env = gym.make(ENV_ID, reset_noise_scale=0.0)
+    env.reset(seed=0)
+    state = env.unwrapped.robot_state()
+    assert state.q.shape == (19,) and state.v.shape == (18,)
+    np.testing.assert_allclose(state.q[3:7], [0, 0, 0, 1])  # x, y, z, w: identity
+    with pytest.raises(ValueError):
+        state.q[0] = 1.0  # read-only
+
+
+def test_out_of_range_actions_are_clipped_and_counted():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.r_[np.full(3, 2.0), np.zeros(9)])
+    assert info["action_clipped"] == 3
+    np.testing.assert_array_equal(env.unwrapped.sim.data.ctrl[:3], [40.0, 40.0, 40.0])
+
+
+def test_falling_terminates_the_episode():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    for _ in range(800):
+        _, _, terminated, _, _ = env.step(np.zeros(12))
+        if terminated:
+            break
+    assert terminated, "with zero torque the robot collapses and must be flagged fallen"
+
+
+def test_rgb_array_rendering_returns_an_image():
+    env = gym.make(ENV_ID, render_mode="rgb_array", width=160, height=120)
+    env.reset(seed=0)
+    try:
+        frame = env.render()
+    except Exception as exc:  # pragma: no cover - depends on the machine's GL stack
+        pytest.skip(f"offscreen OpenGL unavailable: {exc}")
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0
+    env.close()
