@@ -5,6 +5,11 @@
 * ``quad_env/AnymalTorque-v0``: 12 joint torques at 400 Hz (:class:`quad_env.torque_env.AnymalTorqueEnv`).
 """
 
+import os
+
+# Offscreen rendering by default (headless machines); MuJoCo reads this when it is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 from gymnasium.envs.registration import register, registry
 
 from quad_env.scene import Push, ScenarioConfig, make_scenario

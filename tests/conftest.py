@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: offscreen rendering
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -12,8 +14,6 @@ import pytest
 from controllers.robot import RobotModel, load_robot_model
 from quad_env.conventions import EngineMap
 from quad_env.model import robot_spec
-
-os.environ.setdefault("MUJOCO_GL", "egl")
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,42 @@
+# Two commands for users: `make eval` (the standalone paper evaluation) and `make test` (default suite).
+# Every target creates .venv from nothing when it is missing.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+OUT    ?= results/eval
+export MUJOCO_GL ?= egl
+
+.PHONY: setup eval test test-slow bench lint clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	# CPU torch first, so that the `train` extra does not pull a CUDA build.
+	$(BIN)/python -m pip install -q torch==2.13.0
+	$(BIN)/python -m pip install -q -e ".[train,dev]"
+	@# Offscreen rendering needs EGL; install Debian's package when it is missing (root only).
+	@ldconfig -p 2>/dev/null | grep -q libEGL.so.1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
+	  apt-get update -qq && apt-get install -y -qq libegl1 libgl1 libgles2 >/dev/null; } || \
+	  echo "note: libEGL not found; rendering tests will be skipped"
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+eval: setup
+	$(BIN)/quad-eval --experiment all --out $(OUT)
+
+test: setup
+	$(BIN)/python -m pytest
+
+test-slow: setup
+	$(BIN)/python -m pytest -m slow
+
+bench: setup
+	$(BIN)/quad-bench --env --out results/bench
+
+lint: setup
+	$(BIN)/ruff check quad_env controllers training tests
+
+clean:
+	rm -rf $(VENV) results .pytest_cache
