@@ -1,0 +1,198 @@
+r"""The torque QP, eqs. (30)–(39): friction pyramids, unilateral contact, torque limits, three forms.
+
+Decision variable: the 12 actuated torques :math:`\tau_a`. Contact forces are affine in it (35),
+:math:`\lambda = A_\lambda \tau_a + b_\lambda`, so (30)–(32) are linear inequalities.
+
+* (36) hard: :math:`\min \|\tau_a\|^2` s.t. :math:`Z^T S^T \tau_a = Z^T \tau_m` (34) and (30)–(32);
+  infeasible when the motion needs forces outside the cones.
+* (37) trade-off: :math:`\min \|P S^T \tau_a - \tau_m\|^2 + \varepsilon\|\tau_a\|^2` s.t. (30)–(32).
+  With :math:`P = ZZ^T` and :math:`\tau_m \in \mathrm{range}(P)` the cost is
+  :math:`\|A\tau_a - Z^T\tau_m\|^2`, :math:`A = Z^T S^T`.
+* (38) swing null space: the same with target :math:`N_s^T \tau_{m,b}` and constraints on the total
+  torque :math:`\tau_a + \tau_{s,a}`; (39) adds the swing torque after the solve.
+
+[ours] Besides ε, a small weight on the squared tangential contact forces picks the internal forces
+(otherwise minimum torque alone chooses large tangential forces and the feet creep, paper-math §9
+trap 3). Both terms are small, so the reported tracking cost stays ~0 when no constraint is active.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import proxsuite
+
+log = logging.getLogger(__name__)
+
+INF = 1e20
+
+
+def tangent_basis(normal: np.ndarray, heading: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal tangents (t1, t2) of the plane with unit ``normal``; t1 follows ``heading`` if given."""
+    n = normal / np.linalg.norm(normal)
+    guess = np.array([1.0, 0.0, 0.0]) if heading is None else np.asarray(heading, dtype=float)
+    t1 = guess - (guess @ n) * n
+    if np.linalg.norm(t1) < 1e-6:
+        t1 = np.array([0.0, 1.0, 0.0]) - n[1] * n
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
+
+
+def contact_rows(normal: np.ndarray, mu: float) -> np.ndarray:
+    """Rows C (5×3) of one foot: 4 pyramid edges (31) ``(μn ∓ t1)ᵀλ ≥ 0, (μn ∓ t2)ᵀλ ≥ 0`` and nᵀλ (30)."""
+    n = normal / np.linalg.norm(normal)
+    t1, t2 = tangent_basis(n)
+    return np.array([mu * n - t1, mu * n + t1, mu * n - t2, mu * n + t2, n])
+
+
+@dataclass(frozen=True)
+class QPProblem:
+    """``min ½ xᵀHx + gᵀx  s.t.  A x = b,  l ≤ C x ≤ u,  lb ≤ x ≤ ub`` (x = τa, 12 variables)."""
+
+    H: np.ndarray
+    g: np.ndarray
+    A: np.ndarray | None
+    b: np.ndarray | None
+    C: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    lb: np.ndarray
+    ub: np.ndarray
+
+    def violation(self, x: np.ndarray) -> float:
+        """Largest constraint violation of ``x`` (0 when feasible)."""
+        v = [0.0]
+        Cx = self.C @ x
+        v.append(float(np.max(self.l - Cx, initial=0.0)))
+        v.append(float(np.max(Cx - self.u, initial=0.0)))
+        v.append(float(np.max(self.lb - x, initial=0.0)))
+        v.append(float(np.max(x - self.ub, initial=0.0)))
+        if self.A is not None:
+            v.append(float(np.max(np.abs(self.A @ x - self.b), initial=0.0)))
+        return max(v)
+
+
+def build_qp(
+    A_task: np.ndarray,
+    y: np.ndarray,
+    A_lam: np.ndarray,
+    b_lam: np.ndarray,
+    normals: np.ndarray,
+    mu: float,
+    f_min: np.ndarray,
+    f_max: np.ndarray,
+    tau_limit: float,
+    epsilon: float,
+    tangential_weight: float,
+    hard: bool,
+    tau_shift: np.ndarray | None = None,
+) -> QPProblem:
+    """Assemble the QP of (36), (37) or (38) (pure; no solver).
+
+    Args:
+        A_task: A = Zᵀ Sᵀ ((18−k)×12).
+        y: motion-space target Zᵀ τm (37) or Zᵀ N_sᵀ τm,b (38).
+        A_lam, b_lam: contact-force map (35) of the stance feet (k×12, k).
+        normals: terrain normal of each stance foot (nc×3).
+        mu: pyramid coefficient; f_min, f_max: normal-force bounds per stance foot (nc) [N].
+        tau_limit: |τ| bound [N·m].
+        epsilon, tangential_weight: regularisation weights.
+        hard: (36) — equality ``A τa = y`` and cost ‖τa‖².
+        tau_shift: τs,a of (39); constraints then hold for τa + τs,a.
+    """
+    nc = normals.shape[0]
+    shift = np.zeros(12) if tau_shift is None else tau_shift
+    b_tot = b_lam + A_lam @ shift
+    C = np.empty((5 * nc, 12))
+    l = np.empty(5 * nc)
+    u = np.full(5 * nc, INF)
+    tangential = np.zeros((3 * nc, 12))
+    tangential_b = np.zeros(3 * nc)
+    for i in range(nc):
+        rows = contact_rows(normals[i], mu)
+        Ai, bi = A_lam[3 * i : 3 * i + 3], b_tot[3 * i : 3 * i + 3]
+        C[5 * i : 5 * i + 5] = rows @ Ai
+        cb = rows @ bi
+        l[5 * i : 5 * i + 4] = -cb[:4]
+        l[5 * i + 4] = f_min[i] - cb[4]
+        u[5 * i + 4] = f_max[i] - cb[4]
+        T = np.eye(3) - np.outer(rows[4], rows[4])
+        tangential[3 * i : 3 * i + 3] = T @ Ai
+        tangential_b[3 * i : 3 * i + 3] = T @ bi
+    lb = -tau_limit - shift
+    ub = tau_limit - shift
+    if hard:
+        H = 2.0 * np.eye(12)
+        g = np.zeros(12)
+        A, b = A_task, y
+    else:
+        H = 2.0 * (A_task.T @ A_task + epsilon * np.eye(12))
+        g = -2.0 * A_task.T @ y
+        A, b = None, None
+    if tangential_weight > 0:
+        H = H + 2.0 * tangential_weight * tangential.T @ tangential
+        g = g + 2.0 * tangential_weight * tangential.T @ tangential_b
+    return QPProblem(H=H, g=g, A=A, b=b, C=C, l=l, u=u, lb=lb, ub=ub)
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """Solution of one QP: ``x`` (None on failure), ``status`` (a proxsuite status name), iterations."""
+
+    x: np.ndarray | None
+    status: str
+    iterations: int
+    violation: float
+
+    @property
+    def ok(self) -> bool:
+        return self.x is not None
+
+
+class TorqueQPSolver:
+    """Dense proxsuite solver, one warm-started instance per problem shape (number of stance feet).
+
+    ``solve`` never raises on solver trouble: a non-converged or infeasible problem returns a result
+    with ``x = None`` and the solver's status, and the caller applies its documented fallback.
+    """
+
+    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7, feasibility_tol: float = 1e-4) -> None:
+        self.max_iter = max_iter
+        self.eps_abs = eps_abs
+        self.feasibility_tol = feasibility_tol
+        self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
+
+    def reset(self) -> None:
+        """Drop the warm-start state."""
+        self._qps.clear()
+
+    def solve(self, p: QPProblem) -> QPResult:
+        n_eq = 0 if p.A is None else p.A.shape[0]
+        n_in = p.C.shape[0]
+        key = (n_eq, n_in)
+        qp = self._qps.get(key)
+        if qp is None:
+            qp = proxsuite.proxqp.dense.QP(12, n_eq, n_in, True)
+            qp.settings.eps_abs = self.eps_abs
+            qp.settings.eps_rel = 0.0
+            qp.settings.max_iter = self.max_iter
+            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            qp.settings.verbose = False
+            qp.init(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
+            self._qps[key] = qp
+        else:
+            qp.update(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
+        qp.solve()
+        info = qp.results.info
+        status = info.status.name
+        x = np.array(qp.results.x)
+        violation = p.violation(x) if np.all(np.isfinite(x)) else np.inf
+        solved = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+        if not solved or violation > self.feasibility_tol:
+            # A failed solve can poison the warm start of the next tick: rebuild next time.
+            self._qps.pop(key, None)
+            return QPResult(x=None, status=status if not solved else "PROXQP_CONSTRAINTS_VIOLATED",
+                            iterations=int(info.iter), violation=float(violation))
+        return QPResult(x=x, status=status, iterations=int(info.iter), violation=float(violation))

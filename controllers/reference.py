@@ -1,0 +1,70 @@
+"""What the controller is asked to do at one tick: torso and swing-foot references, stance, terrain."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _arr(name: str, x, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.array(x, dtype=np.float64, copy=True)
+    if a.shape != shape:
+        raise ValueError(f"reference {name} must have shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"reference {name} contains NaN or inf: {a.tolist()}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired motion at one control tick (world frame, SI units).
+
+    Attributes:
+        stance: per leg (LF, LH, RF, RH), True if the foot is a contact constraint.
+        torso_pos: base-origin position (3) [m]; torso_vel (3) [m/s]; torso_acc (3) [m/s²].
+        torso_rot: base orientation (3×3, base → world); torso_angvel (3) [rad/s]; torso_angacc (3) [rad/s²].
+        foot_pos, foot_vel, foot_acc: swing-foot contact-point references (4×3) [m, m/s, m/s²]; rows of
+            stance legs are ignored.
+        normals: terrain normal under each foot (4×3), unit vectors.
+        f_min_N, f_max_N: normal-force bounds per foot (4) [N]; the gait ramps them at contact switches.
+    """
+
+    stance: tuple[bool, bool, bool, bool]
+    torso_pos: np.ndarray
+    torso_rot: np.ndarray
+    torso_vel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    torso_acc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    torso_angvel: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    torso_angacc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    foot_pos: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+    foot_vel: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+    foot_acc: np.ndarray = field(default_factory=lambda: np.zeros((4, 3)))
+    normals: np.ndarray = field(default_factory=lambda: np.tile([0.0, 0.0, 1.0], (4, 1)))
+    f_min_N: np.ndarray = field(default_factory=lambda: np.full(4, 10.0))
+    f_max_N: np.ndarray = field(default_factory=lambda: np.full(4, 1000.0))
+
+    def __post_init__(self) -> None:
+        stance = tuple(bool(s) for s in self.stance)
+        if len(stance) != 4:
+            raise ValueError(f"reference stance must have 4 flags (LF, LH, RF, RH), got {self.stance}")
+        if sum(stance) < 3:
+            raise ValueError(
+                f"reference stance {stance} has {sum(stance)} feet; the controller needs at least 3 "
+                "(a proper stance, rank Jcb = 6)"
+            )
+        object.__setattr__(self, "stance", stance)
+        for name, shape in (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("torso_rot", (3, 3)),
+                            ("torso_angvel", (3,)), ("torso_angacc", (3,)), ("foot_pos", (4, 3)),
+                            ("foot_vel", (4, 3)), ("foot_acc", (4, 3)), ("normals", (4, 3)),
+                            ("f_min_N", (4,)), ("f_max_N", (4,))):
+            object.__setattr__(self, name, _arr(name, getattr(self, name), shape))
+        R = self.torso_rot
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+            raise ValueError(f"reference torso_rot must be a rotation matrix, got {R.tolist()}")
+        norms = np.linalg.norm(self.normals, axis=1)
+        if np.any(np.abs(norms - 1.0) > 1e-6):
+            raise ValueError(f"reference normals must be unit vectors, got norms {norms.tolist()}")
+        if np.any(self.f_min_N < 0) or np.any(self.f_max_N < self.f_min_N):
+            raise ValueError(f"need 0 <= f_min_N <= f_max_N, got {self.f_min_N.tolist()}, {self.f_max_N.tolist()}")
