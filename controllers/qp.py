@@ -163,36 +163,56 @@ class TorqueQPSolver:
         self.eps_abs = eps_abs
         self.feasibility_tol = feasibility_tol
         self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
+        self._last_key: tuple[int, int] | None = None
 
     def reset(self) -> None:
         """Drop the warm-start state."""
         self._qps.clear()
+        self._last_key = None
+
+    def _new_qp(self, p: QPProblem, n_eq: int, n_in: int) -> proxsuite.proxqp.dense.QP:
+        qp = proxsuite.proxqp.dense.QP(12, n_eq, n_in, True)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        qp.settings.verbose = False
+        qp.init(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
+        return qp
 
     def solve(self, p: QPProblem) -> QPResult:
+        """Solve ``p``: warm-started ``update()`` while the problem shape is unchanged since the last
+        tick, a fresh ``init()`` when it changed (a stale warm start from an earlier stance phase made
+        proxsuite report false primal infeasibility), and one cold retry before reporting failure."""
         n_eq = 0 if p.A is None else p.A.shape[0]
         n_in = p.C.shape[0]
         key = (n_eq, n_in)
         qp = self._qps.get(key)
-        if qp is None:
-            qp = proxsuite.proxqp.dense.QP(12, n_eq, n_in, True)
-            qp.settings.eps_abs = self.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.max_iter
-            qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.settings.verbose = False
-            qp.init(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
-            self._qps[key] = qp
-        else:
+        warm = qp is not None and key == self._last_key
+        if warm:
             qp.update(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
+        else:
+            qp = self._new_qp(p, n_eq, n_in)
+            self._qps[key] = qp
+        self._last_key = key
         qp.solve()
+        result = self._result(qp, p)
+        if result.x is None and warm:
+            qp = self._new_qp(p, n_eq, n_in)
+            self._qps[key] = qp
+            qp.solve()
+            result = self._result(qp, p)
+        if result.x is None:
+            self._qps.pop(key, None)
+        return result
+
+    def _result(self, qp: proxsuite.proxqp.dense.QP, p: QPProblem) -> QPResult:
         info = qp.results.info
         status = info.status.name
         x = np.array(qp.results.x)
         violation = p.violation(x) if np.all(np.isfinite(x)) else np.inf
         solved = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
         if not solved or violation > self.feasibility_tol:
-            # A failed solve can poison the warm start of the next tick: rebuild next time.
-            self._qps.pop(key, None)
             return QPResult(x=None, status=status if not solved else "PROXQP_CONSTRAINTS_VIOLATED",
                             iterations=int(info.iter), violation=float(violation))
         return QPResult(x=x, status=status, iterations=int(info.iter), violation=float(violation))

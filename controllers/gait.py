@@ -1,0 +1,424 @@
+"""Gaits that produce a :class:`~controllers.reference.Reference` at any time: standing and static walking.
+
+The static walk (a crawl) swings one leg at a time in the order LH, LF, RH, RF. Each leg's period is
+a four-stance *shift* (the previous leg is loaded, the centre of mass moves, the next leg is unloaded
+by ramping its normal-force bound to zero) followed by its *swing*. Everything is planned in world
+coordinates from the commanded velocity when the gait is reset, as an open-loop schedule:
+
+* the nominal body path integrates (vx, vy, yaw rate);
+* each foothold is the leg's nominal offset at its touchdown pose, plus half the distance the body
+  travels while that foot is in stance, so the feet stay centred under the hips on average;
+* the centre of mass passes, at mid-swing of every leg, through a waypoint: the nominal path's point
+  projected into the support triangle of the three stance feet shrunk by ``margin_m`` (projection
+  along gravity); between waypoints it follows quintic Hermite segments (C², zero acceleration at
+  the knots) with Catmull-Rom velocities;
+* the swing foot follows a quintic in the ground plane and a ``64 s³(1−s)³`` bump of height
+  ``apex_m`` along the normal: zero velocity and acceleration at lift-off and touchdown
+  (paper-math §9: a ``sin(π s)`` profile saturates the joints).
+
+Terrain: a plane through the robot's initial footprint with normal ``n`` (a flat floor or the
+slope); the controller is told n (the paper sets it manually).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from controllers.legs import LEGS, leg_index
+from controllers.reference import Reference
+from controllers.robot import RobotModel
+from controllers.state import RobotState
+from controllers.trajectories import bump, hermite_quintic, quintic
+
+
+@dataclass(frozen=True)
+class StandConfig:
+    """Standing.
+
+    Attributes:
+        height_m: base-origin height above the ground along its normal [m].
+        transition_s: duration of the minimum-jerk move from the initial pose to the standing pose [s].
+        f_min_N, f_max_N: normal-force bounds of every foot [N].
+    """
+
+    height_m: float = 0.48
+    transition_s: float = 0.5
+    f_min_N: float = 10.0
+    f_max_N: float = 1000.0
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    """Static walking.
+
+    Attributes:
+        vx_mps, vy_mps: commanded velocity in the heading frame [m/s].
+        yaw_rate_radps: commanded yaw rate [rad/s].
+        height_m: base height above the ground along its normal [m].
+        start_s: standing time before the first shift [s].
+        shift_s: four-stance period per leg [s] (includes load and unload ramps).
+        swing_s: swing duration [s].
+        load_s, unload_s: normal-force ramp after touchdown / before lift-off [s].
+        apex_m: swing apex height along the normal [m].
+        margin_m: distance of the CoM waypoint inside the support triangle [m].
+        touchdown_depth_m: the swing target ends this far below the ground, so the foot surely
+            touches at the end of the swing [m].
+        order: swing order.
+        f_min_N, f_max_N: normal-force bounds of a loaded stance foot [N].
+    """
+
+    vx_mps: float = 0.1
+    vy_mps: float = 0.0
+    yaw_rate_radps: float = 0.0
+    height_m: float = 0.48
+    start_s: float = 0.5
+    shift_s: float = 0.45
+    swing_s: float = 0.35
+    load_s: float = 0.1
+    unload_s: float = 0.1
+    apex_m: float = 0.08
+    margin_m: float = 0.05
+    touchdown_depth_m: float = 0.003
+    order: tuple[str, ...] = ("LH", "LF", "RH", "RF")
+    f_min_N: float = 10.0
+    f_max_N: float = 1000.0
+
+    def __post_init__(self) -> None:
+        for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        if abs(self.vx_mps) > 0.3 or abs(self.vy_mps) > 0.15 or abs(self.yaw_rate_radps) > 0.5:
+            raise ValueError(
+                f"command ({self.vx_mps} m/s, {self.vy_mps} m/s, {self.yaw_rate_radps} rad/s) is outside what a static "
+                "walk can do: |vx| <= 0.3 m/s, |vy| <= 0.15 m/s, |yaw rate| <= 0.5 rad/s"
+            )
+        if not (self.shift_s > self.load_s + self.unload_s and self.swing_s > 0 and self.load_s >= 0 and self.unload_s > 0):
+            raise ValueError(
+                f"need shift_s > load_s + unload_s, swing_s > 0, unload_s > 0; got shift_s={self.shift_s}, "
+                f"load_s={self.load_s}, unload_s={self.unload_s}, swing_s={self.swing_s}"
+            )
+        if sorted(self.order) != sorted(LEGS):
+            raise ValueError(f"order must be a permutation of {LEGS}, got {self.order}")
+        if not 0.3 <= self.height_m <= 0.55:
+            raise ValueError(f"height_m must be in [0.3, 0.55] m, got {self.height_m}")
+
+    @property
+    def leg_period_s(self) -> float:
+        """Shift + swing [s]."""
+        return self.shift_s + self.swing_s
+
+    @property
+    def cycle_s(self) -> float:
+        """One swing of every leg [s]."""
+        return 4 * self.leg_period_s
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def terrain_rotation(normal: np.ndarray) -> np.ndarray:
+    """Rotation whose z axis is ``normal`` and whose x axis is world x tilted into the plane."""
+    n = normal / np.linalg.norm(normal)
+    x = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 1.0, 0.0]) - n[1] * n
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(n, x), n])
+
+
+def foot_contact_points(robot: RobotModel, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Contact point (sphere bottom along ``normal``) of each foot at configuration q (4×3) [m]."""
+    data = robot.create_data()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return np.array([data.oMf[robot.foot_center_frame_ids[leg]].translation - robot.foot_radius * normal for leg in LEGS])
+
+
+def project_into_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.ndarray:
+    """Closest point to ``point`` (2-D) inside triangle ``tri`` (3×2) shrunk by ``margin`` [m]."""
+    centroid = tri.mean(axis=0)
+    normals, offsets = [], []
+    for i in range(3):
+        a, b = tri[i], tri[(i + 1) % 3]
+        edge = b - a
+        n = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
+        if n @ (centroid - a) < 0:
+            n = -n
+        normals.append(n)
+        offsets.append(n @ a + margin)
+    N, d = np.array(normals), np.array(offsets)
+    if np.all(N @ point >= d - 1e-12):
+        return point.copy()
+    candidates = []
+    for i in range(3):
+        p = point + (d[i] - N[i] @ point) * N[i]
+        candidates.append(p)
+        j = (i + 1) % 3
+        try:
+            candidates.append(np.linalg.solve(np.array([N[i], N[j]]), np.array([d[i], d[j]])))
+        except np.linalg.LinAlgError:
+            pass
+    feasible = [c for c in candidates if np.all(N @ c >= d - 1e-9)]
+    if not feasible:  # margin larger than the triangle's inradius: use its incentre-ish centroid
+        return centroid
+    return min(feasible, key=lambda c: float(np.linalg.norm(c - point)))
+
+
+class StandGait:
+    """All four feet in stance; the torso moves from its initial pose to ``height_m`` and holds."""
+
+    def __init__(self, robot: RobotModel, config: StandConfig | None = None, normal=(0.0, 0.0, 1.0)) -> None:
+        self.robot = robot
+        self.config = config or StandConfig()
+        self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def reset(self, state: RobotState) -> None:
+        """Anchor the standing pose at the initial footprint."""
+        feet = foot_contact_points(self.robot, state.q, self.normal)
+        Rt = terrain_rotation(self.normal)
+        R0 = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+        yaw = math.atan2((Rt.T @ R0)[1, 0], (Rt.T @ R0)[0, 0])
+        target_rot = Rt @ _rot_z(yaw)
+        centre = feet.mean(axis=0)
+        target = centre + self.config.height_m * self.normal
+        self._start = (np.array(state.q[:3]), target, target_rot)
+        self._t0 = state.t
+
+    def reference(self, t: float) -> Reference:
+        if self._start is None:
+            raise RuntimeError("call reset(state) before reference(t)")
+        p0, p1, R = self._start
+        s, ds, dds = quintic((t - self._t0) / self.config.transition_s)
+        T = self.config.transition_s
+        c = self.config
+        return Reference(
+            stance=(True, True, True, True),
+            torso_pos=p0 + s * (p1 - p0),
+            torso_vel=ds / T * (p1 - p0),
+            torso_acc=dds / T**2 * (p1 - p0),
+            torso_rot=R,
+            normals=np.tile(self.normal, (4, 1)),
+            f_min_N=np.full(4, c.f_min_N),
+            f_max_N=np.full(4, c.f_max_N),
+        )
+
+
+@dataclass(frozen=True)
+class _Step:
+    leg: int
+    t_lift: float
+    t_touch: float
+    start: np.ndarray  # lift-off contact point (3)
+    target: np.ndarray  # foothold (3)
+
+
+class StaticWalkGait:
+    """One leg at a time, the CoM inside the support triangle; see the module docstring."""
+
+    def __init__(self, robot: RobotModel, config: WalkConfig | None = None, normal=(0.0, 0.0, 1.0)) -> None:
+        self.robot = robot
+        self.config = config or WalkConfig()
+        self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        self.Rt = terrain_rotation(self.normal)
+        data = robot.create_data()
+        self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
+        self._planned = False
+
+    # --- planning --------------------------------------------------------------------------------
+    def reset(self, state: RobotState) -> None:
+        """Plan the schedule from the initial state (feet where they are, body at ``height_m``)."""
+        c = self.config
+        self._t0 = state.t
+        feet_w = foot_contact_points(self.robot, state.q, self.normal)
+        self._origin = feet_w.mean(axis=0)
+        to_t = lambda p: self.Rt.T @ (p - self._origin)  # noqa: E731  world → terrain coordinates
+        self._feet0 = np.array([to_t(p) for p in feet_w])
+        R0 = self.Rt.T @ pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+        self._yaw0 = math.atan2(R0[1, 0], R0[0, 0])
+        base_t = to_t(np.array(state.q[:3]))
+        self._base0 = base_t
+        # Nominal foot offsets from the body centre, in the heading frame.
+        R_yaw0 = _rot_z(self._yaw0)
+        centre = self._feet0.mean(axis=0)
+        self._offsets = np.array([R_yaw0.T @ (f - centre) for f in self._feet0])
+        self._offsets[:, 2] = 0.0
+        self._steps: list[_Step] = []
+        self._knots: list[tuple[float, np.ndarray]] = []
+        self._feet = self._feet0.copy()
+        com_b = self._com_offset_b
+        # CoM seen from the ground: projected along gravity onto the plane.
+        self._com0 = base_t + (R0 @ com_b)
+        self._com0[2] = 0.0
+        self._knots.append((self._t0 + c.start_s, self._ground_point(self._com0, 0.0)))
+        self._planned_until = -1
+        self._plan(4)
+        self._planned = True
+
+    def _nominal_pose(self, t: float) -> tuple[np.ndarray, float]:
+        """Nominal body centre (terrain xy, z = 0) and yaw at time t (walking starts at start_s)."""
+        c = self.config
+        tau = max(0.0, t - (self._t0 + c.start_s))
+        yaw = self._yaw0 + c.yaw_rate_radps * tau
+        v = np.array([c.vx_mps, c.vy_mps, 0.0])
+        if abs(c.yaw_rate_radps) < 1e-9:
+            disp = _rot_z(self._yaw0) @ v * tau
+        else:
+            w = c.yaw_rate_radps
+            # ∫ Rz(yaw0 + w s) v ds
+            a0, a1 = self._yaw0, yaw
+            disp = np.array(
+                [
+                    (v[0] * (math.sin(a1) - math.sin(a0)) + v[1] * (math.cos(a1) - math.cos(a0))) / w,
+                    (-v[0] * (math.cos(a1) - math.cos(a0)) + v[1] * (math.sin(a1) - math.sin(a0))) / w,
+                    0.0,
+                ]
+            )
+        centre = self._feet0.mean(axis=0)
+        centre[2] = 0.0
+        return centre + disp, yaw
+
+    def _ground_point(self, com_plane: np.ndarray, t: float) -> np.ndarray:
+        return com_plane[:2].copy()
+
+    def _gravity_shift(self) -> np.ndarray:
+        """Offset from the CoM's normal projection to its projection along gravity (terrain xy) [m]."""
+        g_t = self.Rt.T @ np.array([0.0, 0.0, -1.0])
+        h = self.config.height_m + self._com_offset_b[2]
+        return h * g_t[:2] / -g_t[2]
+
+    def _step_times(self, k: int) -> tuple[float, float]:
+        c = self.config
+        t_lift = self._t0 + c.start_s + k * c.leg_period_s + c.shift_s
+        return t_lift, t_lift + c.swing_s
+
+    def _plan(self, upto: int) -> None:
+        """Extend the schedule to step ``upto`` (footholds and CoM waypoints)."""
+        c = self.config
+        while self._planned_until < upto:
+            k = self._planned_until + 1
+            leg = leg_index(c.order[k % 4])
+            t_lift, t_touch = self._step_times(k)
+            centre, yaw = self._nominal_pose(t_touch)
+            ahead = _rot_z(yaw) @ np.array([c.vx_mps, c.vy_mps, 0.0]) * (c.cycle_s - c.swing_s) / 2
+            target = centre + _rot_z(yaw) @ self._offsets[leg] + ahead
+            target[2] = 0.0
+            step = _Step(leg=leg, t_lift=t_lift, t_touch=t_touch, start=self._feet[leg].copy(), target=target)
+            # CoM waypoint at mid-swing: nominal path pulled into the shrunk support triangle.
+            t_mid = 0.5 * (t_lift + t_touch)
+            nominal, _ = self._nominal_pose(t_mid)
+            support = np.array([self._feet[j][:2] for j in range(4) if j != leg])
+            shift = self._gravity_shift()
+            waypoint = project_into_triangle(nominal[:2] + shift, support, c.margin_m) - shift
+            self._knots.append((t_mid, waypoint))
+            self._feet[leg] = target
+            self._steps.append(step)
+            self._planned_until = k
+
+    # --- evaluation ------------------------------------------------------------------------------
+    def _com_reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        knots = self._knots
+        if t <= knots[0][0]:
+            p = knots[0][1]
+            return p.copy(), np.zeros(2), np.zeros(2)
+        k = int((t - knots[1][0]) // self.config.leg_period_s) + 1 if t >= knots[1][0] else 0
+        self._plan(k + 3)
+        i = max(0, min(k, len(knots) - 2))
+        while knots[i + 1][0] < t:
+            i += 1
+            self._plan(i + 3)
+
+        def vel(j: int) -> np.ndarray:
+            if j == 0:
+                return np.zeros(2)
+            (ta, pa), (tb, pb) = knots[j - 1], knots[j + 1]
+            return (pb - pa) / (tb - ta)
+
+        (t0, p0), (t1, p1) = knots[i], knots[i + 1]
+        return hermite_quintic(t, t0, t1, p0, p1, vel(i), vel(i + 1))
+
+    def _current_step(self, t: float) -> tuple[int, _Step]:
+        c = self.config
+        k = max(0, int((t - self._t0 - c.start_s) // c.leg_period_s))
+        self._plan(k + 4)
+        return k, self._steps[k]
+
+    def reference(self, t: float) -> Reference:
+        """The reference at time ``t`` [s]."""
+        if not self._planned:
+            raise RuntimeError("call reset(state) before reference(t)")
+        c = self.config
+        Rt = self.Rt
+        k, step = self._current_step(t)
+        stance = [True] * 4
+        f_min = np.full(4, c.f_min_N)
+        f_max = np.full(4, c.f_max_N)
+        foot_pos = np.zeros((4, 3))
+        foot_vel = np.zeros((4, 3))
+        foot_acc = np.zeros((4, 3))
+        # Unload before lift-off, load after touchdown (of the previous step).
+        if step.t_lift - c.unload_s <= t < step.t_lift:
+            s = (step.t_lift - t) / c.unload_s
+            # Down to a 1 N bound at lift-off (a zero-width force interval is numerically brittle).
+            f_max[step.leg] = max(c.f_max_N * quintic(s)[0], 1.0)
+            f_min[step.leg] = min(c.f_min_N, f_max[step.leg]) * quintic(s)[0]
+        if k >= 1:
+            prev = self._steps[k - 1]
+            if prev.t_touch <= t < prev.t_touch + c.load_s:
+                s = quintic((t - prev.t_touch) / c.load_s)[0]
+                # From [0, f_min] at touchdown to [f_min, f_max]: the new foot is loaded gradually.
+                f_max[prev.leg] = c.f_min_N + (c.f_max_N - c.f_min_N) * s
+                f_min[prev.leg] = c.f_min_N * s
+        if step.t_lift <= t < step.t_touch:
+            i = step.leg
+            stance[i] = False
+            T = c.swing_s
+            s, ds, dds = quintic((t - step.t_lift) / T)
+            b, db, ddb = bump((t - step.t_lift) / T)
+            delta = step.target - step.start
+            p = step.start + s * delta + (c.apex_m * b - c.touchdown_depth_m * s) * np.array([0, 0, 1.0])
+            v = (ds * delta + (c.apex_m * db - c.touchdown_depth_m * ds) * np.array([0, 0, 1.0])) / T
+            a = (dds * delta + (c.apex_m * ddb - c.touchdown_depth_m * dds) * np.array([0, 0, 1.0])) / T**2
+            foot_pos[i] = self._origin + Rt @ p
+            foot_vel[i] = Rt @ v
+            foot_acc[i] = Rt @ a
+        # Torso: CoM path → base origin, yaw from the nominal path, height along the normal.
+        com, com_v, com_a = self._com_reference(t)
+        _, yaw = self._nominal_pose(t)
+        R_des = Rt @ _rot_z(yaw)
+        offset = R_des @ self._com_offset_b
+        offset_t = Rt.T @ offset
+        base_t = np.array([com[0] - offset_t[0], com[1] - offset_t[1], c.height_m])
+        vel_t = np.array([com_v[0], com_v[1], 0.0])
+        acc_t = np.array([com_a[0], com_a[1], 0.0])
+        started = t >= self._t0 + c.start_s
+        omega = Rt @ np.array([0.0, 0.0, c.yaw_rate_radps if started else 0.0])
+        # Height: blend from the initial height during start-up.
+        s, ds, dds = quintic((t - self._t0) / max(c.start_s, 1e-3))
+        z0 = self._base0[2]
+        base_t[2] = z0 + s * (c.height_m - z0)
+        vel_t[2] = ds / max(c.start_s, 1e-3) * (c.height_m - z0)
+        acc_t[2] = dds / max(c.start_s, 1e-3) ** 2 * (c.height_m - z0)
+        return Reference(
+            stance=tuple(stance),
+            torso_pos=self._origin + Rt @ base_t,
+            torso_vel=Rt @ vel_t,
+            torso_acc=Rt @ acc_t,
+            torso_rot=R_des,
+            torso_angvel=omega,
+            foot_pos=foot_pos,
+            foot_vel=foot_vel,
+            foot_acc=foot_acc,
+            normals=np.tile(self.normal, (4, 1)),
+            f_min_N=f_min,
+            f_max_N=f_max,
+        )
+
+    def stance_at(self, t: float) -> tuple[bool, ...]:
+        """Stance flags at time t."""
+        return self.reference(t).stance
