@@ -57,6 +57,7 @@ class Simulation:
         self.floor_id = self.model.geom(FLOOR_GEOM).id
         self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in LEGS])
         self.foot_center_site_ids = np.array([self.model.site(f"{leg}_FOOT_CENTER").id for leg in LEGS])
+        self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
         self.robot_mass_kg = float(sum(self.model.body_mass)) - float(self.model.body_mass[self.payload_id])
         self._normal = scenario.ground_normal
         self._nominal_qpos = self._nominal_standing_qpos()
@@ -64,15 +65,14 @@ class Simulation:
 
     # --- initial state -------------------------------------------------------------------------
     def _nominal_standing_qpos(self) -> np.ndarray:
-        """Nominal posture, base parallel to the ground, foot spheres 1 mm above it."""
+        """Nominal posture, base parallel to the ground, foot spheres 0.5 mm above it."""
         q_pin = np.zeros(19)
         q_pin[6] = 1.0
         q_pin[7:] = nominal_joint_vector()
         self.data.qpos[:] = self.map.q_to_mj(q_pin)
         mujoco.mj_kinematics(self.model, self.data)
         centers = self.data.site_xpos[self.foot_center_site_ids]
-        radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
-        height = -float(centers[:, 2].min()) + radius + 0.001
+        height = -float(centers[:, 2].min()) + self.foot_radius + 0.0005
         angle = math.radians(self.scenario.slope_deg)
         qpos = self.data.qpos.copy()
         qpos[:3] = height * self._normal
@@ -180,12 +180,16 @@ class Simulation:
         return total
 
     def foot_velocities(self) -> np.ndarray:
-        """Linear velocity of each foot sphere's centre in world [m/s], shape (4, 3)."""
+        """Velocity of each foot sphere's material point at its contact point (bottom along the ground
+        normal), world frame [m/s], shape (4, 3): the slip velocity of a stance foot. (The sphere's
+        centre moves when the foot rolls; the contact point does not unless it slips.)"""
         out = np.zeros((4, 3))
         vel = np.zeros(6)
+        offset = -self.foot_radius * self._normal
         for k, sid in enumerate(self.foot_center_site_ids):
+            # [angular, linear] of the site in world axes (flag 0).
             mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
-            out[k] = vel[3:]
+            out[k] = vel[3:] + np.cross(vel[:3], offset)
         return out
 
     def foot_positions(self) -> np.ndarray:

@@ -1,0 +1,96 @@
+"""``quad-eval``: standalone evaluation of the analytic controller on the paper's experiments.
+
+No learning code is involved: the impedance + QP controller drives ``AnymalTorque-v0`` through
+:mod:`quad_env.driver`. Each experiment writes ``DIR/<experiment>.json`` and PNG plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from quad_env.experiments.common import PUSH_DIRECTIONS, Settings
+
+EXPERIMENTS = ("stand", "push", "walk")
+
+
+def _summary_row(name: str, result: dict) -> str:
+    if name == "stand":
+        return (f"stand  fell={result['fell']!s:5}  height_rmse={1e3 * result['height_rmse_m']:.2f} mm  "
+                f"orient_rmse={result['orientation_rmse_rad']:.4f} rad  max_friction_ratio="
+                f"{result['max_friction_ratio']:.3f}  qp_failures={result['qp_failures']}")
+    if name == "push":
+        pc = result["pc"]
+        return (f"push   applied={result['applied_force_N']:.1f} N ({result['push_direction']})  "
+                f"pc.estimated={pc['estimated_force_N']:.2f} N  height_drop={1e3 * pc['height_drop_m']:.1f} mm  "
+                f"fell={pc['fell']}")
+    if name == "walk":
+        r = result["tracking_rmse_m"]
+        return (f"walk   fell={result['fell']!s:5}  distance={result['distance_m']:.3f} m of "
+                f"{result['commanded_distance_m']:.3f}  rmse x/y/z={1e3 * r['x']:.1f}/{1e3 * r['y']:.1f}/"
+                f"{1e3 * r['z']:.1f} mm  max_slip={result['max_stance_slip_speed_mps']:.4f} m/s  "
+                f"qp_cost_mean={result['qp_cost_mean']:.3f}  qp_failures={result['qp_failures']}")
+    return f"{name} done"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="quad-eval",
+        description="Evaluate the Cartesian-impedance + QP controller of Xin et al. (2020) on ANYmal in MuJoCo. "
+        "Writes DIR/<experiment>.json and PNG plots; every run is seeded and deterministic.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "all"),
+                   help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e; "
+                   "walk: static walking; all: every experiment")
+    p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
+    p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default per experiment)")
+    p.add_argument("--push-N", type=float, default=30.0, help="push magnitude [N]")
+    p.add_argument("--push-dir", default="down", choices=sorted(PUSH_DIRECTIONS), help="push direction (world)")
+    p.add_argument("--payload-kg", type=float, default=0.0, help="mass fixed to the torso, unknown to the controller")
+    p.add_argument("--floor-mu", type=float, default=1.0, help="floor friction coefficient (simulator)")
+    p.add_argument("--controller-mu", type=float, default=0.5, help="friction coefficient the QP assumes")
+    p.add_argument("--slope-deg", type=float, default=0.0, help="ground incline [deg] (stand)")
+    p.add_argument("--command-vx", type=float, default=0.1, help="forward walking speed [m/s]")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("-v", "--verbose", action="store_true", help="log QP fallbacks and other warnings")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.verbose else logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        settings = Settings(
+            seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
+            payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
+            slope_deg=args.slope_deg, command_vx_mps=args.command_vx, progress=not args.no_progress,
+        )
+    except ValueError as exc:
+        print(f"quad-eval: error: {exc}", file=sys.stderr)
+        return 2
+    from quad_env.experiments import push, stand, walk
+
+    modules = {"stand": stand, "push": push, "walk": walk}
+    names = EXPERIMENTS if args.experiment == "all" else (args.experiment,)
+    rows = []
+    t0 = time.perf_counter()
+    for name in names:
+        start = time.perf_counter()
+        try:
+            result = modules[name].run(settings, args.out)
+        except ValueError as exc:
+            print(f"quad-eval: error in {name}: {exc}", file=sys.stderr)
+            return 2
+        rows.append(_summary_row(name, result) + f"  [{time.perf_counter() - start:.1f} s]")
+        print(rows[-1], flush=True)
+    print(f"\nwrote {', '.join(f'{n}.json' for n in names)} and plots to {args.out}/ in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,110 @@
+"""Drive ``AnymalTorque-v0`` with a model-based controller and a gait: standalone evaluation, no learning.
+
+The controller reads the env's documented full state (:meth:`AnymalTorqueEnv.robot_state`) and
+returns joint torques; the driver normalises them into the env's action. Everything the experiments
+measure is logged per control tick in a :class:`RolloutLog`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from tqdm import tqdm
+
+from controllers.controller import ControlOutput
+from controllers.reference import Reference
+from controllers.state import RobotState
+
+
+class Controller(Protocol):
+    """What the driver needs of a controller (``ImpedanceQPController`` and the HQP baseline)."""
+
+    qp_failures: int
+
+    def compute(self, state: RobotState, reference: Reference) -> ControlOutput: ...
+
+    def reset(self) -> None: ...
+
+
+class Gait(Protocol):
+    def reset(self, state: RobotState) -> None: ...
+
+    def reference(self, t: float) -> Reference: ...
+
+
+@dataclass
+class RolloutLog:
+    """Per-tick records of a rollout (arrays after :meth:`finish`)."""
+
+    t: Any = field(default_factory=list)
+    base_pos: Any = field(default_factory=list)
+    torso_ref: Any = field(default_factory=list)
+    torso_error: Any = field(default_factory=list)
+    disturbance: Any = field(default_factory=list)
+    compensation: Any = field(default_factory=list)
+    external_wrench: Any = field(default_factory=list)
+    qp_cost: Any = field(default_factory=list)
+    qp_failed: Any = field(default_factory=list)
+    stance: Any = field(default_factory=list)
+    contact_measured: Any = field(default_factory=list)
+    contact_predicted: Any = field(default_factory=list)
+    foot_vel: Any = field(default_factory=list)
+    tau: Any = field(default_factory=list)
+    tick_us: Any = field(default_factory=list)
+    fell: bool = False
+    fall_time_s: float | None = None
+
+    def finish(self) -> RolloutLog:
+        for name in self.__dataclass_fields__:
+            value = getattr(self, name)
+            if isinstance(value, list):
+                setattr(self, name, np.array(value))
+        return self
+
+
+def run_controller(env, controller: Controller, gait: Gait, duration_s: float, seed: int | None = 0,
+                   progress: bool = True, desc: str = "") -> RolloutLog:
+    """Reset ``env`` (seeded), then run ``controller`` on ``gait`` for ``duration_s`` of simulated time.
+
+    Stops early when the env terminates (a fall) or truncates (physics divergence).
+    """
+    base = env.unwrapped
+    env.reset(seed=seed)
+    controller.reset()
+    state = base.robot_state()
+    gait.reset(state)
+    limit = base.scenario.torque_limit_Nm
+    n_ticks = int(round(duration_s * base.scenario.control_hz))
+    log = RolloutLog()
+    bar = tqdm(total=n_ticks, desc=desc or "rollout", unit="tick", disable=not progress, leave=False,
+               mininterval=0.5)
+    for _ in range(n_ticks):
+        state = base.robot_state()
+        ref = gait.reference(state.t)
+        out = controller.compute(state, ref)
+        action = (out.tau / limit).astype(np.float32)
+        _, _, terminated, truncated, info = env.step(action)
+        log.t.append(state.t)
+        log.base_pos.append(info["base_pos_w"])
+        log.torso_ref.append(ref.torso_pos)
+        log.torso_error.append(out.torso_error)
+        log.disturbance.append(out.disturbance)
+        log.compensation.append(out.compensation)
+        log.external_wrench.append(info["external_wrench_w"])
+        log.qp_cost.append(out.qp_cost)
+        log.qp_failed.append(out.qp_failed)
+        log.stance.append(ref.stance)
+        log.contact_measured.append(info["contact_forces_N"])
+        log.contact_predicted.append(out.contact_forces)
+        log.foot_vel.append(base.sim.foot_velocities())
+        log.tau.append(out.tau)
+        log.tick_us.append(out.timings_us.get("total", np.nan))
+        bar.update(1)
+        if terminated or truncated:
+            log.fell = bool(terminated) or bool(truncated)
+            log.fall_time_s = float(info["time_s"])
+            break
+    bar.close()
+    return log.finish()

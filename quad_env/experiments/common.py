@@ -1,0 +1,122 @@
+"""Settings shared by the experiments and helpers to build envs, controllers, gaits, and write outputs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import quad_env  # noqa: F401  (registers the envs)
+from controllers.config import ControllerConfig, QPConfig
+from controllers.controller import ImpedanceQPController
+from controllers.gait import StandGait, StaticWalkGait, WalkConfig
+from controllers.robot import load_robot_model
+from quad_env.scene import ScenarioConfig
+
+PUSH_DIRECTIONS = {
+    "down": (0.0, 0.0, -1.0),
+    "up": (0.0, 0.0, 1.0),
+    "left": (0.0, 1.0, 0.0),
+    "right": (0.0, -1.0, 0.0),
+    "forward": (1.0, 0.0, 0.0),
+    "backward": (-1.0, 0.0, 0.0),
+}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Command-line settings of an evaluation run (units in the names)."""
+
+    seed: int = 0
+    duration_s: float | None = None
+    push_N: float = 30.0
+    push_dir: str = "down"
+    payload_kg: float = 0.0
+    floor_mu: float = 1.0
+    controller_mu: float = 0.5
+    slope_deg: float = 0.0
+    command_vx_mps: float = 0.1
+    controller: str = "pc"
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        if self.push_dir not in PUSH_DIRECTIONS:
+            raise ValueError(f"push direction must be one of {sorted(PUSH_DIRECTIONS)}, got {self.push_dir!r}")
+        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ValueError(f"duration must be > 0 s, got {self.duration_s}")
+        if self.controller not in ("pc",):
+            raise ValueError(f"controller must be 'pc', got {self.controller!r}")
+
+    def replace(self, **changes: Any) -> Settings:
+        return dataclasses.replace(self, **changes)
+
+
+_ROBOT = None
+
+
+def robot():
+    """The Pinocchio model, loaded once per process."""
+    global _ROBOT
+    if _ROBOT is None:
+        _ROBOT = load_robot_model()
+    return _ROBOT
+
+
+def make_env(scenario: ScenarioConfig):
+    """``AnymalTorque-v0`` without a time limit (the experiment sets the duration)."""
+    return gym.make("quad_env/AnymalTorque-v0", scenario=scenario, max_episode_steps=None).unwrapped
+
+
+def make_controller(settings: Settings, config: ControllerConfig | None = None) -> ImpedanceQPController:
+    """The proposed controller (P.C.) with the settings' friction coefficient."""
+    cfg = config or ControllerConfig()
+    cfg = dataclasses.replace(cfg, qp=dataclasses.replace(cfg.qp, mu=settings.controller_mu))
+    return ImpedanceQPController(cfg, robot())
+
+
+def stand_gait(normal) -> StandGait:
+    return StandGait(robot(), normal=normal)
+
+
+def walk_gait(settings: Settings, normal, **changes: Any) -> StaticWalkGait:
+    return StaticWalkGait(robot(), WalkConfig(vx_mps=settings.command_vx_mps, **changes), normal=normal)
+
+
+def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:
+    """Write ``out/<name>.json`` (sorted keys, plain floats)."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.json"
+    path.write_text(json.dumps(_plain(result), indent=2, sort_keys=True) + "\n")
+    return path
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _plain(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def savefig(fig, out: Path, name: str) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.png"
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return path

@@ -1,0 +1,73 @@
+"""Push test (the paper's Figure 4): a constant push on the standing torso, estimated as F̂ = Kd·e."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from quad_env.driver import run_controller  # noqa: E402
+from quad_env.experiments.common import (  # noqa: E402
+    PUSH_DIRECTIONS, Settings, make_controller, make_env, savefig, stand_gait, write_json,
+)
+from quad_env.scene import Push, ScenarioConfig  # noqa: E402
+
+PUSH_START_S = 2.0
+PUSH_DURATION_S = 3.0
+STEADY_AFTER_S = 1.0
+"""The estimate is averaged from this long after the push starts to its end (the steady part)."""
+
+
+def run(settings: Settings, out: Path) -> dict[str, Any]:
+    """Stand, push for 3 s from t = 2 s, release; write ``push.json`` and ``push.png``."""
+    direction = np.array(PUSH_DIRECTIONS[settings.push_dir])
+    force = settings.push_N * direction
+    duration = settings.duration_s or PUSH_START_S + PUSH_DURATION_S + 1.5
+    push = Push(start_s=PUSH_START_S, duration_s=PUSH_DURATION_S, force_N=tuple(force))
+    scenario = ScenarioConfig(floor_mu=settings.floor_mu, pushes=(push,))
+    result: dict[str, Any] = {
+        "applied_force_N": float(settings.push_N),
+        "push_direction": settings.push_dir,
+        "push_start_s": PUSH_START_S,
+        "push_duration_s": PUSH_DURATION_S,
+        "seed": settings.seed,
+    }
+    logs = {}
+    for name in ("pc",):
+        env = make_env(scenario)
+        controller = make_controller(settings)
+        gait = stand_gait(scenario.ground_normal)
+        log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}")
+        logs[name] = log
+        steady = (log.t >= PUSH_START_S + STEADY_AFTER_S) & (log.t < PUSH_START_S + PUSH_DURATION_S)
+        before = (log.t >= PUSH_START_S - 1.0) & (log.t < PUSH_START_S)
+        estimate = log.disturbance[:, :3] @ direction
+        pos_along = log.base_pos @ np.array([0, 0, 1.0])
+        result[name] = {
+            "estimated_force_N": float(np.mean(estimate[steady])) if steady.any() else float("nan"),
+            "estimated_force_std_N": float(np.std(estimate[steady])) if steady.any() else float("nan"),
+            "height_drop_m": float(np.mean(pos_along[before]) - np.mean(pos_along[steady])) if steady.any() else float("nan"),
+            "displacement_along_push_m": float(np.mean(log.torso_error[steady, :3] @ direction)) if steady.any() else float("nan"),
+            "fell": log.fell,
+            "qp_failures": int(controller.qp_failures),
+        }
+    write_json(out, "push", result)
+    fig, ax = plt.subplots(2, len(logs), figsize=(6 * len(logs), 5.5), sharex=True, squeeze=False)
+    for col, (name, log) in enumerate(logs.items()):
+        ax[0, col].plot(log.t, log.external_wrench[:, :3] @ direction, label="applied (MuJoCo)")
+        ax[0, col].plot(log.t, log.disturbance[:, :3] @ direction, label="estimate Kd·e")
+        ax[0, col].set_ylabel(f"force along '{settings.push_dir}' [N]")
+        ax[0, col].set_title(f"{name.upper()}: measured vs estimated force")
+        ax[0, col].legend()
+        ax[1, col].plot(log.t, log.base_pos[:, 2], label="torso height")
+        ax[1, col].plot(log.t, log.torso_ref[:, 2], "--", label="reference")
+        ax[1, col].set_ylabel("height [m]")
+        ax[1, col].set_xlabel("time [s]")
+        ax[1, col].legend()
+    savefig(fig, out, "push")
+    return result

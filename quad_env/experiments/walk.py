@@ -1,0 +1,71 @@
+"""Static walking on flat ground: tracking, QP cost, stance-foot slip."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from quad_env.driver import run_controller  # noqa: E402
+from quad_env.experiments.common import Settings, make_controller, make_env, savefig, walk_gait, write_json  # noqa: E402
+from quad_env.metrics import friction_ratios, rmse, stance_slip_distance, stance_slip_speeds  # noqa: E402
+from quad_env.scene import ScenarioConfig  # noqa: E402
+
+DEFAULT_DURATION_S = 30.0
+
+
+def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
+    """Walk for ``duration_s`` (default 30 s) at ``command_vx_mps``; write ``<name>.json`` and ``.png``."""
+    duration = settings.duration_s or DEFAULT_DURATION_S
+    scenario = ScenarioConfig(floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
+    env = make_env(scenario)
+    controller = make_controller(settings)
+    gait = walk_gait(settings, scenario.ground_normal)
+    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name)
+    n = scenario.ground_normal
+    walking = log.t >= gait.config.start_s
+    err = log.torso_error[:, :3]
+    speeds = stance_slip_speeds(log.foot_vel[walking], log.stance[walking], n)
+    ratios = friction_ratios(log.contact_measured, log.stance, n)
+    walked_s = max(0.0, float(log.t[-1]) - gait.config.start_s) if len(log.t) else 0.0
+    result = {
+        "fell": log.fell,
+        "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
+        "command_vx_mps": settings.command_vx_mps,
+        "commanded_distance_m": settings.command_vx_mps * walked_s,
+        "distance_m": float(log.base_pos[-1, 0] - log.base_pos[0, 0]),
+        "tracking_rmse_m": {k: float(v) for k, v in zip("xyz", rmse(err[walking]))},
+        "tracking_max_m": {k: float(v) for k, v in zip("xyz", np.abs(err[walking]).max(axis=0))},
+        "orientation_rmse_rad": float(rmse(np.linalg.norm(log.torso_error[walking, 3:], axis=1))),
+        "qp_cost_mean": float(np.mean(log.qp_cost[walking])),
+        "qp_cost_max": float(np.max(log.qp_cost[walking])),
+        "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
+        "slip_distance_m": stance_slip_distance(log.foot_vel[walking], log.stance[walking], scenario.control_dt_s, n),
+        "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
+        "qp_failures": int(controller.qp_failures),
+        "floor_mu": settings.floor_mu,
+        "controller_mu": settings.controller_mu,
+        "seed": settings.seed,
+        "tick_us_median": float(np.median(log.tick_us)),
+    }
+    write_json(out, name, result)
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for k, axis in enumerate("xyz"):
+        ax[0].plot(log.t, 1e3 * err[:, k], label=f"{axis} error")
+    ax[0].set_ylabel("torso error [mm]")
+    ax[0].legend(ncol=3)
+    ax[1].plot(log.t, log.qp_cost)
+    ax[1].set_ylabel("QP cost ‖PSᵀτ − τm‖ [N·m]")
+    ax[2].plot(log.t, log.base_pos[:, 0], label="torso x")
+    ax[2].plot(log.t, log.torso_ref[:, 0], "--", label="reference x")
+    ax[2].set_ylabel("x [m]")
+    ax[2].set_xlabel("time [s]")
+    ax[2].legend()
+    fig.suptitle(f"Static walk at {settings.command_vx_mps} m/s, floor μ = {settings.floor_mu}, controller μ = {settings.controller_mu}")
+    savefig(fig, out, name)
+    return result
