@@ -96,7 +96,7 @@ class QPConfig:
 
     form: QPForm = "swing_nullspace"
     mu: float = 0.5
-    pyramid: Literal["outer", "inner"] = "outer"
+    pyramid: Literal["outer", "inner"] = "inner"
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
     epsilon: float = 1e-4

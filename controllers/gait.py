@@ -12,9 +12,12 @@ coordinates from the commanded velocity when the gait is reset, as an open-loop 
   projected into the support triangle of the three stance feet shrunk by ``margin_m`` (projection
   along gravity); between waypoints it follows quintic Hermite segments (C², zero acceleration at
   the knots) with Catmull-Rom velocities;
-* the swing foot follows a quintic in the ground plane and a ``64 s³(1−s)³`` bump of height
-  ``apex_m`` along the normal: zero velocity and acceleration at lift-off and touchdown
-  (paper-math §9: a ``sin(π s)`` profile saturates the joints).
+* the swing foot starts where the foot actually is at lift-off (a rolling foot sphere moves its
+  contact point by ~1–2 cm during stance) and follows a quintic in the ground plane and a
+  ``64 s³(1−s)³`` bump of height ``apex_m`` along the normal: zero velocity and acceleration at
+  lift-off and touchdown (paper-math §9: a ``sin(π s)`` profile saturates the joints). The target
+  ends only ``touchdown_depth_m`` below the ground: deeper targets cross the ground while the bump
+  still descends fast (3 mm: 0.27 m/s) and the foot bounces (measured).
 
 Terrain: a plane through the robot's initial footprint with normal ``n`` (a flat floor or the
 slope); the controller is told n (the paper sets it manually).
@@ -82,7 +85,7 @@ class WalkConfig:
     unload_s: float = 0.1
     apex_m: float = 0.08
     margin_m: float = 0.05
-    touchdown_depth_m: float = 0.003
+    touchdown_depth_m: float = 0.0015
     order: tuple[str, ...] = ("LH", "LF", "RH", "RF")
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
@@ -190,7 +193,8 @@ class StandGait:
         self._start = (np.array(state.q[:3]), target, target_rot)
         self._t0 = state.t
 
-    def reference(self, t: float) -> Reference:
+    def reference(self, t: float, state: RobotState | None = None) -> Reference:
+        """The reference at time ``t`` [s] (``state`` is unused: standing needs no feedback)."""
         if self._start is None:
             raise RuntimeError("call reset(state) before reference(t)")
         p0, p1, R = self._start
@@ -209,13 +213,14 @@ class StandGait:
         )
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Step:
     leg: int
     t_lift: float
     t_touch: float
-    start: np.ndarray  # lift-off contact point (3)
-    target: np.ndarray  # foothold (3)
+    start: np.ndarray  # lift-off contact point (3), terrain coordinates
+    target: np.ndarray  # foothold (3), terrain coordinates
+    anchored: bool = False  # start replaced by the measured foot position
 
 
 class StaticWalkGait:
@@ -348,13 +353,17 @@ class StaticWalkGait:
         self._plan(k + 4)
         return k, self._steps[k]
 
-    def reference(self, t: float) -> Reference:
-        """The reference at time ``t`` [s]."""
+    def reference(self, t: float, state: RobotState | None = None) -> Reference:
+        """The reference at time ``t`` [s]; ``state`` (optional) anchors a swing at the actual foot."""
         if not self._planned:
             raise RuntimeError("call reset(state) before reference(t)")
         c = self.config
         Rt = self.Rt
         k, step = self._current_step(t)
+        if state is not None and step.t_lift <= t < step.t_touch and not step.anchored:
+            foot = foot_contact_points(self.robot, state.q, self.normal)[step.leg]
+            step.start = Rt.T @ (foot - self._origin)
+            step.anchored = True
         stance = [True] * 4
         f_min = np.full(4, c.f_min_N)
         f_max = np.full(4, c.f_max_N)

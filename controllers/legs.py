@@ -17,12 +17,16 @@ JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINT
 """The 12 actuated joints in the controller's order."""
 
 NOMINAL_JOINT_POSITIONS: dict[str, tuple[float, float, float]] = {
-    "LF": (0.0, 0.4, -0.8),
-    "LH": (0.0, -0.4, 0.8),
-    "RF": (0.0, 0.4, -0.8),
-    "RH": (0.0, -0.4, 0.8),
+    "LF": (0.0, 0.743, -0.988),
+    "LH": (0.0, -0.743, 0.988),
+    "RF": (0.0, 0.743, -0.988),
+    "RH": (0.0, -0.743, 0.988),
 }
-"""Nominal standing posture [rad] (HAA, HFE, KFE) per leg: knees pointing inwards ("X" stance)."""
+"""Nominal standing posture [rad] (HAA, HFE, KFE) per leg: knees pointing inwards ("X" stance), each
+foot's contact point straight below its HFE axis with the base 0.48 m above the ground (solved from the
+URDF's kinematics). Feet under the hips leave the legs the same reach forwards and backwards when
+walking; the common (±0.4, ∓0.8) posture puts the feet 12 cm outside the hips and the front legs near
+full extension at long steps (measured: Λc grows and the QP saturates the torques at touchdown)."""
 
 
 def leg_index(leg: str) -> int:

@@ -11,9 +11,14 @@ Decision variable: the 12 actuated torques :math:`\tau_a`. Contact forces are af
 * (38) swing null space: the same with target :math:`N_s^T \tau_{m,b}` and constraints on the total
   torque :math:`\tau_a + \tau_{s,a}`; (39) adds the swing torque after the solve.
 
-[ours] Besides ε, a small weight on the squared tangential contact forces picks the internal forces
-(otherwise minimum torque alone chooses large tangential forces and the feet creep, paper-math §9
-trap 3). Both terms are small, so the reported tracking cost stays ~0 when no constraint is active.
+[ours] Regularisation. The tracking term fixes only the motion-space part of τa (the row space of
+A); the rest, :math:`N_A = I - A^+A`, sets the internal contact forces. We regularise that part
+alone: :math:`\varepsilon \|N_A \tau_a\|^2` (strict convexity, as the paper's ε) plus a small weight on
+the squared tangential contact forces :math:`w_t \|T(\lambda)\|^2`, evaluated with the task part at
+its unconstrained optimum :math:`A^+ y` (otherwise minimum torque alone chooses large tangential
+forces and the feet creep, paper-math §9 trap 3). Hence, when no constraint is active, the optimum
+tracks exactly (cost 0) whatever the weights; when constraints are active, the trade-off is the
+paper's.
 """
 
 from __future__ import annotations
@@ -124,16 +129,26 @@ def build_qp(
     lb = -tau_limit - shift
     ub = tau_limit - shift
     if hard:
+        # (36): min ‖τa‖² s.t. A τa = y (plus the tangential-force weight, which only moves the
+        # internal forces since the equality fixes the task part).
         H = 2.0 * np.eye(12)
         g = np.zeros(12)
         A, b = A_task, y
+        if tangential_weight > 0:
+            H = H + 2.0 * tangential_weight * tangential.T @ tangential
+            g = g + 2.0 * tangential_weight * tangential.T @ tangential_b
     else:
-        H = 2.0 * (A_task.T @ A_task + epsilon * np.eye(12))
+        AAt = A_task @ A_task.T
+        A_pinv = np.linalg.solve(AAt, A_task).T
+        N = np.eye(12) - A_pinv @ A_task  # projector onto null(A): the internal-force part
+        H = 2.0 * (A_task.T @ A_task + epsilon * N)
         g = -2.0 * A_task.T @ y
         A, b = None, None
-    if tangential_weight > 0:
-        H = H + 2.0 * tangential_weight * tangential.T @ tangential
-        g = g + 2.0 * tangential_weight * tangential.T @ tangential_b
+        if tangential_weight > 0:
+            TN = tangential @ N
+            c = tangential @ (A_pinv @ y) + tangential_b
+            H = H + 2.0 * tangential_weight * TN.T @ TN
+            g = g + 2.0 * tangential_weight * TN.T @ c
     return QPProblem(H=H, g=g, A=A, b=b, C=C, l=l, u=u, lb=lb, ub=ub)
 
 

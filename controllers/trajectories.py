@@ -48,3 +48,4 @@ def hermite_quintic(
     vel = (d0 * p0 + d1 * T * v0 + d2 * T * v1 + d3 * p1) / T
     acc = (a0 * p0 + a1 * T * v0 + a2 * T * v1 + a3 * p1) / (T * T)
     return pos, vel, acc
+

@@ -31,7 +31,7 @@ class Controller(Protocol):
 class Gait(Protocol):
     def reset(self, state: RobotState) -> None: ...
 
-    def reference(self, t: float) -> Reference: ...
+    def reference(self, t: float, state: RobotState | None = None) -> Reference: ...
 
 
 @dataclass
@@ -82,7 +82,7 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
                mininterval=0.5)
     for _ in range(n_ticks):
         state = base.robot_state()
-        ref = gait.reference(state.t)
+        ref = gait.reference(state.t, state)
         out = controller.compute(state, ref)
         action = (out.tau / limit).astype(np.float32)
         _, _, terminated, truncated, info = env.step(action)

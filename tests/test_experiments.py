@@ -1,0 +1,93 @@
+"""The controller in closed loop with MuJoCo: standing, pushes, static walking (issue acceptance)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from quad_env.cli import main as quad_eval
+from quad_env.driver import run_controller
+from quad_env.experiments import push, stand, walk
+from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+from quad_env.scene import ScenarioConfig
+
+G = 9.81
+
+
+def test_predicted_contact_forces_match_mujoco_while_standing():
+    scenario = ScenarioConfig()
+    env = make_env(scenario)
+    settings = Settings(progress=False)
+    log = run_controller(env, make_controller(settings), stand_gait(scenario.ground_normal), 2.0, 0, False)
+    weight = env.sim.robot_mass_kg * G
+    settled = log.t > 1.0
+    err = np.abs(log.contact_predicted[settled] - log.contact_measured[settled]).max()
+    assert err < 0.05 * weight
+    assert log.contact_measured[-1, :, 2].sum() == pytest.approx(weight, rel=0.01)
+    assert log.contact_predicted[-1, :, 2].sum() == pytest.approx(weight, rel=0.01)
+
+
+def test_standing_holds_the_height_without_qp_failures(tmp_path):
+    result = stand.run(Settings(duration_s=4.0, progress=False), tmp_path)
+    assert not result["fell"]
+    assert result["height_rmse_m"] < 0.005
+    assert result["qp_failures"] == 0
+    assert (tmp_path / "stand.json").exists() and (tmp_path / "stand.png").exists()
+
+
+@pytest.mark.parametrize(("force", "direction"), [(30.0, "down"), (60.0, "down"), (40.0, "left")])
+def test_push_is_estimated_within_10_percent_as_stiffness_times_error(tmp_path, force, direction):
+    result = push.run(Settings(push_N=force, push_dir=direction, progress=False), tmp_path)
+    pc = result["pc"]
+    assert not pc["fell"]
+    assert pc["estimated_force_N"] == pytest.approx(force, rel=0.10)
+
+
+def test_short_static_walk_progresses_without_slipping(tmp_path):
+    result = walk.run(Settings(duration_s=8.0, progress=False), tmp_path)
+    assert not result["fell"]
+    assert result["distance_m"] >= 0.8 * result["commanded_distance_m"]
+    assert result["tracking_rmse_m"]["z"] < 0.02
+    assert result["max_stance_slip_speed_mps"] < 0.05
+    assert result["qp_failures"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("floor_mu", [1.0, 0.5])
+def test_thirty_second_static_walk_meets_the_acceptance(tmp_path, floor_mu):
+    result = walk.run(Settings(duration_s=30.0, floor_mu=floor_mu, command_vx_mps=0.1, progress=False), tmp_path)
+    assert not result["fell"]
+    assert result["distance_m"] >= 0.8 * 0.1 * 29.5
+    assert result["tracking_rmse_m"]["z"] < 0.02
+    assert result["max_stance_slip_speed_mps"] < 0.05
+    assert result["qp_failures"] == 0
+
+
+@pytest.mark.slow
+def test_ten_second_stand_meets_the_acceptance(tmp_path):
+    assert quad_eval(["--experiment", "stand", "--duration", "10", "--out", str(tmp_path), "--no-progress"]) == 0
+    result = json.loads((tmp_path / "stand.json").read_text())
+    assert not result["fell"] and result["height_rmse_m"] < 0.005 and result["qp_failures"] == 0
+
+
+def test_quad_eval_rejects_a_bad_push_direction(capsys):
+    with pytest.raises(SystemExit):
+        quad_eval(["--experiment", "push", "--push-dir", "sideways"])
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_same_seed_gives_the_same_json_bit_for_bit(tmp_path):
+    """Two runs of the command (separate processes) write identical JSON, timings aside."""
+    results = []
+    for out in (tmp_path / "a", tmp_path / "b"):
+        cmd = [sys.executable, "-m", "quad_env.cli", "--experiment", "stand", "--duration", "1", "--seed", "3",
+               "--out", str(out), "--no-progress"]
+        subprocess.run(cmd, check=True, capture_output=True)
+        result = json.loads((out / "stand.json").read_text())
+        result.pop("tick_us_median")
+        results.append(result)
+    assert results[0] == results[1]
