@@ -2,12 +2,12 @@
 
 Data flow of :meth:`ImpedanceQPController.compute` (paper-math §3):
 
-1. terms: M, h, contact / torso / swing Jacobians and drifts (``controllers.terms``);
-2. projection: P (as Z Zᵀ), Ṗv, Mc⁻¹P, v̇ = G τa + g0 (7), λ = Aλ τa + bλ (35);
-3. impedance: torso (6-D) and swing feet (3-D), eqs. (15)–(18), compensation (29);
-4. underactuation: τs,a of (39) by (24);
-5. QP (36), (37) or (38) with (30)–(32); τa,cmd = τa* + τs,a (39);
-6. estimation F̂ = Kd e (26) and logging.
+1. terms: M, h, contact / torso / swing Jacobians and drifts (``controllers.terms``, Pinocchio);
+2. estimation F̂ = Kd e (26) and compensation F̂0 (29) (``controllers.estimation``);
+3. one compiled call (``controllers.tick``) chaining projection (P = Z Zᵀ, Ṗv, Mc⁻¹P, v̇ = G τa + g0
+   (7), λ = Aλ τa + bλ (35)), torso and swing impedance (15)–(18), underactuation (24) and the QP data
+   of (36), (37) or (38) with (30)–(32);
+4. the proxsuite solve and τa,cmd = τa* + τs,a (39).
 
 A QP failure never raises: the fallback is the minimum-norm motion-space torque of (24) for the full
 target τm of (25), clipped to the torque limits; it is logged and counted in :attr:`qp_failures`.
@@ -22,16 +22,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers.config import ControllerConfig
-from controllers.estimation import Compensation, disturbance_estimate
-from controllers.impedance import impedance_task, orientation_error, svd_safe_inverse
+from controllers.estimation import Compensation
+from controllers.impedance import orientation_error
 from controllers.legs import LEGS
-from controllers.projection import project
-from controllers.qp import TorqueQPSolver, build_qp
+from controllers.qp import QPProblem, TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
 from controllers.terms import compute_terms
-from controllers.underactuation import minimum_norm_actuated_torque, motion_space_actuation
+from controllers.tick import FORM_CODES, fused_tick
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +51,8 @@ class ControlOutput:
         status: solver status name, or ``"FALLBACK:<status>"`` when the fallback was applied.
         qp_failed: whether the fallback was applied.
         qp_iterations: solver iterations.
-        timings_us: wall-clock time per part [µs]: terms, projection, impedance, qp_build, qp_solve, total.
+        timings_us: wall-clock time per part [µs]: ``terms`` (Pinocchio), ``algebra`` (projection,
+            impedance, underactuation and QP assembly, one compiled call), ``qp_solve``, ``total``.
     """
 
     tau: np.ndarray
@@ -85,11 +85,14 @@ class ImpedanceQPController:
         self.compensation = Compensation(self.config.estimation.compensation_on_s, self.config.estimation.bias_N)
         self.qp_failures = 0
         self.ticks = 0
-        self._K = self.config.torso.K
-        self._D = self.config.torso.D
-        self._Ks = np.diag(self.config.swing.K_N_per_m)
-        self._Ds = np.diag(self.config.swing.D_Ns_per_m)
-        self._last_e_dot: np.ndarray | None = None
+        # Diagonal gains as vectors.
+        self._K = np.diag(self.config.torso.K).copy()
+        self._D = np.diag(self.config.torso.D).copy()
+        self._Ks = np.array(self.config.swing.K_N_per_m)
+        self._Ds = np.array(self.config.swing.D_Ns_per_m)
+        self._zero6 = np.zeros(6)
+        self._form = FORM_CODES[self.config.qp.form]
+        self._rows: dict = {}
 
     def reset(self) -> None:
         """Forget warm starts, the sampled compensation and the failure count."""
@@ -106,104 +109,74 @@ class ImpedanceQPController:
             raise ValueError(f"reference must be a controllers.Reference, got {type(reference).__name__}")
         cfg = self.config
         t0 = time.perf_counter()
-        stance = np.array(reference.stance)
-        stance_idx = np.nonzero(stance)[0]
-        swing_idx = np.nonzero(~stance)[0]
+        stance = reference.stance
         terms = compute_terms(self.robot, self.data, state, reference.normals)
         t1 = time.perf_counter()
 
-        Jc = terms.foot_jac[stance_idx].reshape(-1, 18)
-        Jc_drift = terms.foot_drift[stance_idx].reshape(-1)
-        pd = project(Jc, Jc_drift, terms.M, terms.h)
-        G, g0 = pd.acceleration_map()
-        A_lam, b_lam = pd.contact_force_map()
-        t2 = time.perf_counter()
-
-        # Torso task (6-D pose), eqs. (15)-(18), with compensation (29).
-        e = np.r_[terms.base_pos - reference.torso_pos, orientation_error(terms.base_rot, reference.torso_rot)]
-        e_dot = terms.base_twist - np.r_[reference.torso_vel, reference.torso_angvel]
-        estimate = disturbance_estimate(self._K, e)
-        F0 = self.compensation.offset(state.t, estimate)
-        torso = impedance_task(
-            pd, g0, terms.base_jac, terms.base_drift, e, e_dot,
-            np.r_[reference.torso_acc, reference.torso_angacc], self._K, self._D, cfg.svd_rel_tol, F0,
-        )
+        # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).
+        e = np.concatenate((terms.base_pos - reference.torso_pos, orientation_error(terms.base_rot, reference.torso_rot)))
+        e_dot = terms.base_twist - np.concatenate((reference.torso_vel, reference.torso_angvel))
+        estimate = self._K * e
         if cfg.estimation.full_form:
-            estimate = disturbance_estimate(self._K, e, D=self._D, e_dot=e_dot)
-        b_torso = pd.Z.T @ (torso.J.T @ torso.F)  # Zᵀ τm,b
-
-        # Swing feet (3-D each), eqs. (15)-(18).
-        A = motion_space_actuation(pd.Z)
-        b_swing = np.zeros(pd.Z.shape[1])
-        Ys = []
-        for i in swing_idx:
-            J = terms.foot_pos_jac[i]
-            p = terms.foot_pos[i]
-            pdot = J @ state.v
-            sw = impedance_task(
-                pd, g0, J, terms.foot_pos_drift[i], p - reference.foot_pos[i], pdot - reference.foot_vel[i],
-                reference.foot_acc[i], self._Ks, self._Ds, cfg.svd_rel_tol,
-            )
-            b_swing += pd.Z.T @ (J.T @ sw.F)
-            Ys.append(sw.Y)
-        t3 = time.perf_counter()
-
-        # Targets of the three QP forms.
-        form = cfg.qp.form
-        tau_s = np.zeros(12)
-        if form == "swing_nullspace" and Ys:
-            Y = np.vstack(Ys)
-            Lam_s = svd_safe_inverse(Y @ pd.Ms_solve(Y.T), cfg.svd_rel_tol)
-            # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38).
-            y = b_torso - Y.T @ (Lam_s @ (Y @ pd.Ms_solve(b_torso)))
-            tau_s = minimum_norm_actuated_torque(pd.Z, b_swing)  # (39), form (24)
-        else:
-            y = b_torso + b_swing
-        f_min = reference.f_min_N[stance_idx]
-        f_max = reference.f_max_N[stance_idx]
-        problem = build_qp(
-            A, y, A_lam, b_lam, reference.normals[stance_idx], cfg.qp.pyramid_mu, f_min, f_max,
-            cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, hard=form == "hard", tau_shift=tau_s,
+            estimate = estimate + self._D * e_dot
+        F0 = self.compensation.offset(state.t, estimate)
+        acc_des = np.concatenate((reference.torso_acc, reference.torso_angacc))
+        key = (stance, reference.normals.tobytes())
+        rows = self._rows.get(key)
+        if rows is None:
+            stance_idx = [i for i in range(4) if stance[i]]
+            rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], cfg.qp.pyramid_mu))
+            self._rows[key] = rows
+        mask, stance_idx, Cs, Ts = rows
+        ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full = fused_tick(
+            terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
+            terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
+            self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
+            reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N[stance_idx],
+            reference.f_max_N[stance_idx], cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight,
+            self._form, cfg.svd_rel_tol,
         )
-        t4 = time.perf_counter()
+        if not ok:
+            raise ValueError(f"stance {stance} gives a rank-deficient contact Jacobian (degenerate stance)")
+        hard = self._form == 0
+        problem = QPProblem(H=H, g=g, A=A if hard else None, b=y if hard else None, C=C, l=l, u=u, lb=lb, ub=ub)
+        t2 = time.perf_counter()
         result = self.solver.solve(problem)
-        t5 = time.perf_counter()
+        t3 = time.perf_counter()
 
         if result.ok:
             tau_a = result.x
             status = result.status
         else:
+            # Fallback: eq. (24) for the full target τm of (25), clipped to the torque limits.
             self.qp_failures += 1
-            tau_a = minimum_norm_actuated_torque(pd.Z, b_torso + b_swing) - tau_s
-            tau_a = np.clip(tau_a + tau_s, -cfg.torque_limit_Nm, cfg.torque_limit_Nm) - tau_s
+            pinv = np.linalg.pinv(A)
+            tau_a = np.clip(pinv @ b_full, -cfg.torque_limit_Nm, cfg.torque_limit_Nm) - tau_s
             status = f"FALLBACK:{result.status}"
             log.warning("QP failed at t=%.4f s (%s); applying the clipped motion-space torque", state.t, result.status)
         tau = tau_a + tau_s
         qp_cost = float(np.linalg.norm(A @ tau_a - y))
-        lam = A_lam @ tau + b_lam
         forces = np.zeros((4, 3))
-        forces[stance_idx] = lam.reshape(-1, 3)
+        forces[stance_idx] = (A_lam @ tau + b_lam).reshape(-1, 3)
         self.ticks += 1
-        t6 = time.perf_counter()
+        t4 = time.perf_counter()
         return ControlOutput(
             tau=tau,
             qp_cost=qp_cost,
             contact_forces=forces,
             disturbance=estimate,
-            compensation=np.zeros(6) if F0 is None else F0.copy(),
+            compensation=self._zero6.copy() if F0 is None else F0.copy(),
             torso_error=e,
             torso_error_rate=e_dot,
-            stance=tuple(bool(s) for s in stance),
+            stance=stance,
             status=status,
             qp_failed=not result.ok,
             qp_iterations=result.iterations,
             timings_us={
                 "terms": 1e6 * (t1 - t0),
-                "projection": 1e6 * (t2 - t1),
-                "impedance": 1e6 * (t3 - t2),
-                "qp_build": 1e6 * (t4 - t3),
-                "qp_solve": 1e6 * (t5 - t4),
-                "total": 1e6 * (t6 - t0),
+                "algebra": 1e6 * (t2 - t1),
+                "qp_solve": 1e6 * (t3 - t2),
+                "total": 1e6 * (t4 - t0),
             },
         )
 

@@ -11,11 +11,12 @@ For a task with Jacobian :math:`J_x` and drift :math:`\dot J_x v`, under the sta
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
+from numba import njit
+
+from controllers.linalg import psd_pseudo_inverse_nb
 from controllers.projection import ProjectedDynamics
 
 
@@ -26,30 +27,41 @@ def orientation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
 
 def svd_safe_inverse(Phi: np.ndarray, rel_tol: float) -> np.ndarray:
     """Inverse of the symmetric PSD ``Phi`` with singular values below ``rel_tol·σ_max`` dropped."""
-    w, V = np.linalg.eigh(Phi)
-    cutoff = rel_tol * max(float(w[-1]), 0.0)
-    inv = np.where(w > cutoff, 1.0 / np.where(w > cutoff, w, 1.0), 0.0)
-    return (V * inv) @ V.T
+    return psd_pseudo_inverse_nb(np.ascontiguousarray(Phi, dtype=float), rel_tol)
 
 
-@dataclass(frozen=True)
+@njit(cache=True)
+def _impedance_kernel(J, drift, Z, Ms_inv_Zt, g0, e, e_dot, acc_des, K, D, F_offset, rel_tol):
+    Y = J @ Z
+    Phi = Y @ (Ms_inv_Zt @ np.ascontiguousarray(J.T))
+    Lam = psd_pseudo_inverse_nb(Phi, rel_tol)
+    F = Lam @ (acc_des - J @ g0 - drift) - D * e_dot - K * e - F_offset
+    return Y, Phi, Lam, F
+
+
 class ImpedanceTask:
     """One impedance task evaluated at one tick.
 
     Attributes:
         J: task Jacobian (m×18); Y: ``J Z`` (m×(18−k)), the task seen in the motion space.
-        Lam: Λc (m×m) [kg, kg·m²]; hc: (16) (m) [N, N·m].
+        Phi: ``Λc⁻¹ = J Mc⁻¹ P Jᵀ`` (m×m); Lam: Λc (15), SVD-safe.
         e, e_dot: task error and its rate (x − xd convention).
         F: the impedance force (18) (m) [N, N·m].
     """
 
-    J: np.ndarray
-    Y: np.ndarray
-    Lam: np.ndarray
-    hc: np.ndarray
-    e: np.ndarray
-    e_dot: np.ndarray
-    F: np.ndarray
+    __slots__ = ("J", "Y", "Phi", "Lam", "e", "e_dot", "F")
+
+    def __init__(self, J, Y, Phi, Lam, e, e_dot, F) -> None:
+        self.J, self.Y, self.Phi, self.Lam, self.e, self.e_dot, self.F = J, Y, Phi, Lam, e, e_dot, F
+
+    def Lam_solve(self, b: np.ndarray) -> np.ndarray:
+        """Λc b."""
+        return self.Lam @ b
+
+    @property
+    def singular(self) -> bool:
+        """Whether Λc⁻¹ lost rank (the SVD-safe inverse dropped a direction)."""
+        return bool(np.linalg.matrix_rank(self.Lam) < self.Lam.shape[0])
 
 
 def impedance_task(
@@ -67,21 +79,25 @@ def impedance_task(
 ) -> ImpedanceTask:
     """Evaluate eqs. (15), (16), (18) (or (29) with ``F_offset`` = F̂0) for one task.
 
+    ``F = Λc ẍd + hc − D ė − K e`` with ``hc = −Λc (J g0 + J̇ v)`` is computed as
+    ``F = Λc (ẍd − J g0 − J̇ v) − D ė − K e``, with ``Λc = (J Mc⁻¹P Jᵀ)⁻¹`` always by the SVD-safe
+    (eigen-decomposition) inverse of the §2.3 remark: exact when well conditioned, truncated near a
+    singularity.
+
     Args:
         pd: this tick's projected dynamics.
         g0: zero-torque constrained acceleration of (7) (18).
         J, drift: task Jacobian (m×18) and ``J̇ v`` (m).
         e, e_dot: error x − xd and ė (m).
         acc_des: desired task acceleration ẍd (m).
-        K, D: stiffness and damping (m×m).
+        K, D: stiffness and damping, diagonal, as vectors (m) [N/m, N·s/m or rotational units].
         rel_tol: SVD cut-off relative to the largest singular value.
         F_offset: F̂0 subtracted from F (model-error compensation, eq. 29).
     """
-    Y = J @ pd.Z
-    Phi = Y @ pd.Ms_solve(Y.T)
-    Lam = svd_safe_inverse(0.5 * (Phi + Phi.T), rel_tol)
-    hc = -Lam @ (J @ g0 + drift)
-    F = Lam @ acc_des + hc - D @ e_dot - K @ e
-    if F_offset is not None:
-        F = F - F_offset
-    return ImpedanceTask(J=J, Y=Y, Lam=Lam, hc=hc, e=e, e_dot=e_dot, F=F)
+    J = np.ascontiguousarray(J)
+    offset = np.zeros(J.shape[0]) if F_offset is None else np.asarray(F_offset, dtype=float)
+    Y, Phi, Lam, F = _impedance_kernel(J, np.asarray(drift, dtype=float), pd.Z, pd.Ms_inv_Zt, g0,
+                                       np.asarray(e, dtype=float), np.asarray(e_dot, dtype=float),
+                                       np.asarray(acc_des, dtype=float), np.asarray(K, dtype=float),
+                                       np.asarray(D, dtype=float), offset, float(rel_tol))
+    return ImpedanceTask(J, Y, Phi, Lam, e, e_dot, F)

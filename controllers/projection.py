@@ -4,21 +4,26 @@ With the stacked stance-foot constraint Jacobian :math:`J_c` (k×18, full row ra
 projector is :math:`P = I - J_c^+ J_c` and the constraint inertia :math:`M_c = PM + I - P`.
 
 This module computes every quantity through one QR factorisation :math:`J_c^T = [Q_1\ Z]\,[R; 0]`
-instead of explicit inverses (paper-math §3 step 2, [R] "use factorisations"):
+and one Cholesky factorisation instead of explicit inverses (paper-math §3 step 2, [R] "use
+factorisations"):
 
 * :math:`P = Z Z^T` (Z an orthonormal basis of the motion space :math:`\mathcal N(J_c)`),
 * :math:`J_c^+ = Q_1 R^{-T}`, :math:`(J_c^T)^+ = R^{-1} Q_1^T`,
 * :math:`M_c^{-1} P = Z M_s^{-1} Z^T` with the SPD :math:`M_s = Z^T M Z` (Cholesky), which equals the
-  spec's :math:`(PMP + I - P)^{-1} P`.
+  spec's :math:`(PMP + I - P)^{-1} P`,
+* :math:`M_c^{-1} u = Z M_s^{-1} Z^T (u - M(I-P)u) + (I-P)u` (from :math:`(I-P)M_c = I-P` and
+  :math:`P M_c = P M`).
 
 The literal forms (:func:`projector`, :func:`constraint_inertia`) are kept for tests and reading.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
+
+from numba import njit
+
+from controllers.linalg import cho_solve_nb, householder_qr, solve_lower_nb, solve_upper_nb
 
 
 def projector(Jc: np.ndarray) -> np.ndarray:
@@ -32,7 +37,44 @@ def constraint_inertia(P: np.ndarray, M: np.ndarray) -> np.ndarray:
     return P @ M + np.eye(M.shape[0]) - P
 
 
-@dataclass(frozen=True)
+@njit(cache=True)
+def _project_kernel(Jc, Jc_drift, M, h):
+    """All per-tick products of the projection, in compiled code (see the module docstring)."""
+    k = Jc.shape[0]
+    n = Jc.shape[1]
+    Q, R = householder_qr(np.ascontiguousarray(Jc.T))
+    ok = True
+    dmax = 0.0
+    dmin = np.inf
+    for i in range(k):
+        d = abs(R[i, i])
+        dmax = max(dmax, d)
+        dmin = min(dmin, d)
+    if dmin < 1e-9 * max(1.0, dmax):
+        ok = False
+    Q1 = np.ascontiguousarray(Q[:, :k])
+    Z = np.ascontiguousarray(Q[:, k:])
+    Ms = Z.T @ M @ Z
+    L = np.linalg.cholesky(0.5 * (Ms + Ms.T))
+    # Ṗ v = −Jc⁺ (J̇c v) with Jc⁺ = Q1 R⁻ᵀ, eq. (5) [R].
+    w = solve_lower_nb(np.ascontiguousarray(R.T), Jc_drift.reshape(k, 1))
+    Pdot_v = -(Q1 @ w[:, 0])
+    Ms_inv_Zt = cho_solve_nb(L, np.ascontiguousarray(Z.T))
+    Mc_inv_P = Z @ Ms_inv_Zt
+    G = np.ascontiguousarray(Mc_inv_P[:, 6:])
+    g0 = -(Mc_inv_P @ (h + M @ Pdot_v)) + Pdot_v
+    # λ = (Jcᵀ)⁺ (M v̇ + h − Sᵀ τa), (Jcᵀ)⁺ = R⁻¹ Q1ᵀ, eq. (35).
+    rhs = np.empty((n, 13))
+    rhs[:, :12] = M @ G
+    for i in range(12):
+        rhs[6 + i, i] -= 1.0
+    rhs[:, 12] = M @ g0 + h
+    X = solve_upper_nb(R, Q1.T @ rhs)
+    A_lam = np.ascontiguousarray(X[:, :12])
+    b_lam = np.ascontiguousarray(X[:, 12])
+    return ok, Q1, R, Z, L, Pdot_v, Ms_inv_Zt, Mc_inv_P, G, g0, A_lam, b_lam
+
+
 class ProjectedDynamics:
     """The motion/constraint split of one tick for a given stance set.
 
@@ -42,20 +84,25 @@ class ProjectedDynamics:
         Q1: orthonormal basis of range(Jcᵀ), the constraint space (18×k).
         R: upper-triangular factor, ``Jcᵀ = Q1 R`` (k×k).
         Z: orthonormal basis of the motion space N(Jc) (18×(18−k)).
-        Ms_chol: lower Cholesky factor of ``Ms = Zᵀ M Z``.
+        Ms_chol: lower Cholesky factor L of ``Ms = Zᵀ M Z = L Lᵀ``.
+        Ms_inv_Zt: ``Ms⁻¹ Zᵀ``; Mc_inv_P_matrix: ``Mc⁻¹ P = Z Ms⁻¹ Zᵀ``.
         Pdot_v: ``Ṗ v = −Jc⁺ J̇c v``, eq. (5) [R] (18).
+        G, g0: ``v̇ = G τa + g0``, eq. (7).
+        A_lam, b_lam: ``λ = Aλ τa + bλ``, eq. (35).
         M: inertia (18×18); h: nonlinear terms (18).
     """
 
-    Jc: np.ndarray
-    Jc_drift: np.ndarray
-    Q1: np.ndarray
-    R: np.ndarray
-    Z: np.ndarray
-    Ms_chol: np.ndarray
-    Pdot_v: np.ndarray
-    M: np.ndarray
-    h: np.ndarray
+    __slots__ = ("Jc", "Jc_drift", "Q1", "R", "Z", "Ms_chol", "Pdot_v", "Ms_inv_Zt", "Mc_inv_P_matrix", "G", "g0",
+                 "A_lam", "b_lam", "M", "h")
+
+    def __init__(self, Jc, Jc_drift, M, h) -> None:
+        ok, Q1, R, Z, L, Pdot_v, Ms_inv_Zt, McP, G, g0, A_lam, b_lam = _project_kernel(Jc, Jc_drift, M, h)
+        if not ok:
+            raise ValueError(f"stance Jacobian is rank deficient (|diag R| = {np.abs(np.diagonal(R))}); check the stance set")
+        self.Jc, self.Jc_drift, self.M, self.h = Jc, Jc_drift, M, h
+        self.Q1, self.R, self.Z, self.Ms_chol, self.Pdot_v = Q1, R, Z, L, Pdot_v
+        self.Ms_inv_Zt, self.Mc_inv_P_matrix, self.G, self.g0 = Ms_inv_Zt, McP, G, g0
+        self.A_lam, self.b_lam = A_lam, b_lam
 
     @property
     def k(self) -> int:
@@ -69,39 +116,33 @@ class ProjectedDynamics:
 
     def Ms_solve(self, B: np.ndarray) -> np.ndarray:
         """Ms⁻¹ B by the Cholesky factor."""
-        L = self.Ms_chol
-        return np.linalg.solve(L.T, np.linalg.solve(L, B))
+        B2 = np.ascontiguousarray(B, dtype=float)
+        X = cho_solve_nb(self.Ms_chol, B2.reshape(B2.shape[0], -1))
+        return X.reshape(B2.shape)
 
     def Mc_inv_P(self) -> np.ndarray:
         """Mc⁻¹ P = Z Ms⁻¹ Zᵀ (18×18, symmetric positive semidefinite)."""
-        return self.Z @ self.Ms_solve(self.Z.T)
+        return self.Mc_inv_P_matrix
 
     def Mc_inv(self, u: np.ndarray) -> np.ndarray:
         """Mc⁻¹ u without forming Mc: ``Z Ms⁻¹ Zᵀ (u − M (I−P) u) + (I−P) u``."""
         u_c = u - self.Z @ (self.Z.T @ u)
-        return self.Z @ self.Ms_solve(self.Z.T @ (u - self.M @ u_c)) + u_c
+        return self.Mc_inv_P_matrix @ (u - self.M @ u_c) + u_c
 
     def acceleration_map(self) -> tuple[np.ndarray, np.ndarray]:
         """(G, g0) with ``v̇ = G τa + g0``, eq. (7): ``v̇ = Mc⁻¹ (P Sᵀ τa − P h + Ṗ v)``.
 
-        G (18×12) [1/(kg·m²)-like units], g0 (18) [m/s², rad/s²].
+        Since Ṗv lies in the constraint space, ``Mc⁻¹ Ṗv = −Mc⁻¹P M Ṗv + Ṗv``, hence
+        ``G = Mc⁻¹ P Sᵀ`` and ``g0 = −Mc⁻¹ P (h + M Ṗv) + Ṗv``.
         """
-        Z = self.Z
-        G = Z @ self.Ms_solve(Z[6:].T)
-        g0 = -Z @ self.Ms_solve(Z.T @ (self.h + self.M @ self.Pdot_v)) + self.Pdot_v
-        return G, g0
+        return self.G, self.g0
 
     def contact_force_map(self) -> tuple[np.ndarray, np.ndarray]:
         """(Aλ, bλ) with ``λ = Aλ τa + bλ``, eq. (35): the ground reaction forces on the robot [N].
 
         ``λ = (Jcᵀ)⁺ (M v̇ + h − Sᵀ τa)`` with v̇ from (7); identical to (9) and to the KKT solution.
         """
-        G, g0 = self.acceleration_map()
-        MG = self.M @ G
-        MG[6:] -= np.eye(12)
-        A_lam = np.linalg.solve(self.R, self.Q1.T @ MG)
-        b_lam = np.linalg.solve(self.R, self.Q1.T @ (self.M @ g0 + self.h))
-        return A_lam, b_lam
+        return self.A_lam, self.b_lam
 
 
 def project(Jc: np.ndarray, Jc_drift: np.ndarray, M: np.ndarray, h: np.ndarray) -> ProjectedDynamics:
@@ -110,15 +151,5 @@ def project(Jc: np.ndarray, Jc_drift: np.ndarray, M: np.ndarray, h: np.ndarray) 
     Raises:
         ValueError: if ``Jc`` is rank deficient (degenerate stance).
     """
-    k, n = Jc.shape
-    Q, Rfull = np.linalg.qr(Jc.T, mode="complete")
-    R = Rfull[:k, :k]
-    diag = np.abs(np.diag(R))
-    if k and diag.min() < 1e-9 * max(1.0, diag.max()):
-        raise ValueError(f"stance Jacobian is rank deficient (|diag R| = {diag}); check the stance set")
-    Q1, Z = Q[:, :k], Q[:, k:]
-    Ms = Z.T @ M @ Z
-    L = np.linalg.cholesky(Ms)
-    # Ṗ v = −Jc⁺ (J̇c v), Jc⁺ = Q1 R⁻ᵀ.
-    Pdot_v = -Q1 @ np.linalg.solve(R.T, Jc_drift) if k else np.zeros(n)
-    return ProjectedDynamics(Jc=Jc, Jc_drift=Jc_drift, Q1=Q1, R=R, Z=Z, Ms_chol=L, Pdot_v=Pdot_v, M=M, h=h)
+    return ProjectedDynamics(np.ascontiguousarray(Jc, dtype=float), np.ascontiguousarray(Jc_drift, dtype=float),
+                             M, h)

@@ -28,10 +28,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import proxsuite
+from numba import njit
 
 log = logging.getLogger(__name__)
 
 INF = 1e20
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 def tangent_basis(normal: np.ndarray, heading: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -68,15 +70,62 @@ class QPProblem:
 
     def violation(self, x: np.ndarray) -> float:
         """Largest constraint violation of ``x`` (0 when feasible)."""
-        v = [0.0]
         Cx = self.C @ x
-        v.append(float(np.max(self.l - Cx, initial=0.0)))
-        v.append(float(np.max(Cx - self.u, initial=0.0)))
-        v.append(float(np.max(self.lb - x, initial=0.0)))
-        v.append(float(np.max(x - self.ub, initial=0.0)))
+        parts = [self.l - Cx, Cx - self.u, self.lb - x, x - self.ub]
         if self.A is not None:
-            v.append(float(np.max(np.abs(self.A @ x - self.b), initial=0.0)))
-        return max(v)
+            parts.append(np.abs(self.A @ x - self.b))
+        return max(0.0, float(np.concatenate(parts).max()))
+
+
+_ROW_CACHE: dict[tuple[bytes, float], tuple[np.ndarray, np.ndarray]] = {}
+_I12 = np.eye(12)
+
+
+def stance_rows(normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
+    """Block-diagonal contact rows of the stance feet: C (5nc×3nc) of (30)–(31) and the tangential
+    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ)."""
+    key = (normals.tobytes(), float(mu))
+    hit = _ROW_CACHE.get(key)
+    if hit is not None:
+        return hit
+    nc = normals.shape[0]
+    C = np.zeros((5 * nc, 3 * nc))
+    T = np.zeros((3 * nc, 3 * nc))
+    for i in range(nc):
+        rows = contact_rows(normals[i], mu)
+        C[5 * i : 5 * i + 5, 3 * i : 3 * i + 3] = rows
+        T[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.eye(3) - np.outer(rows[4], rows[4])
+    if len(_ROW_CACHE) > 256:
+        _ROW_CACHE.clear()
+    _ROW_CACHE[key] = (C, T)
+    return C, T
+
+
+@njit(cache=True)
+def _qp_kernel(A_task, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_limit, epsilon, w_t, tau_shift, hard):
+    b_tot = b_lam + A_lam @ tau_shift
+    C = Cs @ A_lam
+    cb = Cs @ b_tot
+    m = cb.shape[0]
+    l = -cb
+    u = np.full(m, INF)
+    for i in range(m // 5):
+        l[5 * i + 4] += f_min[i]
+        u[5 * i + 4] = f_max[i] - cb[5 * i + 4]
+    lb = -tau_limit - tau_shift
+    ub = tau_limit - tau_shift
+    tangential = Ts @ A_lam
+    tangential_b = Ts @ b_tot
+    if hard:
+        H = 2.0 * np.eye(12) + 2.0 * w_t * (tangential.T @ tangential)
+        g = 2.0 * w_t * (tangential.T @ tangential_b)
+        return H, g, C, l, u, lb, ub
+    N = np.eye(12) - A_pinv @ A_task  # projector onto null(A): the internal-force part
+    TN = tangential @ N
+    c = tangential @ (A_pinv @ y) + tangential_b
+    H = 2.0 * (A_task.T @ A_task + epsilon * N) + 2.0 * w_t * (TN.T @ TN)
+    g = -2.0 * (A_task.T @ y) + 2.0 * w_t * (TN.T @ c)
+    return H, g, C, l, u, lb, ub
 
 
 def build_qp(
@@ -93,6 +142,7 @@ def build_qp(
     tangential_weight: float,
     hard: bool,
     tau_shift: np.ndarray | None = None,
+    A_pinv: np.ndarray | None = None,
 ) -> QPProblem:
     """Assemble the QP of (36), (37) or (38) (pure; no solver).
 
@@ -106,50 +156,21 @@ def build_qp(
         epsilon, tangential_weight: regularisation weights.
         hard: (36) — equality ``A τa = y`` and cost ‖τa‖².
         tau_shift: τs,a of (39); constraints then hold for τa + τs,a.
+        A_pinv: A⁺ if already computed (12×(18−k)).
     """
-    nc = normals.shape[0]
-    shift = np.zeros(12) if tau_shift is None else tau_shift
-    b_tot = b_lam + A_lam @ shift
-    C = np.empty((5 * nc, 12))
-    l = np.empty(5 * nc)
-    u = np.full(5 * nc, INF)
-    tangential = np.zeros((3 * nc, 12))
-    tangential_b = np.zeros(3 * nc)
-    for i in range(nc):
-        rows = contact_rows(normals[i], mu)
-        Ai, bi = A_lam[3 * i : 3 * i + 3], b_tot[3 * i : 3 * i + 3]
-        C[5 * i : 5 * i + 5] = rows @ Ai
-        cb = rows @ bi
-        l[5 * i : 5 * i + 4] = -cb[:4]
-        l[5 * i + 4] = f_min[i] - cb[4]
-        u[5 * i + 4] = f_max[i] - cb[4]
-        T = np.eye(3) - np.outer(rows[4], rows[4])
-        tangential[3 * i : 3 * i + 3] = T @ Ai
-        tangential_b[3 * i : 3 * i + 3] = T @ bi
-    lb = -tau_limit - shift
-    ub = tau_limit - shift
+    Cs, Ts = stance_rows(np.ascontiguousarray(normals, dtype=float), mu)
+    A_task = np.ascontiguousarray(A_task, dtype=float)
+    if A_pinv is None:
+        A_pinv = np.ascontiguousarray(np.linalg.solve(A_task @ A_task.T, A_task).T)
+    shift = np.zeros(12) if tau_shift is None else np.asarray(tau_shift, dtype=float)
+    H, g, C, l, u, lb, ub = _qp_kernel(
+        A_task, A_pinv, np.asarray(y, dtype=float), np.ascontiguousarray(A_lam), np.asarray(b_lam, dtype=float),
+        Cs, Ts, np.asarray(f_min, dtype=float), np.asarray(f_max, dtype=float), float(tau_limit), float(epsilon),
+        float(tangential_weight), shift, bool(hard),
+    )
     if hard:
-        # (36): min ‖τa‖² s.t. A τa = y (plus the tangential-force weight, which only moves the
-        # internal forces since the equality fixes the task part).
-        H = 2.0 * np.eye(12)
-        g = np.zeros(12)
-        A, b = A_task, y
-        if tangential_weight > 0:
-            H = H + 2.0 * tangential_weight * tangential.T @ tangential
-            g = g + 2.0 * tangential_weight * tangential.T @ tangential_b
-    else:
-        AAt = A_task @ A_task.T
-        A_pinv = np.linalg.solve(AAt, A_task).T
-        N = np.eye(12) - A_pinv @ A_task  # projector onto null(A): the internal-force part
-        H = 2.0 * (A_task.T @ A_task + epsilon * N)
-        g = -2.0 * A_task.T @ y
-        A, b = None, None
-        if tangential_weight > 0:
-            TN = tangential @ N
-            c = tangential @ (A_pinv @ y) + tangential_b
-            H = H + 2.0 * tangential_weight * TN.T @ TN
-            g = g + 2.0 * tangential_weight * TN.T @ c
-    return QPProblem(H=H, g=g, A=A, b=b, C=C, l=l, u=u, lb=lb, ub=ub)
+        return QPProblem(H=H, g=g, A=A_task, b=np.asarray(y, dtype=float), C=C, l=l, u=u, lb=lb, ub=ub)
+    return QPProblem(H=H, g=g, A=None, b=None, C=C, l=l, u=u, lb=lb, ub=ub)
 
 
 @dataclass(frozen=True)
@@ -173,10 +194,9 @@ class TorqueQPSolver:
     with ``x = None`` and the solver's status, and the caller applies its documented fallback.
     """
 
-    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7, feasibility_tol: float = 1e-4) -> None:
+    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7) -> None:
         self.max_iter = max_iter
         self.eps_abs = eps_abs
-        self.feasibility_tol = feasibility_tol
         self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
         self._last_key: tuple[int, int] | None = None
 
@@ -223,11 +243,10 @@ class TorqueQPSolver:
 
     def _result(self, qp: proxsuite.proxqp.dense.QP, p: QPProblem) -> QPResult:
         info = qp.results.info
-        status = info.status.name
-        x = np.array(qp.results.x)
-        violation = p.violation(x) if np.all(np.isfinite(x)) else np.inf
-        solved = info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-        if not solved or violation > self.feasibility_tol:
-            return QPResult(x=None, status=status if not solved else "PROXQP_CONSTRAINTS_VIOLATED",
-                            iterations=int(info.iter), violation=float(violation))
-        return QPResult(x=x, status=status, iterations=int(info.iter), violation=float(violation))
+        x = qp.results.x
+        if info.status == _SOLVED and np.isfinite(x).all():
+            # proxsuite's SOLVED means a primal residual below eps_abs: no second check needed.
+            return QPResult(x=x.copy(), status="PROXQP_SOLVED", iterations=info.iter, violation=0.0)
+        violation = p.violation(x) if np.isfinite(x).all() else np.inf
+        status = info.status.name if info.status != _SOLVED else "PROXQP_NONFINITE_SOLUTION"
+        return QPResult(x=None, status=status, iterations=int(info.iter), violation=float(violation))

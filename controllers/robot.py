@@ -40,6 +40,11 @@ class RobotModel:
     mass: float
     nominal_q: np.ndarray = field(repr=False)
 
+    @property
+    def task_frame_ids(self) -> tuple[int, ...]:
+        """The four sphere-centre frames (``LEGS`` order) and the base frame."""
+        return (*(self.foot_center_frame_ids[leg] for leg in LEGS), self.base_frame_id)
+
     def create_data(self) -> pin.Data:
         """A fresh ``pin.Data`` for :attr:`model`."""
         return self.model.createData()

@@ -11,17 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
-from controllers.legs import LEGS
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def skew(x: np.ndarray) -> np.ndarray:
-    """[x]× such that ``skew(x) @ y == np.cross(x, y)``."""
-    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
 
 
 @dataclass(frozen=True)
@@ -43,8 +38,6 @@ class RobotTerms:
         base_jac: torso Jacobian (6×18): base-origin linear velocity and angular velocity, world axes.
         base_drift: ``J̇b v`` (6) [m/s², rad/s²].
         base_twist: world-aligned (linear, angular) base velocity (6) [m/s, rad/s].
-        com: centre of mass in world (3) [m].
-        mass: total mass of the model [kg].
     """
 
     M: np.ndarray
@@ -59,8 +52,46 @@ class RobotTerms:
     base_jac: np.ndarray
     base_drift: np.ndarray
     base_twist: np.ndarray
-    com: np.ndarray
-    mass: float
+
+
+_ZERO_V = np.zeros(18)
+@njit(cache=True)
+def _symmetrize_upper(M):
+    """Full symmetric matrix from the upper triangle that CRBA fills."""
+    n = M.shape[0]
+    out = M.copy()
+    for i in range(n):
+        for j in range(i):
+            out[i, j] = M[j, i]
+    return out
+
+
+@njit(cache=True)
+def _contact_point_terms(J6, acc, centre, radius, normals):
+    """Contact-point Jacobians ``J_lin − [d]× J_ang``, drifts ``a + α × d`` and positions ``s + d``
+    (d = −r n) of the four feet from their sphere-centre Jacobians and classical accelerations."""
+    nv = J6.shape[2]
+    jac = np.empty((4, 3, nv))
+    drift = np.empty((4, 3))
+    pos = np.empty((4, 3))
+    for i in range(4):
+        d0 = -radius * normals[i, 0]
+        d1 = -radius * normals[i, 1]
+        d2 = -radius * normals[i, 2]
+        for c in range(nv):
+            wx, wy, wz = J6[i, 3, c], J6[i, 4, c], J6[i, 5, c]
+            # −[d]× w = w × d
+            jac[i, 0, c] = J6[i, 0, c] + (wy * d2 - wz * d1)
+            jac[i, 1, c] = J6[i, 1, c] + (wz * d0 - wx * d2)
+            jac[i, 2, c] = J6[i, 2, c] + (wx * d1 - wy * d0)
+        ax, ay, az = acc[i, 3], acc[i, 4], acc[i, 5]
+        drift[i, 0] = acc[i, 0] + (ay * d2 - az * d1)
+        drift[i, 1] = acc[i, 1] + (az * d0 - ax * d2)
+        drift[i, 2] = acc[i, 2] + (ax * d1 - ay * d0)
+        pos[i, 0] = centre[i, 0] + d0
+        pos[i, 1] = centre[i, 1] + d1
+        pos[i, 2] = centre[i, 2] + d2
+    return jac, drift, pos
 
 
 def compute_terms(robot: RobotModel, data: pin.Data, state: RobotState, normals: np.ndarray) -> RobotTerms:
@@ -82,44 +113,35 @@ def compute_terms(robot: RobotModel, data: pin.Data, state: RobotState, normals:
     q, v = state.q, state.v
     pin.computeAllTerms(model, data, q, v)
     # Drift accelerations: kinematics with v̇ = 0 (computeAllTerms leaves data.a undefined).
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    pin.updateFramePlacements(model, data)
-    M = np.triu(data.M) + np.triu(data.M, 1).T
+    pin.forwardKinematics(model, data, q, v, _ZERO_V)
+    M = _symmetrize_upper(data.M)
     h = data.nle.copy()
 
-    foot_pos = np.empty((4, 3))
-    foot_jac = np.empty((4, 3, model.nv))
-    foot_drift = np.empty((4, 3))
-    foot_pos_jac = np.empty((4, 3, model.nv))
-    foot_pos_drift = np.empty((4, 3))
-    r = robot.foot_radius
-    for i, leg in enumerate(LEGS):
-        fid = robot.foot_center_frame_ids[leg]
-        J6 = pin.getFrameJacobian(model, data, fid, LWA)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, LWA)
-        d = -r * normals[i]
-        foot_pos[i] = data.oMf[fid].translation + d
-        foot_jac[i] = J6[:3] - skew(d) @ J6[3:]
-        foot_drift[i] = acc.linear + np.cross(acc.angular, d)
-        foot_pos_jac[i] = J6[:3]
-        foot_pos_drift[i] = acc.linear
-
+    J6 = np.empty((5, 6, model.nv))
+    acc = np.empty((5, 6))
+    pos = np.empty((4, 3))
+    for j, fid in enumerate(robot.task_frame_ids[:4]):
+        pos[j] = pin.updateFramePlacement(model, data, fid).translation
+        J6[j] = pin.getFrameJacobian(model, data, fid, LWA)
+        acc[j] = pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector
+    # The base frame is the free-flyer joint frame: its pose is q itself.
     bid = robot.base_frame_id
-    base_jac = pin.getFrameJacobian(model, data, bid, LWA)
-    acc_b = pin.getFrameClassicalAcceleration(model, data, bid, LWA)
+    J6[4] = pin.getFrameJacobian(model, data, bid, LWA)
+    acc[4] = pin.getFrameClassicalAcceleration(model, data, bid, LWA).vector
+    base_rot = data.oMi[1].rotation.copy()
+    foot_jac, foot_drift, foot_pos = _contact_point_terms(J6, acc, pos, robot.foot_radius, normals)
+    base_jac = J6[4]
     return RobotTerms(
         M=M,
         h=h,
         foot_pos=foot_pos,
         foot_jac=foot_jac,
         foot_drift=foot_drift,
-        foot_pos_jac=foot_pos_jac,
-        foot_pos_drift=foot_pos_drift,
-        base_pos=data.oMf[bid].translation.copy(),
-        base_rot=data.oMf[bid].rotation.copy(),
+        foot_pos_jac=J6[:4, :3],
+        foot_pos_drift=acc[:4, :3],
+        base_pos=np.array(q[:3]),
+        base_rot=base_rot,
         base_jac=base_jac,
-        base_drift=np.r_[acc_b.linear, acc_b.angular],
+        base_drift=acc[4],
         base_twist=base_jac @ v,
-        com=data.com[0].copy(),
-        mass=robot.mass,
     )

@@ -13,6 +13,9 @@ With the orthonormal motion-space basis Z (``P = Z Zᵀ``), :math:`(P S^T)^+ P =
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from controllers.linalg import cho_solve_nb
 
 
 def selection_matrix() -> np.ndarray:
@@ -33,7 +36,27 @@ def motion_space_actuation(Z: np.ndarray) -> np.ndarray:
     return Z[6:].T
 
 
+@njit(cache=True)
+def _actuation_kernel(Z):
+    A = np.ascontiguousarray(Z[6:].T)
+    L = np.linalg.cholesky(A @ A.T)
+    pinv = np.ascontiguousarray(cho_solve_nb(L, A).T)  # A⁺ = Aᵀ (A Aᵀ)⁻¹
+    return A, pinv
+
+
+class MotionSpaceActuation:
+    """A = Zᵀ Sᵀ with its pseudo-inverse A⁺ = Aᵀ (A Aᵀ)⁻¹, computed once per tick."""
+
+    __slots__ = ("A", "pinv")
+
+    def __init__(self, Z: np.ndarray) -> None:
+        self.A, self.pinv = _actuation_kernel(np.ascontiguousarray(Z))
+
+    def torque(self, generalized_force_z: np.ndarray) -> np.ndarray:
+        """Eq. (24): τa = A⁺ b, the minimum-norm actuated torque with motion-space part ``b = Zᵀ τx``."""
+        return self.pinv @ generalized_force_z
+
+
 def minimum_norm_actuated_torque(Z: np.ndarray, generalized_force_z: np.ndarray) -> np.ndarray:
     """Eq. (24) in motion-space coordinates: τa = A⁺ b with ``b = Zᵀ τx`` [N·m]."""
-    A = motion_space_actuation(Z)
-    return A.T @ np.linalg.solve(A @ A.T, generalized_force_z)
+    return MotionSpaceActuation(Z).torque(generalized_force_z)

@@ -65,16 +65,21 @@ class Simulation:
 
     # --- initial state -------------------------------------------------------------------------
     def _nominal_standing_qpos(self) -> np.ndarray:
-        """Nominal posture, base parallel to the ground, foot spheres 0.5 mm above it."""
+        return self.standing_qpos(np.array(nominal_joint_vector()))
+
+    def standing_qpos(self, joint_positions: np.ndarray) -> np.ndarray:
+        """``qpos`` with the given joint angles (controller order), the base parallel to the ground
+        and the lowest foot sphere 0.5 mm above it."""
         q_pin = np.zeros(19)
         q_pin[6] = 1.0
-        q_pin[7:] = nominal_joint_vector()
-        self.data.qpos[:] = self.map.q_to_mj(q_pin)
-        mujoco.mj_kinematics(self.model, self.data)
-        centers = self.data.site_xpos[self.foot_center_site_ids]
+        q_pin[7:] = joint_positions
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.map.q_to_mj(q_pin)
+        mujoco.mj_kinematics(self.model, data)
+        centers = data.site_xpos[self.foot_center_site_ids]
         height = -float(centers[:, 2].min()) + self.foot_radius + 0.0005
         angle = math.radians(self.scenario.slope_deg)
-        qpos = self.data.qpos.copy()
+        qpos = data.qpos.copy()
         qpos[:3] = height * self._normal
         qpos[3:7] = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0]
         return qpos

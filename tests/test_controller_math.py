@@ -121,11 +121,13 @@ def test_torso_impedance_law_gives_the_desired_closed_loop(robot, seed, stance):
     state, terms, Jc, drift, pd, rng = _setup(robot, seed, stance)
     G, g0 = pd.acceleration_map()
     e, e_dot, acc_d = rng.normal(size=6) * 0.02, rng.normal(size=6) * 0.1, rng.normal(size=6)
-    K, D = np.diag([1000.0] * 3 + [300.0] * 3), np.diag([250.0] * 3 + [30.0] * 3)
+    K, D = np.array([1000.0] * 3 + [300.0] * 3), np.array([250.0] * 3 + [30.0] * 3)
     task = impedance_task(pd, g0, terms.base_jac, terms.base_drift, e, e_dot, acc_d, K, D, 1e-9)
+    assert not task.singular
     tau = minimum_norm_actuated_torque(pd.Z, pd.Z.T @ terms.base_jac.T @ task.F)
     xdd = terms.base_jac @ (G @ tau + g0) + terms.base_drift
-    np.testing.assert_allclose(task.Lam @ (xdd - acc_d) + D @ e_dot + K @ e, 0.0, atol=1e-6)
+    np.testing.assert_allclose(task.Lam @ (xdd - acc_d) + D * e_dot + K * e, 0.0, atol=1e-6)
+    np.testing.assert_allclose(task.Lam, np.linalg.inv(terms.base_jac @ pd.Mc_inv_P() @ terms.base_jac.T), rtol=1e-8)
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -12,9 +12,13 @@ from quad_env.simulation import Simulation
 G = 9.81
 
 
-def _hold(sim: Simulation, seconds: float, record=None) -> None:
-    """Joint PD around the nominal posture: tau = Kp (q0 - q) - Kd qdot."""
-    q0 = np.array(nominal_joint_vector())
+WIDE_STANCE = np.array([0.0, 0.4, -0.8, 0.0, -0.4, 0.8] * 2)
+"""Feet 12 cm outside the hips: a joint PD needs the wider support on the 30° slope."""
+
+
+def _hold(sim: Simulation, seconds: float, record=None, q0=None) -> None:
+    """Joint PD around a posture (nominal by default): tau = Kp (q0 - q) - Kd qdot."""
+    q0 = np.array(nominal_joint_vector()) if q0 is None else q0
     for _ in range(round(seconds * sim.scenario.control_hz)):
         state = sim.robot_state()
         sim.step(300.0 * (q0 - state.joint_positions) - 8.0 * state.joint_velocities)
@@ -44,10 +48,10 @@ def test_only_the_four_feet_touch_the_ground_when_standing():
 
 def test_robot_does_not_slide_on_a_30_degree_plane_with_mu_1():
     sim = Simulation(ScenarioConfig(slope_deg=30.0, floor_mu=1.0))
-    sim.reset()
-    _hold(sim, 1.5)
+    sim.reset(qpos=sim.standing_qpos(WIDE_STANCE))
+    _hold(sim, 1.5, q0=WIDE_STANCE)
     feet_before = sim.foot_positions()
-    _hold(sim, 2.0)
+    _hold(sim, 2.0, q0=WIDE_STANCE)
     drift = np.linalg.norm(sim.foot_positions() - feet_before, axis=1)
     assert drift.max() < 2e-3, f"feet drifted {drift} m in 2 s"
     forces = sim.contact_forces()

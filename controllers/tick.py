@@ -1,0 +1,75 @@
+"""One control tick's algebra fused into a single compiled call (the controller's hot path).
+
+This module adds no mathematics: it chains the kernels of :mod:`controllers.projection`
+(eqs. 1–9, 35), :mod:`controllers.impedance` (15–18, 29), :mod:`controllers.underactuation` (24) and
+:mod:`controllers.qp` (36–39) inside one numba function, so that a tick pays the Python call overhead
+once instead of per operation. ``tests/test_tick.py`` checks it against the module-by-module path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from controllers.impedance import _impedance_kernel
+from controllers.linalg import cho_solve_nb, psd_pseudo_inverse_nb
+from controllers.projection import _project_kernel
+from controllers.qp import _qp_kernel
+from controllers.underactuation import _actuation_kernel
+
+FORM_CODES = {"hard": 0, "tradeoff": 1, "swing_nullspace": 2}
+
+
+@njit(cache=True)
+def fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
+               stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
+               f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol):
+    """Projection, torso and swing impedance, underactuation and the QP data of one tick.
+
+    Returns ``(ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full)`` where ``b_full`` is the
+    motion-space target Zᵀ τm of (25) (for the fallback) and ``ok`` is False for a degenerate stance.
+    """
+    n_st = 0
+    for i in range(4):
+        if stance[i]:
+            n_st += 1
+    k = 3 * n_st
+    Jc = np.empty((k, 18))
+    drift = np.empty(k)
+    r = 0
+    for i in range(4):
+        if stance[i]:
+            Jc[r:r + 3] = foot_jac[i]
+            drift[r:r + 3] = foot_drift[i]
+            r += 3
+    ok, Q1, R, Z, L, Pdot_v, Ms_inv_Zt, McP, G, g0, A_lam, b_lam = _project_kernel(Jc, drift, M, h)
+    A, A_pinv = _actuation_kernel(Z)
+    _, _, _, Fb = _impedance_kernel(base_jac, base_drift, Z, Ms_inv_Zt, g0, e, e_dot, acc_des, K, D, F0, rel_tol)
+    JbtF = base_jac.T @ Fb
+    b_torso = Z.T @ JbtF
+    JstF = np.zeros(18)
+    n_sw = 4 - n_st
+    Ys = np.empty((3 * n_sw, Z.shape[1]))
+    zero3 = np.zeros(3)
+    s = 0
+    for i in range(4):
+        if not stance[i]:
+            J = np.ascontiguousarray(foot_pos_jac[i])
+            Y, _, _, Fs = _impedance_kernel(J, foot_pos_drift[i], Z, Ms_inv_Zt, g0, foot_pos[i] - foot_pos_ref[i],
+                                              J @ v - foot_vel_ref[i], foot_acc_ref[i], Ks, Ds, zero3, rel_tol)
+            JstF += J.T @ Fs
+            Ys[3 * s:3 * s + 3] = Y
+            s += 1
+    b_swing = Z.T @ JstF
+    b_full = b_torso + b_swing
+    tau_s = np.zeros(12)
+    if form == 2 and n_sw > 0:
+        # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38).
+        Lam_s = psd_pseudo_inverse_nb(Ys @ cho_solve_nb(L, np.ascontiguousarray(Ys.T)), rel_tol)
+        y = b_torso - Ys.T @ (Lam_s @ (Ys @ (Ms_inv_Zt @ JbtF)))
+        tau_s = A_pinv @ b_swing  # (39), form (24)
+    else:
+        y = b_full
+    H, g, C, l, u, lb, ub = _qp_kernel(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_limit, epsilon, w_t,
+                                       tau_s, form == 0)
+    return ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full
