@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
 from numba import njit
 
 from controllers.linalg import psd_pseudo_inverse_nb

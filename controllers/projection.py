@@ -20,7 +20,6 @@ The literal forms (:func:`projector`, :func:`constraint_inertia`) are kept for t
 from __future__ import annotations
 
 import numpy as np
-
 from numba import njit
 
 from controllers.linalg import cho_solve_nb, householder_qr, solve_lower_nb, solve_upper_nb

@@ -62,6 +62,81 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
     }
 
 
+def record_walk(duration_s: float = 6.0, seed: int = 0):
+    """States and references of a fixed static-walking rollout (flat floor, 0.1 m/s), for timing."""
+    from quad_env.experiments.common import Settings, make_controller, make_env, walk_gait
+    from quad_env.scene import ScenarioConfig
+
+    settings = Settings(progress=False)
+    scenario = ScenarioConfig()
+    env = make_env(scenario)
+    controller = make_controller(settings)
+    gait = walk_gait(settings, scenario.ground_normal)
+    env.reset(seed=seed)
+    state = env.robot_state()
+    gait.reset(state)
+    samples = []
+    for _ in range(int(duration_s * scenario.control_hz)):
+        state = env.robot_state()
+        ref = gait.reference(state.t, state)
+        out = controller.compute(state, ref)
+        env.step((out.tau / scenario.torque_limit_Nm).astype(np.float32))
+        if state.t >= gait.config.start_s:
+            samples.append((state, ref))
+    return samples
+
+
+def _time_ticks(controller, samples, repeats: int) -> dict[str, Any]:
+    totals, parts = [], {}
+    for _ in range(repeats):
+        controller.reset()
+        for state, ref in samples:
+            t0 = time.perf_counter()
+            out = controller.compute(state, ref)
+            totals.append(1e6 * (time.perf_counter() - t0))
+            for k, v in out.timings_us.items():
+                parts.setdefault(k, []).append(v)
+    arr = np.array(totals)
+    return {
+        "tick_us_median": float(np.median(arr)),
+        "tick_us_p90": float(np.percentile(arr, 90)),
+        "tick_us_p99": float(np.percentile(arr, 99)),
+        "qp_us_median": float(np.median(parts["qp_solve"])),
+        "qps_per_tick": 1,
+        "parts_us_median": {k: float(np.median(v)) for k, v in parts.items() if k != "total"},
+        "ticks_timed": int(arr.size),
+    }
+
+
+def bench_controller(repeats: int = 3) -> dict[str, Any]:
+    """Proposed controller (P.C.) tick times per gait phase on a recorded static walk."""
+    import pinocchio as pin
+
+    from quad_env.experiments.common import Settings, make_controller
+
+    samples = record_walk()
+    phases = {
+        "four_stance": [s for s in samples if all(s[1].stance)],
+        "one_swing": [s for s in samples if sum(s[1].stance) == 3],
+    }
+    controller = make_controller(Settings(progress=False))
+    _time_ticks(controller, samples[:50], 1)  # warm-up (JIT caches, allocator)
+    result: dict[str, Any] = {name: _time_ticks(controller, ss, repeats) for name, ss in phases.items()}
+    everything = _time_ticks(controller, samples, repeats)
+    result["tick_us_median"] = everything["tick_us_median"]
+    result["tick_us_p99"] = everything["tick_us_p99"]
+    # Baseline in the same process: Pinocchio's computeAllTerms on the same states.
+    model, data = controller.robot.model, controller.robot.create_data()
+    states = [s for s, _ in samples]
+    t0 = time.perf_counter()
+    for st in states:
+        pin.computeAllTerms(model, data, st.q, st.v)
+    base_us = 1e6 * (time.perf_counter() - t0) / len(states)
+    result["baseline_computeAllTerms_us"] = base_us
+    result["tick_over_computeAllTerms"] = everything["tick_us_median"] / base_us
+    return result
+
+
 def _machine() -> dict[str, Any]:
     return {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
             "mujoco": mujoco.__version__}
@@ -85,11 +160,14 @@ def main(argv: list[str] | None = None) -> int:
         "reports a baseline measured in the same process, so read the ratios, not the absolute numbers.",
     )
     parser.add_argument("--env", action="store_true", help="AnymalTorque-v0 steps/s against raw mj_step/s")
+    parser.add_argument("--controller", action="store_true",
+                        help="controller tick time per gait phase on a recorded static walk")
+    parser.add_argument("--repeats", type=int, default=3, help="passes over the recorded walk (default %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder (default %(default)s)")
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per item [s] (default %(default)s)")
     args = parser.parse_args(argv)
-    if not args.env:
-        parser.error("choose at least one section: --env")
+    if not (args.env or args.controller):
+        parser.error("choose at least one section: --env and/or --controller")
     if not args.seconds > 0:
         parser.error(f"--seconds must be > 0, got {args.seconds}")
     if args.env:
@@ -98,6 +176,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"env.torque_env_steps_per_s = {env['torque_env_steps_per_s']:10.1f}   (one 400 Hz tick each)")
         print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   (0.5 ms physics steps, same model)")
         print(f"env_overhead_ratio         = {env['env_overhead_ratio']:10.2f}   (env tick time / {env['substeps_per_env_step']} mj_steps)")
+        print(f"wrote {path}")
+    if args.controller:
+        pc = bench_controller(max(1, args.repeats))
+        path = write_section(args.out, "pc", pc)
+        print(f"{'controller':12} {'phase':12} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'QP µs':>7} {'QPs':>4}")
+        for phase in ("four_stance", "one_swing"):
+            r = pc[phase]
+            print(f"{'P.C.':12} {phase:12} {r['tick_us_median']:10.1f} {r['tick_us_p90']:8.1f} {r['tick_us_p99']:8.1f} "
+                  f"{r['qp_us_median']:7.1f} {r['qps_per_tick']:4d}")
+        print(f"pc.tick_us_median = {pc['tick_us_median']:.1f} µs (all ticks), p99 = {pc['tick_us_p99']:.1f} µs; "
+              f"{pc['tick_over_computeAllTerms']:.1f}× one pin.computeAllTerms ({pc['baseline_computeAllTerms_us']:.1f} µs) "
+              "measured in the same run")
         print(f"wrote {path}")
     return 0
 

@@ -13,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 import quad_env  # noqa: F401  (registers the envs)
-from controllers.config import ControllerConfig, QPConfig
+from controllers.config import ControllerConfig
 from controllers.controller import ImpedanceQPController
 from controllers.gait import StandGait, StaticWalkGait, WalkConfig
 from controllers.robot import load_robot_model

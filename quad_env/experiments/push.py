@@ -13,7 +13,13 @@ import numpy as np  # noqa: E402
 
 from quad_env.driver import run_controller  # noqa: E402
 from quad_env.experiments.common import (  # noqa: E402
-    PUSH_DIRECTIONS, Settings, make_controller, make_env, savefig, stand_gait, write_json,
+    PUSH_DIRECTIONS,
+    Settings,
+    make_controller,
+    make_env,
+    savefig,
+    stand_gait,
+    write_json,
 )
 from quad_env.scene import Push, ScenarioConfig  # noqa: E402
 

@@ -35,7 +35,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
         "height_rmse_m": float(rmse(err[:, 2])),
         "orientation_rmse_rad": float(rmse(np.linalg.norm(err[:, 3:], axis=1))),
-        "position_rmse_m": {k: float(v) for k, v in zip("xyz", rmse(err[:, :3]))},
+        "position_rmse_m": {k: float(v) for k, v in zip("xyz", rmse(err[:, :3]), strict=True)},
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "qp_failures": int(controller.qp_failures),
         "qp_cost_mean": float(np.mean(log.qp_cost)),
