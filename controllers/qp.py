@@ -194,9 +194,10 @@ class TorqueQPSolver:
     with ``x = None`` and the solver's status, and the caller applies its documented fallback.
     """
 
-    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7) -> None:
+    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7, n_var: int = 12) -> None:
         self.max_iter = max_iter
         self.eps_abs = eps_abs
+        self.n_var = n_var
         self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
         self._last_key: tuple[int, int] | None = None
 
@@ -206,7 +207,7 @@ class TorqueQPSolver:
         self._last_key = None
 
     def _new_qp(self, p: QPProblem, n_eq: int, n_in: int) -> proxsuite.proxqp.dense.QP:
-        qp = proxsuite.proxqp.dense.QP(12, n_eq, n_in, True)
+        qp = proxsuite.proxqp.dense.QP(self.n_var, n_eq, n_in, True)
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = self.max_iter

@@ -97,21 +97,45 @@ def _time_ticks(controller, samples, repeats: int) -> dict[str, Any]:
             for k, v in out.timings_us.items():
                 parts.setdefault(k, []).append(v)
     arr = np.array(totals)
+    qps = parts.pop("qps", None)
     return {
         "tick_us_median": float(np.median(arr)),
         "tick_us_p90": float(np.percentile(arr, 90)),
         "tick_us_p99": float(np.percentile(arr, 99)),
         "qp_us_median": float(np.median(parts["qp_solve"])),
-        "qps_per_tick": 1,
+        "qps_per_tick": int(round(float(np.median(qps)))) if qps is not None else 1,
         "parts_us_median": {k: float(np.median(v)) for k, v in parts.items() if k != "total"},
         "ticks_timed": int(arr.size),
     }
 
 
+def _quadprog_us(problems) -> float | None:
+    """Median time of the same QPs solved by quadprog (Goldfarb–Idnani, the paper's solver) [µs]."""
+    try:
+        import quadprog
+    except ImportError:  # pragma: no cover - quadprog is a runtime dependency
+        return None
+    times = []
+    for p in problems:
+        finite_l = p.l > -1e19
+        finite_u = p.u < 1e19
+        Cq = np.vstack([p.C[finite_l], -p.C[finite_u], np.eye(12), -np.eye(12)]).T
+        bq = np.concatenate([p.l[finite_l], -p.u[finite_u], p.lb, -p.ub])
+        H = 0.5 * (p.H + p.H.T)
+        t0 = time.perf_counter()
+        try:
+            quadprog.solve_qp(H, -p.g, Cq, bq, 0)
+        except ValueError:
+            continue
+        times.append(1e6 * (time.perf_counter() - t0))
+    return float(np.median(times)) if times else None
+
+
 def bench_controller(repeats: int = 3) -> dict[str, Any]:
-    """Proposed controller (P.C.) tick times per gait phase on a recorded static walk."""
+    """Tick times of the proposed controller (P.C.) and the HQP per gait phase on one recorded walk."""
     import pinocchio as pin
 
+    import controllers.controller as pc_module
     from quad_env.experiments.common import Settings, make_controller
 
     samples = record_walk()
@@ -119,21 +143,46 @@ def bench_controller(repeats: int = 3) -> dict[str, Any]:
         "four_stance": [s for s in samples if all(s[1].stance)],
         "one_swing": [s for s in samples if sum(s[1].stance) == 3],
     }
-    controller = make_controller(Settings(progress=False))
-    _time_ticks(controller, samples[:50], 1)  # warm-up (JIT caches, allocator)
-    result: dict[str, Any] = {name: _time_ticks(controller, ss, repeats) for name, ss in phases.items()}
-    everything = _time_ticks(controller, samples, repeats)
-    result["tick_us_median"] = everything["tick_us_median"]
-    result["tick_us_p99"] = everything["tick_us_p99"]
+    settings = Settings(progress=False)
+    result: dict[str, Any] = {}
+    for kind in ("pc", "hqp"):
+        controller = make_controller(settings, kind=kind)
+        _time_ticks(controller, samples[:50], 1)  # warm-up (JIT caches, allocator)
+        section = {name: _time_ticks(controller, ss, repeats) for name, ss in phases.items()}
+        everything = _time_ticks(controller, samples, 1)
+        section["tick_us_median"] = everything["tick_us_median"]
+        section["tick_us_p99"] = everything["tick_us_p99"]
+        result[kind] = section
+    # The proposed controller's QPs solved by a second backend (quadprog).
+    controller = make_controller(settings, kind="pc")
+    for name, ss in phases.items():
+        problems = []
+        orig = pc_module.QPProblem
+
+        def capture(*args, _orig=orig, _problems=problems, **kwargs):
+            p = _orig(*args, **kwargs)
+            _problems.append(p)
+            return p
+
+        pc_module.QPProblem = capture
+        try:
+            controller.reset()
+            for state, ref in ss[:400]:
+                controller.compute(state, ref)
+        finally:
+            pc_module.QPProblem = orig
+        result["pc"][name]["qp_quadprog_us_median"] = _quadprog_us(problems)
+    result["ratio_hqp_over_pc"] = {
+        name: result["hqp"][name]["tick_us_median"] / result["pc"][name]["tick_us_median"] for name in phases
+    }
     # Baseline in the same process: Pinocchio's computeAllTerms on the same states.
     model, data = controller.robot.model, controller.robot.create_data()
-    states = [s for s, _ in samples]
     t0 = time.perf_counter()
-    for st in states:
+    for st, _ in samples:
         pin.computeAllTerms(model, data, st.q, st.v)
-    base_us = 1e6 * (time.perf_counter() - t0) / len(states)
+    base_us = 1e6 * (time.perf_counter() - t0) / len(samples)
     result["baseline_computeAllTerms_us"] = base_us
-    result["tick_over_computeAllTerms"] = everything["tick_us_median"] / base_us
+    result["pc"]["tick_over_computeAllTerms"] = result["pc"]["tick_us_median"] / base_us
     return result
 
 
@@ -178,16 +227,25 @@ def main(argv: list[str] | None = None) -> int:
         print(f"env_overhead_ratio         = {env['env_overhead_ratio']:10.2f}   (env tick time / {env['substeps_per_env_step']} mj_steps)")
         print(f"wrote {path}")
     if args.controller:
-        pc = bench_controller(max(1, args.repeats))
-        path = write_section(args.out, "pc", pc)
-        print(f"{'controller':12} {'phase':12} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'QP µs':>7} {'QPs':>4}")
+        res = bench_controller(max(1, args.repeats))
+        for kind in ("pc", "hqp"):
+            path = write_section(args.out, kind, res[kind])
+        path = write_section(args.out, "ratio_hqp_over_pc", res["ratio_hqp_over_pc"])
+        write_section(args.out, "baseline_computeAllTerms_us", res["baseline_computeAllTerms_us"])
+        print(f"{'controller':10} {'phase':12} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'QP µs':>7} {'QPs':>4}  parts (median µs)")
+        for kind, label in (("pc", "P.C."), ("hqp", "HQP")):
+            for phase in ("four_stance", "one_swing"):
+                r = res[kind][phase]
+                parts = ", ".join(f"{k} {v:.0f}" for k, v in r["parts_us_median"].items())
+                print(f"{label:10} {phase:12} {r['tick_us_median']:10.1f} {r['tick_us_p90']:8.1f} {r['tick_us_p99']:8.1f} "
+                      f"{r['qp_us_median']:7.1f} {r['qps_per_tick']:4d}  {parts}")
         for phase in ("four_stance", "one_swing"):
-            r = pc[phase]
-            print(f"{'P.C.':12} {phase:12} {r['tick_us_median']:10.1f} {r['tick_us_p90']:8.1f} {r['tick_us_p99']:8.1f} "
-                  f"{r['qp_us_median']:7.1f} {r['qps_per_tick']:4d}")
-        print(f"pc.tick_us_median = {pc['tick_us_median']:.1f} µs (all ticks), p99 = {pc['tick_us_p99']:.1f} µs; "
-              f"{pc['tick_over_computeAllTerms']:.1f}× one pin.computeAllTerms ({pc['baseline_computeAllTerms_us']:.1f} µs) "
-              "measured in the same run")
+            qp = res["pc"][phase].get("qp_quadprog_us_median")
+            print(f"ratio_hqp_over_pc[{phase}] = {res['ratio_hqp_over_pc'][phase]:.2f}; P.C. QP by quadprog: "
+                  f"{qp if qp is None else round(qp, 1)} µs vs proxsuite {res['pc'][phase]['qp_us_median']:.1f} µs")
+        print(f"pc.tick_us_median = {res['pc']['tick_us_median']:.1f} µs (all ticks) = "
+              f"{res['pc']['tick_over_computeAllTerms']:.1f}× one pin.computeAllTerms ({res['baseline_computeAllTerms_us']:.1f} µs), "
+              "same run")
         print(f"wrote {path}")
     return 0
 

@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from quad_env.experiments.common import PUSH_DIRECTIONS, Settings
+from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, Settings
 
 EXPERIMENTS = ("stand", "push", "walk")
 
@@ -23,10 +23,10 @@ def _summary_row(name: str, result: dict) -> str:
                 f"orient_rmse={result['orientation_rmse_rad']:.4f} rad  max_friction_ratio="
                 f"{result['max_friction_ratio']:.3f}  qp_failures={result['qp_failures']}")
     if name == "push":
-        pc = result["pc"]
+        pc, hqp = result["pc"], result["hqp"]
         return (f"push   applied={result['applied_force_N']:.1f} N ({result['push_direction']})  "
-                f"pc.estimated={pc['estimated_force_N']:.2f} N  height_drop={1e3 * pc['height_drop_m']:.1f} mm  "
-                f"fell={pc['fell']}")
+                f"pc: Kd·e={pc['estimated_force_N']:.2f} N, drop={1e3 * pc['height_drop_m']:.1f} mm, fell={pc['fell']}  "
+                f"hqp: K·e={hqp['estimated_force_N']:.2f} m/s², drop={1e3 * hqp['height_drop_m']:.1f} mm, fell={hqp['fell']}")
     if name == "walk":
         r = result["tracking_rmse_m"]
         return (f"walk   fell={result['fell']!s:5}  distance={result['distance_m']:.3f} m of "
@@ -56,6 +56,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller-mu", type=float, default=0.5, help="friction coefficient the QP assumes")
     p.add_argument("--slope-deg", type=float, default=0.0, help="ground incline [deg] (stand)")
     p.add_argument("--command-vx", type=float, default=0.1, help="forward walking speed [m/s]")
+    p.add_argument("--controller", default="pc", choices=CONTROLLERS,
+                   help="pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline "
+                   "(stand and walk; push always runs both)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("-v", "--verbose", action="store_true", help="log QP fallbacks and other warnings")
     return p
@@ -68,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         settings = Settings(
             seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
-            slope_deg=args.slope_deg, command_vx_mps=args.command_vx, progress=not args.no_progress,
+            slope_deg=args.slope_deg, command_vx_mps=args.command_vx, controller=args.controller,
+            progress=not args.no_progress,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)

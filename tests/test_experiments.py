@@ -42,9 +42,14 @@ def test_standing_holds_the_height_without_qp_failures(tmp_path):
 @pytest.mark.parametrize(("force", "direction"), [(30.0, "down"), (60.0, "down"), (40.0, "left")])
 def test_push_is_estimated_within_10_percent_as_stiffness_times_error(tmp_path, force, direction):
     result = push.run(Settings(push_N=force, push_dir=direction, progress=False), tmp_path)
-    pc = result["pc"]
-    assert not pc["fell"]
+    pc, hqp = result["pc"], result["hqp"]
+    assert not pc["fell"] and not hqp["fell"]
     assert pc["estimated_force_N"] == pytest.approx(force, rel=0.10)
+    # The HQP's gain times its error is an acceleration: far from the force (the paper's Figure 4).
+    assert abs(hqp["estimated_force_N"]) < 0.2 * force
+    if direction == "down":
+        # Similar effective vertical stiffness of the two controllers.
+        assert hqp["height_drop_m"] == pytest.approx(pc["height_drop_m"], rel=0.30)
 
 
 def test_short_static_walk_progresses_without_slipping(tmp_path):

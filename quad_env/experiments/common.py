@@ -16,8 +16,12 @@ import quad_env  # noqa: F401  (registers the envs)
 from controllers.config import ControllerConfig
 from controllers.controller import ImpedanceQPController
 from controllers.gait import StandGait, StaticWalkGait, WalkConfig
+from controllers.hqp import HQPConfig, HQPController
 from controllers.robot import load_robot_model
 from quad_env.scene import ScenarioConfig
+
+CONTROLLERS = ("pc", "hqp")
+"""pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline."""
 
 PUSH_DIRECTIONS = {
     "down": (0.0, 0.0, -1.0),
@@ -50,8 +54,8 @@ class Settings:
             raise ValueError(f"push direction must be one of {sorted(PUSH_DIRECTIONS)}, got {self.push_dir!r}")
         if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValueError(f"duration must be > 0 s, got {self.duration_s}")
-        if self.controller not in ("pc",):
-            raise ValueError(f"controller must be 'pc', got {self.controller!r}")
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
 
     def replace(self, **changes: Any) -> Settings:
         return dataclasses.replace(self, **changes)
@@ -73,8 +77,12 @@ def make_env(scenario: ScenarioConfig):
     return gym.make("quad_env/AnymalTorque-v0", scenario=scenario, max_episode_steps=None).unwrapped
 
 
-def make_controller(settings: Settings, config: ControllerConfig | None = None) -> ImpedanceQPController:
-    """The proposed controller (P.C.) with the settings' friction coefficient."""
+def make_controller(settings: Settings, config: ControllerConfig | None = None, kind: str | None = None):
+    """The controller named by ``kind`` (default ``settings.controller``) with the settings' friction
+    coefficient: the proposed controller (P.C.) or the HQP baseline."""
+    kind = kind or settings.controller
+    if kind == "hqp":
+        return HQPController(HQPConfig(mu=settings.controller_mu), robot())
     cfg = config or ControllerConfig()
     cfg = dataclasses.replace(cfg, qp=dataclasses.replace(cfg.qp, mu=settings.controller_mu))
     return ImpedanceQPController(cfg, robot())

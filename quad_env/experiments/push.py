@@ -1,4 +1,9 @@
-"""Push test (the paper's Figure 4): a constant push on the standing torso, estimated as F̂ = Kd·e."""
+"""Push test (the paper's Figure 4): a constant push on the standing torso, estimated as F̂ = Kd·e.
+
+Both controllers run on the same scenario. The proposed controller's Kd·e is the pushing force; the
+HQP's gain times the error is an acceleration, which cannot estimate a force without a
+configuration-dependent conversion (the paper's point).
+"""
 
 from __future__ import annotations
 
@@ -44,9 +49,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "seed": settings.seed,
     }
     logs = {}
-    for name in ("pc",):
+    for name in ("pc", "hqp"):
         env = make_env(scenario)
-        controller = make_controller(settings)
+        controller = make_controller(settings, kind=name)
         gait = stand_gait(scenario.ground_normal)
         log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}")
         logs[name] = log
@@ -55,6 +60,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         estimate = log.disturbance[:, :3] @ direction
         pos_along = log.base_pos @ np.array([0, 0, 1.0])
         result[name] = {
+            # P.C.: Kd·e is a force [N]; HQP: its gain times the error is an acceleration [m/s²].
             "estimated_force_N": float(np.mean(estimate[steady])) if steady.any() else float("nan"),
             "estimated_force_std_N": float(np.std(estimate[steady])) if steady.any() else float("nan"),
             "height_drop_m": float(np.mean(pos_along[before]) - np.mean(pos_along[steady])) if steady.any() else float("nan"),
@@ -66,9 +72,10 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     fig, ax = plt.subplots(2, len(logs), figsize=(6 * len(logs), 5.5), sharex=True, squeeze=False)
     for col, (name, log) in enumerate(logs.items()):
         ax[0, col].plot(log.t, log.external_wrench[:, :3] @ direction, label="applied (MuJoCo)")
-        ax[0, col].plot(log.t, log.disturbance[:, :3] @ direction, label="estimate Kd·e")
-        ax[0, col].set_ylabel(f"force along '{settings.push_dir}' [N]")
-        ax[0, col].set_title(f"{name.upper()}: measured vs estimated force")
+        unit = "N" if name == "pc" else "m/s² (an acceleration)"
+        ax[0, col].plot(log.t, log.disturbance[:, :3] @ direction, label=f"gain·error [{unit}]")
+        ax[0, col].set_ylabel(f"along '{settings.push_dir}'")
+        ax[0, col].set_title(f"{name.upper()}: applied force [N] vs gain·error")
         ax[0, col].legend()
         ax[1, col].plot(log.t, log.base_pos[:, 2], label="torso height")
         ax[1, col].plot(log.t, log.torso_ref[:, 2], "--", label="reference")

@@ -38,6 +38,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "position_rmse_m": {k: float(v) for k, v in zip("xyz", rmse(err[:, :3]), strict=True)},
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "qp_failures": int(controller.qp_failures),
+        "controller": settings.controller,
         "qp_cost_mean": float(np.mean(log.qp_cost)),
         "contact_force_prediction_error_N": float(np.abs(log.contact_predicted[settle] - log.contact_measured[settle]).max()),
         "tick_us_median": float(np.median(log.tick_us)),

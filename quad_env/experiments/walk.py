@@ -48,6 +48,7 @@ def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
         "slip_distance_m": stance_slip_distance(log.foot_vel[walking], log.stance[walking], scenario.control_dt_s, n),
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "qp_failures": int(controller.qp_failures),
+        "controller": settings.controller,
         "floor_mu": settings.floor_mu,
         "controller_mu": settings.controller_mu,
         "seed": settings.seed,
