@@ -12,9 +12,11 @@ import sys
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, Settings
 
-EXPERIMENTS = ("stand", "push", "walk")
+EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "friction-sweep")
 
 
 def _summary_row(name: str, result: dict) -> str:
@@ -33,6 +35,18 @@ def _summary_row(name: str, result: dict) -> str:
                 f"{result['commanded_distance_m']:.3f}  rmse x/y/z={1e3 * r['x']:.1f}/{1e3 * r['y']:.1f}/"
                 f"{1e3 * r['z']:.1f} mm  max_slip={result['max_stance_slip_speed_mps']:.4f} m/s  "
                 f"qp_cost_mean={result['qp_cost_mean']:.3f}  qp_failures={result['qp_failures']}")
+    if name == "payload":
+        return (f"payload {result['payload_kg']:g} kg  F̂0={result['estimated_force_N']:.1f} N of {result['payload_weight_N']:.1f} N  "
+                f"|e_z| before={1e3 * result['z_error_before_m']:.1f} mm after={1e3 * result['z_error_after_m']:.1f} mm  "
+                f"fell={result['fell']}")
+    if name == "ice":
+        return "ice    " + "  ".join(
+            f"μc={r['controller_mu']}: fell={r['fell']} slip={r['slip_distance_m']:.3f} m dist={r['distance_m']:.2f} m"
+            for r in result["runs"])
+    if name == "friction-sweep":
+        return "sweep  " + "  ".join(
+            f"μc={r['controller_mu']}: cost={r['qp_cost_mean']:.3f} z={1e3 * r['tracking_rmse_m']['z']:.2f}mm fell={r['fell']}"
+            for r in result["runs"])
     return f"{name} done"
 
 
@@ -44,8 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "all"),
-                   help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e; "
-                   "walk: static walking; all: every experiment")
+                   help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e (both "
+                   "controllers); walk: static walking; payload: unknown mass lowered on the torso, compensation at "
+                   "23 s; ice: floor μ 0.22 with controller μ 0.2 and 0.5; friction-sweep: controller μ 0.5 … 0.08; "
+                   "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default per experiment)")
@@ -77,13 +93,16 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
         return 2
-    from quad_env.experiments import push, stand, walk
+    from quad_env.experiments import friction_sweep, ice, payload, push, stand, walk
+    from quad_env.report import write_report
 
-    modules = {"stand": stand, "push": push, "walk": walk}
+    modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice,
+               "friction-sweep": friction_sweep}
     names = EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     rows = []
     t0 = time.perf_counter()
-    for name in names:
+    bar = tqdm(names, desc="experiments", unit="exp", disable=args.no_progress or len(names) == 1)
+    for name in bar:
         start = time.perf_counter()
         try:
             result = modules[name].run(settings, args.out)
@@ -91,8 +110,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"quad-eval: error in {name}: {exc}", file=sys.stderr)
             return 2
         rows.append(_summary_row(name, result) + f"  [{time.perf_counter() - start:.1f} s]")
-        print(rows[-1], flush=True)
-    print(f"\nwrote {', '.join(f'{n}.json' for n in names)} and plots to {args.out}/ in {time.perf_counter() - t0:.1f} s")
+        tqdm.write(rows[-1])
+    report = write_report(args.out)
+    files = ", ".join(f"{n.replace('-', '_')}.json" for n in names)
+    print(f"\nwrote {files}, plots and {report.name} to {args.out}/ in {time.perf_counter() - t0:.1f} s")
     return 0
 
 

@@ -19,21 +19,16 @@ from quad_env.scene import ScenarioConfig  # noqa: E402
 DEFAULT_DURATION_S = 30.0
 
 
-def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
-    """Walk for ``duration_s`` (default 30 s) at ``command_vx_mps``; write ``<name>.json`` and ``.png``."""
-    duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario = ScenarioConfig(floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
-    env = make_env(scenario)
-    controller = make_controller(settings)
-    gait = walk_gait(settings, scenario.ground_normal)
-    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name)
+def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: float, qp_failures: int) -> dict[str, Any]:
+    """The walking metrics of a rollout (shared by walk, ice, friction-sweep and payload)."""
     n = scenario.ground_normal
-    walking = log.t >= gait.config.start_s
+    walking = log.t >= start_s
     err = log.torso_error[:, :3]
     speeds = stance_slip_speeds(log.foot_vel[walking], log.stance[walking], n)
-    ratios = friction_ratios(log.contact_measured, log.stance, n)
-    walked_s = max(0.0, float(log.t[-1]) - gait.config.start_s) if len(log.t) else 0.0
-    result = {
+    ratios = friction_ratios(log.contact_measured[walking], log.stance[walking], n)
+    demanded = friction_ratios(log.contact_predicted[walking], log.stance[walking], n)
+    walked_s = max(0.0, float(log.t[-1]) - start_s) if len(log.t) else 0.0
+    return {
         "fell": log.fell,
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
         "command_vx_mps": settings.command_vx_mps,
@@ -47,14 +42,33 @@ def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
         "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
         "slip_distance_m": stance_slip_distance(log.foot_vel[walking], log.stance[walking], scenario.control_dt_s, n),
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
-        "qp_failures": int(controller.qp_failures),
-        "controller": settings.controller,
-        "floor_mu": settings.floor_mu,
+        "demanded_friction_ratio_max": float(demanded.max()) if demanded.size else 0.0,
+        "demanded_friction_ratio_p99": float(np.percentile(demanded, 99)) if demanded.size else 0.0,
+        "qp_failures": int(qp_failures),
+        "floor_mu": scenario.floor_mu,
         "controller_mu": settings.controller_mu,
+        "controller": settings.controller,
         "seed": settings.seed,
         "tick_us_median": float(np.median(log.tick_us)),
     }
+
+
+def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name: str, config=None):
+    """Walk ``duration`` seconds in ``scenario``; returns (log, metrics)."""
+    env = make_env(scenario)
+    controller = make_controller(settings, config)
+    gait = walk_gait(settings, scenario.ground_normal)
+    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name)
+    return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
+
+
+def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
+    """Walk for ``duration_s`` (default 30 s) at ``command_vx_mps``; write ``<name>.json`` and ``.png``."""
+    duration = settings.duration_s or DEFAULT_DURATION_S
+    scenario = ScenarioConfig(floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
+    log, result = rollout(settings, scenario, duration, name)
     write_json(out, name, result)
+    err = log.torso_error[:, :3]
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for k, axis in enumerate("xyz"):
         ax[0].plot(log.t, 1e3 * err[:, k], label=f"{axis} error")
@@ -67,6 +81,7 @@ def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
     ax[2].set_ylabel("x [m]")
     ax[2].set_xlabel("time [s]")
     ax[2].legend()
-    fig.suptitle(f"Static walk at {settings.command_vx_mps} m/s, floor μ = {settings.floor_mu}, controller μ = {settings.controller_mu}")
+    fig.suptitle(f"Static walk ({settings.controller}) at {settings.command_vx_mps} m/s, floor μ = {settings.floor_mu}, "
+                 f"controller μ = {settings.controller_mu}")
     savefig(fig, out, name)
     return result

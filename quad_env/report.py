@@ -1,0 +1,94 @@
+"""``DIR/report.md``: every experiment's claim beside the measured value, pass/fail, and its plot."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+
+def _load(out: Path, name: str) -> dict[str, Any] | None:
+    path = out / f"{name}.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _row(experiment: str, claim: str, measured: str, ok: bool | None, plot: str) -> str:
+    verdict = "—" if ok is None else ("PASS" if ok else "FAIL")
+    return f"| {experiment} | {claim} | {measured} | {verdict} | ![{experiment}]({plot}) |"
+
+
+def rows(out: Path) -> list[str]:
+    """Table rows for the experiments whose JSON exists in ``out``."""
+    r: list[str] = []
+    if (s := _load(out, "stand")) is not None:
+        r.append(_row("stand", "holds the pose: no fall, height RMSE < 5 mm, 0 QP failures",
+                      f"fell={s['fell']}, RMSE {1e3 * s['height_rmse_m']:.2f} mm, {s['qp_failures']} failures",
+                      not s["fell"] and s["height_rmse_m"] < 0.005 and s["qp_failures"] == 0, "stand.png"))
+    if (p := _load(out, "push")) is not None:
+        pc, hqp = p["pc"], p["hqp"]
+        f = p["applied_force_N"]
+        r.append(_row("push (Fig. 4)", f"P.C. Kd·e ≈ applied {f:.0f} N (±10 %); HQP gain·error ≪ force (< 20 %); similar drops (±30 %)",
+                      f"P.C. {pc['estimated_force_N']:.2f} N, HQP {hqp['estimated_force_N']:.2f} m/s²; drops "
+                      f"{1e3 * pc['height_drop_m']:.1f} / {1e3 * hqp['height_drop_m']:.1f} mm",
+                      abs(pc["estimated_force_N"] - f) <= 0.1 * f and abs(hqp["estimated_force_N"]) < 0.2 * f
+                      and abs(hqp["height_drop_m"] - pc["height_drop_m"]) <= 0.3 * abs(pc["height_drop_m"]), "push.png"))
+    if (w := _load(out, "walk")) is not None:
+        r.append(_row("walk", "static walk: no fall, ≥ 80 % of the commanded distance, z RMSE < 20 mm, stance slip < 0.05 m/s",
+                      f"{w['distance_m']:.2f} of {w['commanded_distance_m']:.2f} m, z RMSE {1e3 * w['tracking_rmse_m']['z']:.1f} mm, "
+                      f"slip {w['max_stance_slip_speed_mps']:.3f} m/s",
+                      not w["fell"] and w["distance_m"] >= 0.8 * w["commanded_distance_m"]
+                      and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05, "walk.png"))
+    if (pl := _load(out, "payload")) is not None:
+        r.append(_row("payload (Figs. 5–6)", f"F̂0 ≈ {pl['payload_kg']:g} kg · g (±10 %); mean abs. z error after < 20 % of before; no fall",
+                      f"{pl['estimated_force_N']:.1f} N of {pl['payload_weight_N']:.1f} N; z error {1e3 * pl['z_error_before_m']:.1f} → "
+                      f"{1e3 * pl['z_error_after_m']:.1f} mm",
+                      abs(pl["estimated_force_N"] - pl["payload_weight_N"]) <= 0.1 * pl["payload_weight_N"]
+                      and pl["z_error_after_m"] < 0.2 * pl["z_error_before_m"] and not pl["fell"], "payload.png"))
+    if (ice := _load(out, "ice")) is not None:
+        runs = {x["controller_mu"]: x for x in ice["runs"]}
+        lo, hi = runs.get(0.2), runs.get(0.5)
+        if lo and hi:
+            ok_lo = (not lo["fell"] and lo["slip_distance_m"] < 0.05
+                     and lo["distance_m"] >= 0.8 * lo["commanded_distance_m"])
+            ok_hi = hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
+            r.append(_row("ice (Fig. 7)", f"floor μ = {ice['floor_mu']}: controller μ = 0.2 walks without slipping (< 0.05 m); "
+                          "μ = 0.5 slips ≥ 5× more or falls",
+                          f"μ 0.2: slip {lo['slip_distance_m']:.3f} m, {lo['distance_m']:.2f} m walked, demanded ratio ≤ "
+                          f"{lo['demanded_friction_ratio_max']:.3f}; μ 0.5: slip {hi['slip_distance_m']:.3f} m, fell={hi['fell']}, "
+                          f"demanded ratio ≤ {hi['demanded_friction_ratio_max']:.3f}", ok_lo and ok_hi, "ice.png"))
+            if not (ok_lo and ok_hi):
+                r.append(f"| | *why*: with controller μ = 0.2 the QP never demands more than {lo['demanded_friction_ratio_max']:.3f} "
+                         f"(p99 {lo['demanded_friction_ratio_p99']:.3f}) of the 0.22 available, yet MuJoCo's measured ratio reaches "
+                         f"{lo['measured_friction_ratio_max']:.3f}, the floor's μ: the QP works at its pyramid's edge (91 % of the "
+                         "floor's cone) and MuJoCo's soft contacts let the feet creep mid-stance there (most of the slip "
+                         "accrues mid-stance, not at touchdown or lift-off). The gait was not tuned to change either run. | | | |")
+    if (fs := _load(out, "friction_sweep")) is not None:
+        runs = sorted(fs["runs"], key=lambda x: -x["controller_mu"])
+        costs = [x["qp_cost_mean"] for x in runs]
+        monotone = all(b >= a * 0.98 for a, b in zip(costs, costs[1:]))  # non-decreasing within 2 % noise
+        z_hi, z_lo = runs[0]["tracking_rmse_m"]["z"], runs[-1]["tracking_rmse_m"]["z"]
+        r.append(_row("friction sweep (Fig. 9)", "QP cost grows as μ falls; z error at μ = 0.08 > at 0.5; no fall",
+                      "cost " + ", ".join(f"{x['controller_mu']}: {x['qp_cost_mean']:.3f}" for x in runs)
+                      + f"; z RMSE {1e3 * z_hi:.2f} → {1e3 * z_lo:.2f} mm",
+                      monotone and z_lo > z_hi and not any(x["fell"] for x in runs), "friction_sweep.png"))
+    return r
+
+
+def write_report(out: Path) -> Path:
+    """Write ``out/report.md`` from the JSON files in ``out``."""
+    lines = [
+        "# Evaluation report",
+        "",
+        "The paper (Xin et al. 2020) ran on ANYmal hardware; this is a MuJoCo simulation of ANYmal B with the same",
+        "controller. Claims are the paper's qualitative results, made measurable as in the project's issues.",
+        "",
+        "| experiment | claim | measured | verdict | plot |",
+        "|---|---|---|---|---|",
+        *rows(out),
+        "",
+        "Not yet implemented: the 30° slope experiment (Figure 8).",
+        "",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,71 @@
+"""The paper's experiments: payload compensation, ice, friction sweep, and the report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from quad_env.experiments import friction_sweep, ice, payload
+from quad_env.experiments.common import Settings
+from quad_env.report import write_report
+
+
+def _write(path, name, data):
+    (path / f"{name}.json").write_text(json.dumps(data))
+
+
+def test_report_marks_each_claim_pass_or_fail(tmp_path):
+    _write(tmp_path, "stand", {"fell": False, "height_rmse_m": 0.001, "qp_failures": 0})
+    _write(tmp_path, "payload", {"payload_kg": 10.0, "payload_weight_N": 98.1, "estimated_force_N": 80.0,
+                                 "z_error_before_m": 0.06, "z_error_after_m": 0.002, "fell": False})
+    text = write_report(tmp_path).read_text()
+    assert "| stand |" in text and "PASS" in text
+    payload_row = next(line for line in text.splitlines() if line.startswith("| payload"))
+    assert "FAIL" in payload_row, "80 N is more than 10 % away from 98.1 N"
+    assert "simulation" in text
+
+
+def test_report_friction_sweep_requires_growing_cost(tmp_path):
+    runs = [{"controller_mu": mu, "qp_cost_mean": c, "tracking_rmse_m": {"z": z}, "fell": False}
+            for mu, c, z in ((0.5, 0.2, 0.001), (0.1, 0.1, 0.002))]
+    _write(tmp_path, "friction_sweep", {"runs": runs})
+    row = next(line for line in write_report(tmp_path).read_text().splitlines() if line.startswith("| friction"))
+    assert "FAIL" in row
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mass", [7.0, 10.0, 15.0])
+def test_unknown_payload_is_estimated_and_compensated(tmp_path, mass):
+    r = payload.run(Settings(payload_kg=mass, progress=False), tmp_path)
+    assert not r["fell"] and r["qp_failures"] == 0
+    assert r["estimated_force_N"] == pytest.approx(mass * 9.81, rel=0.10)
+    assert r["z_error_after_m"] < 0.2 * r["z_error_before_m"]
+
+
+@pytest.mark.slow
+def test_friction_sweep_trades_tracking_for_feasibility(tmp_path):
+    r = friction_sweep.run(Settings(progress=False), tmp_path)
+    runs = sorted(r["runs"], key=lambda x: -x["controller_mu"])
+    assert not any(x["fell"] for x in runs)
+    costs = [x["qp_cost_mean"] for x in runs]
+    assert all(b >= 0.98 * a for a, b in zip(costs, costs[1:], strict=False))
+    assert runs[-1]["tracking_rmse_m"]["z"] > runs[0]["tracking_rmse_m"]["z"]
+
+
+@pytest.mark.slow
+def test_ice_walk_with_controller_mu_0_2_keeps_going(tmp_path):
+    r = ice.run(Settings(progress=False), tmp_path)
+    lo = next(x for x in r["runs"] if x["controller_mu"] == 0.2)
+    assert not lo["fell"] and lo["distance_m"] >= 0.8 * lo["commanded_distance_m"]
+    assert lo["demanded_friction_ratio_max"] <= 0.2 + 1e-6  # the QP keeps inside its (inner) pyramid
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: 0.138 m slip at controller mu 0.2 on the 0.22 floor (see report.md)")
+def test_ice_slip_claims_of_the_paper(tmp_path):
+    r = ice.run(Settings(progress=False), tmp_path)
+    lo = next(x for x in r["runs"] if x["controller_mu"] == 0.2)
+    hi = next(x for x in r["runs"] if x["controller_mu"] == 0.5)
+    assert lo["slip_distance_m"] < 0.05
+    assert hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
