@@ -65,7 +65,7 @@ def rows(out: Path) -> list[str]:
     if (fs := _load(out, "friction_sweep")) is not None:
         runs = sorted(fs["runs"], key=lambda x: -x["controller_mu"])
         costs = [x["qp_cost_mean"] for x in runs]
-        monotone = all(b >= a * 0.98 for a, b in zip(costs, costs[1:]))  # non-decreasing within 2 % noise
+        monotone = all(b >= a * 0.98 for a, b in zip(costs, costs[1:], strict=False))  # non-decreasing within 2 % noise
         z_hi, z_lo = runs[0]["tracking_rmse_m"]["z"], runs[-1]["tracking_rmse_m"]["z"]
         r.append(_row("friction sweep (Fig. 9)", "QP cost grows as μ falls; z error at μ = 0.08 > at 0.5; no fall",
                       "cost " + ", ".join(f"{x['controller_mu']}: {x['qp_cost_mean']:.3f}" for x in runs)

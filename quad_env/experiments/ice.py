@@ -10,7 +10,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
 from quad_env.experiments.walk import rollout  # noqa: E402
