@@ -111,21 +111,28 @@ class Simulation:
         """Hold joint torques ``tau`` [N·m] (controller order) for one control tick.
 
         Torques beyond the motor limit are clamped by MuJoCo (``ctrlrange``). If the physics diverges
-        (non-finite state or MuJoCo's bad-acceleration warning), the state is restored to the last
-        finite one and :attr:`diverged` is set.
+        (a non-finite state, or MuJoCo's bad position / velocity / acceleration warnings, after which
+        MuJoCo silently resets the state to the model's default), the state is restored to the one
+        before this tick and :attr:`diverged` is set.
         """
         self.data.ctrl[:] = self.map.torques_to_ctrl(tau)
         qpos0, qvel0, t0 = self.data.qpos.copy(), self.data.qvel.copy(), self.data.time
-        warn0 = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number)
+        warn0 = self._warnings()
         for _ in range(self.scenario.substeps):
             self._apply_time_varying()
             mujoco.mj_step(self.model, self.data)
-        bad = int(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number) > warn0
+        bad = self._warnings() > warn0
         if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             self.data.qpos[:], self.data.qvel[:] = qpos0, qvel0
             self.data.time = t0
             mujoco.mj_forward(self.model, self.data)
             self.diverged = True
+
+    _DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                            mujoco.mjtWarning.mjWARN_BADQACC)
+
+    def _warnings(self) -> int:
+        return sum(int(self.data.warning[w].number) for w in self._DIVERGENCE_WARNINGS)
 
     # --- read-out ------------------------------------------------------------------------------
     @property

@@ -138,8 +138,8 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         self._last_action = clipped
         terms = self._reward_terms(clipped)
         reward = float(sum(terms.values()))
-        terminated = self.sim.fallen()
         truncated = bool(self.sim.diverged)
+        terminated = self.sim.fallen() and not truncated
         info = self._info()
         info.update(terms)
         info["action_clipped"] = n_clipped
