@@ -25,6 +25,7 @@ slope); the controller is told n (the paper sets it manually).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -189,7 +190,12 @@ class StandGait:
         yaw = math.atan2((Rt.T @ R0)[1, 0], (Rt.T @ R0)[0, 0])
         target_rot = Rt @ _rot_z(yaw)
         centre = feet.mean(axis=0)
-        target = centre + self.config.height_m * self.normal
+        # On a slope, move the torso uphill so that the CoM's projection along gravity (not along the
+        # normal) lands on the foot centroid.
+        g_t = Rt.T @ np.array([0.0, 0.0, -1.0])
+        shift_t = self.config.height_m * g_t / -g_t[2]
+        shift_t[2] = 0.0
+        target = centre + self.config.height_m * self.normal - Rt @ shift_t
         self._start = (np.array(state.q[:3]), target, target_rot)
         self._t0 = state.t
 
@@ -260,7 +266,9 @@ class StaticWalkGait:
         # CoM seen from the ground: projected along gravity onto the plane.
         self._com0 = base_t + (R0 @ com_b)
         self._com0[2] = 0.0
-        self._knots.append((self._t0 + c.start_s, self._ground_point(self._com0, 0.0)))
+        centroid = self._feet0[:, :2].mean(axis=0)
+        self._knots.append((self._t0, self._com0[:2].copy()))
+        self._knots.append((self._t0 + c.start_s, centroid - self._gravity_shift()))
         self._planned_until = -1
         self._plan(4)
         self._planned = True
@@ -287,9 +295,6 @@ class StaticWalkGait:
         centre = self._feet0.mean(axis=0)
         centre[2] = 0.0
         return centre + disp, yaw
-
-    def _ground_point(self, com_plane: np.ndarray, t: float) -> np.ndarray:
-        return com_plane[:2].copy()
 
     def _gravity_shift(self) -> np.ndarray:
         """Offset from the CoM's normal projection to its projection along gravity (terrain xy) [m]."""
@@ -329,21 +334,20 @@ class StaticWalkGait:
     def _com_reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         knots = self._knots
         if t <= knots[0][0]:
-            p = knots[0][1]
-            return p.copy(), np.zeros(2), np.zeros(2)
-        k = int((t - knots[1][0]) // self.config.leg_period_s) + 1 if t >= knots[1][0] else 0
-        self._plan(k + 3)
-        i = max(0, min(k, len(knots) - 2))
-        while knots[i + 1][0] < t:
-            i += 1
-            self._plan(i + 3)
+            return knots[0][1].copy(), np.zeros(2), np.zeros(2)
+        # Knots: start, end of start-up, then one per step at mid-swing; plan ahead as needed.
+        while knots[-1][0] <= t:
+            self._plan(self._planned_until + 1)
+        i = bisect.bisect_right([k[0] for k in knots], t) - 1
 
         def vel(j: int) -> np.ndarray:
-            if j == 0:
-                return np.zeros(2)
+            if j <= 1:
+                return np.zeros(2)  # at rest at the start and when walking begins
             (ta, pa), (tb, pb) = knots[j - 1], knots[j + 1]
             return (pb - pa) / (tb - ta)
 
+        if i + 2 >= len(knots):
+            self._plan(self._planned_until + 1)
         (t0, p0), (t1, p1) = knots[i], knots[i + 1]
         return hermite_quintic(t, t0, t1, p0, p1, vel(i), vel(i + 1))
 
