@@ -93,6 +93,32 @@ class ImpedanceQPController:
         self._zero6 = np.zeros(6)
         self._form = FORM_CODES[self.config.qp.form]
         self._rows: dict = {}
+        self._base_gains = (self._K.copy(), self._D.copy(), self._Ks.copy(), self._Ds.copy())
+        self._pyramid_mu = self.config.qp.pyramid_mu
+
+    def set_adjustments(self, torso_stiffness_scale: float = 1.0, swing_stiffness_scale: float = 1.0,
+                        mu: float | None = None) -> None:
+        """Scale the impedance gains and change the QP's friction coefficient (for a residual policy).
+
+        Stiffness is multiplied by the scale and damping by its square root, which keeps the damping
+        ratio of (10) for a fixed Λc. Scales of 1 and ``mu=None`` restore the configuration exactly.
+
+        Raises:
+            ValueError: for a non-positive or non-finite scale or μ.
+        """
+        for name, value in (("torso_stiffness_scale", torso_stiffness_scale),
+                            ("swing_stiffness_scale", swing_stiffness_scale)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value}")
+        if mu is not None and not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"mu must be a finite number > 0, got {mu}")
+        K, D, Ks, Ds = self._base_gains
+        self._K = K * torso_stiffness_scale
+        self._D = D * np.sqrt(torso_stiffness_scale)
+        self._Ks = Ks * swing_stiffness_scale
+        self._Ds = Ds * np.sqrt(swing_stiffness_scale)
+        qp = self.config.qp
+        self._pyramid_mu = qp.pyramid_mu if mu is None else (mu if qp.pyramid == "outer" else mu / np.sqrt(2.0))
 
     def reset(self) -> None:
         """Forget warm starts, the sampled compensation and the failure count."""
@@ -121,11 +147,11 @@ class ImpedanceQPController:
             estimate = estimate + self._D * e_dot
         F0 = self.compensation.offset(state.t, estimate)
         acc_des = np.concatenate((reference.torso_acc, reference.torso_angacc))
-        key = (stance, reference.normals.tobytes())
+        key = (stance, reference.normals.tobytes(), self._pyramid_mu)
         rows = self._rows.get(key)
         if rows is None:
             stance_idx = [i for i in range(4) if stance[i]]
-            rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], cfg.qp.pyramid_mu))
+            rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], self._pyramid_mu))
             self._rows[key] = rows
         mask, stance_idx, Cs, Ts = rows
         ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full = fused_tick(

@@ -227,6 +227,7 @@ class _Step:
     start: np.ndarray  # lift-off contact point (3), terrain coordinates
     target: np.ndarray  # foothold (3), terrain coordinates
     anchored: bool = False  # start replaced by the measured foot position
+    apex: float | None = None  # apex height latched at lift-off [m]
 
 
 class StaticWalkGait:
@@ -240,6 +241,8 @@ class StaticWalkGait:
         data = robot.create_data()
         self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
         self._planned = False
+        self.apex_m = self.config.apex_m
+        """Swing apex height [m] used by the next lift-off (a residual policy may change it)."""
 
     # --- planning --------------------------------------------------------------------------------
     def reset(self, state: RobotState) -> None:
@@ -368,6 +371,8 @@ class StaticWalkGait:
             foot = foot_contact_points(self.robot, state.q, self.normal)[step.leg]
             step.start = Rt.T @ (foot - self._origin)
             step.anchored = True
+        if step.apex is None and step.t_lift <= t:
+            step.apex = self.apex_m
         stance = [True] * 4
         f_min = np.full(4, c.f_min_N)
         f_max = np.full(4, c.f_max_N)
@@ -394,9 +399,10 @@ class StaticWalkGait:
             s, ds, dds = quintic((t - step.t_lift) / T)
             b, db, ddb = bump((t - step.t_lift) / T)
             delta = step.target - step.start
-            p = step.start + s * delta + (c.apex_m * b - c.touchdown_depth_m * s) * np.array([0, 0, 1.0])
-            v = (ds * delta + (c.apex_m * db - c.touchdown_depth_m * ds) * np.array([0, 0, 1.0])) / T
-            a = (dds * delta + (c.apex_m * ddb - c.touchdown_depth_m * dds) * np.array([0, 0, 1.0])) / T**2
+            apex = step.apex
+            p = step.start + s * delta + (apex * b - c.touchdown_depth_m * s) * np.array([0, 0, 1.0])
+            v = (ds * delta + (apex * db - c.touchdown_depth_m * ds) * np.array([0, 0, 1.0])) / T
+            a = (dds * delta + (apex * ddb - c.touchdown_depth_m * dds) * np.array([0, 0, 1.0])) / T**2
             foot_pos[i] = self._origin + Rt @ p
             foot_vel[i] = Rt @ v
             foot_acc[i] = Rt @ a
@@ -431,6 +437,11 @@ class StaticWalkGait:
             f_min_N=f_min,
             f_max_N=f_max,
         )
+
+    def phase(self, t: float) -> float:
+        """Gait-cycle phase in [0, 1) at time t (0 before walking starts)."""
+        tau = t - self._t0 - self.config.start_s
+        return 0.0 if tau < 0 else (tau / self.config.cycle_s) % 1.0
 
     def stance_at(self, t: float) -> tuple[bool, ...]:
         """Stance flags at time t."""

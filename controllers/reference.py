@@ -11,10 +11,13 @@ def _arr(name: str, x, shape: tuple[int, ...]) -> np.ndarray:
     a = np.array(x, dtype=np.float64, copy=True)
     if a.shape != shape:
         raise ValueError(f"reference {name} must have shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"reference {name} contains NaN or inf: {a.tolist()}")
     a.setflags(write=False)
     return a
+
+
+_FIELDS = (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("torso_rot", (3, 3)),
+           ("torso_angvel", (3,)), ("torso_angacc", (3,)), ("foot_pos", (4, 3)), ("foot_vel", (4, 3)),
+           ("foot_acc", (4, 3)), ("normals", (4, 3)), ("f_min_N", (4,)), ("f_max_N", (4,)))
 
 
 @dataclass(frozen=True)
@@ -55,11 +58,12 @@ class Reference:
                 "(a proper stance, rank Jcb = 6)"
             )
         object.__setattr__(self, "stance", stance)
-        for name, shape in (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("torso_rot", (3, 3)),
-                            ("torso_angvel", (3,)), ("torso_angacc", (3,)), ("foot_pos", (4, 3)),
-                            ("foot_vel", (4, 3)), ("foot_acc", (4, 3)), ("normals", (4, 3)),
-                            ("f_min_N", (4,)), ("f_max_N", (4,))):
-            object.__setattr__(self, name, _arr(name, getattr(self, name), shape))
+        arrays = [_arr(name, getattr(self, name), shape) for name, shape in _FIELDS]
+        if not np.isfinite(np.concatenate([a.ravel() for a in arrays])).all():
+            bad = [name for (name, _), a in zip(_FIELDS, arrays, strict=True) if not np.isfinite(a).all()]
+            raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+        for (name, _), a in zip(_FIELDS, arrays, strict=True):
+            object.__setattr__(self, name, a)
         R = self.torso_rot
         if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
             raise ValueError(f"reference torso_rot must be a rotation matrix, got {R.tolist()}")

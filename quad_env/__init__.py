@@ -2,7 +2,9 @@
 
 ``import quad_env`` registers:
 
-* ``quad_env/AnymalTorque-v0``: 12 joint torques at 400 Hz (:class:`quad_env.torque_env.AnymalTorqueEnv`).
+* ``quad_env/AnymalTorque-v0``: 12 joint torques at 400 Hz (:class:`quad_env.torque_env.AnymalTorqueEnv`);
+* ``quad_env/AnymalResidual-v0``: a 50 Hz residual policy over the impedance + QP controller
+  (:class:`quad_env.residual_env.AnymalResidualEnv`).
 """
 
 import os
@@ -19,6 +21,13 @@ if "quad_env/AnymalTorque-v0" not in registry:
         id="quad_env/AnymalTorque-v0",
         entry_point="quad_env.torque_env:AnymalTorqueEnv",
         max_episode_steps=4000,
+    )
+
+if "quad_env/AnymalResidual-v0" not in registry:
+    register(
+        id="quad_env/AnymalResidual-v0",
+        entry_point="quad_env.residual_env:AnymalResidualEnv",
+        max_episode_steps=500,
     )
 
 __all__ = ["Push", "ScenarioConfig", "make_scenario"]

@@ -54,11 +54,23 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
     data.qpos[:] = sim.nominal_qpos
     mj_rate = _rate(lambda: mujoco.mj_step(model, data), seconds, 200)
     substeps = sim.scenario.substeps
+    residual = gym.make("quad_env/AnymalResidual-v0", task="flat")
+    residual.reset(seed=0)
+    zero9 = np.zeros(9, dtype=np.float32)
+
+    def residual_step() -> None:
+        _, _, terminated, truncated, _ = residual.step(zero9)
+        if terminated or truncated:
+            residual.reset()
+
+    residual_rate = _rate(residual_step, seconds, 5)
     return {
         "torque_env_steps_per_s": torque_rate,
         "mj_step_per_s": mj_rate,
+        "residual_env_steps_per_s": residual_rate,
         "substeps_per_env_step": substeps,
         "env_overhead_ratio": (mj_rate / substeps) / torque_rate,
+        "residual_step_over_torque_step": torque_rate / residual_rate,
     }
 
 
@@ -208,7 +220,8 @@ def main(argv: list[str] | None = None) -> int:
         description="Measure simulation and controller throughput; write DIR/bench.json. Each section "
         "reports a baseline measured in the same process, so read the ratios, not the absolute numbers.",
     )
-    parser.add_argument("--env", action="store_true", help="AnymalTorque-v0 steps/s against raw mj_step/s")
+    parser.add_argument("--env", action="store_true",
+                        help="AnymalTorque-v0 and AnymalResidual-v0 steps/s against raw mj_step/s")
     parser.add_argument("--controller", action="store_true",
                         help="controller tick time per gait phase on a recorded static walk")
     parser.add_argument("--repeats", type=int, default=3, help="passes over the recorded walk (default %(default)s)")
@@ -225,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"env.torque_env_steps_per_s = {env['torque_env_steps_per_s']:10.1f}   (one 400 Hz tick each)")
         print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   (0.5 ms physics steps, same model)")
         print(f"env_overhead_ratio         = {env['env_overhead_ratio']:10.2f}   (env tick time / {env['substeps_per_env_step']} mj_steps)")
+        print(f"env.residual_env_steps_per_s = {env['residual_env_steps_per_s']:8.1f}   (50 Hz policy steps = 8 controller ticks; "
+              f"{env['residual_step_over_torque_step']:.1f}× a torque-env step)")
         print(f"wrote {path}")
     if args.controller:
         res = bench_controller(max(1, args.repeats))

@@ -197,11 +197,14 @@ class Simulation:
         centre moves when the foot rolls; the contact point does not unless it slips.)"""
         out = np.zeros((4, 3))
         vel = np.zeros(6)
-        offset = -self.foot_radius * self._normal
+        dx, dy, dz = -self.foot_radius * self._normal
         for k, sid in enumerate(self.foot_center_site_ids):
-            # [angular, linear] of the site in world axes (flag 0).
+            # [angular, linear] of the site in world axes (flag 0); v + ω × d.
             mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
-            out[k] = vel[3:] + np.cross(vel[:3], offset)
+            wx, wy, wz = vel[0], vel[1], vel[2]
+            out[k, 0] = vel[3] + wy * dz - wz * dy
+            out[k, 1] = vel[4] + wz * dx - wx * dz
+            out[k, 2] = vel[5] + wx * dy - wy * dx
         return out
 
     def foot_positions(self) -> np.ndarray:

@@ -115,6 +115,8 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = dict(options or {})
+        if options.get("scenario") is None:
+            options.pop("scenario", None)
         if "scenario" in options:
             new = options.pop("scenario")
             self.scenario = make_scenario(self.scenario, **new) if isinstance(new, dict) else scenario_from(new)

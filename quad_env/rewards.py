@@ -1,0 +1,50 @@
+"""Reward terms of the residual env: small pure functions, weighted in one place (``WEIGHTS``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+WEIGHTS: dict[str, float] = {
+    "alive": 1.0,  # per policy step while not fallen
+    "velocity_tracking": 2.0,  # exp(−(vx − v_cmd)² / 0.01)
+    "torso_error": -20.0,  # ‖e_pos‖ [m] of the impedance
+    "qp_cost": -0.01,  # mean QP trade-off cost over the step [N·m]
+    "slip": -5.0,  # max tangential speed of stance feet [m/s]
+    "action_rate": -0.01,  # ‖a − a_prev‖²
+}
+
+
+def alive() -> float:
+    """1 per step survived."""
+    return 1.0
+
+
+def velocity_tracking(vx_mps: float, command_mps: float) -> float:
+    """exp(−(vx − v_cmd)² / 0.01): 1 at the commanded speed, ~0.37 at 0.1 m/s off."""
+    return float(np.exp(-((vx_mps - command_mps) ** 2) / 0.01))
+
+
+def torso_error(position_error_m: np.ndarray) -> float:
+    """‖e_pos‖ [m] of the torso impedance."""
+    return float(np.linalg.norm(position_error_m))
+
+
+def qp_cost(mean_cost: float) -> float:
+    """The QP's trade-off cost [N·m] (how much tracking was given up for feasibility)."""
+    return float(mean_cost)
+
+
+def slip(max_stance_speed_mps: float) -> float:
+    """Largest tangential speed of a stance foot [m/s]."""
+    return float(max_stance_speed_mps)
+
+
+def action_rate(action: np.ndarray, previous: np.ndarray) -> float:
+    """‖a − a_prev‖²."""
+    d = action - previous
+    return float(d @ d)
+
+
+def weighted(terms: dict[str, float]) -> dict[str, float]:
+    """Each term times its weight (keys ``reward_<term>``)."""
+    return {f"reward_{k}": WEIGHTS[k] * v for k, v in terms.items()}

@@ -1,0 +1,58 @@
+"""Randomised task distributions of the residual env; every number is drawn from the env's generator."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from quad_env.scene import Push
+
+
+@dataclass(frozen=True)
+class Task:
+    """Ranges of one task (units in the names); a range (a, a) fixes the value."""
+
+    payload_kg: tuple[float, float] = (0.0, 0.0)
+    floor_mu: tuple[float, float] = (1.0, 1.0)
+    command_vx_mps: tuple[float, float] = (0.1, 0.1)
+    push_force_N: tuple[float, float] = (0.0, 0.0)
+    push_duration_s: tuple[float, float] = (0.2, 0.5)
+    pushes_per_episode: int = 0
+    episode_s: float = 10.0
+
+
+TASKS: dict[str, Task] = {
+    "flat": Task(),
+    "payload": Task(payload_kg=(0.0, 15.0)),
+    "friction": Task(floor_mu=(0.15, 1.0)),
+    "push": Task(push_force_N=(20.0, 60.0), pushes_per_episode=2),
+    # Held-out hard task: low friction, heavy unknown payload and pushes.
+    "hard": Task(payload_kg=(5.0, 15.0), floor_mu=(0.15, 0.3), push_force_N=(20.0, 50.0), pushes_per_episode=2),
+    "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.15),
+                  push_force_N=(0.0, 50.0), pushes_per_episode=1),
+}
+
+
+def task_by_name(name: str) -> Task:
+    """The named task; raises ``ValueError`` listing the valid names."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; expected one of {sorted(TASKS)}") from None
+
+
+def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]:
+    """Draw a scenario (dict of ScenarioConfig fields) and a command speed [m/s] from ``task``."""
+    u = lambda r: float(rng.uniform(r[0], r[1])) if r[1] > r[0] else float(r[0])  # noqa: E731
+    pushes = []
+    for _ in range(task.pushes_per_episode):
+        angle = rng.uniform(0.0, 2.0 * math.pi)
+        force = u(task.push_force_N)
+        start = float(rng.uniform(2.0, max(2.5, task.episode_s - 1.0)))
+        pushes.append(Push(start_s=start, duration_s=u(task.push_duration_s),
+                           force_N=(force * math.cos(angle), force * math.sin(angle), 0.0)))
+    scenario = {"payload_kg": u(task.payload_kg), "floor_mu": u(task.floor_mu), "pushes": tuple(pushes)}
+    return scenario, u(task.command_vx_mps)

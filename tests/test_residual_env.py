@@ -1,0 +1,93 @@
+"""AnymalResidual-v0: API, the zero-action identity with the analytic controller, determinism."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import quad_env  # noqa: F401
+from quad_env.driver import run_controller
+from quad_env.experiments.common import Settings, make_controller, make_env, walk_gait
+from quad_env.scene import ScenarioConfig
+
+ENV_ID = "quad_env/AnymalResidual-v0"
+
+
+def test_gymnasium_and_sb3_env_checkers_pass():
+    env = gym.make(ENV_ID)
+    check_env(env.unwrapped, skip_render_check=True)
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(gym.make(ENV_ID).unwrapped, warn=True)
+
+
+def test_zero_action_is_the_analytic_controller_bit_for_bit():
+    """Zero residual for 40 policy steps = the controller driving AnymalTorque-v0 for 320 ticks."""
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=11)
+    for _ in range(40):
+        _, _, terminated, truncated, _ = env.step(np.zeros(9, dtype=np.float32))
+        assert not (terminated or truncated)
+    qpos_residual = env.torque_env.sim.data.qpos.copy()
+
+    settings = Settings(progress=False)
+    torque_env = make_env(ScenarioConfig())
+    run_controller(torque_env, make_controller(settings), walk_gait(settings, (0.0, 0.0, 1.0)), 40 * 8 / 400, 11, False)
+    np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
+
+
+def test_nonzero_action_changes_the_motion_but_keeps_torques_bounded():
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=1)
+    a = np.array([1.0, -1.0, 1.0, 0.5, -0.5, 1.0, -1.0, 1.0, -1.0], dtype=np.float32)
+    for _ in range(10):
+        _, reward, terminated, _, info = env.step(a)
+        assert np.isfinite(reward)
+    assert np.all(np.abs(env.torque_env.sim.data.ctrl) <= 40.0 + 1e-9)
+    assert "reward_qp_cost" in info and "qp_failures" in info and "friction_constraints_active" in info
+
+
+def _rollout(seed):
+    env = gym.make(ENV_ID, task="mixed")
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(0)
+    out = [obs]
+    for _ in range(15):
+        obs, reward, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 9).astype(np.float32))
+        out.append(np.r_[obs, reward])
+        if terminated or truncated:
+            break
+    return np.concatenate(out)
+
+
+def test_same_seed_gives_identical_rollouts_with_randomised_tasks():
+    assert np.array_equal(_rollout(3), _rollout(3))
+
+
+def test_residual_env_pickles():
+    env = gym.make(ENV_ID)
+    clone = pickle.loads(pickle.dumps(env))
+    a, _ = env.reset(seed=2)
+    b, _ = clone.reset(seed=2)
+    assert np.array_equal(a, b)
+
+
+def test_reward_is_the_sum_of_its_logged_terms():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.zeros(9, dtype=np.float32))
+    assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")), abs=1e-12)
+
+
+def test_bad_actions_and_tasks_are_rejected():
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(9,\)"):
+        env.step(np.zeros(12))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        env.step(np.full(9, np.nan))
+    with pytest.raises(ValueError, match="unknown task 'moon'"):
+        gym.make(ENV_ID, task="moon")
