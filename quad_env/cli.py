@@ -75,6 +75,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default="pc", choices=CONTROLLERS,
                    help="pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline "
                    "(stand and walk; push always runs both)")
+    p.add_argument("--policy", type=Path, default=None,
+                   help="evaluate a trained residual policy (a quad-train run folder) against the analytic "
+                   "controller on held-out seeds instead of running the experiments")
+    p.add_argument("--task", default="hard", help="task of the residual env for --policy")
+    p.add_argument("--episodes", type=int, default=20, help="held-out episodes for --policy")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("-v", "--verbose", action="store_true", help="log QP fallbacks and other warnings")
     return p
@@ -93,6 +98,22 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
         return 2
+    if args.policy is not None:
+        from training.evaluate import evaluate  # lazy: the train extra
+
+        try:
+            r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress)
+        except (ValueError, FileNotFoundError) as exc:
+            print(f"quad-eval: error: {exc}", file=sys.stderr)
+            return 2
+        for name in ("policy", "baseline"):
+            x = r[name]
+            print(f"{name:9} success={x['success_rate']:.2f} return={x['mean_return']:.1f} progress={x['mean_progress_m']:.2f} m "
+                  f"falls={x['falls']} slip={x['mean_slip_distance_m']:.3f} m qp_failures={x['qp_failures']}")
+        lo, hi = r["success_rate_difference_ci95"]
+        print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
+              f"wrote {args.out}/policy_eval.json")
+        return 0
     from quad_env.experiments import friction_sweep, ice, payload, push, stand, walk
     from quad_env.report import write_report
 

@@ -156,7 +156,8 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         shift = None if not np.any(offsets[:3]) else offsets[:3]
         limit = self.torque_env.scenario.torque_limit_Nm
         sim = self.torque_env.sim
-        costs, failures, slip_max = [], 0, 0.0
+        costs, failures, slip_max, slip_distance = [], 0, 0.0, 0.0
+        dt = self.torque_env.scenario.control_dt_s
         friction_active, torque_saturated = 0, 0
         terminated = truncated = False
         for _ in range(self.ticks_per_step):
@@ -185,7 +186,9 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             ft = np.linalg.norm(out.contact_forces - fn[:, None] * ref.normals[0], axis=1)
             friction_active += int(np.count_nonzero(st & (ft >= 0.99 * self.controller._pyramid_mu * np.maximum(fn, 1e-9))))
             vt = tangential_speeds(sim.foot_velocities(), ref.normals[0])
-            slip_max = max(slip_max, float(np.max(np.where(st, vt, 0.0))))
+            stance_vt = np.where(st, vt, 0.0)
+            slip_max = max(slip_max, float(stance_vt.max()))
+            slip_distance += float(stance_vt.sum()) * dt
             self._last_ref, self._last_out = ref, out
             if terminated or truncated:
                 break
@@ -210,6 +213,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             "friction_constraints_active": friction_active,
             "torques_saturated": torque_saturated,
             "max_stance_slip_speed_mps": slip_max,
+            "slip_distance_m": slip_distance,
             "action_clipped": n_clipped,
             "base_pos_w": sim.data.qpos[:3].copy(),
             "contact_forces_N": sim.contact_forces(),

@@ -1,0 +1,41 @@
+"""Training smoke run: a few thousand steps, save, resume, load, evaluate (under a minute)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from training.train import latest_checkpoint, train  # noqa: E402
+
+
+def test_train_checkpoint_resume_and_evaluate(tmp_path):
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from training.evaluate import evaluate
+
+    run = tmp_path / "run"
+    train("flat", "ppo", 512, 1, run, seed=0, progress=False, checkpoint_every=256, eval_every=100_000)
+    ckpt = latest_checkpoint(run)
+    assert ckpt is not None and ckpt[0].name == "model_512_steps.zip" and ckpt[1].exists()
+    counts_before = VecNormalize.load(str(ckpt[1]), DummyVecEnv([_dummy])).obs_rms.count
+    # Resume: continues from the 512-step checkpoint with its normalisation statistics.
+    train("flat", "ppo", 1024, 1, run, resume=run, seed=0, progress=False, checkpoint_every=256, eval_every=100_000)
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["timesteps"] == 1024
+    counts_after = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_dummy])).obs_rms.count
+    assert counts_after > counts_before > 0
+    r = evaluate(run, "flat", 1, tmp_path / "eval", progress=False)
+    for key in ("success_rate", "mean_return", "mean_progress_m", "falls", "mean_slip_distance_m", "qp_failures"):
+        assert key in r["policy"] and key in r["baseline"]
+    assert (tmp_path / "eval" / "policy_eval.png").exists()
+
+
+def _dummy():
+    import gymnasium as gym
+
+    import quad_env  # noqa: F401
+
+    return gym.make("quad_env/AnymalResidual-v0")
