@@ -69,3 +69,16 @@ def test_ice_slip_claims_of_the_paper(tmp_path):
     hi = next(x for x in r["runs"] if x["controller_mu"] == 0.5)
     assert lo["slip_distance_m"] < 0.05
     assert hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
+
+
+def test_ice_and_sweep_write_the_documented_keys(tmp_path):
+    r = ice.run(Settings(duration_s=2.0, progress=False), tmp_path)
+    assert r["floor_mu"] == 0.22 and [x["controller_mu"] for x in r["runs"]] == [0.2, 0.5]
+    for key in ("controller_mu", "fell", "distance_m", "slip_distance_m", "max_stance_slip_speed_mps"):
+        assert key in r["runs"][0]
+    r = friction_sweep.run(Settings(duration_s=1.0, progress=False), tmp_path)
+    assert [x["controller_mu"] for x in r["runs"]] == [0.5, 0.3, 0.2, 0.15, 0.1, 0.08]
+    for key in ("controller_mu", "tracking_rmse_m", "tracking_max_m", "qp_cost_mean", "qp_cost_max", "fell"):
+        assert key in r["runs"][0]
+    assert set(r["runs"][0]["tracking_rmse_m"]) == {"x", "y", "z"}
+    assert (tmp_path / "ice.png").exists() and (tmp_path / "friction_sweep.png").exists()

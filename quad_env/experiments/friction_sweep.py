@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -12,8 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
-from quad_env.experiments.walk import rollout  # noqa: E402
-from quad_env.scene import ScenarioConfig  # noqa: E402
+from quad_env.experiments.walk import controller_mu_series  # noqa: E402
 
 CONTROLLER_MUS = (0.5, 0.3, 0.2, 0.15, 0.1, 0.08)
 FLOOR_MU = 1.0
@@ -23,11 +21,9 @@ DEFAULT_DURATION_S = 30.0
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Walk 30 s per controller μ on a μ = 1 floor; write ``friction_sweep.json`` and ``friction_sweep.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario = ScenarioConfig(floor_mu=FLOOR_MU)
+    _, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "sweep")
     runs, logs = [], {}
-    for mu in CONTROLLER_MUS:
-        s = dataclasses.replace(settings, controller_mu=mu, floor_mu=FLOOR_MU)
-        log, m = rollout(s, scenario, duration, f"sweep μc={mu}")
+    for mu, (log, m) in series.items():
         logs[mu] = log
         runs.append({k: m[k] for k in ("tracking_rmse_m", "tracking_max_m", "qp_cost_mean", "qp_cost_max", "fell",
                                        "qp_failures", "distance_m", "demanded_friction_ratio_max")}

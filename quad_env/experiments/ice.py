@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
-from quad_env.experiments.walk import rollout  # noqa: E402
+from quad_env.experiments.walk import controller_mu_series  # noqa: E402
 from quad_env.metrics import tangential_speeds  # noqa: E402
-from quad_env.scene import ScenarioConfig  # noqa: E402
 
 FLOOR_MU = 0.22
 CONTROLLER_MUS = (0.2, 0.5)
@@ -24,11 +22,9 @@ DEFAULT_DURATION_S = 30.0
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Walk 30 s on μ = 0.22 with each controller μ; write ``ice.json`` and ``ice.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario = ScenarioConfig(floor_mu=FLOOR_MU)
+    scenario, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "ice")
     runs, logs = [], {}
-    for mu in CONTROLLER_MUS:
-        s = dataclasses.replace(settings, controller_mu=mu, floor_mu=FLOOR_MU)
-        log, m = rollout(s, scenario, duration, f"ice μc={mu}")
+    for mu, (log, m) in series.items():
         logs[mu] = log
         runs.append({
             "controller_mu": mu,

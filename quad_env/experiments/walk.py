@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -60,6 +61,16 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
     gait = walk_gait(settings, scenario.ground_normal)
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name)
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
+
+
+def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str):
+    """Walk once per controller friction coefficient on a floor of ``floor_mu``; {μ: (log, metrics)}."""
+    scenario = ScenarioConfig(floor_mu=floor_mu)
+    results = {}
+    for mu in controller_mus:
+        s = dataclasses.replace(settings, controller_mu=mu, floor_mu=floor_mu)
+        results[mu] = rollout(s, scenario, duration, f"{label} μc={mu}")
+    return scenario, results
 
 
 def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
