@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "controller on held-out seeds instead of running the experiments")
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes for --policy")
+    p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("-v", "--verbose", action="store_true", help="log QP fallbacks and other warnings")
     return p
@@ -93,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
             slope_deg=args.slope_deg, command_vx_mps=args.command_vx, controller=args.controller,
-            progress=not args.no_progress,
+            progress=not args.no_progress, video=args.video,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)

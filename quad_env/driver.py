@@ -8,6 +8,7 @@ measure is logged per control tick in a :class:`RolloutLog`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -65,10 +66,13 @@ class RolloutLog:
 
 
 def run_controller(env, controller: Controller, gait: Gait, duration_s: float, seed: int | None = 0,
-                   progress: bool = True, desc: str = "") -> RolloutLog:
+                   progress: bool = True, desc: str = "", video_path: Path | None = None,
+                   video_fps: float = 25.0) -> RolloutLog:
     """Reset ``env`` (seeded), then run ``controller`` on ``gait`` for ``duration_s`` of simulated time.
 
-    Stops early when the env terminates (a fall) or truncates (physics divergence).
+    Stops early when the env terminates (a fall) or truncates (physics divergence). With
+    ``video_path`` (the env needs ``render_mode="rgb_array"``), frames at ``video_fps`` are written to
+    an MP4 file.
     """
     base = env.unwrapped
     env.reset(seed=seed)
@@ -80,7 +84,9 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
     log = RolloutLog()
     bar = tqdm(total=n_ticks, desc=desc or "rollout", unit="tick", disable=not progress, leave=False,
                mininterval=0.5)
-    for _ in range(n_ticks):
+    frames = []
+    every = max(1, round(base.scenario.control_hz / video_fps))
+    for tick in range(n_ticks):
         state = base.robot_state()
         ref = gait.reference(state.t, state)
         out = controller.compute(state, ref)
@@ -102,9 +108,16 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         log.tau.append(out.tau)
         log.tick_us.append(out.timings_us.get("total", np.nan))
         bar.update(1)
+        if video_path is not None and tick % every == 0:
+            frames.append(env.render())
         if terminated or truncated:
             log.fell = bool(terminated) or bool(truncated)
             log.fall_time_s = float(info["time_s"])
             break
     bar.close()
+    if video_path is not None and frames:
+        import imageio.v2 as imageio
+
+        Path(video_path).parent.mkdir(parents=True, exist_ok=True)
+        imageio.mimsave(str(video_path), frames, fps=video_fps, macro_block_size=8)
     return log.finish()

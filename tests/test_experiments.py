@@ -106,3 +106,18 @@ def test_same_seed_gives_the_same_json(tmp_path):
             assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12), key
         else:
             assert a[key] == b[key], key
+
+
+def test_video_flag_writes_an_mp4(tmp_path):
+    import os
+
+    if os.environ.get("MUJOCO_GL", "egl") not in ("egl", "osmesa"):
+        pytest.skip("offscreen rendering needs MUJOCO_GL=egl or osmesa")
+    try:
+        stand.run(Settings(duration_s=0.5, progress=False, video=True), tmp_path)
+    except Exception as exc:  # pragma: no cover - depends on the machine's GL stack
+        if "OpenGL" in str(exc) or "EGL" in str(exc) or "gl" in type(exc).__name__.lower():
+            pytest.skip(f"offscreen OpenGL unavailable: {exc}")
+        raise
+    video = tmp_path / "stand.mp4"
+    assert video.exists() and video.stat().st_size > 1000

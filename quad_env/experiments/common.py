@@ -48,6 +48,7 @@ class Settings:
     command_vx_mps: float = 0.1
     controller: str = "pc"
     progress: bool = True
+    video: bool = False
 
     def __post_init__(self) -> None:
         if self.push_dir not in PUSH_DIRECTIONS:
@@ -72,9 +73,15 @@ def robot():
     return _ROBOT
 
 
-def make_env(scenario: ScenarioConfig):
+def make_env(scenario: ScenarioConfig, render: bool = False):
     """``AnymalTorque-v0`` without a time limit (the experiment sets the duration)."""
-    return gym.make("quad_env/AnymalTorque-v0", scenario=scenario, max_episode_steps=None).unwrapped
+    kwargs = {"render_mode": "rgb_array", "width": 480, "height": 360} if render else {}
+    return gym.make("quad_env/AnymalTorque-v0", scenario=scenario, max_episode_steps=None, **kwargs).unwrapped
+
+
+def video_path(settings: Settings, out: Path, name: str) -> Path | None:
+    """``out/<name>.mp4`` when videos are on, else None."""
+    return out / f"{name}.mp4" if settings.video else None
 
 
 def make_controller(settings: Settings, config: ControllerConfig | None = None, kind: str | None = None):

@@ -21,7 +21,7 @@ DEFAULT_DURATION_S = 30.0
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Walk 30 s per controller μ on a μ = 1 floor; write ``friction_sweep.json`` and ``friction_sweep.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
-    _, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "sweep")
+    _, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "sweep", out)
     runs, logs = [], {}
     for mu, (log, m) in series.items():
         logs[mu] = log

@@ -22,7 +22,7 @@ DEFAULT_DURATION_S = 30.0
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Walk 30 s on μ = 0.22 with each controller μ; write ``ice.json`` and ``ice.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "ice")
+    scenario, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "ice", out)
     runs, logs = [], {}
     for mu, (log, m) in series.items():
         logs[mu] = log

@@ -42,7 +42,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     duration = settings.duration_s or DEFAULT_DURATION_S
     scenario = ScenarioConfig(floor_mu=settings.floor_mu, payload_kg=mass, payload_start_s=LOAD_START_S,
                               payload_ramp_s=LOAD_RAMP_S)
-    log, metrics = rollout(settings, scenario, duration, "payload", config())
+    log, metrics = rollout(settings, scenario, duration, "payload", config(), out=out)
     ez = log.torso_error[:, 2]
     before = (log.t >= COMPENSATION_ON_S - 5.0) & (log.t < COMPENSATION_ON_S)
     after = log.t >= COMPENSATION_ON_S + 3.0

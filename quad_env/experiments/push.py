@@ -24,6 +24,7 @@ from quad_env.experiments.common import (  # noqa: E402
     make_env,
     savefig,
     stand_gait,
+    video_path,
     write_json,
 )
 from quad_env.scene import Push, ScenarioConfig  # noqa: E402
@@ -50,10 +51,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     }
     logs = {}
     for name in ("pc", "hqp"):
-        env = make_env(scenario)
+        env = make_env(scenario, render=settings.video)
         controller = make_controller(settings, kind=name)
         gait = stand_gait(scenario.ground_normal)
-        log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}")
+        log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}",
+                             video_path(settings, out, f"push_{name}"))
         logs[name] = log
         steady = (log.t >= PUSH_START_S + STEADY_AFTER_S) & (log.t < PUSH_START_S + PUSH_DURATION_S)
         before = (log.t >= PUSH_START_S - 1.0) & (log.t < PUSH_START_S)

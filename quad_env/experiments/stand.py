@@ -12,7 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from quad_env.driver import run_controller  # noqa: E402
-from quad_env.experiments.common import Settings, make_controller, make_env, savefig, stand_gait, write_json  # noqa: E402
+from quad_env.experiments.common import (  # noqa: E402
+    Settings,
+    make_controller,
+    make_env,
+    savefig,
+    stand_gait,
+    video_path,
+    write_json,
+)
 from quad_env.metrics import friction_ratios, rmse  # noqa: E402
 from quad_env.scene import ScenarioConfig  # noqa: E402
 
@@ -23,11 +31,14 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Stand for ``duration_s`` (default 10 s); write ``stand.json`` and ``stand.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
     scenario = ScenarioConfig(floor_mu=settings.floor_mu, slope_deg=settings.slope_deg, payload_kg=settings.payload_kg)
-    env = make_env(scenario)
+    env = make_env(scenario, render=settings.video)
     controller = make_controller(settings)
     gait = stand_gait(scenario.ground_normal)
-    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, "stand")
+    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, "stand",
+                         video_path(settings, out, "stand"))
     settle = log.t >= gait.config.transition_s
+    if not settle.any():  # a run shorter than the transition: measure all of it
+        settle = np.ones_like(log.t, dtype=bool)
     err = log.torso_error[settle]
     ratios = friction_ratios(log.contact_measured, log.stance, scenario.ground_normal)
     result = {

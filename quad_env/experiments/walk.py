@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +14,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from quad_env.driver import run_controller  # noqa: E402
-from quad_env.experiments.common import Settings, make_controller, make_env, savefig, walk_gait, write_json  # noqa: E402
+from quad_env.experiments.common import (  # noqa: E402
+    Settings,
+    make_controller,
+    make_env,
+    savefig,
+    video_path,
+    walk_gait,
+    write_json,
+)
 from quad_env.metrics import friction_ratios, rmse, stance_slip_distance, stance_slip_speeds  # noqa: E402
 from quad_env.scene import ScenarioConfig  # noqa: E402
 
@@ -54,22 +63,24 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     }
 
 
-def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name: str, config=None):
-    """Walk ``duration`` seconds in ``scenario``; returns (log, metrics)."""
-    env = make_env(scenario)
+def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name: str, config=None, out: Path | None = None):
+    """Walk ``duration`` seconds in ``scenario``; returns (log, metrics). Writes ``out/<name>.mp4`` with --video."""
+    env = make_env(scenario, render=settings.video and out is not None)
     controller = make_controller(settings, config)
     gait = walk_gait(settings, scenario.ground_normal)
-    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name)
+    video = video_path(settings, out, re.sub(r"[^A-Za-z0-9_.-]+", "_", name)) if out is not None else None
+    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name, video)
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
 
 
-def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str):
+def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str,
+                         out: Path | None = None):
     """Walk once per controller friction coefficient on a floor of ``floor_mu``; {μ: (log, metrics)}."""
     scenario = ScenarioConfig(floor_mu=floor_mu)
     results = {}
     for mu in controller_mus:
         s = dataclasses.replace(settings, controller_mu=mu, floor_mu=floor_mu)
-        results[mu] = rollout(s, scenario, duration, f"{label} μc={mu}")
+        results[mu] = rollout(s, scenario, duration, f"{label}_mu{mu}", out=out)
     return scenario, results
 
 
@@ -77,7 +88,7 @@ def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
     """Walk for ``duration_s`` (default 30 s) at ``command_vx_mps``; write ``<name>.json`` and ``.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
     scenario = ScenarioConfig(floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
-    log, result = rollout(settings, scenario, duration, name)
+    log, result = rollout(settings, scenario, duration, name, out=out)
     write_json(out, name, result)
     err = log.torso_error[:, :3]
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
