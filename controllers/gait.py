@@ -238,6 +238,7 @@ class StaticWalkGait:
         self.config = config or WalkConfig()
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         self.Rt = terrain_rotation(self.normal)
+        self._normals = np.tile(self.normal, (4, 1))
         data = robot.create_data()
         self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
         self._planned = False
@@ -433,7 +434,7 @@ class StaticWalkGait:
             foot_pos=foot_pos,
             foot_vel=foot_vel,
             foot_acc=foot_acc,
-            normals=np.tile(self.normal, (4, 1)),
+            normals=self._normals,
             f_min_N=f_min,
             f_max_N=f_max,
         )

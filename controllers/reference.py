@@ -15,6 +15,8 @@ def _arr(name: str, x, shape: tuple[int, ...]) -> np.ndarray:
     return a
 
 
+_I3 = np.eye(3)
+
 _FIELDS = (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("torso_rot", (3, 3)),
            ("torso_angvel", (3,)), ("torso_angacc", (3,)), ("foot_pos", (4, 3)), ("foot_vel", (4, 3)),
            ("foot_acc", (4, 3)), ("normals", (4, 3)), ("f_min_N", (4,)), ("f_max_N", (4,)))
@@ -65,10 +67,12 @@ class Reference:
         for (name, _), a in zip(_FIELDS, arrays, strict=True):
             object.__setattr__(self, name, a)
         R = self.torso_rot
-        if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+        det = (R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1]) - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+               + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0]))
+        if np.abs(R.T @ R - _I3).max() > 1e-6 or det < 0:
             raise ValueError(f"reference torso_rot must be a rotation matrix, got {R.tolist()}")
-        norms = np.linalg.norm(self.normals, axis=1)
-        if np.any(np.abs(norms - 1.0) > 1e-6):
-            raise ValueError(f"reference normals must be unit vectors, got norms {norms.tolist()}")
-        if np.any(self.f_min_N < 0) or np.any(self.f_max_N < self.f_min_N):
+        sq = (self.normals * self.normals).sum(axis=1)
+        if np.abs(sq - 1.0).max() > 2e-6:
+            raise ValueError(f"reference normals must be unit vectors, got norms {np.sqrt(sq).tolist()}")
+        if self.f_min_N.min() < 0 or (self.f_max_N - self.f_min_N).min() < 0:
             raise ValueError(f"need 0 <= f_min_N <= f_max_N, got {self.f_min_N.tolist()}, {self.f_max_N.tolist()}")
