@@ -198,6 +198,73 @@ def bench_controller(repeats: int = 3) -> dict[str, Any]:
     return result
 
 
+def _rss_mb() -> float:
+    """Resident memory of this process [MB] (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except (OSError, ValueError):  # pragma: no cover - non-Linux
+        return 0.0
+
+
+def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]:
+    """Random residual actions across every task for ``minutes`` of wall time.
+
+    Counts steps, episodes, falls, QP fallbacks, non-finite observations or rewards, uncaught exceptions
+    and divergences, and the resident-memory growth after a warm-up (the first 10 % of the time).
+    """
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    import quad_env  # noqa: F401
+    from quad_env.tasks import TASKS
+
+    rng = np.random.default_rng(seed)
+    envs = {name: gym.make("quad_env/AnymalResidual-v0", task=name) for name in TASKS}
+    names = sorted(envs)
+    counts = {"steps": 0, "episodes": 0, "resets": 0, "falls": 0, "truncations": 0, "qp_fallbacks": 0, "nans": 0,
+              "exceptions": 0, "diverged": 0}
+    t_end = time.perf_counter() + 60.0 * minutes
+    t_warm = time.perf_counter() + 6.0 * minutes
+    rss_warm = None
+    bar = tqdm(total=int(60 * minutes), unit="s", desc="soak", disable=not progress)
+    last = time.perf_counter()
+    episode = 0
+    while time.perf_counter() < t_end:
+        env = envs[names[episode % len(names)]]
+        episode += 1
+        try:
+            obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+            counts["resets"] += 1
+            for _ in range(500):
+                obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 9).astype(np.float32))
+                counts["steps"] += 1
+                counts["qp_fallbacks"] += int(info["qp_failures"])
+                counts["diverged"] += int(info["diverged"])
+                if not (np.all(np.isfinite(obs)) and np.isfinite(reward)):
+                    counts["nans"] += 1
+                if terminated or truncated:
+                    counts["falls"] += int(terminated)
+                    counts["truncations"] += int(truncated)
+                    break
+                if time.perf_counter() >= t_end:
+                    break
+            counts["episodes"] += 1
+        except Exception:  # noqa: BLE001 - the soak counts what escapes
+            counts["exceptions"] += 1
+        now = time.perf_counter()
+        bar.update(int(now - last))
+        last = now if int(now - last) else last
+        if rss_warm is None and now >= t_warm:
+            rss_warm = _rss_mb()
+    bar.close()
+    rss_end = _rss_mb()
+    rss_warm = rss_warm or rss_end
+    counts.update({"minutes": minutes, "rss_after_warmup_mb": rss_warm, "rss_end_mb": rss_end,
+                   "rss_growth_fraction": (rss_end - rss_warm) / rss_warm if rss_warm else 0.0})
+    return counts
+
+
 def _machine() -> dict[str, Any]:
     return {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
             "mujoco": mujoco.__version__}
@@ -224,12 +291,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="AnymalTorque-v0 and AnymalResidual-v0 steps/s against raw mj_step/s")
     parser.add_argument("--controller", action="store_true",
                         help="controller tick time per gait phase on a recorded static walk")
+    parser.add_argument("--soak", action="store_true", help="random residual actions across every task (see --minutes)")
+    parser.add_argument("--minutes", type=float, default=10.0, help="soak duration [min] (default %(default)s)")
     parser.add_argument("--repeats", type=int, default=3, help="passes over the recorded walk (default %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder (default %(default)s)")
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per item [s] (default %(default)s)")
     args = parser.parse_args(argv)
-    if not (args.env or args.controller):
-        parser.error("choose at least one section: --env and/or --controller")
+    if not (args.env or args.controller or args.soak):
+        parser.error("choose at least one section: --env, --controller, --soak")
+    if args.soak and not args.minutes > 0:
+        parser.error(f"--minutes must be > 0, got {args.minutes}")
     if not args.seconds > 0:
         parser.error(f"--seconds must be > 0, got {args.seconds}")
     if args.env:
@@ -261,6 +332,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pc.tick_us_median = {res['pc']['tick_us_median']:.1f} µs (all ticks) = "
               f"{res['pc']['tick_over_computeAllTerms']:.1f}× one pin.computeAllTerms ({res['baseline_computeAllTerms_us']:.1f} µs), "
               "same run")
+        print(f"wrote {path}")
+    if args.soak:
+        res = soak(args.minutes)
+        path = write_section(args.out, "soak", res)
+        print(", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in res.items()))
         print(f"wrote {path}")
     return 0
 

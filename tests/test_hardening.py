@@ -83,3 +83,13 @@ def test_swing_foot_commanded_out_of_reach_gives_finite_bounded_torques(robot):
     ref = Reference(stance=(True, False, True, True), torso_pos=terms.base_pos, torso_rot=np.eye(3), foot_pos=feet)
     out = ImpedanceQPController(ControllerConfig(), robot).compute(state, ref)
     assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= 40.0 + 1e-6)
+
+
+def test_short_soak_counts_no_nan_and_no_escaping_exception():
+    from quad_env.bench import soak
+
+    r = soak(0.1, seed=1, progress=False)  # 6 s of wall time across every task
+    assert r["steps"] > 0 and r["episodes"] >= 1
+    assert r["nans"] == 0 and r["exceptions"] == 0
+    for key in ("resets", "falls", "qp_fallbacks", "rss_growth_fraction"):
+        assert key in r
