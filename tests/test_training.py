@@ -39,3 +39,37 @@ def _dummy():
     import quad_env  # noqa: F401
 
     return gym.make("quad_env/AnymalResidual-v0")
+
+
+@pytest.mark.slow
+def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
+    """Kill quad-train mid-run; --resume continues from the last checkpoint and its VecNormalize stats."""
+    import subprocess
+    import sys
+    import time
+
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "training.train", "--task", "flat", "--timesteps", "100000", "--n-envs", "1",
+           "--out", str(run), "--checkpoint-every", "256", "--eval-every", "1000000", "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 240
+        while time.time() < deadline and len(list((run / "checkpoints").glob("model_*_steps.zip"))) < 2:
+            time.sleep(1.0)
+    finally:
+        proc.kill()
+        proc.wait()
+    ckpt = latest_checkpoint(run)
+    assert ckpt is not None, "no checkpoint was written before the kill"
+    steps = int(ckpt[0].stem.split("_")[1])
+    count = VecNormalize.load(str(ckpt[1]), DummyVecEnv([_dummy])).obs_rms.count
+    train("flat", "ppo", steps + 256, 1, run, resume=run, seed=0, progress=False, checkpoint_every=256,
+          eval_every=1_000_000)
+    meta = json.loads((run / "run.json").read_text())
+    # PPO collects whole rollouts (512 steps): it ends at the first rollout boundary past the target,
+    # counted from the checkpoint, not from zero.
+    assert steps + 256 <= meta["timesteps"] <= steps + 256 + 512
+    resumed = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_dummy])).obs_rms.count
+    assert resumed >= count + 256
