@@ -179,7 +179,10 @@ class ImpedanceQPController:
             pinv = np.linalg.pinv(A)
             tau_a = np.clip(pinv @ b_full, -cfg.torque_limit_Nm, cfg.torque_limit_Nm) - tau_s
             status = f"FALLBACK:{result.status}"
-            log.warning("QP failed at t=%.4f s (%s); applying the clipped motion-space torque", state.t, result.status)
+            # WARNING for the first fallback and every 1000th (a randomised policy can cause many), DEBUG otherwise.
+            level = logging.WARNING if self.qp_failures % 1000 == 1 else logging.DEBUG
+            log.log(level, "QP failed at t=%.4f s (%s); applying the clipped motion-space torque (%d fallbacks so far)",
+                    state.t, result.status, self.qp_failures)
         tau = tau_a + tau_s
         qp_cost = float(np.linalg.norm(A @ tau_a - y))
         forces = np.zeros((4, 3))

@@ -286,7 +286,8 @@ class HQPController:
                     proj_us += 1e6 * (time.perf_counter() - ts)
         if failed:
             self.qp_failures += 1
-            log.warning("HQP level failed at t=%.4f s (%s)", state.t, status)
+            level = logging.WARNING if self.qp_failures % 1000 == 1 else logging.DEBUG
+            log.log(level, "HQP level failed at t=%.4f s (%s; %d so far)", state.t, status, self.qp_failures)
         qdd, lam = y[:18], y[18:]
         tau = np.clip(terms.M[6:] @ qdd + terms.h[6:] - Jc[:, 6:].T @ lam, -cfg.torque_limit_Nm, cfg.torque_limit_Nm)
         forces = np.zeros((4, 3))
