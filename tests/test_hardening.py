@@ -93,3 +93,17 @@ def test_short_soak_counts_no_nan_and_no_escaping_exception():
     assert r["nans"] == 0 and r["exceptions"] == 0
     for key in ("resets", "falls", "qp_fallbacks", "rss_growth_fraction"):
         assert key in r
+
+
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), task=st.sampled_from(["flat", "hard", "mixed"]))
+def test_random_residual_actions_never_produce_nan(seed, task):
+    env = gym.make("quad_env/AnymalResidual-v0", task=task)
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(40):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.5, 1.5, 9).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        assert np.all(np.isfinite(env.unwrapped.torque_env.sim.data.ctrl))
+        if terminated or truncated:
+            env.reset()
