@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers.config import ControllerConfig
-from controllers.estimation import Compensation
+from controllers.estimation import Compensation, disturbance_estimate
 from controllers.impedance import orientation_error
 from controllers.legs import LEGS
 from controllers.qp import QPProblem, TorqueQPSolver, stance_rows
@@ -142,9 +142,9 @@ class ImpedanceQPController:
         # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).
         e = np.concatenate((terms.base_pos - reference.torso_pos, orientation_error(terms.base_rot, reference.torso_rot)))
         e_dot = terms.base_twist - np.concatenate((reference.torso_vel, reference.torso_angvel))
-        estimate = self._K * e
-        if cfg.estimation.full_form:
-            estimate = estimate + self._D * e_dot
+        # ë is not measured: the full form (26) here is Kd e + Dd ė.
+        estimate = disturbance_estimate(self._K, e, self._D, e_dot) if cfg.estimation.full_form else \
+            disturbance_estimate(self._K, e)
         F0 = self.compensation.offset(state.t, estimate)
         acc_des = np.concatenate((reference.torso_acc, reference.torso_angacc))
         key = (stance, reference.normals.tobytes(), self._pyramid_mu)

@@ -18,15 +18,18 @@ import numpy as np
 def disturbance_estimate(
     K: np.ndarray,
     e: np.ndarray,
-    Lam: np.ndarray | None = None,
-    e_ddot: np.ndarray | None = None,
     D: np.ndarray | None = None,
     e_dot: np.ndarray | None = None,
+    Lam: np.ndarray | None = None,
+    e_ddot: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Eq. (26): F̂x = Λc ë + Dd ė + Kd e, or the paper's F̂x ≈ Kd e when the rates are not given [N, N·m]."""
-    F = K @ e
+    """Eq. (26): F̂x = Λc ë + Dd ė + Kd e, or the paper's F̂x ≈ Kd e when the rates are not given [N, N·m].
+
+    K and D are the diagonal gains as vectors; Λc is a matrix.
+    """
+    F = K * e
     if D is not None and e_dot is not None:
-        F = F + D @ e_dot
+        F = F + D * e_dot
     if Lam is not None and e_ddot is not None:
         F = F + Lam @ e_ddot
     return F
