@@ -150,6 +150,8 @@ class ImpedanceQPController:
         key = (stance, reference.normals.tobytes(), self._pyramid_mu)
         rows = self._rows.get(key)
         if rows is None:
+            if len(self._rows) >= 64:  # a residual policy varies μ continuously: keep the cache bounded
+                self._rows.clear()
             stance_idx = [i for i in range(4) if stance[i]]
             rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], self._pyramid_mu))
             self._rows[key] = rows

@@ -208,6 +208,8 @@ class HQPController:
         key = (stance, reference.normals.tobytes())
         rows = self._rows.get(key)
         if rows is None:
+            if len(self._rows) >= 64:
+                self._rows.clear()
             idx = np.array([i for i in range(4) if stance[i]])
             rows = (idx, *stance_rows(reference.normals[idx], cfg.pyramid_mu))
             self._rows[key] = rows
