@@ -107,3 +107,15 @@ def test_random_residual_actions_never_produce_nan(seed, task):
         assert np.all(np.isfinite(env.unwrapped.torque_env.sim.data.ctrl))
         if terminated or truncated:
             env.reset()
+
+
+def test_varying_mu_does_not_grow_the_controller_caches(robot):
+    """A residual policy changes μ every step: the per-(stance, normals, μ) row cache stays bounded."""
+    state = _standing(robot)
+    terms = compute_terms(robot, robot.create_data(), state, UP)
+    ctrl = ImpedanceQPController(ControllerConfig(), robot)
+    ref = Reference(stance=(True,) * 4, torso_pos=terms.base_pos, torso_rot=np.eye(3))
+    for mu in np.linspace(0.2, 0.9, 300):
+        ctrl.set_adjustments(mu=float(mu))
+        ctrl.compute(state, ref)
+    assert len(ctrl._rows) <= 64
