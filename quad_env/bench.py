@@ -228,7 +228,7 @@ def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]
     t_warm = time.perf_counter() + 6.0 * minutes
     rss_warm = None
     bar = tqdm(total=int(60 * minutes), unit="s", desc="soak", disable=not progress)
-    last = time.perf_counter()
+    start = time.perf_counter()
     episode = 0
     while time.perf_counter() < t_end:
         env = envs[names[episode % len(names)]]
@@ -253,8 +253,7 @@ def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]
         except Exception:  # noqa: BLE001 - the soak counts what escapes
             counts["exceptions"] += 1
         now = time.perf_counter()
-        bar.update(int(now - last))
-        last = now if int(now - last) else last
+        bar.update(min(bar.total, int(now - start)) - bar.n)
         if rss_warm is None and now >= t_warm:
             rss_warm = _rss_mb()
     bar.close()
