@@ -9,6 +9,7 @@ collision sphere. The contact point used by the controllers is the bottom of tha
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -87,3 +88,9 @@ def load_robot_model(urdf_path: Path | None = None) -> RobotModel:
         mass=float(pin.computeTotalMass(model)),
         nominal_q=q0,
     )
+
+
+@functools.lru_cache(maxsize=1)
+def default_robot_model() -> RobotModel:
+    """The example-robot-data ANYmal model, loaded once per process (it is only read, never changed)."""
+    return load_robot_model()

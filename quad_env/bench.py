@@ -33,6 +33,19 @@ def _rate(fn, seconds: float, batch: int) -> float:
             return n / elapsed
 
 
+def _zero_action_stepper(env):
+    """Reset ``env`` (seed 0) and return a function that steps it with action zero, resetting at episode end."""
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def step() -> None:
+        _, _, terminated, truncated, _ = env.step(zero)
+        if terminated or truncated:
+            env.reset()
+
+    return step
+
+
 def bench_env(seconds: float = 3.0) -> dict[str, float]:
     """``AnymalTorque-v0`` steps per second (zero action, flat floor) and raw ``mj_step`` per second."""
     import gymnasium as gym
@@ -40,30 +53,13 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
     import quad_env  # noqa: F401
 
     env = gym.make("quad_env/AnymalTorque-v0")
-    env.reset(seed=0)
-    zero = np.zeros(12, dtype=np.float32)
-
-    def env_step() -> None:
-        _, _, terminated, truncated, _ = env.step(zero)
-        if terminated or truncated:
-            env.reset()
-
-    torque_rate = _rate(env_step, seconds, 50)
+    torque_rate = _rate(_zero_action_stepper(env), seconds, 50)
     sim = env.unwrapped.sim
     model, data = sim.model, mujoco.MjData(sim.model)
     data.qpos[:] = sim.nominal_qpos
     mj_rate = _rate(lambda: mujoco.mj_step(model, data), seconds, 200)
     substeps = sim.scenario.substeps
-    residual = gym.make("quad_env/AnymalResidual-v0", task="flat")
-    residual.reset(seed=0)
-    zero9 = np.zeros(9, dtype=np.float32)
-
-    def residual_step() -> None:
-        _, _, terminated, truncated, _ = residual.step(zero9)
-        if terminated or truncated:
-            residual.reset()
-
-    residual_rate = _rate(residual_step, seconds, 5)
+    residual_rate = _rate(_zero_action_stepper(gym.make("quad_env/AnymalResidual-v0", task="flat")), seconds, 5)
     return {
         "torque_env_steps_per_s": torque_rate,
         "mj_step_per_s": mj_rate,

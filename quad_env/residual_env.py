@@ -56,7 +56,7 @@ from controllers.config import ControllerConfig
 from controllers.controller import ImpedanceQPController
 from controllers.gait import StaticWalkGait, WalkConfig
 from controllers.reference import Reference
-from controllers.robot import load_robot_model
+from controllers.robot import default_robot_model
 from quad_env import rewards
 from quad_env.metrics import tangential_speeds
 from quad_env.observations import gravity_in_base
@@ -75,16 +75,6 @@ OBSERVATION_BLOCKS = (
     ("gait_phase", 2), ("stance", 4), ("command", 1), ("impedance_error", 6), ("disturbance", 6),
     ("last_action", ACTION_SIZE),
 )
-
-_ROBOT = None
-
-
-def _robot():
-    global _ROBOT
-    if _ROBOT is None:
-        _ROBOT = load_robot_model()
-    return _ROBOT
-
 
 def _rpy(roll: float, pitch: float) -> np.ndarray:
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
@@ -109,7 +99,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")
         self.ticks_per_step = round(ticks)
         self.render_mode = render_mode
-        self.controller = ImpedanceQPController(ControllerConfig(), _robot())
+        self.controller = ImpedanceQPController(ControllerConfig(), default_robot_model())
         self.observation_structure = dict(OBSERVATION_BLOCKS)
         n_obs = sum(self.observation_structure.values())
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
@@ -134,7 +124,8 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self.controller.reset()
         self.controller.set_adjustments()
         state = self.torque_env.robot_state()
-        self._gait = StaticWalkGait(_robot(), WalkConfig(vx_mps=self.command_mps), normal=self.torque_env.scenario.ground_normal)
+        self._gait = StaticWalkGait(default_robot_model(), WalkConfig(vx_mps=self.command_mps),
+                                    normal=self.torque_env.scenario.ground_normal)
         self._gait.reset(state)
         self._last_action = np.zeros(ACTION_SIZE)
         self._clipped = 0

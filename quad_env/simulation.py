@@ -162,34 +162,30 @@ class Simulation:
         """Whether the robot has fallen (see :class:`FallThresholds`)."""
         return self.base_height() < self.falls.min_height_m or self.base_tilt() > self.falls.max_tilt_rad
 
-    def contact_forces(self) -> np.ndarray:
-        """Ground reaction force on each foot in world [N], shape (4, 3), rows in ``LEGS`` order."""
-        forces = np.zeros((4, 3))
+    def _contacts_on(self, geom_ids: np.ndarray):
+        """(index into ``geom_ids``, force on that geom in world [N]) for every contact touching one of them."""
         wrench = np.zeros(6)
         for i in range(self.data.ncon):
             con = self.data.contact[i]
-            g1, g2 = con.geom1, con.geom2
-            hit = np.nonzero((self.foot_geom_ids == g1) | (self.foot_geom_ids == g2))[0]
+            hit = np.nonzero((geom_ids == con.geom1) | (geom_ids == con.geom2))[0]
             if hit.size == 0:
                 continue
             mujoco.mj_contactForce(self.model, self.data, i, wrench)
             # The contact frame's rows are (normal, tangent1, tangent2); the force acts on geom2.
             f_world = con.frame.reshape(3, 3).T @ wrench[:3]
-            forces[hit[0]] += f_world if self.foot_geom_ids[hit[0]] == g2 else -f_world
+            yield hit[0], (f_world if geom_ids[hit[0]] == con.geom2 else -f_world)
+
+    def contact_forces(self) -> np.ndarray:
+        """Ground reaction force on each foot in world [N], shape (4, 3), rows in ``LEGS`` order."""
+        forces = np.zeros((4, 3))
+        for k, f in self._contacts_on(self.foot_geom_ids):
+            forces[k] += f
         return forces
 
     def total_contact_force(self) -> np.ndarray:
         """Sum of all ground contact forces on the robot in world [N] (feet and any other part)."""
-        total = np.zeros(3)
-        wrench = np.zeros(6)
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            if self.floor_id not in (con.geom1, con.geom2):
-                continue
-            mujoco.mj_contactForce(self.model, self.data, i, wrench)
-            f_world = con.frame.reshape(3, 3).T @ wrench[:3]
-            total += f_world if con.geom2 != self.floor_id else -f_world
-        return total
+        # The force on the floor, reversed: the force on whatever touches it.
+        return -sum((f for _, f in self._contacts_on(np.array([self.floor_id]))), np.zeros(3))
 
     def foot_velocities(self) -> np.ndarray:
         """Velocity of each foot sphere's material point at its contact point (bottom along the ground

@@ -17,7 +17,7 @@ from controllers.config import ControllerConfig
 from controllers.controller import ImpedanceQPController
 from controllers.gait import StandGait, StaticWalkGait, WalkConfig
 from controllers.hqp import HQPConfig, HQPController
-from controllers.robot import load_robot_model
+from controllers.robot import default_robot_model
 from quad_env.scene import ScenarioConfig
 
 CONTROLLERS = ("pc", "hqp")
@@ -62,15 +62,8 @@ class Settings:
         return dataclasses.replace(self, **changes)
 
 
-_ROBOT = None
-
-
-def robot():
-    """The Pinocchio model, loaded once per process."""
-    global _ROBOT
-    if _ROBOT is None:
-        _ROBOT = load_robot_model()
-    return _ROBOT
+robot = default_robot_model
+"""The Pinocchio model, loaded once per process."""
 
 
 def make_env(scenario: ScenarioConfig, render: bool = False):
