@@ -27,8 +27,9 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import proxsuite
 from numba import njit
+
+from controllers.solver_backend import proxsuite
 
 log = logging.getLogger(__name__)
 

@@ -20,9 +20,12 @@ from quad_env.simulation import FallThresholds, Simulation
 def validate_action(action: Any, size: int) -> np.ndarray:
     """Return ``action`` as a float64 vector of ``size``; raise ``ValueError`` naming what is wrong."""
     try:
-        arr = np.asarray(action, dtype=np.float64)
+        raw = np.asarray(action)
     except (TypeError, ValueError):
         raise ValueError(f"action must be numeric with shape ({size},), got {action!r}") from None
+    if raw.dtype.kind not in "fiu":
+        raise ValueError(f"action must hold real numbers (float or integer dtype), got dtype {raw.dtype}: {action!r}")
+    arr = raw.astype(np.float64, copy=False)
     if arr.shape != (size,):
         raise ValueError(f"action must have shape ({size},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -85,27 +85,22 @@ def test_quad_eval_rejects_a_bad_push_direction(capsys):
     assert "invalid choice" in capsys.readouterr().err
 
 
-def test_same_seed_gives_the_same_json(tmp_path):
-    """Two runs of the command (separate processes) write the same JSON, timings aside.
+@pytest.mark.parametrize("experiment,controller", [("stand", "pc"), ("walk", "hqp")])
+def test_same_seed_gives_the_same_json_bit_for_bit(tmp_path, experiment, controller):
+    """Two runs of the command in separate processes write identical JSON (timings aside).
 
-    Agreement is to 1e-9 relative, not bit for bit: the compiled kernels call BLAS/LAPACK, whose
-    SIMD paths depend on memory alignment, so the last bits vary between processes (measured ~1e-14).
+    This holds because the controllers load proxsuite's SSE2 build (``controllers.solver_backend``):
+    its AVX builds gave a different last bit from run to run, depending on heap alignment.
     """
-    results = []
+    texts = []
     for out in (tmp_path / "a", tmp_path / "b"):
-        cmd = [sys.executable, "-m", "quad_env.cli", "--experiment", "stand", "--duration", "1", "--seed", "3",
-               "--out", str(out), "--no-progress"]
+        cmd = [sys.executable, "-m", "quad_env.cli", "--experiment", experiment, "--controller", controller,
+               "--duration", "1", "--seed", "3", "--out", str(out), "--no-progress"]
         subprocess.run(cmd, check=True, capture_output=True)
-        result = json.loads((out / "stand.json").read_text())
+        result = json.loads((out / f"{experiment}.json").read_text())
         result.pop("tick_us_median")
-        results.append(result)
-    a, b = results
-    assert a.keys() == b.keys()
-    for key in a:
-        if isinstance(a[key], float):
-            assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12), key
-        else:
-            assert a[key] == b[key], key
+        texts.append(json.dumps(result, sort_keys=True))
+    assert texts[0] == texts[1]
 
 
 def test_video_flag_writes_an_mp4(tmp_path):

@@ -18,18 +18,51 @@ from controllers.terms import compute_terms
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
 
 
-@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**16), scale=st.floats(0.0, 3.0))
-def test_random_actions_never_produce_nan(seed, scale):
-    """Random (also out-of-range) actions for 300 ticks: observations and rewards stay finite."""
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), scale=st.floats(0.0, 1.0))
+def test_random_valid_torque_actions_for_1000_steps_never_produce_nan(seed, scale):
+    """Random in-range torques for 1000 ticks (falls, resets): observations, rewards, torques stay finite."""
     env = gym.make("quad_env/AnymalTorque-v0")
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    for _ in range(300):
+    for _ in range(1000):
         obs, reward, terminated, truncated, info = env.step(rng.uniform(-scale, scale, 12).astype(np.float32))
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        assert np.all(np.isfinite(env.unwrapped.sim.data.ctrl))
+        assert info["action_clipped"] == 0
         if terminated or truncated:
             env.reset()
+
+
+@settings(max_examples=10, deadline=None)
+@given(values=st.lists(st.floats(-1e6, 1e6), min_size=12, max_size=12))
+def test_finite_out_of_range_torque_actions_are_clipped_and_counted(values):
+    env = gym.make("quad_env/AnymalTorque-v0")
+    env.reset(seed=0)
+    a = np.array(values)
+    _, _, _, _, info = env.step(a)
+    assert info["action_clipped"] == int(np.count_nonzero(np.abs(a) > 1.0))
+    sim = env.unwrapped.sim
+    np.testing.assert_array_equal(sim.map.ctrl_to_torques(sim.data.ctrl), 40.0 * np.clip(a, -1.0, 1.0))
+
+
+_BAD_ACTIONS = st.one_of(
+    st.integers(0, 30).filter(lambda n: n != 12).map(lambda n: (np.zeros(n), r"shape \(12,\)")),
+    st.tuples(st.integers(0, 11), st.sampled_from([np.nan, np.inf, -np.inf])).map(
+        lambda t: (np.where(np.arange(12) == t[0], t[1], 0.0), "NaN or inf")),
+    st.sampled_from([np.zeros(12, dtype=complex), np.zeros(12, dtype=bool), np.array(["0.1"] * 12), "forward",
+                     np.zeros((3, 4)), None]).map(lambda a: (a, "action must")),
+)
+
+
+@settings(max_examples=25, deadline=None)
+@given(case=_BAD_ACTIONS)
+def test_invalid_torque_actions_raise_a_value_error_naming_the_problem(case):
+    action, message = case
+    env = gym.make("quad_env/AnymalTorque-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
 
 
 def test_divergence_truncates_instead_of_raising():
@@ -95,18 +128,47 @@ def test_short_soak_counts_no_nan_and_no_escaping_exception():
         assert key in r
 
 
-@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 2**16), task=st.sampled_from(["flat", "hard", "mixed"]))
-def test_random_residual_actions_never_produce_nan(seed, task):
+@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), task=st.sampled_from(["hard", "mixed"]))
+def test_random_valid_residual_actions_for_1000_steps_never_produce_nan(seed, task):
+    """1000 policy steps (20 s at 50 Hz) of random in-range residual actions on randomised tasks."""
     env = gym.make("quad_env/AnymalResidual-v0", task=task)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    for _ in range(40):
-        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.5, 1.5, 9).astype(np.float32))
+    for _ in range(1000):
+        obs, reward, terminated, truncated, info = env.step(rng.uniform(-1.0, 1.0, 9).astype(np.float32))
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
         assert np.all(np.isfinite(env.unwrapped.torque_env.sim.data.ctrl))
+        assert info["action_clipped"] == 0 and np.isfinite(info["qp_cost"])
         if terminated or truncated:
             env.reset()
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16))
+def test_out_of_range_residual_actions_are_clipped_counted_and_stay_finite(seed):
+    env = gym.make("quad_env/AnymalResidual-v0", task="mixed")
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        a = rng.uniform(-5.0, 5.0, 9)
+        obs, reward, terminated, truncated, info = env.step(a)
+        assert info["action_clipped"] == int(np.count_nonzero(np.abs(a) > 1.0))
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        if terminated or truncated:
+            env.reset()
+
+
+@settings(max_examples=15, deadline=None)
+@given(case=st.sampled_from([(np.zeros(12), r"shape \(9,\)"), (np.full(9, np.nan), "NaN or inf"),
+                             (np.r_[np.zeros(8), np.inf], "NaN or inf"), (np.zeros(9, dtype=complex), "dtype"),
+                             (np.array(["x"] * 9), "action must"), (None, "action must")]))
+def test_invalid_residual_actions_raise_a_value_error_naming_the_problem(case):
+    action, message = case
+    env = gym.make("quad_env/AnymalResidual-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
 
 
 def test_varying_mu_does_not_grow_the_controller_caches(robot):
