@@ -121,6 +121,9 @@ class WalkConfig:
         return 4 * self.leg_period_s
 
 
+_EZ = np.array([0.0, 0.0, 1.0])
+
+
 def _rot_z(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -180,6 +183,7 @@ class StandGait:
         self.robot = robot
         self.config = config or StandConfig()
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        self._normals = np.tile(self.normal, (4, 1))
         self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def reset(self, state: RobotState) -> None:
@@ -207,13 +211,13 @@ class StandGait:
         s, ds, dds = quintic((t - self._t0) / self.config.transition_s)
         T = self.config.transition_s
         c = self.config
-        return Reference(
+        return Reference.trusted(
             stance=(True, True, True, True),
             torso_pos=p0 + s * (p1 - p0),
             torso_vel=ds / T * (p1 - p0),
             torso_acc=dds / T**2 * (p1 - p0),
             torso_rot=R,
-            normals=np.tile(self.normal, (4, 1)),
+            normals=self._normals,
             f_min_N=np.full(4, c.f_min_N),
             f_max_N=np.full(4, c.f_max_N),
         )
@@ -262,20 +266,27 @@ class StaticWalkGait:
         R_yaw0 = _rot_z(self._yaw0)
         centre = self._feet0.mean(axis=0)
         self._offsets = np.array([R_yaw0.T @ (f - centre) for f in self._feet0])
+        self._centre0 = centre.copy()
+        self._centre0[2] = 0.0
         self._offsets[:, 2] = 0.0
         self._steps: list[_Step] = []
         self._knots: list[tuple[float, np.ndarray]] = []
+        self._knot_t: list[float] = []  # the knots' times, for bisection
         self._feet = self._feet0.copy()
         com_b = self._com_offset_b
         # CoM seen from the ground: projected along gravity onto the plane.
         self._com0 = base_t + (R0 @ com_b)
         self._com0[2] = 0.0
         centroid = self._feet0[:, :2].mean(axis=0)
-        self._knots.append((self._t0, self._com0[:2].copy()))
-        self._knots.append((self._t0 + c.start_s, centroid - self._gravity_shift()))
+        self._add_knot(self._t0, self._com0[:2].copy())
+        self._add_knot(self._t0 + c.start_s, centroid - self._gravity_shift())
         self._planned_until = -1
         self._plan(4)
         self._planned = True
+
+    def _add_knot(self, t: float, p: np.ndarray) -> None:
+        self._knots.append((t, p))
+        self._knot_t.append(t)
 
     def _nominal_pose(self, t: float) -> tuple[np.ndarray, float]:
         """Nominal body centre (terrain xy, z = 0) and yaw at time t (walking starts at start_s)."""
@@ -296,9 +307,7 @@ class StaticWalkGait:
                     0.0,
                 ]
             )
-        centre = self._feet0.mean(axis=0)
-        centre[2] = 0.0
-        return centre + disp, yaw
+        return self._centre0 + disp, yaw
 
     def _gravity_shift(self) -> np.ndarray:
         """Offset from the CoM's normal projection to its projection along gravity (terrain xy) [m]."""
@@ -329,7 +338,7 @@ class StaticWalkGait:
             support = np.array([self._feet[j][:2] for j in range(4) if j != leg])
             shift = self._gravity_shift()
             waypoint = project_into_triangle(nominal[:2] + shift, support, c.margin_m) - shift
-            self._knots.append((t_mid, waypoint))
+            self._add_knot(t_mid, waypoint)
             self._feet[leg] = target
             self._steps.append(step)
             self._planned_until = k
@@ -342,7 +351,7 @@ class StaticWalkGait:
         # Knots: start, end of start-up, then one per step at mid-swing; plan ahead as needed.
         while knots[-1][0] <= t:
             self._plan(self._planned_until + 1)
-        i = bisect.bisect_right([k[0] for k in knots], t) - 1
+        i = bisect.bisect_right(self._knot_t, t) - 1
 
         def vel(j: int) -> np.ndarray:
             if j <= 1:
@@ -401,9 +410,9 @@ class StaticWalkGait:
             b, db, ddb = bump((t - step.t_lift) / T)
             delta = step.target - step.start
             apex = step.apex
-            p = step.start + s * delta + (apex * b - c.touchdown_depth_m * s) * np.array([0, 0, 1.0])
-            v = (ds * delta + (apex * db - c.touchdown_depth_m * ds) * np.array([0, 0, 1.0])) / T
-            a = (dds * delta + (apex * ddb - c.touchdown_depth_m * dds) * np.array([0, 0, 1.0])) / T**2
+            p = step.start + s * delta + (apex * b - c.touchdown_depth_m * s) * _EZ
+            v = (ds * delta + (apex * db - c.touchdown_depth_m * ds) * _EZ) / T
+            a = (dds * delta + (apex * ddb - c.touchdown_depth_m * dds) * _EZ) / T**2
             foot_pos[i] = self._origin + Rt @ p
             foot_vel[i] = Rt @ v
             foot_acc[i] = Rt @ a
@@ -424,7 +433,7 @@ class StaticWalkGait:
         base_t[2] = z0 + s * (c.height_m - z0)
         vel_t[2] = ds / max(c.start_s, 1e-3) * (c.height_m - z0)
         acc_t[2] = dds / max(c.start_s, 1e-3) ** 2 * (c.height_m - z0)
-        return Reference(
+        return Reference.trusted(
             stance=tuple(stance),
             torso_pos=self._origin + Rt @ base_t,
             torso_vel=Rt @ vel_t,

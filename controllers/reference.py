@@ -17,6 +17,18 @@ def _arr(name: str, x, shape: tuple[int, ...]) -> np.ndarray:
 
 _I3 = np.eye(3)
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+_DEFAULTS = {
+    "torso_vel": _frozen(np.zeros(3)), "torso_acc": _frozen(np.zeros(3)), "torso_angvel": _frozen(np.zeros(3)),
+    "torso_angacc": _frozen(np.zeros(3)), "foot_pos": _frozen(np.zeros((4, 3))), "foot_vel": _frozen(np.zeros((4, 3))),
+    "foot_acc": _frozen(np.zeros((4, 3))), "normals": _frozen(np.tile([0.0, 0.0, 1.0], (4, 1))),
+    "f_min_N": _frozen(np.full(4, 10.0)), "f_max_N": _frozen(np.full(4, 1000.0)),
+}
+
 _FIELDS = (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("torso_rot", (3, 3)),
            ("torso_angvel", (3,)), ("torso_angacc", (3,)), ("foot_pos", (4, 3)), ("foot_vel", (4, 3)),
            ("foot_acc", (4, 3)), ("normals", (4, 3)), ("f_min_N", (4,)), ("f_max_N", (4,)))
@@ -76,3 +88,33 @@ class Reference:
             raise ValueError(f"reference normals must be unit vectors, got norms {np.sqrt(sq).tolist()}")
         if self.f_min_N.min() < 0 or (self.f_max_N - self.f_min_N).min() < 0:
             raise ValueError(f"need 0 <= f_min_N <= f_max_N, got {self.f_min_N.tolist()}, {self.f_max_N.tolist()}")
+
+    @classmethod
+    def trusted(cls, stance: tuple[bool, bool, bool, bool], **arrays: np.ndarray) -> Reference:
+        """A reference from arrays this package computed itself (the gaits, the residual env).
+
+        Skips the shape, rotation, unit-normal and force-bound checks of the constructor (they cost
+        about 0.1 ms, a fifth of a 400 Hz tick's Python time) but still refuses NaN/inf and fewer than
+        three stance feet. Arrays are not copied: they are made read-only, so the caller must not
+        reuse them. Missing fields take the constructor's defaults.
+        """
+        stance = tuple(bool(s) for s in stance)
+        if len(stance) != 4 or sum(stance) < 3:
+            raise ValueError(f"reference stance {stance} must have 4 flags with at least 3 stance feet")
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "stance", stance)
+        finite = True
+        for name, _ in _FIELDS:
+            a = arrays.pop(name, None)
+            if a is None:
+                a = _DEFAULTS[name]
+            else:
+                a.setflags(write=False)
+                finite = finite and bool(np.isfinite(a).all())
+            object.__setattr__(obj, name, a)
+        if arrays:
+            raise TypeError(f"unknown reference field(s) {sorted(arrays)}")
+        if not finite:
+            bad = [name for name, _ in _FIELDS if not np.isfinite(getattr(obj, name)).all()]
+            raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+        return obj

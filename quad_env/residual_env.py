@@ -155,7 +155,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             state = self.torque_env.robot_state()
             ref = self._gait.reference(state.t, state)
             if shift is not None or rot is not None:
-                ref = Reference(
+                ref = Reference.trusted(
                     stance=ref.stance, torso_pos=ref.torso_pos + (0.0 if shift is None else shift),
                     torso_rot=ref.torso_rot if rot is None else ref.torso_rot @ rot, torso_vel=ref.torso_vel,
                     torso_acc=ref.torso_acc, torso_angvel=ref.torso_angvel, torso_angacc=ref.torso_angacc,

@@ -24,7 +24,7 @@ def validate_action(action: Any, size: int) -> np.ndarray:
     except (TypeError, ValueError):
         raise ValueError(f"action must be numeric with shape ({size},), got {action!r}") from None
     if raw.dtype.kind not in "fiu":
-        raise ValueError(f"action must hold real numbers (float or integer dtype), got dtype {raw.dtype}: {action!r}")
+        raise ValueError(f"action must be numeric (a float or integer dtype) with shape ({size},), got dtype {raw.dtype}: {action!r}")
     arr = raw.astype(np.float64, copy=False)
     if arr.shape != (size,):
         raise ValueError(f"action must have shape ({size},), got shape {arr.shape}")

@@ -27,6 +27,11 @@ def test_train_checkpoint_resume_and_evaluate(tmp_path):
     assert meta["timesteps"] == 1024
     counts_after = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_dummy])).obs_rms.count
     assert counts_after > counts_before > 0
+    # The learning curve spans both sessions (one Monitor folder each) in step order.
+    assert sorted(p.name for p in (run / "monitor").iterdir()) == ["0", "512"]
+    curve = json.loads((run / "learning_curve.json").read_text())
+    assert curve["episodes"] >= 1 and (run / "learning_curve.png").exists()
+    assert curve["train_step"] == sorted(curve["train_step"]) and 0 < curve["train_step"][-1] <= 1024
     r = evaluate(run, "flat", 1, tmp_path / "eval", progress=False)
     for key in ("success_rate", "mean_return", "mean_progress_m", "falls", "mean_slip_distance_m", "qp_failures"):
         assert key in r["policy"] and key in r["baseline"]

@@ -69,12 +69,15 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         cfg["eval_every_steps"] = int(eval_every)
     out.mkdir(parents=True, exist_ok=True)
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
-    venv = make_vec_env(make_env_fn(task), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls)
-    eval_env = make_vec_env(make_env_fn(task), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
-    cls = PPO if algo == "ppo" else SAC
     checkpoint = latest_checkpoint(resume) if resume is not None else None
     if resume is not None and checkpoint is None:
         raise ValueError(f"--resume {resume}: no checkpoint under {resume / 'checkpoints'}")
+    start_step = 0 if checkpoint is None else int(re.search(r"_(\d+)_steps", checkpoint[0].name).group(1))
+    # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
+    venv = make_vec_env(make_env_fn(task), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+                        monitor_dir=str(out / "monitor" / str(start_step)), monitor_kwargs={"info_keywords": ("fell",)})
+    eval_env = make_vec_env(make_env_fn(task), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
+    cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
         model_path, norm_path = checkpoint
         venv = VecNormalize.load(str(norm_path), venv)
@@ -107,6 +110,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
                                               "n_envs": n_envs, "seed": seed, "config": cfg}, indent=2))
     venv.close()
     eval_env.close()
+    from training.curve import learning_curve
+
+    learning_curve(out)
     return out
 
 
@@ -114,7 +120,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="quad-train",
         description="Train a residual policy over the impedance + QP controller (AnymalResidual-v0) with "
-        "stable-baselines3. Saves DIR/model.zip, DIR/vecnormalize.pkl, checkpoints, evaluations and TensorBoard logs.",
+        "stable-baselines3. Saves DIR/model.zip, DIR/vecnormalize.pkl, checkpoints, evaluations, TensorBoard logs and "
+        "DIR/learning_curve.png (episode return and fall rate over training).",
     )
     p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, mixed)")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))

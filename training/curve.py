@@ -1,0 +1,87 @@
+"""Learning curve of a ``quad-train`` run: episode return and fall rate over training steps.
+
+Reads the run's Monitor logs (``DIR/monitor/*/*.monitor.csv``, one file per env and session, with
+the episode's final ``fell`` flag) and the EvalCallback's ``DIR/eval/evaluations.npz``; writes
+``DIR/learning_curve.png`` and ``DIR/learning_curve.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
+    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step."""
+    rows = []
+    for path in sorted((run_dir / "monitor").glob("*/*.monitor.csv")):
+        session_start = int(path.parent.name)  # the step count at which this (resumed) session began
+        with path.open() as f:
+            header = json.loads(f.readline().lstrip("#"))
+            for row in csv.DictReader(f):
+                rows.append((header["t_start"] + float(row["t"]), float(row["r"]), int(row["l"]),
+                             row.get("fell", "False") == "True", session_start))
+    rows.sort()
+    if not rows:
+        return {k: np.zeros(0) for k in ("return", "length", "fell", "step")}
+    ret = np.array([r[1] for r in rows])
+    length = np.array([r[2] for r in rows])
+    fell = np.array([r[3] for r in rows])
+    # Steps when each episode ended: sessions restart their count at their start step.
+    step = np.zeros(len(rows))
+    cum: dict[int, int] = {}
+    for i, r in enumerate(rows):
+        cum[r[4]] = cum.get(r[4], r[4]) + r[2]
+        step[i] = cum[r[4]]
+    return {"return": ret, "length": length, "fell": fell, "step": step}
+
+
+def _rolling(x: np.ndarray, n: int) -> np.ndarray:
+    if x.size == 0:
+        return x
+    c = np.cumsum(np.insert(x.astype(float), 0, 0.0))
+    out = np.empty(x.size)
+    for i in range(x.size):
+        lo = max(0, i + 1 - n)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def learning_curve(run_dir: Path, window: int = 50) -> dict[str, Any]:
+    """Write ``learning_curve.png`` / ``.json`` for ``run_dir``; returns the JSON content."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ep = read_monitor(run_dir)
+    result: dict[str, Any] = {
+        "episodes": int(ep["return"].size),
+        "window_episodes": window,
+        "train_step": ep["step"].tolist(),
+        "train_return_rolling": _rolling(ep["return"], window).tolist(),
+        "train_fall_rate_rolling": _rolling(ep["fell"], window).tolist(),
+    }
+    evals = run_dir / "eval" / "evaluations.npz"
+    if evals.exists():
+        d = np.load(evals)
+        result["eval_step"] = d["timesteps"].tolist()
+        result["eval_mean_return"] = d["results"].mean(axis=1).tolist()
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
+    ax[0].plot(ep["step"], ep["return"], ".", alpha=0.2, ms=3, label="episode")
+    ax[0].plot(ep["step"], result["train_return_rolling"], label=f"mean of {window}")
+    if "eval_step" in result:
+        ax[0].plot(result["eval_step"], result["eval_mean_return"], "o-", label="held-out eval")
+    ax[0].set(xlabel="policy steps", ylabel="episode return")
+    ax[0].legend(fontsize=8)
+    ax[1].plot(ep["step"], result["train_fall_rate_rolling"])
+    ax[1].set(xlabel="policy steps", ylabel=f"fall rate (last {window} episodes)", ylim=(-0.02, 1.02))
+    fig.tight_layout()
+    fig.savefig(run_dir / "learning_curve.png", dpi=110)
+    plt.close(fig)
+    (run_dir / "learning_curve.json").write_text(json.dumps(result))
+    return result
