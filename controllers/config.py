@@ -82,7 +82,10 @@ class QPConfig:
         form: which QP: ``"hard"`` (36), ``"tradeoff"`` (37) or ``"swing_nullspace"`` (38, default).
         mu: friction coefficient the controller assumes [-], > 0.
         pyramid: ``"outer"``: the paper's 4-edge pyramid |t·λ| ≤ μ n·λ, which admits μ·√2 along its
-            diagonals; ``"inner"``: the same pyramid with μ/√2, inside the true cone.
+            diagonals; ``"inner"``: the same pyramid with μ/√2, inside the true cone; ``"diamond"``:
+            |t1·λ| + |t2·λ| ≤ μ n·λ, also inside the cone, admitting the full μ along the tangent
+            axes (t1 is world x tilted into the ground: the uphill direction of the slopes here) and
+            μ/√2 on the diagonals (the slope experiment's choice: a 30° incline needs 0.577 uphill).
         f_min_N: minimum normal force of a loaded stance foot, eq. (30) [N]. [R] 10.
         f_max_N: maximum normal force of a stance foot [N] (a leg about to lift is unloaded by
             lowering its bound, see the gait).
@@ -90,17 +93,23 @@ class QPConfig:
             Hessian strictly convex (eq. 37 note). [ours] 1e-4.
         tangential_weight: weight on the squared tangential contact forces (internal forces) [1/N²];
             without it internal forces are large and the feet creep (paper-math §9, trap 3). [ours] 1e-3.
+        load_weighted_tangential: weight each stance foot's tangential term by f̄ / fn,prev (its
+            normal force at the previous tick, f̄ their mean, fn floored at ``f_min_N``), so the
+            regulariser spreads tangential force in proportion to normal force (equal friction use)
+            instead of equally: a lightly loaded foot then is not pushed to its cone's edge (on
+            slopes the uniform weight slipped the unloaded front feet). [ours] True.
         max_iter: iteration bound of the solver (paper-math §9, trap 4).
         eps_abs: solver absolute tolerance.
     """
 
     form: QPForm = "swing_nullspace"
     mu: float = 0.5
-    pyramid: Literal["outer", "inner"] = "inner"
+    pyramid: Literal["outer", "inner", "diamond"] = "inner"
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
     epsilon: float = 1e-4
     tangential_weight: float = 1e-3
+    load_weighted_tangential: bool = True
     max_iter: int = 200
     eps_abs: float = 1e-7
 
@@ -109,8 +118,8 @@ class QPConfig:
             raise ValueError(f"QP form must be 'hard', 'tradeoff' or 'swing_nullspace', got {self.form!r}")
         if not (math.isfinite(self.mu) and self.mu > 0):
             raise ValueError(f"mu must be a finite number > 0, got {self.mu}")
-        if self.pyramid not in ("outer", "inner"):
-            raise ValueError(f"pyramid must be 'outer' or 'inner', got {self.pyramid!r}")
+        if self.pyramid not in ("outer", "inner", "diamond"):
+            raise ValueError(f"pyramid must be 'outer', 'inner' or 'diamond', got {self.pyramid!r}")
         if not (math.isfinite(self.f_min_N) and 0 <= self.f_min_N < self.f_max_N):
             raise ValueError(f"need 0 <= f_min_N < f_max_N, got f_min_N={self.f_min_N}, f_max_N={self.f_max_N}")
         if not (self.epsilon > 0 and self.tangential_weight >= 0 and self.max_iter >= 1 and self.eps_abs > 0):
@@ -122,7 +131,7 @@ class QPConfig:
     @property
     def pyramid_mu(self) -> float:
         """The coefficient used in the pyramid rows."""
-        return self.mu if self.pyramid == "outer" else self.mu / math.sqrt(2.0)
+        return self.mu / math.sqrt(2.0) if self.pyramid == "inner" else self.mu
 
 
 @dataclass(frozen=True)

@@ -95,6 +95,7 @@ class ImpedanceQPController:
         self._rows: dict = {}
         self._base_gains = (self._K.copy(), self._D.copy(), self._Ks.copy(), self._Ds.copy())
         self._pyramid_mu = self.config.qp.pyramid_mu
+        self._fn_prev: np.ndarray | None = None  # predicted normal forces of the last tick [N]
 
     def set_adjustments(self, torso_stiffness_scale: float = 1.0, swing_stiffness_scale: float = 1.0,
                         mu: float | None = None) -> None:
@@ -118,7 +119,12 @@ class ImpedanceQPController:
         self._Ks = Ks * swing_stiffness_scale
         self._Ds = Ds * np.sqrt(swing_stiffness_scale)
         qp = self.config.qp
-        self._pyramid_mu = qp.pyramid_mu if mu is None else (mu if qp.pyramid == "outer" else mu / np.sqrt(2.0))
+        self._pyramid_mu = qp.pyramid_mu if mu is None else (mu / np.sqrt(2.0) if qp.pyramid == "inner" else mu)
+
+    def _tangential_row_scale(self, stance_idx: np.ndarray, reference: Reference) -> np.ndarray:
+        """√(f̄ / fn,i) per row of the tangential projector (QPConfig.load_weighted_tangential) [-]."""
+        fn = np.maximum(self._fn_prev[stance_idx], max(self.config.qp.f_min_N, 1.0))
+        return np.repeat(np.sqrt(fn.mean() / fn), 3)
 
     def reset(self) -> None:
         """Forget warm starts, the sampled compensation and the failure count."""
@@ -126,6 +132,7 @@ class ImpedanceQPController:
         self.compensation.reset()
         self.qp_failures = 0
         self.ticks = 0
+        self._fn_prev = None
 
     def compute(self, state: RobotState, reference: Reference) -> ControlOutput:
         """Joint torques for ``state`` tracking ``reference`` (see the module docstring)."""
@@ -153,9 +160,12 @@ class ImpedanceQPController:
             if len(self._rows) >= 64:  # a residual policy varies μ continuously: keep the cache bounded
                 self._rows.clear()
             stance_idx = [i for i in range(4) if stance[i]]
-            rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], self._pyramid_mu))
+            rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], self._pyramid_mu,
+                                                                          cfg.qp.pyramid == "diamond"))
             self._rows[key] = rows
         mask, stance_idx, Cs, Ts = rows
+        if cfg.qp.load_weighted_tangential and self._fn_prev is not None:
+            Ts = Ts * self._tangential_row_scale(stance_idx, reference)[:, None]
         ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full = fused_tick(
             terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
@@ -189,6 +199,7 @@ class ImpedanceQPController:
         qp_cost = float(np.linalg.norm(A @ tau_a - y))
         forces = np.zeros((4, 3))
         forces[stance_idx] = (A_lam @ tau + b_lam).reshape(-1, 3)
+        self._fn_prev = np.einsum("ij,ij->i", forces, reference.normals)
         self.ticks += 1
         t4 = time.perf_counter()
         return ControlOutput(

@@ -44,7 +44,8 @@ class StandConfig:
     """Standing.
 
     Attributes:
-        height_m: base-origin height above the ground along its normal [m].
+        height_m: base-origin height above flat ground [m]; on a slope of angle θ the base is held at
+            height_m·cos θ along the normal, which keeps the legs' length when they stand along gravity.
         transition_s: duration of the minimum-jerk move from the initial pose to the standing pose [s].
         f_min_N, f_max_N: normal-force bounds of every foot [N].
     """
@@ -62,7 +63,7 @@ class WalkConfig:
     Attributes:
         vx_mps, vy_mps: commanded velocity in the heading frame [m/s].
         yaw_rate_radps: commanded yaw rate [rad/s].
-        height_m: base height above the ground along its normal [m].
+        height_m: base height above flat ground [m]; height_m·cos θ along the normal on a slope of θ.
         start_s: standing time before the first shift [s].
         shift_s: four-stance period per leg [s] (includes load and unload ramps).
         swing_s: swing duration [s].
@@ -197,9 +198,10 @@ class StandGait:
         # On a slope, move the torso uphill so that the CoM's projection along gravity (not along the
         # normal) lands on the foot centroid.
         g_t = Rt.T @ np.array([0.0, 0.0, -1.0])
-        shift_t = self.config.height_m * g_t / -g_t[2]
+        height = self.config.height_m * self.normal[2]  # along the normal (cos θ on a slope of θ)
+        shift_t = height * g_t / -g_t[2]
         shift_t[2] = 0.0
-        target = centre + self.config.height_m * self.normal - Rt @ shift_t
+        target = centre + height * self.normal - Rt @ shift_t
         self._start = (np.array(state.q[:3]), target, target_rot)
         self._t0 = state.t
 
@@ -243,6 +245,7 @@ class StaticWalkGait:
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
+        self._height = self.config.height_m * self.normal[2]  # base height along the normal [m]
         data = robot.create_data()
         self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
         self._planned = False
@@ -312,7 +315,7 @@ class StaticWalkGait:
     def _gravity_shift(self) -> np.ndarray:
         """Offset from the CoM's normal projection to its projection along gravity (terrain xy) [m]."""
         g_t = self.Rt.T @ np.array([0.0, 0.0, -1.0])
-        h = self.config.height_m + self._com_offset_b[2]
+        h = self._height + self._com_offset_b[2]
         return h * g_t[:2] / -g_t[2]
 
     def _step_times(self, k: int) -> tuple[float, float]:
@@ -422,7 +425,7 @@ class StaticWalkGait:
         R_des = Rt @ _rot_z(yaw)
         offset = R_des @ self._com_offset_b
         offset_t = Rt.T @ offset
-        base_t = np.array([com[0] - offset_t[0], com[1] - offset_t[1], c.height_m])
+        base_t = np.array([com[0] - offset_t[0], com[1] - offset_t[1], self._height])
         vel_t = np.array([com_v[0], com_v[1], 0.0])
         acc_t = np.array([com_a[0], com_a[1], 0.0])
         started = t >= self._t0 + c.start_s
@@ -430,9 +433,9 @@ class StaticWalkGait:
         # Height: blend from the initial height during start-up.
         s, ds, dds = quintic((t - self._t0) / max(c.start_s, 1e-3))
         z0 = self._base0[2]
-        base_t[2] = z0 + s * (c.height_m - z0)
-        vel_t[2] = ds / max(c.start_s, 1e-3) * (c.height_m - z0)
-        acc_t[2] = dds / max(c.start_s, 1e-3) ** 2 * (c.height_m - z0)
+        base_t[2] = z0 + s * (self._height - z0)
+        vel_t[2] = ds / max(c.start_s, 1e-3) * (self._height - z0)
+        acc_t[2] = dds / max(c.start_s, 1e-3) ** 2 * (self._height - z0)
         return Reference.trusted(
             stance=tuple(stance),
             torso_pos=self._origin + Rt @ base_t,

@@ -48,10 +48,17 @@ def tangent_basis(normal: np.ndarray, heading: np.ndarray | None = None) -> tupl
     return t1, np.cross(n, t1)
 
 
-def contact_rows(normal: np.ndarray, mu: float) -> np.ndarray:
-    """Rows C (5×3) of one foot: 4 pyramid edges (31) ``(μn ∓ t1)ᵀλ ≥ 0, (μn ∓ t2)ᵀλ ≥ 0`` and nᵀλ (30)."""
+def contact_rows(normal: np.ndarray, mu: float, diamond: bool = False) -> np.ndarray:
+    """Rows C (5×3) of one foot: 4 pyramid faces (31) and nᵀλ (30), each row·λ ≥ 0 (≤ f_max for nᵀλ).
+
+    Square (default): ``(μn ∓ t1)ᵀλ ≥ 0, (μn ∓ t2)ᵀλ ≥ 0``, i.e. |t1·λ|, |t2·λ| ≤ μ n·λ, corners on the
+    diagonals at μ√2. Diamond: ``(μn ∓ t1 ∓ t2)ᵀλ ≥ 0``, i.e. |t1·λ| + |t2·λ| ≤ μ n·λ, corners on the
+    tangent axes at μ and faces at μ/√2 on the diagonals: inscribed in the cone of μ.
+    """
     n = normal / np.linalg.norm(normal)
     t1, t2 = tangent_basis(n)
+    if diamond:
+        return np.array([mu * n - t1 - t2, mu * n - t1 + t2, mu * n + t1 - t2, mu * n + t1 + t2, n])
     return np.array([mu * n - t1, mu * n + t1, mu * n - t2, mu * n + t2, n])
 
 
@@ -82,10 +89,10 @@ _ROW_CACHE: dict[tuple[bytes, float], tuple[np.ndarray, np.ndarray]] = {}
 _I12 = np.eye(12)
 
 
-def stance_rows(normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]:
+def stance_rows(normals: np.ndarray, mu: float, diamond: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Block-diagonal contact rows of the stance feet: C (5nc×3nc) of (30)–(31) and the tangential
-    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ)."""
-    key = (normals.tobytes(), float(mu))
+    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ, pyramid shape)."""
+    key = (normals.tobytes(), float(mu), bool(diamond))
     hit = _ROW_CACHE.get(key)
     if hit is not None:
         return hit
@@ -93,7 +100,7 @@ def stance_rows(normals: np.ndarray, mu: float) -> tuple[np.ndarray, np.ndarray]
     C = np.zeros((5 * nc, 3 * nc))
     T = np.zeros((3 * nc, 3 * nc))
     for i in range(nc):
-        rows = contact_rows(normals[i], mu)
+        rows = contact_rows(normals[i], mu, diamond)
         C[5 * i : 5 * i + 5, 3 * i : 3 * i + 3] = rows
         T[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.eye(3) - np.outer(rows[4], rows[4])
     if len(_ROW_CACHE) > 256:

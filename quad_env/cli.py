@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, Settings
 
-EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "friction-sweep")
+EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep")
 
 
 def _summary_row(name: str, result: dict) -> str:
@@ -43,6 +43,10 @@ def _summary_row(name: str, result: dict) -> str:
         return "ice    " + "  ".join(
             f"μc={r['controller_mu']}: fell={r['fell']} slip={r['slip_distance_m']:.3f} m dist={r['distance_m']:.2f} m"
             for r in result["runs"])
+    if name == "slope":
+        return "slope  " + "  ".join(
+            f"{r['slope_deg']:g}°: fell={r['fell']} along={r['distance_along_slope_m']:.2f} m max_ratio={r['max_friction_ratio']:.2f}"
+            for r in result["runs"])
     if name == "friction-sweep":
         return "sweep  " + "  ".join(
             f"μc={r['controller_mu']}: cost={r['qp_cost_mean']:.3f} z={1e3 * r['tracking_rmse_m']['z']:.2f}mm fell={r['fell']}"
@@ -60,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "all"),
                    help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e (both "
                    "controllers); walk: static walking; payload: unknown mass lowered on the torso, compensation at "
-                   "23 s; ice: floor μ 0.22 with controller μ 0.2 and 0.5; friction-sweep: controller μ 0.5 … 0.08; "
+                   "23 s; ice: floor μ 0.22 with controller μ 0.2 and 0.5; slope: walk up 30° and 20° (floor μ "
+                   "--slope-floor-mu); friction-sweep: controller μ 0.5 … 0.08; "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
@@ -70,7 +75,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--payload-kg", type=float, default=0.0, help="mass fixed to the torso, unknown to the controller")
     p.add_argument("--floor-mu", type=float, default=1.0, help="floor friction coefficient (simulator)")
     p.add_argument("--controller-mu", type=float, default=0.5, help="friction coefficient the QP assumes")
-    p.add_argument("--slope-deg", type=float, default=0.0, help="ground incline [deg] (stand)")
+    p.add_argument("--slope-deg", type=float, default=0.0,
+                   help="ground incline [deg] for stand; for slope, climb only this angle instead of 30° and 20°")
+    p.add_argument("--slope-floor-mu", type=float, default=0.8,
+                   help="floor friction of the slope experiment (its controller μ is 0.1 lower, diamond pyramid)")
     p.add_argument("--command-vx", type=float, default=0.1, help="forward walking speed [m/s]")
     p.add_argument("--controller", default="pc", choices=CONTROLLERS,
                    help="pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline "
@@ -93,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         settings = Settings(
             seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
-            slope_deg=args.slope_deg, command_vx_mps=args.command_vx, controller=args.controller,
+            slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx, controller=args.controller,
             progress=not args.no_progress, video=args.video,
         )
     except ValueError as exc:
@@ -115,10 +123,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
               f"wrote {args.out}/policy_eval.json")
         return 0
-    from quad_env.experiments import friction_sweep, ice, payload, push, stand, walk
+    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, walk
     from quad_env.report import write_report
 
-    modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice,
+    modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice, "slope": slope,
                "friction-sweep": friction_sweep}
     names = EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     rows = []

@@ -28,7 +28,8 @@ def _held_stance(stance: np.ndarray) -> np.ndarray:
     st = stance.astype(bool)
     held = st.copy()
     held[1:] &= st[:-1]
-    held[0] = False
+    if held.size:
+        held[0] = False
     return held
 
 

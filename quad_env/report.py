@@ -62,6 +62,16 @@ def rows(out: Path) -> list[str]:
                          f"{lo['measured_friction_ratio_max']:.3f}, the floor's μ: the QP works at its pyramid's edge (91 % of the "
                          "floor's cone) and MuJoCo's soft contacts let the feet creep mid-stance there (most of the slip "
                          "accrues mid-stance, not at touchdown or lift-off). The gait was not tuned to change either run. | | | |")
+    if (sl := _load(out, "slope")) is not None:
+        need = sl.get("required_distance_m", 1.5)
+        for x in sl["runs"]:
+            r.append(_row(f"slope {x['slope_deg']:g}° (Fig. 8)",
+                          f"floor μ = {x['floor_mu']}: climbs ≥ {need:g} m along the slope without a fall "
+                          f"(needs friction ratio tan θ = {x['required_friction_ratio']:.3f})",
+                          f"{x['distance_along_slope_m']:.2f} m in {x['duration_s']:.0f} s, fell={x['fell']}, max measured ratio "
+                          f"{x['max_friction_ratio']:.3f}, stance slip ≤ {x['max_stance_slip_speed_mps']:.3f} m/s "
+                          f"(controller μ {x['controller_mu']:.2f}, {x['pyramid']} pyramid)",
+                          not x["fell"] and x["distance_along_slope_m"] >= need, "slope.png"))
     if (fs := _load(out, "friction_sweep")) is not None:
         runs = sorted(fs["runs"], key=lambda x: -x["controller_mu"])
         costs = [x["qp_cost_mean"] for x in runs]
@@ -85,8 +95,6 @@ def write_report(out: Path) -> Path:
         "| experiment | claim | measured | verdict | plot |",
         "|---|---|---|---|---|",
         *rows(out),
-        "",
-        "Not yet implemented: the 30° slope experiment (Figure 8).",
         "",
     ]
     path = out / "report.md"

@@ -65,7 +65,13 @@ class Simulation:
 
     # --- initial state -------------------------------------------------------------------------
     def _nominal_standing_qpos(self) -> np.ndarray:
-        return self.standing_qpos(np.array(nominal_joint_vector()))
+        """The nominal posture; on a slope each leg is turned by the slope angle about its HFE axis,
+        so every foot is straight below its HFE axis along gravity (the legs vertical, as a robot
+        that walked onto the incline stands; with the legs normal to a 30° slope the CoM lies 0.28 m
+        downhill of the support centre and the hind knees saturate)."""
+        joints = np.array(nominal_joint_vector())
+        joints[1::3] += math.radians(self.scenario.slope_deg)
+        return self.standing_qpos(joints)
 
     def standing_qpos(self, joint_positions: np.ndarray) -> np.ndarray:
         """``qpos`` with the given joint angles (controller order), the base parallel to the ground

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 
 from quad_env.experiments import friction_sweep, ice, payload
@@ -82,3 +84,43 @@ def test_ice_and_sweep_write_the_documented_keys(tmp_path):
         assert key in r["runs"][0]
     assert set(r["runs"][0]["tracking_rmse_m"]) == {"x", "y", "z"}
     assert (tmp_path / "ice.png").exists() and (tmp_path / "friction_sweep.png").exists()
+
+
+def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use_on_a_20_degree_walk():
+    """Mean spread (max − min over the loaded stance feet) of the demanded friction ratio over a 4 s
+    uphill walk: 0.03 with the load-weighted tangential term, 0.28 with the uniform one (measured)."""
+    import dataclasses
+
+    from controllers.config import ControllerConfig
+    from quad_env.driver import run_controller
+    from quad_env.experiments.common import make_controller, make_env, walk_gait
+    from quad_env.scene import ScenarioConfig
+
+    scenario = ScenarioConfig(floor_mu=0.8, slope_deg=20.0)
+    base = ControllerConfig()
+    assert base.qp.load_weighted_tangential
+    cfg = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid="diamond"))
+    settings = Settings(controller_mu=0.7, progress=False)
+    log = run_controller(make_env(scenario, reset_noise_scale=0.0), make_controller(settings, cfg),
+                         walk_gait(settings, scenario.ground_normal), 4.0, 0, False)
+    assert not log.fell
+    n = scenario.ground_normal
+    fn = log.contact_predicted @ n
+    ft = np.linalg.norm(log.contact_predicted - fn[..., None] * n, axis=-1)
+    loaded = log.stance & (fn > 20.0)
+    ratio = np.where(loaded, ft / np.maximum(fn, 1.0), np.nan)
+    spread = np.nanmax(ratio, axis=1) - np.nanmin(ratio, axis=1)
+    assert np.nanmean(spread) < 0.1
+
+
+@pytest.mark.slow
+def test_slope_climbs_of_the_paper(tmp_path):
+    from quad_env.experiments import slope
+
+    r = slope.run(Settings(progress=False), tmp_path)
+    assert r["slope_deg"] == 30.0 and r["floor_mu"] == 0.8
+    for key in ("slope_deg", "floor_mu", "distance_along_slope_m", "fell", "max_friction_ratio"):
+        assert key in r
+    for run in r["runs"]:
+        assert not run["fell"] and run["distance_along_slope_m"] >= 1.5, run
+    assert [x["slope_deg"] for x in r["runs"]] == [30.0, 20.0]

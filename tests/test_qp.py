@@ -92,3 +92,21 @@ def test_inner_pyramid_is_the_outer_one_shrunk_by_sqrt2():
     cfg = QPConfig(mu=0.4, pyramid="inner")
     assert cfg.pyramid_mu == pytest.approx(0.4 / np.sqrt(2))
     assert dataclasses.replace(cfg, pyramid="outer").pyramid_mu == 0.4
+
+
+def test_diamond_pyramid_admits_mu_along_the_tangent_axes_and_mu_over_sqrt2_on_the_diagonals():
+    from controllers.qp import tangent_basis
+
+    n = np.array([np.sin(0.5), 0.0, np.cos(0.5)])  # a tilted plane
+    t1, t2 = tangent_basis(n)
+    mu = 0.7
+    C = contact_rows(n, mu, diamond=True)
+    ok = lambda lam: np.all(C[:4] @ lam >= -1e-12)  # noqa: E731
+    assert ok(n + mu * t1) and ok(n - mu * t2)
+    assert not ok(n + 1.01 * mu * t1)
+    d = (t1 + t2) / np.sqrt(2.0)
+    assert ok(n + mu / np.sqrt(2.0) * d) and not ok(n + 1.01 * mu / np.sqrt(2.0) * d)
+    # Inscribed in the cone of mu: every vertex direction has ratio exactly mu, nothing beyond.
+    for lam in (n + mu * t1, n + mu * t2):
+        assert np.linalg.norm(lam - (lam @ n) * n) / (lam @ n) == pytest.approx(mu)
+    assert QPConfig(mu=mu, pyramid="diamond").pyramid_mu == mu

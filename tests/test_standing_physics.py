@@ -87,3 +87,17 @@ def test_payload_ramp_changes_the_weight_on_the_feet():
     assert sim.contact_forces()[:, 2].sum() == pytest.approx(sim.robot_mass_kg * G, rel=0.01)
     _hold(sim, 1.6)
     assert sim.contact_forces()[:, 2].sum() == pytest.approx((sim.robot_mass_kg + 10.0) * G, rel=0.01)
+
+
+def test_on_a_slope_the_nominal_legs_stand_along_gravity():
+    """At reset on 30°, each foot centre is straight below its HFE joint in world (not along the normal)."""
+    import mujoco
+
+    sim = Simulation(ScenarioConfig(slope_deg=30.0))
+    sim.reset()
+    mujoco.mj_kinematics(sim.model, sim.data)
+    feet = sim.data.site_xpos[sim.foot_center_site_ids]
+    hfe = np.array([sim.data.xanchor[sim.model.joint(f"{leg}_HFE").id] for leg in ("LF", "LH", "RF", "RH")])
+    np.testing.assert_allclose(feet[:, 0], hfe[:, 0], atol=2e-3)
+    gap = feet @ sim.ground_normal - sim.foot_radius
+    assert np.all((gap > 0) & (gap < 1e-3)), gap

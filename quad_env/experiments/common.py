@@ -45,6 +45,7 @@ class Settings:
     floor_mu: float = 1.0
     controller_mu: float = 0.5
     slope_deg: float = 0.0
+    slope_floor_mu: float = 0.8
     command_vx_mps: float = 0.1
     controller: str = "pc"
     progress: bool = True
@@ -55,6 +56,8 @@ class Settings:
             raise ValueError(f"push direction must be one of {sorted(PUSH_DIRECTIONS)}, got {self.push_dir!r}")
         if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
             raise ValueError(f"duration must be > 0 s, got {self.duration_s}")
+        if not (math.isfinite(self.slope_floor_mu) and self.slope_floor_mu > 0.1):
+            raise ValueError(f"slope floor μ must be a finite number > 0.1, got {self.slope_floor_mu}")
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
 
@@ -66,9 +69,12 @@ robot = default_robot_model
 """The Pinocchio model, loaded once per process."""
 
 
-def make_env(scenario: ScenarioConfig, render: bool = False):
-    """``AnymalTorque-v0`` without a time limit (the experiment sets the duration)."""
-    kwargs = {"render_mode": "rgb_array", "width": 480, "height": 360} if render else {}
+def make_env(scenario: ScenarioConfig, render: bool = False, reset_noise_scale: float | None = None):
+    """``AnymalTorque-v0`` without a time limit (the experiment sets the duration); the env's default
+    joint-angle noise at reset unless ``reset_noise_scale`` [rad] is given."""
+    kwargs: dict[str, Any] = {"render_mode": "rgb_array", "width": 480, "height": 360} if render else {}
+    if reset_noise_scale is not None:
+        kwargs["reset_noise_scale"] = reset_noise_scale
     return gym.make("quad_env/AnymalTorque-v0", scenario=scenario, max_episode_steps=None, **kwargs).unwrapped
 
 

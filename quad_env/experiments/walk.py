@@ -33,6 +33,8 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     """The walking metrics of a rollout (shared by walk, ice, friction-sweep and payload)."""
     n = scenario.ground_normal
     walking = log.t >= start_s
+    if not walking.any():  # fell (or stopped) before walking began: measure what there is
+        walking = np.ones(len(log.t), dtype=bool)
     err = log.torso_error[:, :3]
     speeds = stance_slip_speeds(log.foot_vel[walking], log.stance[walking], n)
     ratios = friction_ratios(log.contact_measured[walking], log.stance[walking], n)
@@ -63,9 +65,10 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     }
 
 
-def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name: str, config=None, out: Path | None = None):
+def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name: str, config=None, out: Path | None = None,
+            reset_noise_scale: float | None = None):
     """Walk ``duration`` seconds in ``scenario``; returns (log, metrics). Writes ``out/<name>.mp4`` with --video."""
-    env = make_env(scenario, render=settings.video and out is not None)
+    env = make_env(scenario, render=settings.video and out is not None, reset_noise_scale=reset_noise_scale)
     controller = make_controller(settings, config)
     gait = walk_gait(settings, scenario.ground_normal)
     video = video_path(settings, out, re.sub(r"[^A-Za-z0-9_.-]+", "_", name)) if out is not None else None

@@ -1,0 +1,125 @@
+"""Static walking up an incline (the paper's Figure 8): 30° (and 20°) with a floor of μ = 0.8.
+
+The controller is told the slope normal (the gait's references and the QP's contact normals follow
+the plane). Three choices make a 30° climb physically possible for ANYmal B's 40 N·m joints, each
+stated in the JSON:
+
+* posture: the legs stand along gravity, not along the slope normal (``Simulation`` turns each leg
+  by the slope angle about its HFE axis at reset; the gaits hold the base at ``height_m·cos θ``
+  along the normal). With the legs normal to a 30° plane the CoM lies 0.28 m downhill of the
+  support centre and the hind knees saturate at once (measured).
+* friction model: a 30° slope needs a friction ratio of tan 30° = 0.577 at every foot, more than
+  the default inner pyramid admits along the slope (μc/√2). The ``"diamond"`` pyramid
+  |t1·λ| + |t2·λ| ≤ μc n·λ is inside the cone too but admits the full μc along t1 (uphill), with
+  μc = floor μ − 0.1 as the controller's margin for a known surface.
+* start: from the exact nominal posture (no reset noise): the env's ±0.02 rad joint noise puts a
+  foot up to 1 cm above the ground, and at 58 % friction use from the first tick the robot cannot
+  recover from a foot landing late.
+
+The QP's tangential regulariser is load-weighted (``QPConfig.load_weighted_tangential``, the
+default), so every stance foot uses about the same fraction of its friction.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from controllers.config import ControllerConfig  # noqa: E402
+from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
+from quad_env.experiments.walk import rollout  # noqa: E402
+from quad_env.scene import ScenarioConfig  # noqa: E402
+
+SLOPES_DEG = (30.0, 20.0)
+"""The main run (top-level JSON keys) first, then the second claim's run."""
+CONTROLLER_MU_MARGIN = 0.1
+"""Controller μ = floor μ − this [-]."""
+PYRAMID = "diamond"
+DEFAULT_DURATION_S = 20.0
+REQUIRED_DISTANCE_M = 1.5
+
+
+def uphill_direction(slope_deg: float) -> np.ndarray:
+    """Unit vector up the incline in world (the plane is tilted about world y, +x rises)."""
+    a = math.radians(slope_deg)
+    return np.array([math.cos(a), 0.0, math.sin(a)])
+
+
+def per_tick_max_ratio(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, min_normal_N: float = 5.0) -> np.ndarray:
+    """Largest tangential/normal force ratio over the loaded stance feet at each tick (T) [-]."""
+    fn = forces @ normal
+    ft = np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
+    ok = stance.astype(bool) & (fn > min_normal_N)
+    ratio = np.where(ok, ft / np.maximum(fn, min_normal_N), 0.0)
+    return ratio.max(axis=1) if ratio.size else np.zeros(0)
+
+
+def climb(settings: Settings, slope_deg: float, floor_mu: float, duration: float, out: Path | None):
+    """One uphill walk; returns (log, result dict)."""
+    scenario = ScenarioConfig(floor_mu=floor_mu, slope_deg=slope_deg)
+    controller_mu = floor_mu - CONTROLLER_MU_MARGIN
+    if controller_mu <= 0:
+        raise ValueError(f"slope floor μ must exceed {CONTROLLER_MU_MARGIN}, got {floor_mu}")
+    base = ControllerConfig()
+    config = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid=PYRAMID))
+    s = dataclasses.replace(settings, controller_mu=controller_mu, floor_mu=floor_mu, slope_deg=slope_deg,
+                            controller="pc")
+    log, m = rollout(s, scenario, duration, f"slope_{slope_deg:g}deg", config=config, out=out, reset_noise_scale=0.0)
+    along = float((log.base_pos[-1] - log.base_pos[0]) @ uphill_direction(slope_deg)) if len(log.t) else 0.0
+    result = {
+        "slope_deg": slope_deg,
+        "floor_mu": floor_mu,
+        "controller_mu": controller_mu,
+        "pyramid": PYRAMID,
+        "fell": m["fell"],
+        "duration_s": m["duration_s"],
+        "distance_along_slope_m": along,
+        "commanded_distance_m": m["commanded_distance_m"],
+        "max_friction_ratio": m["max_friction_ratio"],
+        "required_friction_ratio": math.tan(math.radians(slope_deg)),
+        "demanded_friction_ratio_max": m["demanded_friction_ratio_max"],
+        "max_stance_slip_speed_mps": m["max_stance_slip_speed_mps"],
+        "slip_distance_m": m["slip_distance_m"],
+        "tracking_rmse_m": m["tracking_rmse_m"],
+        "qp_cost_mean": m["qp_cost_mean"],
+        "qp_failures": m["qp_failures"],
+    }
+    return log, scenario, result
+
+
+def run(settings: Settings, out: Path) -> dict[str, Any]:
+    """Climb 30° and 20° (or only ``settings.slope_deg`` when it is set) for 20 s; write ``slope.json`` / ``.png``."""
+    duration = settings.duration_s or DEFAULT_DURATION_S
+    slopes = (settings.slope_deg,) if settings.slope_deg > 0 else SLOPES_DEG
+    runs, logs = [], []
+    for deg in slopes:
+        log, scenario, r = climb(settings, deg, settings.slope_floor_mu, duration, out)
+        runs.append(r)
+        logs.append((log, scenario, r))
+    result = {**runs[0], "runs": runs, "required_distance_m": REQUIRED_DISTANCE_M, "seed": settings.seed,
+              "start": "exact nominal posture (no reset noise), legs along gravity"}
+    write_json(out, "slope", result)
+    fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for log, scenario, r in logs:
+        label = f"{r['slope_deg']:g}° (fell={r['fell']})"
+        along = (log.base_pos - log.base_pos[0]) @ uphill_direction(r["slope_deg"])
+        ax[0].plot(log.t, along, label=label)
+        ax[1].plot(log.t, per_tick_max_ratio(log.contact_measured, log.stance, scenario.ground_normal), lw=0.6, label=label)
+    ax[0].axhline(REQUIRED_DISTANCE_M, color="k", ls=":", lw=0.8)
+    ax[0].set_ylabel("torso progress along slope [m]")
+    ax[0].legend()
+    ax[1].axhline(settings.slope_floor_mu, color="r", ls="--", lw=0.8, label="floor μ")
+    ax[1].set_ylabel("max stance friction ratio (MuJoCo)")
+    ax[1].set_xlabel("time [s]")
+    ax[1].legend(fontsize=8)
+    fig.suptitle(f"Static walking uphill, floor μ = {settings.slope_floor_mu} (Figure 8)")
+    savefig(fig, out, "slope")
+    return result
