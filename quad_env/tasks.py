@@ -21,6 +21,7 @@ class Task:
     push_force_N: tuple[float, float] = (0.0, 0.0)
     push_duration_s: tuple[float, float] = (0.2, 0.5)
     pushes_per_episode: int = 0
+    slope_deg: tuple[float, float] = (0.0, 0.0)
     episode_s: float = 10.0
 
 
@@ -31,8 +32,10 @@ TASKS: dict[str, Task] = {
     "push": Task(push_force_N=(20.0, 60.0), pushes_per_episode=2),
     # Held-out hard task: low friction, heavy unknown payload and pushes.
     "hard": Task(payload_kg=(5.0, 15.0), floor_mu=(0.15, 0.3), push_force_N=(20.0, 50.0), pushes_per_episode=2),
+    # Inclines walked uphill; the controller is told the slope normal, not the floor's friction.
+    "slope": Task(slope_deg=(0.0, 20.0), floor_mu=(0.6, 1.0)),
     "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.15),
-                  push_force_N=(0.0, 50.0), pushes_per_episode=1),
+                  push_force_N=(0.0, 50.0), pushes_per_episode=1, slope_deg=(0.0, 10.0)),
 }
 
 
@@ -54,5 +57,6 @@ def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]
         start = float(rng.uniform(2.0, max(2.5, task.episode_s - 1.0)))
         pushes.append(Push(start_s=start, duration_s=u(task.push_duration_s),
                            force_N=(force * math.cos(angle), force * math.sin(angle), 0.0)))
-    scenario = {"payload_kg": u(task.payload_kg), "floor_mu": u(task.floor_mu), "pushes": tuple(pushes)}
+    scenario = {"payload_kg": u(task.payload_kg), "floor_mu": u(task.floor_mu), "pushes": tuple(pushes),
+                "slope_deg": u(task.slope_deg)}
     return scenario, u(task.command_vx_mps)

@@ -91,3 +91,18 @@ def test_bad_actions_and_tasks_are_rejected():
         env.step(np.full(9, np.nan))
     with pytest.raises(ValueError, match="unknown task 'moon'"):
         gym.make(ENV_ID, task="moon")
+
+
+def test_slope_task_walks_uphill_on_a_randomised_incline_told_to_the_controller():
+    env = gym.make(ENV_ID, task="slope")
+    _, info = env.reset(seed=5)
+    scenario = info["scenario"]
+    assert 0.0 < scenario.slope_deg <= 20.0 and 0.6 <= scenario.floor_mu <= 1.0
+    base = env.unwrapped
+    np.testing.assert_allclose(base._gait.normal, scenario.ground_normal)
+    x0 = base.torque_env.sim.data.qpos[:3].copy()
+    for _ in range(100):  # 2 s, with the friction coefficient raised to what an incline needs
+        _, _, terminated, truncated, _ = env.step(np.r_[np.zeros(8), 1.0].astype(np.float32))
+        assert not (terminated or truncated)
+    uphill = np.array([np.cos(np.radians(scenario.slope_deg)), 0.0, np.sin(np.radians(scenario.slope_deg))])
+    assert (base.torque_env.sim.data.qpos[:3] - x0) @ uphill > 0.0
