@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,6 +39,20 @@ class RobotState:
         object.__setattr__(self, "v", _readonly(self.v, 18, "v"))
         if not np.isfinite(self.t):
             raise ValueError(f"t must be finite, got {self.t}")
+
+    @classmethod
+    def trusted(cls, q: np.ndarray, v: np.ndarray, t: float) -> RobotState:
+        """A state from fresh float64 arrays of the right size (the env's conversion): no copy and no
+        shape check, but still refuses NaN/inf. The arrays are made read-only."""
+        if not (np.isfinite(q).all() and np.isfinite(v).all() and math.isfinite(t)):
+            return cls(q=q, v=v, t=t)  # the constructor names the offending field
+        q.setflags(write=False)
+        v.setflags(write=False)
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "q", q)
+        object.__setattr__(obj, "v", v)
+        object.__setattr__(obj, "t", float(t))
+        return obj
 
     @property
     def base_position(self) -> np.ndarray:

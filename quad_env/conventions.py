@@ -143,4 +143,4 @@ class EngineMap:
 
     def robot_state(self, data: mujoco.MjData) -> RobotState:
         """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
-        return RobotState(q=self.q_to_pin(data.qpos), v=self.v_to_pin(data.qpos, data.qvel), t=float(data.time))
+        return RobotState.trusted(self.q_to_pin(data.qpos), self.v_to_pin(data.qpos, data.qvel), float(data.time))

@@ -147,11 +147,17 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         shift = None if not np.any(offsets[:3]) else offsets[:3]
         limit = self.torque_env.scenario.torque_limit_Nm
         sim = self.torque_env.sim
-        costs, failures, slip_max, slip_distance = [], 0, 0.0, 0.0
         dt = self.torque_env.scenario.control_dt_s
-        friction_active, torque_saturated = 0, 0
+        n_max = self.ticks_per_step
+        costs = np.empty(n_max)
+        failed = np.zeros(n_max, dtype=bool)
+        taus = np.empty((n_max, 12))
+        forces = np.empty((n_max, 4, 3))
+        stance = np.empty((n_max, 4), dtype=bool)
+        foot_vel = np.empty((n_max, 4, 3))
         terminated = truncated = False
-        for _ in range(self.ticks_per_step):
+        n = 0
+        for _ in range(n_max):
             state = self.torque_env.robot_state()
             ref = self._gait.reference(state.t, state)
             if shift is not None or rot is not None:
@@ -169,20 +175,23 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             sim.step(action * limit)
             truncated = bool(sim.diverged)
             terminated = sim.fallen() and not truncated
-            costs.append(out.qp_cost)
-            failures += int(out.qp_failed)
-            torque_saturated += int(np.count_nonzero(np.abs(out.tau) >= 0.999 * limit))
-            st = np.array(ref.stance)
-            fn = out.contact_forces @ ref.normals[0]
-            ft = np.linalg.norm(out.contact_forces - fn[:, None] * ref.normals[0], axis=1)
-            friction_active += int(np.count_nonzero(st & (ft >= 0.99 * self.controller._pyramid_mu * np.maximum(fn, 1e-9))))
-            vt = tangential_speeds(sim.foot_velocities(), ref.normals[0])
-            stance_vt = np.where(st, vt, 0.0)
-            slip_max = max(slip_max, float(stance_vt.max()))
-            slip_distance += float(stance_vt.sum()) * dt
+            costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
+            foot_vel[n] = sim.foot_velocities()
+            n += 1
             self._last_ref, self._last_out = ref, out
             if terminated or truncated:
                 break
+        # Per-step statistics of the n ticks run (vectorised: one pass instead of one per tick).
+        normal = self._last_ref.normals[0]
+        costs, stance, forces = costs[:n], stance[:n], forces[:n]
+        failures = int(failed[:n].sum())
+        torque_saturated = int(np.count_nonzero(np.abs(taus[:n]) >= 0.999 * limit))
+        fn = forces @ normal
+        ft = np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
+        friction_active = int(np.count_nonzero(stance & (ft >= 0.99 * self.controller._pyramid_mu * np.maximum(fn, 1e-9))))
+        stance_vt = np.where(stance, tangential_speeds(foot_vel[:n], normal), 0.0)
+        slip_max = float(stance_vt.max())
+        slip_distance = float(stance_vt.sum()) * dt
         state = self.torque_env.robot_state()
         vx = float(self.torque_env.sim.data.qvel[0])
         terms = {
