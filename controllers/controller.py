@@ -124,7 +124,7 @@ class ImpedanceQPController:
     def _tangential_row_scale(self, stance_idx: np.ndarray, reference: Reference) -> np.ndarray:
         """√(f̄ / fn,i) per row of the tangential projector (QPConfig.load_weighted_tangential) [-]."""
         fn = np.maximum(self._fn_prev[stance_idx], max(self.config.qp.f_min_N, 1.0))
-        return np.repeat(np.sqrt(fn.mean() / fn), 3)
+        return np.repeat(np.sqrt((fn.sum() / fn.size) / fn), 3)
 
     def reset(self) -> None:
         """Forget warm starts, the sampled compensation and the failure count."""

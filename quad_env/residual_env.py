@@ -201,6 +201,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             "qp_cost": rewards.qp_cost(float(np.mean(costs))),
             "slip": rewards.slip(slip_max),
             "action_rate": rewards.action_rate(clipped, self._last_action),
+            "fall": rewards.fall(terminated),
         }
         weighted = rewards.weighted(terms)
         reward = float(sum(weighted.values()))

@@ -7,11 +7,18 @@ import numpy as np
 WEIGHTS: dict[str, float] = {
     "alive": 1.0,  # per policy step while not fallen
     "velocity_tracking": 2.0,  # exp(−(vx − v_cmd)² / 0.01)
-    "torso_error": -20.0,  # ‖e_pos‖ [m] of the impedance
-    "qp_cost": -0.01,  # mean QP trade-off cost over the step [N·m]
-    "slip": -5.0,  # max tangential speed of stance feet [m/s]
+    "torso_error": -20.0,  # ‖e_pos‖ [m] of the impedance, clipped at 0.1 m
+    "qp_cost": -0.01,  # mean QP trade-off cost over the step [N·m], clipped at 100
+    "slip": -5.0,  # max tangential speed of stance feet [m/s], clipped at 1 m/s
     "action_rate": -0.01,  # ‖a − a_prev‖²
+    "fall": -50.0,  # once, on the step that ends the episode with a fall
 }
+"""Per-step penalties are clipped so that a step's reward is bounded below (≥ −8.4 before the fall
+term): unbounded ones made a slow slide cost more than a fall, so ending the episode early paid."""
+
+TORSO_ERROR_CLIP_M = 0.1
+SLIP_CLIP_MPS = 1.0
+QP_COST_CLIP_NM = 100.0
 
 
 def alive() -> float:
@@ -25,18 +32,23 @@ def velocity_tracking(vx_mps: float, command_mps: float) -> float:
 
 
 def torso_error(position_error_m: np.ndarray) -> float:
-    """‖e_pos‖ [m] of the torso impedance."""
-    return float(np.linalg.norm(position_error_m))
+    """‖e_pos‖ [m] of the torso impedance, at most 0.1 m."""
+    return min(float(np.linalg.norm(position_error_m)), TORSO_ERROR_CLIP_M)
 
 
 def qp_cost(mean_cost: float) -> float:
-    """The QP's trade-off cost [N·m] (how much tracking was given up for feasibility)."""
-    return float(mean_cost)
+    """The QP's trade-off cost [N·m] (how much tracking was given up for feasibility), at most 100."""
+    return min(float(mean_cost), QP_COST_CLIP_NM)
 
 
 def slip(max_stance_speed_mps: float) -> float:
-    """Largest tangential speed of a stance foot [m/s]."""
-    return float(max_stance_speed_mps)
+    """Largest tangential speed of a stance foot [m/s], at most 1 m/s."""
+    return min(float(max_stance_speed_mps), SLIP_CLIP_MPS)
+
+
+def fall(fell: bool) -> float:
+    """1 on the step where the robot falls, else 0."""
+    return 1.0 if fell else 0.0
 
 
 def action_rate(action: np.ndarray, previous: np.ndarray) -> float:

@@ -106,3 +106,14 @@ def test_slope_task_walks_uphill_on_a_randomised_incline_told_to_the_controller(
         assert not (terminated or truncated)
     uphill = np.array([np.cos(np.radians(scenario.slope_deg)), 0.0, np.sin(np.radians(scenario.slope_deg))])
     assert (base.torque_env.sim.data.qpos[:3] - x0) @ uphill > 0.0
+
+
+def test_per_step_penalties_are_bounded_so_a_fall_never_pays():
+    """A catastrophic step costs at most the clipped penalties; the fall term is charged once."""
+    from quad_env import rewards
+
+    worst = rewards.weighted({"alive": 0.0, "velocity_tracking": 0.0, "torso_error": rewards.torso_error(np.full(3, 5.0)),
+                              "qp_cost": rewards.qp_cost(1e6), "slip": rewards.slip(40.0), "action_rate": 0.0,
+                              "fall": rewards.fall(False)})
+    assert sum(worst.values()) == pytest.approx(-20.0 * 0.1 - 0.01 * 100.0 - 5.0 * 1.0)
+    assert rewards.weighted({"fall": rewards.fall(True)})["reward_fall"] == rewards.WEIGHTS["fall"] < 0
