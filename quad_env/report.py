@@ -17,6 +17,49 @@ def _row(experiment: str, claim: str, measured: str, ok: bool | None, plot: str)
     return f"| {experiment} | {claim} | {measured} | {verdict} | ![{experiment}]({plot}) |"
 
 
+def _ice_verdict(runs: list[dict[str, Any]]) -> tuple[bool, dict | None, dict | None]:
+    by_mu = {x["controller_mu"]: x for x in runs}
+    lo, hi = by_mu.get(0.2), by_mu.get(0.5)
+    if not (lo and hi):
+        return False, lo, hi
+    ok_lo = not lo["fell"] and lo["slip_distance_m"] < 0.05 and lo["distance_m"] >= 0.8 * lo["commanded_distance_m"]
+    ok_hi = hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
+    return ok_lo and ok_hi, lo, hi
+
+
+def _ice_measured(lo: dict, hi: dict) -> str:
+    def one(x: dict) -> str:
+        return (f"μ {x['controller_mu']}: {'fell' if x['fell'] else 'no fall'}, slip {x['slip_distance_m']:.3f} m, "
+                f"{x['distance_m']:.2f} m walked, demanded ratio p99 {x['demanded_friction_ratio_p99']:.3f} "
+                f"(max {x['demanded_friction_ratio_max']:.3f})")
+    return f"{one(lo)}; {one(hi)}"
+
+
+def _ice_rows(ice: dict[str, Any]) -> list[str]:
+    out = []
+    claim = (f"floor μ = {ice['floor_mu']}: controller μ = 0.2 walks without slipping (< 0.05 m, ≥ 80 % of the distance); "
+             "μ = 0.5 slips ≥ 5× more or falls")
+    ok, lo, hi = _ice_verdict(ice["runs"])
+    if lo and hi:
+        out.append(_row("ice (Fig. 7), default regulariser", claim, _ice_measured(lo, hi), ok, "ice.png"))
+    paper = ice.get("paper_regulariser_runs")
+    ok_p, plo, phi = _ice_verdict(paper) if paper else (False, None, None)
+    if plo and phi:
+        out.append(_row("ice (Fig. 7), paper's regulariser", claim, _ice_measured(plo, phi), ok_p, "ice.png"))
+    if lo and hi and plo and phi and not (ok and ok_p):
+        out.append(
+            f"| | *why*: the contrast depends on the internal contact forces the QP's regulariser picks, not on the gait "
+            f"(unchanged). With the default load-weighted tangential penalty the QP asks each stance foot for a friction "
+            f"ratio of at most {lo['demanded_friction_ratio_p99']:.3f} (p99) with μ 0.2 and {hi['demanded_friction_ratio_p99']:.3f} "
+            f"with μ 0.5, well below the floor's {ice['floor_mu']}: the controller's μ hardly matters and neither run slips "
+            f"much. With the paper's minimum-torque regulariser the internal forces are limited only by the controller's "
+            f"pyramid: with μ 0.2 every foot works at its edge (p99 {plo['demanded_friction_ratio_p99']:.3f}, 91 % of the "
+            f"floor's cone) and MuJoCo's soft friction lets it creep {plo['slip_distance_m']:.3f} m; with μ 0.5 the "
+            f"demand exceeds the floor at once and the robot {'falls' if phi['fell'] else 'slides'} "
+            f"({phi['duration_s']:.2f} s). Pyramid: inner, μ/√2 per tangent axis (inside the cone). | | | |")
+    return out
+
+
 def rows(out: Path) -> list[str]:
     """Table rows for the experiments whose JSON exists in ``out``."""
     r: list[str] = []
@@ -45,23 +88,7 @@ def rows(out: Path) -> list[str]:
                       abs(pl["estimated_force_N"] - pl["payload_weight_N"]) <= 0.1 * pl["payload_weight_N"]
                       and pl["z_error_after_m"] < 0.2 * pl["z_error_before_m"] and not pl["fell"], "payload.png"))
     if (ice := _load(out, "ice")) is not None:
-        runs = {x["controller_mu"]: x for x in ice["runs"]}
-        lo, hi = runs.get(0.2), runs.get(0.5)
-        if lo and hi:
-            ok_lo = (not lo["fell"] and lo["slip_distance_m"] < 0.05
-                     and lo["distance_m"] >= 0.8 * lo["commanded_distance_m"])
-            ok_hi = hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
-            r.append(_row("ice (Fig. 7)", f"floor μ = {ice['floor_mu']}: controller μ = 0.2 walks without slipping (< 0.05 m); "
-                          "μ = 0.5 slips ≥ 5× more or falls",
-                          f"μ 0.2: slip {lo['slip_distance_m']:.3f} m, {lo['distance_m']:.2f} m walked, demanded ratio ≤ "
-                          f"{lo['demanded_friction_ratio_max']:.3f}; μ 0.5: slip {hi['slip_distance_m']:.3f} m, fell={hi['fell']}, "
-                          f"demanded ratio ≤ {hi['demanded_friction_ratio_max']:.3f}", ok_lo and ok_hi, "ice.png"))
-            if not (ok_lo and ok_hi):
-                r.append(f"| | *why*: with controller μ = 0.2 the QP never demands more than {lo['demanded_friction_ratio_max']:.3f} "
-                         f"(p99 {lo['demanded_friction_ratio_p99']:.3f}) of the 0.22 available, yet MuJoCo's measured ratio reaches "
-                         f"{lo['measured_friction_ratio_max']:.3f}, the floor's μ: the QP works at its pyramid's edge (91 % of the "
-                         "floor's cone) and MuJoCo's soft contacts let the feet creep mid-stance there (most of the slip "
-                         "accrues mid-stance, not at touchdown or lift-off). The gait was not tuned to change either run. | | | |")
+        r.extend(_ice_rows(ice))
     if (sl := _load(out, "slope")) is not None:
         need = sl.get("required_distance_m", 1.5)
         for x in sl["runs"]:

@@ -194,13 +194,25 @@ class Simulation:
         return -sum((f for _, f in self._contacts_on(np.array([self.floor_id]))), np.zeros(3))
 
     def foot_velocities(self) -> np.ndarray:
-        """Velocity of each foot sphere's material point at its contact point (bottom along the ground
-        normal), world frame [m/s], shape (4, 3): the slip velocity of a stance foot. (The sphere's
-        centre moves when the foot rolls; the contact point does not unless it slips.)"""
+        """Velocity of each foot sphere's material point at its contact point, world frame [m/s],
+        shape (4, 3): the slip velocity of a stance foot.
+
+        The point is where MuJoCo's friction constraint acts: for a sphere of radius r whose centre is
+        h < r above the plane, the middle of the penetration, ``centre − (r + h)/2 · n``; for a foot
+        off the ground, the sphere's bottom ``centre − r n``. (A rolling foot's centre moves, its
+        contact point does not. Taking the bottom of a sphere that has sunk δ ≈ 6 mm into MuJoCo's soft
+        floor instead reads δ·ω of rolling as slip: ~1 mm/s mid-stance, 0.085 m over a 30 s walk on
+        μ = 1, measured.)
+        """
         out = np.zeros((4, 3))
         vel = np.zeros(6)
-        dx, dy, dz = -self.foot_radius * self._normal
+        r = self.foot_radius
+        nx, ny, nz = self._normal
+        centres = self.data.site_xpos[self.foot_center_site_ids]
         for k, sid in enumerate(self.foot_center_site_ids):
+            h = float(centres[k] @ self._normal)  # the ground plane passes through the world origin
+            depth = min(r, 0.5 * (r + h))
+            dx, dy, dz = -depth * nx, -depth * ny, -depth * nz
             # [angular, linear] of the site in world axes (flag 0); v + ω × d.
             mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
             wx, wy, wz = vel[0], vel[1], vel[2]

@@ -63,7 +63,8 @@ def test_ice_walk_with_controller_mu_0_2_keeps_going(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: 0.138 m slip at controller mu 0.2 on the 0.22 floor (see report.md)")
+@pytest.mark.xfail(strict=True, reason="measured: default regulariser 0.017 / 0.025 m slip (1.4x, not 5x); paper's "
+                   "regulariser 0.074 m at mu 0.2 (> 0.05), fall at mu 0.5 (see report.md)")
 def test_ice_slip_claims_of_the_paper(tmp_path):
     r = ice.run(Settings(progress=False), tmp_path)
     lo = next(x for x in r["runs"] if x["controller_mu"] == 0.2)
@@ -75,6 +76,7 @@ def test_ice_slip_claims_of_the_paper(tmp_path):
 def test_ice_and_sweep_write_the_documented_keys(tmp_path):
     r = ice.run(Settings(duration_s=2.0, progress=False), tmp_path)
     assert r["floor_mu"] == 0.22 and [x["controller_mu"] for x in r["runs"]] == [0.2, 0.5]
+    assert [x["regulariser"] for x in r["runs"] + r["paper_regulariser_runs"]] == ["default"] * 2 + ["paper"] * 2
     for key in ("controller_mu", "fell", "distance_m", "slip_distance_m", "max_stance_slip_speed_mps"):
         assert key in r["runs"][0]
     r = friction_sweep.run(Settings(duration_s=1.0, progress=False), tmp_path)

@@ -1,7 +1,16 @@
-"""Walking on "ice" (the paper's Figure 7): floor μ = 0.22, controller μ 0.2 and 0.5."""
+"""Walking on "ice" (the paper's Figure 7): floor μ = 0.22, controller μ 0.2 and 0.5.
+
+Run twice: with the controller's default QP regulariser (a small load-weighted penalty on tangential
+contact forces, see ``QPConfig``) and with the paper's own, minimum torque alone
+(``tangential_weight = 0``). The paper's contrast comes from the internal forces its regulariser
+chooses: minimum torque puts large tangential forces on the feet, bounded only by the controller's
+pyramid, so the controller's μ decides whether they exceed the floor's. The demanded friction
+ratios (tangential / normal force the QP asks of each stance foot) are written for every run.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -9,7 +18,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
+from controllers.config import ControllerConfig  # noqa: E402
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
 from quad_env.experiments.walk import controller_mu_series  # noqa: E402
 from quad_env.metrics import tangential_speeds  # noqa: E402
@@ -17,40 +28,64 @@ from quad_env.metrics import tangential_speeds  # noqa: E402
 FLOOR_MU = 0.22
 CONTROLLER_MUS = (0.2, 0.5)
 DEFAULT_DURATION_S = 30.0
+REGULARISERS = {
+    "default": "load-weighted tangential-force penalty (QPConfig default)",
+    "paper": "minimum torque only, as the paper's (37)/(38) (tangential_weight = 0)",
+}
+
+
+def _config(regulariser: str) -> ControllerConfig:
+    base = ControllerConfig()
+    if regulariser == "paper":
+        return dataclasses.replace(base, qp=dataclasses.replace(base.qp, tangential_weight=0.0))
+    return base
+
+
+def _run_entry(mu: float, m: dict[str, Any], regulariser: str) -> dict[str, Any]:
+    return {
+        "controller_mu": mu,
+        "regulariser": regulariser,
+        "fell": m["fell"],
+        "duration_s": m["duration_s"],
+        "distance_m": m["distance_m"],
+        "commanded_distance_m": m["commanded_distance_m"],
+        "slip_distance_m": m["slip_distance_m"],
+        "max_stance_slip_speed_mps": m["max_stance_slip_speed_mps"],
+        "demanded_friction_ratio_max": m["demanded_friction_ratio_max"],
+        "demanded_friction_ratio_p99": m["demanded_friction_ratio_p99"],
+        "measured_friction_ratio_max": m["max_friction_ratio"],
+        "qp_failures": m["qp_failures"],
+    }
 
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
-    """Walk 30 s on μ = 0.22 with each controller μ; write ``ice.json`` and ``ice.png``."""
+    """Walk 30 s on μ = 0.22 with each controller μ and each regulariser; write ``ice.json`` / ``ice.png``.
+
+    ``runs`` holds the default regulariser's runs (the controller as shipped); ``paper_regulariser_runs``
+    the same with the paper's minimum-torque regulariser.
+    """
     duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario, series = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, "ice", out)
-    runs, logs = [], {}
-    for mu, (log, m) in series.items():
-        logs[mu] = log
-        runs.append({
-            "controller_mu": mu,
-            "fell": m["fell"],
-            "distance_m": m["distance_m"],
-            "commanded_distance_m": m["commanded_distance_m"],
-            "slip_distance_m": m["slip_distance_m"],
-            "max_stance_slip_speed_mps": m["max_stance_slip_speed_mps"],
-            "demanded_friction_ratio_max": m["demanded_friction_ratio_max"],
-            "demanded_friction_ratio_p99": m["demanded_friction_ratio_p99"],
-            "measured_friction_ratio_max": m["max_friction_ratio"],
-            "qp_failures": m["qp_failures"],
-        })
-    result = {"floor_mu": FLOOR_MU, "pyramid": "inner (mu/sqrt(2) per tangent axis)", "runs": runs,
-              "seed": settings.seed}
+    series = {}
+    for reg in REGULARISERS:
+        scenario, series[reg] = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}", out,
+                                                     config=_config(reg))
+    runs = {reg: [_run_entry(mu, m, reg) for mu, (_, m) in s.items()] for reg, s in series.items()}
+    result = {"floor_mu": FLOOR_MU, "pyramid": "inner (mu/sqrt(2) per tangent axis)", "runs": runs["default"],
+              "paper_regulariser_runs": runs["paper"], "regularisers": REGULARISERS, "seed": settings.seed}
     write_json(out, "ice", result)
-    fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    fig, ax = plt.subplots(2, 2, figsize=(12, 5.5), sharex=True)
     n = scenario.ground_normal
-    for mu, log in logs.items():
-        vt = tangential_speeds(log.foot_vel, n) * log.stance
-        ax[0].plot(log.t, vt.max(axis=1), label=f"controller μ = {mu}")
-        ax[1].plot(log.t, log.base_pos[:, 0], label=f"controller μ = {mu}")
-    ax[0].set_ylabel("max stance-foot slip speed [m/s]")
-    ax[0].legend()
-    ax[1].set_ylabel("torso x [m]")
-    ax[1].set_xlabel("time [s]")
+    for col, reg in enumerate(REGULARISERS):
+        for mu, (log, _) in series[reg].items():
+            vt = tangential_speeds(log.foot_vel, n) * log.stance
+            ax[0, col].plot(log.t, np.maximum(vt.max(axis=1), 1e-4), lw=0.7, label=f"controller μ = {mu}")
+            ax[1, col].plot(log.t, log.base_pos[:, 0], label=f"controller μ = {mu}")
+        ax[0, col].set_title(f"{reg} regulariser", fontsize=10)
+        ax[0, col].set_ylabel("max stance-foot slip speed [m/s]")
+        ax[0, col].set_yscale("log")
+        ax[0, col].legend(fontsize=8)
+        ax[1, col].set_ylabel("torso x [m]")
+        ax[1, col].set_xlabel("time [s]")
     fig.suptitle(f"Static walking on a μ = {FLOOR_MU} floor (Figure 7)")
     savefig(fig, out, "ice")
     return result

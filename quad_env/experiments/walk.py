@@ -77,13 +77,13 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
 
 
 def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str,
-                         out: Path | None = None):
+                         out: Path | None = None, config=None):
     """Walk once per controller friction coefficient on a floor of ``floor_mu``; {μ: (log, metrics)}."""
     scenario = ScenarioConfig(floor_mu=floor_mu)
     results = {}
     for mu in controller_mus:
         s = dataclasses.replace(settings, controller_mu=mu, floor_mu=floor_mu)
-        results[mu] = rollout(s, scenario, duration, f"{label}_mu{mu}", out=out)
+        results[mu] = rollout(s, scenario, duration, f"{label}_mu{mu}", config=config, out=out)
     return scenario, results
 
 
