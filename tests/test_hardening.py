@@ -58,8 +58,11 @@ _BAD_ACTIONS = st.one_of(
 @settings(max_examples=25, deadline=None)
 @given(case=_BAD_ACTIONS)
 def test_invalid_torque_actions_raise_a_value_error_naming_the_problem(case):
-    action, message = case
-    env = gym.make("quad_env/AnymalTorque-v0")
+    _assert_step_rejects("quad_env/AnymalTorque-v0", *case)
+
+
+def _assert_step_rejects(env_id: str, action, message: str) -> None:
+    env = gym.make(env_id)
     env.reset(seed=0)
     with pytest.raises(ValueError, match=message):
         env.step(action)
@@ -164,11 +167,7 @@ def test_out_of_range_residual_actions_are_clipped_counted_and_stay_finite(seed)
                              (np.r_[np.zeros(8), np.inf], "NaN or inf"), (np.zeros(9, dtype=complex), "dtype"),
                              (np.array(["x"] * 9), "action must"), (None, "action must")]))
 def test_invalid_residual_actions_raise_a_value_error_naming_the_problem(case):
-    action, message = case
-    env = gym.make("quad_env/AnymalResidual-v0")
-    env.reset(seed=0)
-    with pytest.raises(ValueError, match=message):
-        env.step(action)
+    _assert_step_rejects("quad_env/AnymalResidual-v0", *case)
 
 
 def test_varying_mu_does_not_grow_the_controller_caches(robot):
