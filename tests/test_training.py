@@ -78,3 +78,20 @@ def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
     assert steps + 256 <= meta["timesteps"] <= steps + 256 + 512
     resumed = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_dummy])).obs_rms.count
     assert resumed >= count + 256
+
+
+def test_learning_curve_counts_steps_across_resumed_sessions(tmp_path):
+    """Episodes of a resumed session continue the step count from the checkpoint it resumed at."""
+    from training.curve import learning_curve
+
+    for session, t_start, rows in (("0", 100.0, [(10.0, 500, "False", 1.0), (-5.0, 120, "True", 2.0)]),
+                                   ("620", 200.0, [(20.0, 500, "False", 1.0)])):
+        folder = tmp_path / "monitor" / session
+        folder.mkdir(parents=True)
+        lines = [f'#{{"t_start": {t_start}, "env_id": "x"}}', "r,l,t,fell"] + [f"{r},{n},{t},{f}" for r, n, f, t in rows]
+        (folder / "0.monitor.csv").write_text("\n".join(lines) + "\n")
+    curve = learning_curve(tmp_path, window=2)
+    assert curve["episodes"] == 3
+    assert curve["train_step"] == [500.0, 620.0, 1120.0]
+    assert curve["train_fall_rate_rolling"] == [0.0, 0.5, 0.5]
+    assert (tmp_path / "learning_curve.png").exists()
