@@ -121,7 +121,7 @@ class ImpedanceQPController:
         qp = self.config.qp
         self._pyramid_mu = qp.pyramid_mu if mu is None else (mu / np.sqrt(2.0) if qp.pyramid == "inner" else mu)
 
-    def _tangential_row_scale(self, stance_idx: np.ndarray, reference: Reference) -> np.ndarray:
+    def _tangential_row_scale(self, stance_idx: np.ndarray) -> np.ndarray:
         """√(f̄ / fn,i) per row of the tangential projector (QPConfig.load_weighted_tangential) [-]."""
         fn = np.maximum(self._fn_prev[stance_idx], max(self.config.qp.f_min_N, 1.0))
         return np.repeat(np.sqrt((fn.sum() / fn.size) / fn), 3)
@@ -165,7 +165,7 @@ class ImpedanceQPController:
             self._rows[key] = rows
         mask, stance_idx, Cs, Ts = rows
         if cfg.qp.load_weighted_tangential and self._fn_prev is not None:
-            Ts = Ts * self._tangential_row_scale(stance_idx, reference)[:, None]
+            Ts = Ts * self._tangential_row_scale(stance_idx)[:, None]
         ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full = fused_tick(
             terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,

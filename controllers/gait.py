@@ -125,6 +125,12 @@ class WalkConfig:
 _EZ = np.array([0.0, 0.0, 1.0])
 
 
+def height_along_normal(height_m: float, normal: np.ndarray) -> float:
+    """Base height along the ground normal for a flat-ground ``height_m`` [m]: height_m·cos θ on a slope
+    of θ, which keeps the legs' length when they stand along gravity."""
+    return height_m * float(normal[2])
+
+
 def _rot_z(yaw: float) -> np.ndarray:
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -198,7 +204,7 @@ class StandGait:
         # On a slope, move the torso uphill so that the CoM's projection along gravity (not along the
         # normal) lands on the foot centroid.
         g_t = Rt.T @ np.array([0.0, 0.0, -1.0])
-        height = self.config.height_m * self.normal[2]  # along the normal (cos θ on a slope of θ)
+        height = height_along_normal(self.config.height_m, self.normal)
         shift_t = height * g_t / -g_t[2]
         shift_t[2] = 0.0
         target = centre + height * self.normal - Rt @ shift_t
@@ -245,7 +251,7 @@ class StaticWalkGait:
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
-        self._height = self.config.height_m * self.normal[2]  # base height along the normal [m]
+        self._height = height_along_normal(self.config.height_m, self.normal)
         data = robot.create_data()
         self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
         self._planned = False

@@ -11,16 +11,30 @@ def rmse(x: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.sqrt(np.mean(x * x, axis=axis)) if x.size else np.full(x.shape[1:], np.nan)
 
 
+def normal_and_tangential(forces: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normal component and tangential magnitude of contact forces (…×3) on a plane of unit ``normal`` [N]."""
+    fn = forces @ normal
+    return fn, np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
+
+
 def friction_ratios(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, min_normal_N: float = 5.0) -> np.ndarray:
     """Tangential / normal force of every stance foot and tick with a normal force above ``min_normal_N``.
 
     Args:
         forces: measured contact forces (T×4×3) [N]; stance: (T×4) flags; normal: ground normal (3).
     """
-    fn = forces @ normal
-    ft = np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
+    fn, ft = normal_and_tangential(forces, normal)
     mask = stance.astype(bool) & (fn > min_normal_N)
     return ft[mask] / fn[mask]
+
+
+def max_friction_ratio_per_tick(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray,
+                                min_normal_N: float = 5.0) -> np.ndarray:
+    """Largest tangential / normal force ratio over the loaded stance feet at each tick (T); 0 when none."""
+    fn, ft = normal_and_tangential(forces, normal)
+    ok = stance.astype(bool) & (fn > min_normal_N)
+    ratio = np.where(ok, ft / np.maximum(fn, min_normal_N), 0.0)
+    return ratio.max(axis=1) if ratio.size else np.zeros(0)
 
 
 def _held_stance(stance: np.ndarray) -> np.ndarray:

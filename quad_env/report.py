@@ -53,10 +53,11 @@ def _ice_rows(ice: dict[str, Any]) -> list[str]:
             f"ratio of at most {lo['demanded_friction_ratio_p99']:.3f} (p99) with μ 0.2 and {hi['demanded_friction_ratio_p99']:.3f} "
             f"with μ 0.5, well below the floor's {ice['floor_mu']}: the controller's μ hardly matters and neither run slips "
             f"much. With the paper's minimum-torque regulariser the internal forces are limited only by the controller's "
-            f"pyramid: with μ 0.2 every foot works at its edge (p99 {plo['demanded_friction_ratio_p99']:.3f}, 91 % of the "
-            f"floor's cone) and MuJoCo's soft friction lets it creep {plo['slip_distance_m']:.3f} m; with μ 0.5 the "
+            f"pyramid: with μ 0.2 every foot works at its edge (p99 {plo['demanded_friction_ratio_p99']:.3f}, "
+            f"{100 * plo['demanded_friction_ratio_p99'] / ice['floor_mu']:.0f} % of the floor's cone) and MuJoCo's soft "
+            f"friction lets it creep {plo['slip_distance_m']:.3f} m; with μ 0.5 the "
             f"demand exceeds the floor at once and the robot {'falls' if phi['fell'] else 'slides'} "
-            f"({phi['duration_s']:.2f} s). Pyramid: inner, μ/√2 per tangent axis (inside the cone). | | | |")
+            f"({phi['duration_s']:.2f} s). Pyramid: {ice.get('pyramid', 'inner')}. | | | |")
     return out
 
 

@@ -58,7 +58,7 @@ from controllers.gait import StaticWalkGait, WalkConfig
 from controllers.reference import Reference
 from controllers.robot import default_robot_model
 from quad_env import rewards
-from quad_env.metrics import tangential_speeds
+from quad_env.metrics import normal_and_tangential, tangential_speeds
 from quad_env.observations import gravity_in_base
 from quad_env.tasks import sample, task_by_name
 from quad_env.torque_env import AnymalTorqueEnv, validate_action
@@ -186,8 +186,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         costs, stance, forces = costs[:n], stance[:n], forces[:n]
         failures = int(failed[:n].sum())
         torque_saturated = int(np.count_nonzero(np.abs(taus[:n]) >= 0.999 * limit))
-        fn = forces @ normal
-        ft = np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
+        fn, ft = normal_and_tangential(forces, normal)
         friction_active = int(np.count_nonzero(stance & (ft >= 0.99 * self.controller._pyramid_mu * np.maximum(fn, 1e-9))))
         stance_vt = np.where(stance, tangential_speeds(foot_vel[:n], normal), 0.0)
         slip_max = float(stance_vt.max())

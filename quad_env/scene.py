@@ -139,6 +139,12 @@ class ScenarioConfig:
         a = math.radians(self.slope_deg)
         return np.array([-math.sin(a), 0.0, math.cos(a)])
 
+    @property
+    def uphill_direction(self) -> np.ndarray:
+        """Unit vector up the ground plane in world (the plane is tilted about y, +x rises)."""
+        a = math.radians(self.slope_deg)
+        return np.array([math.cos(a), 0.0, math.sin(a)])
+
     def payload_mass_at(self, t: float) -> float:
         """Payload mass [kg] at simulated time ``t`` [s] (linear ramp)."""
         if self.payload_kg == 0.0:

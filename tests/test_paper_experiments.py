@@ -95,6 +95,7 @@ def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use
     from controllers.config import ControllerConfig
     from quad_env.driver import run_controller
     from quad_env.experiments.common import make_controller, make_env, walk_gait
+    from quad_env.metrics import normal_and_tangential
     from quad_env.scene import ScenarioConfig
 
     scenario = ScenarioConfig(floor_mu=0.8, slope_deg=20.0)
@@ -105,9 +106,7 @@ def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use
     log = run_controller(make_env(scenario, reset_noise_scale=0.0), make_controller(settings, cfg),
                          walk_gait(settings, scenario.ground_normal), 4.0, 0, False)
     assert not log.fell
-    n = scenario.ground_normal
-    fn = log.contact_predicted @ n
-    ft = np.linalg.norm(log.contact_predicted - fn[..., None] * n, axis=-1)
+    fn, ft = normal_and_tangential(log.contact_predicted, scenario.ground_normal)
     loaded = log.stance & (fn > 20.0)
     ratio = np.where(loaded, ft / np.maximum(fn, 1.0), np.nan)
     spread = np.nanmax(ratio, axis=1) - np.nanmin(ratio, axis=1)

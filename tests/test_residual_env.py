@@ -104,8 +104,7 @@ def test_slope_task_walks_uphill_on_a_randomised_incline_told_to_the_controller(
     for _ in range(100):  # 2 s, with the friction coefficient raised to what an incline needs
         _, _, terminated, truncated, _ = env.step(np.r_[np.zeros(8), 1.0].astype(np.float32))
         assert not (terminated or truncated)
-    uphill = np.array([np.cos(np.radians(scenario.slope_deg)), 0.0, np.sin(np.radians(scenario.slope_deg))])
-    assert (base.torque_env.sim.data.qpos[:3] - x0) @ uphill > 0.0
+    assert (base.torque_env.sim.data.qpos[:3] - x0) @ scenario.uphill_direction > 0.0
 
 
 def test_per_step_penalties_are_bounded_so_a_fall_never_pays():

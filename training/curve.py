@@ -44,11 +44,9 @@ def _rolling(x: np.ndarray, n: int) -> np.ndarray:
     if x.size == 0:
         return x
     c = np.cumsum(np.insert(x.astype(float), 0, 0.0))
-    out = np.empty(x.size)
-    for i in range(x.size):
-        lo = max(0, i + 1 - n)
-        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
-    return out
+    end = np.arange(1, x.size + 1)
+    start = np.maximum(0, end - n)
+    return (c[end] - c[start]) / (end - start)
 
 
 def learning_curve(run_dir: Path, window: int = 50) -> dict[str, Any]:

@@ -38,15 +38,18 @@ def make_env_fn(task: str):
     return _make
 
 
+def checkpoint_steps(path: Path) -> int:
+    """The step count in a checkpoint's file name (``model_<steps>_steps.zip``)."""
+    return int(re.search(r"_(\d+)_steps", path.name).group(1))
+
+
 def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
     """(model zip, VecNormalize pickle) of the newest checkpoint in ``run_dir/checkpoints``."""
-    ckpts = sorted((run_dir / "checkpoints").glob("model_*_steps.zip"),
-                   key=lambda p: int(re.search(r"_(\d+)_steps", p.name).group(1)))
+    ckpts = sorted((run_dir / "checkpoints").glob("model_*_steps.zip"), key=checkpoint_steps)
     if not ckpts:
         return None
     model = ckpts[-1]
-    steps = re.search(r"_(\d+)_steps", model.name).group(1)
-    norm = run_dir / "checkpoints" / f"model_vecnormalize_{steps}_steps.pkl"
+    norm = run_dir / "checkpoints" / f"model_vecnormalize_{checkpoint_steps(model)}_steps.pkl"
     return model, norm
 
 
@@ -72,7 +75,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     checkpoint = latest_checkpoint(resume) if resume is not None else None
     if resume is not None and checkpoint is None:
         raise ValueError(f"--resume {resume}: no checkpoint under {resume / 'checkpoints'}")
-    start_step = 0 if checkpoint is None else int(re.search(r"_(\d+)_steps", checkpoint[0].name).group(1))
+    start_step = 0 if checkpoint is None else checkpoint_steps(checkpoint[0])
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
     venv = make_vec_env(make_env_fn(task), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
                         monitor_dir=str(out / "monitor" / str(start_step)), monitor_kwargs={"info_keywords": ("fell",)})
@@ -123,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         "stable-baselines3. Saves DIR/model.zip, DIR/vecnormalize.pkl, checkpoints, evaluations, TensorBoard logs and "
         "DIR/learning_curve.png (episode return and fall rate over training).",
     )
-    p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, mixed)")
+    p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, slope, mixed)")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz)")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs (SubprocVecEnv when > 1)")

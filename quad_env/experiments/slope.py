@@ -31,11 +31,11 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from controllers.config import ControllerConfig  # noqa: E402
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
 from quad_env.experiments.walk import rollout  # noqa: E402
+from quad_env.metrics import max_friction_ratio_per_tick  # noqa: E402
 from quad_env.scene import ScenarioConfig  # noqa: E402
 
 SLOPES_DEG = (30.0, 20.0)
@@ -47,23 +47,8 @@ DEFAULT_DURATION_S = 20.0
 REQUIRED_DISTANCE_M = 1.5
 
 
-def uphill_direction(slope_deg: float) -> np.ndarray:
-    """Unit vector up the incline in world (the plane is tilted about world y, +x rises)."""
-    a = math.radians(slope_deg)
-    return np.array([math.cos(a), 0.0, math.sin(a)])
-
-
-def per_tick_max_ratio(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, min_normal_N: float = 5.0) -> np.ndarray:
-    """Largest tangential/normal force ratio over the loaded stance feet at each tick (T) [-]."""
-    fn = forces @ normal
-    ft = np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
-    ok = stance.astype(bool) & (fn > min_normal_N)
-    ratio = np.where(ok, ft / np.maximum(fn, min_normal_N), 0.0)
-    return ratio.max(axis=1) if ratio.size else np.zeros(0)
-
-
 def climb(settings: Settings, slope_deg: float, floor_mu: float, duration: float, out: Path | None):
-    """One uphill walk; returns (log, result dict)."""
+    """One uphill walk; returns (log, scenario, result dict)."""
     scenario = ScenarioConfig(floor_mu=floor_mu, slope_deg=slope_deg)
     controller_mu = floor_mu - CONTROLLER_MU_MARGIN
     if controller_mu <= 0:
@@ -73,7 +58,7 @@ def climb(settings: Settings, slope_deg: float, floor_mu: float, duration: float
     s = dataclasses.replace(settings, controller_mu=controller_mu, floor_mu=floor_mu, slope_deg=slope_deg,
                             controller="pc")
     log, m = rollout(s, scenario, duration, f"slope_{slope_deg:g}deg", config=config, out=out, reset_noise_scale=0.0)
-    along = float((log.base_pos[-1] - log.base_pos[0]) @ uphill_direction(slope_deg)) if len(log.t) else 0.0
+    along = float((log.base_pos[-1] - log.base_pos[0]) @ scenario.uphill_direction) if len(log.t) else 0.0
     result = {
         "slope_deg": slope_deg,
         "floor_mu": floor_mu,
@@ -110,9 +95,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for log, scenario, r in logs:
         label = f"{r['slope_deg']:g}° (fell={r['fell']})"
-        along = (log.base_pos - log.base_pos[0]) @ uphill_direction(r["slope_deg"])
+        along = (log.base_pos - log.base_pos[0]) @ scenario.uphill_direction
         ax[0].plot(log.t, along, label=label)
-        ax[1].plot(log.t, per_tick_max_ratio(log.contact_measured, log.stance, scenario.ground_normal), lw=0.6, label=label)
+        ax[1].plot(log.t, max_friction_ratio_per_tick(log.contact_measured, log.stance, scenario.ground_normal), lw=0.6, label=label)
     ax[0].axhline(REQUIRED_DISTANCE_M, color="k", ls=":", lw=0.8)
     ax[0].set_ylabel("torso progress along slope [m]")
     ax[0].legend()
