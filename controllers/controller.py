@@ -80,7 +80,6 @@ class ImpedanceQPController:
     def __init__(self, config: ControllerConfig | None = None, robot: RobotModel | None = None) -> None:
         self.config = config or ControllerConfig()
         self.robot = robot or load_robot_model()
-        self.data = self.robot.create_data()
         self.solver = TorqueQPSolver(self.config.qp.max_iter, self.config.qp.eps_abs)
         self.compensation = Compensation(self.config.estimation.compensation_on_s, self.config.estimation.bias_N)
         self.qp_failures = 0
@@ -143,7 +142,7 @@ class ImpedanceQPController:
         cfg = self.config
         t0 = time.perf_counter()
         stance = reference.stance
-        terms = compute_terms(self.robot, self.data, state, reference.normals)
+        terms = compute_terms(self.robot, state, reference.normals)
         t1 = time.perf_counter()
 
         # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).

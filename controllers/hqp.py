@@ -174,7 +174,6 @@ class HQPController:
     def __init__(self, config: HQPConfig | None = None, robot: RobotModel | None = None) -> None:
         self.config = config or HQPConfig()
         self.robot = robot or load_robot_model()
-        self.data = self.robot.create_data()
         self._solvers: dict[str, TorqueQPSolver] = {}
         self.qp_failures = 0
         self.ticks = 0
@@ -214,7 +213,7 @@ class HQPController:
             rows = (idx, *stance_rows(reference.normals[idx], cfg.pyramid_mu))
             self._rows[key] = rows
         idx, Cs, Ts = rows
-        terms = compute_terms(self.robot, self.data, state, reference.normals)
+        terms = compute_terms(self.robot, state, reference.normals)
         Jc = np.ascontiguousarray(terms.foot_jac[idx].reshape(-1, 18))
         drift = np.ascontiguousarray(terms.foot_drift[idx].reshape(-1))
         k = Jc.shape[0]

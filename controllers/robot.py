@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from controllers.assets import anymal_urdf_path, foot_sphere
 from controllers.legs import JOINT_NAMES, LEGS, nominal_joint_vector
+from controllers.tree_dynamics import TreeParameters, tree_parameters
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,11 @@ class RobotModel:
     def task_frame_ids(self) -> tuple[int, ...]:
         """The four sphere-centre frames (``LEGS`` order) and the base frame."""
         return (*(self.foot_center_frame_ids[leg] for leg in LEGS), self.base_frame_id)
+
+    @functools.cached_property
+    def tree(self) -> TreeParameters:
+        """The kinematic tree and the task frames as arrays for the compiled terms (computed once)."""
+        return tree_parameters(self.model, self.task_frame_ids)
 
     def create_data(self) -> pin.Data:
         """A fresh ``pin.Data`` for :attr:`model`."""

@@ -1,4 +1,8 @@
-"""Dynamics and kinematics terms, computed once per control tick with Pinocchio (paper-math §3 step 1).
+"""Dynamics and kinematics terms, computed once per control tick (paper-math §3 step 1).
+
+:func:`compute_terms` evaluates them in one compiled call (``controllers.tree_dynamics``, built from the
+Pinocchio model); :func:`compute_terms_pinocchio` computes the same with Pinocchio's algorithms and is
+the reference the tests hold it to.
 
 Conventions: generalised velocity ``v`` is Pinocchio's (base twist in the base frame, then joints);
 every Jacobian maps ``v`` to world-aligned quantities (``LOCAL_WORLD_ALIGNED``), and every drift is the
@@ -15,6 +19,7 @@ from numba import njit
 
 from controllers.robot import RobotModel
 from controllers.state import RobotState
+from controllers.tree_dynamics import tree_terms
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -94,8 +99,25 @@ def _contact_point_terms(J6, acc, centre, radius, normals):
     return jac, drift, pos
 
 
-def compute_terms(robot: RobotModel, data: pin.Data, state: RobotState, normals: np.ndarray) -> RobotTerms:
-    """Compute :class:`RobotTerms` at ``state``.
+@njit(cache=True)
+def _compiled_terms(q, v, radius, normals, parents, kinds, idx_q, idx_v, axes, placement_R, placement_p, mass, com,
+                    inertia, ancestor, gravity, frame_joint, frame_R, frame_p):
+    M, h, pos, rot, J6, acc = tree_terms(q, v, parents, kinds, idx_q, idx_v, axes, placement_R, placement_p, mass,
+                                         com, inertia, ancestor, gravity, frame_joint, frame_R, frame_p)
+    foot_jac, foot_drift, foot_pos = _contact_point_terms(J6, acc, pos, radius, normals)
+    base_jac = np.ascontiguousarray(J6[4])
+    return (M, h, foot_pos, foot_jac, foot_drift, np.ascontiguousarray(J6[:4, :3]), np.ascontiguousarray(acc[:4, :3]),
+            pos[4].copy(), rot[4].copy(), base_jac, acc[4].copy(), base_jac @ v)
+
+
+def compute_terms(robot: RobotModel, state: RobotState, normals: np.ndarray) -> RobotTerms:
+    """Compute :class:`RobotTerms` at ``state`` in one compiled call (same definitions as
+    :func:`compute_terms_pinocchio`, which the tests compare it with)."""
+    return RobotTerms(*_compiled_terms(state.q, state.v, robot.foot_radius, normals, *robot.tree.arrays()))
+
+
+def compute_terms_pinocchio(robot: RobotModel, data: pin.Data, state: RobotState, normals: np.ndarray) -> RobotTerms:
+    """Compute :class:`RobotTerms` at ``state`` with Pinocchio's algorithms (the reference).
 
     Args:
         robot: the Pinocchio model with its frame ids.

@@ -32,7 +32,7 @@ def _random_state(robot, seed):
 
 def _setup(robot, seed, stance=(0, 1, 2, 3)):
     state, rng = _random_state(robot, seed)
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     idx = list(stance)
     Jc = terms.foot_jac[idx].reshape(-1, 18)
     drift = terms.foot_drift[idx].reshape(-1)
@@ -152,9 +152,9 @@ def test_contact_jacobian_and_drift_match_finite_differences(robot, seed):
     state, rng = _random_state(robot, seed)
     a = rng.normal(size=18)
     dt = 1e-7
-    t0 = compute_terms(robot, robot.create_data(), state, UP)
+    t0 = compute_terms(robot, state, UP)
     moved = RobotState(q=pin.integrate(robot.model, state.q, state.v * dt), v=state.v + a * dt)
-    t1 = compute_terms(robot, robot.create_data(), moved, UP)
+    t1 = compute_terms(robot, moved, UP)
     for J0, J1, drift in ((t0.foot_jac, t1.foot_jac, t0.foot_drift), (t0.foot_pos_jac, t1.foot_pos_jac, t0.foot_pos_drift)):
         vel0 = np.einsum("kij,j->ki", J0, state.v)
         vel1 = np.einsum("kij,j->ki", J1, moved.v)

@@ -104,7 +104,7 @@ def test_non_positive_mu_is_rejected():
 @pytest.mark.parametrize("offset", [(0.0, 0.0, -1.0), (0.0, 0.0, 2.0), (3.0, -2.0, 0.0)])
 def test_impossible_torso_references_give_finite_bounded_torques(robot, offset):
     state = _standing(robot)
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     ctrl = ImpedanceQPController(ControllerConfig(), robot)
     out = ctrl.compute(state, Reference(stance=(True,) * 4, torso_pos=terms.base_pos + offset, torso_rot=np.eye(3)))
     assert np.all(np.isfinite(out.tau)) and np.all(np.abs(out.tau) <= 40.0 + 1e-6)
@@ -113,7 +113,7 @@ def test_impossible_torso_references_give_finite_bounded_torques(robot, offset):
 
 def test_swing_foot_commanded_out_of_reach_gives_finite_bounded_torques(robot):
     state = _standing(robot)
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     feet = terms.foot_pos.copy()
     feet[1] += [2.0, 0.0, 1.0]  # 2 m ahead, 1 m up
     ref = Reference(stance=(True, False, True, True), torso_pos=terms.base_pos, torso_rot=np.eye(3), foot_pos=feet)
@@ -173,7 +173,7 @@ def test_invalid_residual_actions_raise_a_value_error_naming_the_problem(case):
 def test_varying_mu_does_not_grow_the_controller_caches(robot):
     """A residual policy changes μ every step: the per-(stance, normals, μ) row cache stays bounded."""
     state = _standing(robot)
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     ctrl = ImpedanceQPController(ControllerConfig(), robot)
     ref = Reference(stance=(True,) * 4, torso_pos=terms.base_pos, torso_rot=np.eye(3))
     for mu in np.linspace(0.2, 0.9, 300):

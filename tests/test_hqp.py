@@ -28,7 +28,7 @@ def _state(robot, seed):
 @pytest.mark.parametrize("stance", [(True, True, True, True), (True, True, False, True)])
 def test_hqp_torques_satisfy_the_floating_base_equations_of_motion(robot, seed, stance):
     state = _state(robot, seed)
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     foot_target = terms.foot_pos.copy()
     foot_target[:, 2] += 0.02
     ref = Reference(stance=stance, torso_pos=terms.base_pos + [0.01, 0.0, -0.01], torso_rot=np.eye(3),
@@ -54,7 +54,7 @@ def test_hqp_torques_satisfy_the_floating_base_equations_of_motion(robot, seed, 
 
 def test_hqp_disturbance_estimate_is_an_acceleration(robot):
     state = _state(robot, 0)
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     ref = Reference(stance=(True,) * 4, torso_pos=terms.base_pos + [0.0, 0.0, 0.03], torso_rot=np.eye(3))
     out = HQPController(robot=robot).compute(state, ref)
     assert out.disturbance[2] == pytest.approx(-38.0 * 0.03)  # K [1/s²] × e [m] = m/s²

@@ -24,7 +24,7 @@ def _standing_state(robot):
 
 
 def _reference(robot, state, offset=(0.0, 0.0, 0.0), stance=(True, True, True, True)):
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     return Reference(stance=stance, torso_pos=terms.base_pos + np.array(offset), torso_rot=np.eye(3))
 
 

@@ -25,7 +25,7 @@ def test_fused_tick_matches_the_modules(robot, stance, form):
     q[2] = 0.48
     q[7:] += rng.uniform(-0.1, 0.1, 12)
     state = RobotState(q=q, v=rng.normal(0.0, 0.1, 18))
-    terms = compute_terms(robot, robot.create_data(), state, UP)
+    terms = compute_terms(robot, state, UP)
     cfg = ControllerConfig()
     K = np.diag(cfg.torso.K).copy()
     D = np.diag(cfg.torso.D).copy()
