@@ -23,14 +23,14 @@ import numpy as np
 
 from controllers.config import ControllerConfig
 from controllers.estimation import Compensation, disturbance_estimate
-from controllers.impedance import orientation_error
+from controllers.impedance import torso_errors
 from controllers.legs import LEGS
 from controllers.qp import QPProblem, TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
 from controllers.terms import compute_terms
-from controllers.tick import FORM_CODES, fused_tick
+from controllers.tick import FORM_CODES, finish_tick, fused_tick
 
 log = logging.getLogger(__name__)
 
@@ -94,7 +94,8 @@ class ImpedanceQPController:
         self._rows: dict = {}
         self._base_gains = (self._K.copy(), self._D.copy(), self._Ks.copy(), self._Ds.copy())
         self._pyramid_mu = self.config.qp.pyramid_mu
-        self._fn_prev: np.ndarray | None = None  # predicted normal forces of the last tick [N]
+        self._fn_prev = np.zeros(4)  # predicted normal forces of the last tick [N]
+        self._have_fn_prev = False
 
     def set_adjustments(self, torso_stiffness_scale: float = 1.0, swing_stiffness_scale: float = 1.0,
                         mu: float | None = None) -> None:
@@ -120,18 +121,14 @@ class ImpedanceQPController:
         qp = self.config.qp
         self._pyramid_mu = qp.pyramid_mu if mu is None else (mu / np.sqrt(2.0) if qp.pyramid == "inner" else mu)
 
-    def _tangential_row_scale(self, stance_idx: np.ndarray) -> np.ndarray:
-        """√(f̄ / fn,i) per row of the tangential projector (QPConfig.load_weighted_tangential) [-]."""
-        fn = np.maximum(self._fn_prev[stance_idx], max(self.config.qp.f_min_N, 1.0))
-        return np.repeat(np.sqrt((fn.sum() / fn.size) / fn), 3)
-
     def reset(self) -> None:
         """Forget warm starts, the sampled compensation and the failure count."""
         self.solver.reset()
         self.compensation.reset()
         self.qp_failures = 0
         self.ticks = 0
-        self._fn_prev = None
+        self._fn_prev = np.zeros(4)
+        self._have_fn_prev = False
 
     def compute(self, state: RobotState, reference: Reference) -> ControlOutput:
         """Joint torques for ``state`` tracking ``reference`` (see the module docstring)."""
@@ -146,13 +143,13 @@ class ImpedanceQPController:
         t1 = time.perf_counter()
 
         # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).
-        e = np.concatenate((terms.base_pos - reference.torso_pos, orientation_error(terms.base_rot, reference.torso_rot)))
-        e_dot = terms.base_twist - np.concatenate((reference.torso_vel, reference.torso_angvel))
+        e, e_dot, acc_des = torso_errors(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos,
+                                         reference.torso_rot, reference.torso_vel, reference.torso_angvel,
+                                         reference.torso_acc, reference.torso_angacc)
         # ë is not measured: the full form (26) here is Kd e + Dd ė.
         estimate = disturbance_estimate(self._K, e, self._D, e_dot) if cfg.estimation.full_form else \
             disturbance_estimate(self._K, e)
         F0 = self.compensation.offset(state.t, estimate)
-        acc_des = np.concatenate((reference.torso_acc, reference.torso_angacc))
         key = (stance, reference.normals.tobytes(), self._pyramid_mu)
         rows = self._rows.get(key)
         if rows is None:
@@ -163,15 +160,15 @@ class ImpedanceQPController:
                                                                           cfg.qp.pyramid == "diamond"))
             self._rows[key] = rows
         mask, stance_idx, Cs, Ts = rows
-        if cfg.qp.load_weighted_tangential and self._fn_prev is not None:
-            Ts = Ts * self._tangential_row_scale(stance_idx)[:, None]
+        # Load-weighted tangential rows (QPConfig.load_weighted_tangential): √(f̄ / fn,i) from the last tick's
+        # predicted normal forces, floored at max(f_min, 1 N).
         ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full = fused_tick(
             terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
             self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
-            reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N[stance_idx],
-            reference.f_max_N[stance_idx], cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight,
-            self._form, cfg.svd_rel_tol,
+            reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N, reference.f_max_N,
+            cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, self._form, cfg.svd_rel_tol,
+            self._fn_prev, max(cfg.qp.f_min_N, 1.0), cfg.qp.load_weighted_tangential and self._have_fn_prev,
         )
         if not ok:
             raise ValueError(f"stance {stance} gives a rank-deficient contact Jacobian (degenerate stance)")
@@ -194,11 +191,8 @@ class ImpedanceQPController:
             level = logging.WARNING if self.qp_failures % 1000 == 1 else logging.DEBUG
             log.log(level, "QP failed at t=%.4f s (%s); applying the clipped motion-space torque (%d fallbacks so far)",
                     state.t, result.status, self.qp_failures)
-        tau = tau_a + tau_s
-        qp_cost = float(np.linalg.norm(A @ tau_a - y))
-        forces = np.zeros((4, 3))
-        forces[stance_idx] = (A_lam @ tau + b_lam).reshape(-1, 3)
-        self._fn_prev = np.einsum("ij,ij->i", forces, reference.normals)
+        tau, qp_cost, forces, self._fn_prev = finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, mask, reference.normals)
+        self._have_fn_prev = True
         self.ticks += 1
         t4 = time.perf_counter()
         return ControlOutput(

@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 
 from controllers.controller import ControlOutput
-from controllers.impedance import orientation_error
+from controllers.impedance import torso_errors
 from controllers.qp import INF, QPProblem, TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
@@ -222,9 +222,9 @@ class HQPController:
         A1, b1, C, l, u = _feasibility_rows(terms.M, terms.h, Jc, drift, Cs, reference.f_min_N[idx],
                                             reference.f_max_N[idx], cfg.torque_limit_Nm)
         # Task rows.
-        e = np.concatenate((terms.base_pos - reference.torso_pos, orientation_error(terms.base_rot, reference.torso_rot)))
-        e_dot = terms.base_twist - np.concatenate((reference.torso_vel, reference.torso_angvel))
-        acc = np.concatenate((reference.torso_acc, reference.torso_angacc))
+        e, e_dot, acc = torso_errors(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos,
+                                     reference.torso_rot, reference.torso_vel, reference.torso_angvel,
+                                     reference.torso_acc, reference.torso_angacc)
         A_torso = np.zeros((6, n))
         A_torso[:, :18] = terms.base_jac
         b_torso = acc - self._K * e - self._D * e_dot - terms.base_drift

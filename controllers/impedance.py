@@ -12,16 +12,69 @@ For a task with Jacobian :math:`J_x` and drift :math:`\dot J_x v`, under the sta
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from numba import njit
 
 from controllers.linalg import psd_pseudo_inverse_nb
 from controllers.projection import ProjectedDynamics
 
 
+@njit(cache=True)
+def log3_nb(R):
+    """The rotation vector θ·a of the rotation matrix R (so(3) logarithm, as ``pin.log3``) [rad].
+
+    θ = arccos((tr R − 1)/2); away from 0 and π, θ a = θ/(2 sin θ) (R − Rᵀ)^∨. Near 0 the factor is
+    its series 1 + θ²/6; near π the axis comes from the symmetric part, (R + Rᵀ)/2 = cos θ I + (1 − cos θ) a aᵀ,
+    with the sign of (R − Rᵀ)^∨.
+    """
+    c = min(max(0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0), -1.0), 1.0)
+    theta = np.arccos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) * 0.5  # sin θ · a
+    if theta < 1e-4:
+        return (1.0 + theta * theta / 6.0) * w
+    if theta < np.pi - 1e-3:
+        return (theta / np.sin(theta)) * w
+    B = np.empty((3, 3))
+    for r in range(3):
+        for k in range(3):
+            B[r, k] = (0.5 * (R[r, k] + R[k, r]) - (c if r == k else 0.0)) / (1.0 - c)
+    k = 0
+    for i in range(1, 3):
+        if B[i, i] > B[k, k]:
+            k = i
+    a = B[:, k] / np.sqrt(B[k, k])
+    if a[0] * w[0] + a[1] * w[1] + a[2] * w[2] < 0.0:
+        a = -a
+    return theta * a
+
+
+@njit(cache=True)
+def orientation_error_nb(R, R_des):
+    """e_R = log(R R_desᵀ)^∨ [rad] (compiled)."""
+    return log3_nb(R @ R_des.T)
+
+
 def orientation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
     """e_R = log(R R_desᵀ)^∨ [rad], expressed in world axes (the angular rows of the torso Jacobian)."""
-    return pin.log3(R @ R_des.T)
+    return orientation_error_nb(np.ascontiguousarray(R, dtype=float), np.ascontiguousarray(R_des, dtype=float))
+
+
+@njit(cache=True)
+def torso_errors(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel, torso_acc,
+                 torso_angacc):
+    """The torso task's e = x − xd (position [m], orientation log(R R_dᵀ) [rad]), ė [m/s, rad/s] and the
+    desired acceleration ẍd [m/s², rad/s²], each 6-D with linear rows first (world axes)."""
+    e = np.empty(6)
+    e_dot = np.empty(6)
+    acc = np.empty(6)
+    eR = orientation_error_nb(base_rot, torso_rot)
+    for i in range(3):
+        e[i] = base_pos[i] - torso_pos[i]
+        e[3 + i] = eR[i]
+        e_dot[i] = base_twist[i] - torso_vel[i]
+        e_dot[3 + i] = base_twist[3 + i] - torso_angvel[i]
+        acc[i] = torso_acc[i]
+        acc[3 + i] = torso_angacc[i]
+    return e, e_dot, acc
 
 
 def svd_safe_inverse(Phi: np.ndarray, rel_tol: float) -> np.ndarray:

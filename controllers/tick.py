@@ -23,8 +23,12 @@ FORM_CODES = {"hard": 0, "tradeoff": 1, "swing_nullspace": 2}
 @njit(cache=True)
 def fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
                stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
-               f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol):
+               f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted):
     """Projection, torso and swing impedance, underactuation and the QP data of one tick.
+
+    ``f_min``, ``f_max`` and ``fn_prev`` are per leg (4); ``Cs``, ``Ts`` are the stance feet's rows. With
+    ``load_weighted``, the tangential rows of stance foot i are scaled by √(f̄ / fn,i), fn,i =
+    max(fn_prev,i, fn_floor) the previous tick's normal force and f̄ their mean (QPConfig.load_weighted_tangential).
 
     Returns ``(ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full)`` where ``b_full`` is the
     motion-space target Zᵀ τm of (25) (for the fallback) and ``ok`` is False for a degenerate stance.
@@ -34,6 +38,19 @@ def fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drif
         if stance[i]:
             n_st += 1
     k = 3 * n_st
+    f_lo = np.empty(n_st)
+    f_hi = np.empty(n_st)
+    fn = np.empty(n_st)
+    r = 0
+    for i in range(4):
+        if stance[i]:
+            f_lo[r], f_hi[r], fn[r] = f_min[i], f_max[i], max(fn_prev[i], fn_floor)
+            r += 1
+    if load_weighted:
+        Ts = Ts.copy()
+        mean = fn.sum() / n_st
+        for r in range(k):
+            Ts[r] *= np.sqrt(mean / fn[r // 3])
     Jc = np.empty((k, 18))
     drift = np.empty(k)
     r = 0
@@ -70,6 +87,25 @@ def fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drif
         tau_s = A_pinv @ b_swing  # (39), form (24)
     else:
         y = b_full
-    H, g, C, l, u, lb, ub = _qp_kernel(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_limit, epsilon, w_t,
+    H, g, C, l, u, lb, ub = _qp_kernel(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_lo, f_hi, tau_limit, epsilon, w_t,
                                        tau_s, form == 0)
     return ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full
+
+
+@njit(cache=True)
+def finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, stance, normals):
+    """τ = τa + τs,a (39), the trade-off cost ‖A τa − y‖ [N·m], the predicted contact forces
+    λ = Aλ τ + bλ (35) per leg (4×3, zero rows for swing legs) [N] and their normal parts (4) [N]."""
+    tau = tau_a + tau_s
+    cost = np.sqrt(np.sum((A @ tau_a - y) ** 2))
+    lam = A_lam @ tau + b_lam
+    forces = np.zeros((4, 3))
+    fn = np.zeros(4)
+    r = 0
+    for i in range(4):
+        if stance[i]:
+            for c in range(3):
+                forces[i, c] = lam[r + c]
+                fn[i] += lam[r + c] * normals[i, c]
+            r += 3
+    return tau, cost, forces, fn

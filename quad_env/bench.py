@@ -94,25 +94,47 @@ def record_walk(duration_s: float = 6.0, seed: int = 0):
     return samples
 
 
-def _time_ticks(controller, samples, repeats: int) -> dict[str, Any]:
-    totals, parts = [], {}
+def _time_interleaved(controllers: dict, samples, repeats: int, chunk: int = 25) -> dict:
+    """Tick times [µs] of every controller on the same walk, in alternating chunks of ``chunk`` ticks.
+
+    Each controller sees the whole walk in order (from a reset, ``repeats`` times); P.C. and HQP take
+    turns every ``chunk`` ticks, so a change of the machine's speed — these machines drift 2× within
+    minutes — hits both alike. Returns ``{(kind, phase): (totals, parts)}`` with phase ``four_stance``,
+    ``one_swing`` or ``all``.
+    """
+    phase_of = ["four_stance" if all(ref.stance) else "one_swing" if sum(ref.stance) == 3 else None
+                for _, ref in samples]
+    timed = {(kind, name): ([], {}) for kind in controllers for name in ("four_stance", "one_swing", "all")}
     for _ in range(repeats):
-        controller.reset()
-        for state, ref in samples:
-            t0 = time.perf_counter()
-            out = controller.compute(state, ref)
-            totals.append(1e6 * (time.perf_counter() - t0))
-            for k, v in out.timings_us.items():
-                parts.setdefault(k, []).append(v)
+        for controller in controllers.values():
+            controller.reset()
+        for start in range(0, len(samples), chunk):
+            for kind, controller in controllers.items():
+                for i in range(start, min(start + chunk, len(samples))):
+                    state, ref = samples[i]
+                    t0 = time.perf_counter()
+                    out = controller.compute(state, ref)
+                    dt = 1e6 * (time.perf_counter() - t0)
+                    for name in ("all", phase_of[i]):
+                        if name is None:
+                            continue
+                        totals, parts = timed[kind, name]
+                        totals.append(dt)
+                        for k, v in out.timings_us.items():
+                            parts.setdefault(k, []).append(v)
+    return timed
+
+
+def _summary(totals: list, parts: dict) -> dict[str, Any]:
     arr = np.array(totals)
-    qps = parts.pop("qps", None)
+    qps = parts.get("qps")
     return {
         "tick_us_median": float(np.median(arr)),
         "tick_us_p90": float(np.percentile(arr, 90)),
         "tick_us_p99": float(np.percentile(arr, 99)),
         "qp_us_median": float(np.median(parts["qp_solve"])),
         "qps_per_tick": int(round(float(np.median(qps)))) if qps is not None else 1,
-        "parts_us_median": {k: float(np.median(v)) for k, v in parts.items() if k != "total"},
+        "parts_us_median": {k: float(np.median(v)) for k, v in parts.items() if k not in ("total", "qps")},
         "ticks_timed": int(arr.size),
     }
 
@@ -143,7 +165,6 @@ def bench_controller(repeats: int = 3) -> dict[str, Any]:
     """Tick times of the proposed controller (P.C.) and the HQP per gait phase on one recorded walk."""
     import pinocchio as pin
 
-    import controllers.controller as pc_module
     from quad_env.experiments.common import Settings, make_controller
 
     samples = record_walk()
@@ -152,33 +173,25 @@ def bench_controller(repeats: int = 3) -> dict[str, Any]:
         "one_swing": [s for s in samples if sum(s[1].stance) == 3],
     }
     settings = Settings(progress=False)
+    kinds = ("pc", "hqp")
+    controllers = {kind: make_controller(settings, kind=kind) for kind in kinds}
+    _time_interleaved(controllers, samples[:100], 1)  # warm-up (JIT caches, allocator)
+    timed = _time_interleaved(controllers, samples, repeats)
     result: dict[str, Any] = {}
-    for kind in ("pc", "hqp"):
-        controller = make_controller(settings, kind=kind)
-        _time_ticks(controller, samples[:50], 1)  # warm-up (JIT caches, allocator)
-        section = {name: _time_ticks(controller, ss, repeats) for name, ss in phases.items()}
-        everything = _time_ticks(controller, samples, 1)
+    for kind in kinds:
+        section = {name: _summary(*timed[kind, name]) for name in phases}
+        everything = _summary(*timed[kind, "all"])
         section["tick_us_median"] = everything["tick_us_median"]
         section["tick_us_p99"] = everything["tick_us_p99"]
         result[kind] = section
-    # The proposed controller's QPs solved by a second backend (quadprog).
-    controller = make_controller(settings, kind="pc")
+    # The proposed controller's QPs solved by a second backend (quadprog, Goldfarb–Idnani).
+    controller = controllers["pc"]
     for name, ss in phases.items():
-        problems = []
-        orig = pc_module.QPProblem
-
-        def capture(*args, _orig=orig, _problems=problems, **kwargs):
-            p = _orig(*args, **kwargs)
-            _problems.append(p)
-            return p
-
-        pc_module.QPProblem = capture
-        try:
-            controller.reset()
-            for state, ref in ss[:400]:
-                controller.compute(state, ref)
-        finally:
-            pc_module.QPProblem = orig
+        controller.reset()
+        controller.solver.record = problems = []
+        for state, ref in ss[:400]:
+            controller.compute(state, ref)
+        controller.solver.record = None
         result["pc"][name]["qp_quadprog_us_median"] = _quadprog_us(problems)
     result["ratio_hqp_over_pc"] = {
         name: result["hqp"][name]["tick_us_median"] / result["pc"][name]["tick_us_median"] for name in phases

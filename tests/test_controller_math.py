@@ -162,3 +162,16 @@ def test_contact_jacobian_and_drift_match_finite_differences(robot, seed):
     np.testing.assert_allclose((t1.foot_pos - t0.foot_pos) / dt, np.einsum("kij,j->ki", t0.foot_pos_jac, state.v), atol=2e-5)
     base_acc = (t1.base_jac @ moved.v - t0.base_jac @ state.v) / dt
     np.testing.assert_allclose(base_acc, t0.base_jac @ a + t0.base_drift, atol=2e-5)
+
+
+def test_compiled_rotation_logarithm_equals_pinocchios_log3_near_zero_and_pi_too():
+    from controllers.impedance import log3_nb
+
+    rng = np.random.default_rng(7)
+    angles = [*rng.uniform(0.0, np.pi, 100), 0.0, 1e-9, 1e-5, 1e-4, 2e-4, np.pi - 2e-3, np.pi - 1e-3, np.pi - 1e-5]
+    for theta in angles:
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        R = pin.exp3(theta * axis)
+        tol = 1e-12 if theta < np.pi - 1e-2 else 1e-7  # arccos near −1 loses half the digits, in both
+        np.testing.assert_allclose(log3_nb(R), pin.log3(R), atol=tol, err_msg=f"theta={theta}")

@@ -37,11 +37,12 @@ def test_fused_tick_matches_the_modules(robot, stance, form):
     idx = [i for i in range(4) if stance[i]]
     Cs, Ts = stance_rows(UP[idx], cfg.qp.pyramid_mu)
     f_min, f_max = np.full(len(idx), 10.0), np.full(len(idx), 1000.0)
+    f_min_legs, f_max_legs = np.full(4, 10.0), np.full(4, 1000.0)
     ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, _ = fused_tick(
         terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac, terms.foot_pos_drift,
         state.v, terms.base_jac, terms.base_drift, np.array(stance), e, e_dot, np.zeros(6), K, D, np.zeros(6),
-        foot_ref, np.zeros((4, 3)), np.zeros((4, 3)), Ks, Ds, Cs, Ts, f_min, f_max, 40.0, cfg.qp.epsilon,
-        cfg.qp.tangential_weight, FORM_CODES[form], cfg.svd_rel_tol,
+        foot_ref, np.zeros((4, 3)), np.zeros((4, 3)), Ks, Ds, Cs, Ts, f_min_legs, f_max_legs, 40.0, cfg.qp.epsilon,
+        cfg.qp.tangential_weight, FORM_CODES[form], cfg.svd_rel_tol, np.zeros(4), 1.0, False,
     )
     assert ok
     # The module-by-module path.
