@@ -36,7 +36,8 @@ from controllers.legs import LEGS, leg_index
 from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
-from controllers.trajectories import bump, hermite_quintic, quintic
+from controllers.trajectories import quintic
+from controllers.walk_reference import walk_reference
 
 
 @dataclass(frozen=True)
@@ -120,9 +121,6 @@ class WalkConfig:
     def cycle_s(self) -> float:
         """One swing of every leg [s]."""
         return 4 * self.leg_period_s
-
-
-_EZ = np.array([0.0, 0.0, 1.0])
 
 
 def height_along_normal(height_m: float, normal: np.ndarray) -> float:
@@ -281,6 +279,7 @@ class StaticWalkGait:
         self._steps: list[_Step] = []
         self._knots: list[tuple[float, np.ndarray]] = []
         self._knot_t: list[float] = []  # the knots' times, for bisection
+        self._knot_arrays: tuple[np.ndarray, np.ndarray] | None = None  # (times, points) for the kernel
         self._feet = self._feet0.copy()
         com_b = self._com_offset_b
         # CoM seen from the ground: projected along gravity onto the plane.
@@ -353,25 +352,21 @@ class StaticWalkGait:
             self._planned_until = k
 
     # --- evaluation ------------------------------------------------------------------------------
-    def _com_reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        knots = self._knots
-        if t <= knots[0][0]:
-            return knots[0][1].copy(), np.zeros(2), np.zeros(2)
-        # Knots: start, end of start-up, then one per step at mid-swing; plan ahead as needed.
-        while knots[-1][0] <= t:
-            self._plan(self._planned_until + 1)
-        i = bisect.bisect_right(self._knot_t, t) - 1
-
-        def vel(j: int) -> np.ndarray:
-            if j <= 1:
-                return np.zeros(2)  # at rest at the start and when walking begins
-            (ta, pa), (tb, pb) = knots[j - 1], knots[j + 1]
-            return (pb - pa) / (tb - ta)
-
-        if i + 2 >= len(knots):
-            self._plan(self._planned_until + 1)
-        (t0, p0), (t1, p1) = knots[i], knots[i + 1]
-        return hermite_quintic(t, t0, t1, p0, p1, vel(i), vel(i + 1))
+    def _com_segment(self, t: float) -> int:
+        """Index of the CoM knot segment containing ``t`` (−1 before the first knot), planning ahead so
+        that knot i + 2 exists (its Catmull-Rom velocity needs it); refreshes the knot arrays."""
+        if t <= self._knot_t[0]:
+            i = -1
+        else:
+            # Knots: start, end of start-up, then one per step at mid-swing; plan ahead as needed.
+            while self._knot_t[-1] <= t:
+                self._plan(self._planned_until + 1)
+            i = bisect.bisect_right(self._knot_t, t) - 1
+            if i + 2 >= len(self._knot_t):
+                self._plan(self._planned_until + 1)
+        if self._knot_arrays is None or self._knot_arrays[0].size != len(self._knot_t):
+            self._knot_arrays = (np.array(self._knot_t), np.array([p for _, p in self._knots]))
+        return i
 
     def _current_step(self, t: float) -> tuple[int, _Step]:
         c = self.config
@@ -392,61 +387,20 @@ class StaticWalkGait:
             step.anchored = True
         if step.apex is None and step.t_lift <= t:
             step.apex = self.apex_m
-        stance = [True] * 4
-        f_min = np.full(4, c.f_min_N)
-        f_max = np.full(4, c.f_max_N)
-        foot_pos = np.zeros((4, 3))
-        foot_vel = np.zeros((4, 3))
-        foot_acc = np.zeros((4, 3))
-        # Unload before lift-off, load after touchdown (of the previous step).
-        if step.t_lift - c.unload_s <= t < step.t_lift:
-            s = (step.t_lift - t) / c.unload_s
-            # Down to a 1 N bound at lift-off (a zero-width force interval is numerically brittle).
-            f_max[step.leg] = max(c.f_max_N * quintic(s)[0], 1.0)
-            f_min[step.leg] = min(c.f_min_N, f_max[step.leg]) * quintic(s)[0]
-        if k >= 1:
-            prev = self._steps[k - 1]
-            if prev.t_touch <= t < prev.t_touch + c.load_s:
-                s = quintic((t - prev.t_touch) / c.load_s)[0]
-                # From [0, f_min] at touchdown to [f_min, f_max]: the new foot is loaded gradually.
-                f_max[prev.leg] = c.f_min_N + (c.f_max_N - c.f_min_N) * s
-                f_min[prev.leg] = c.f_min_N * s
-        if step.t_lift <= t < step.t_touch:
-            i = step.leg
-            stance[i] = False
-            T = c.swing_s
-            s, ds, dds = quintic((t - step.t_lift) / T)
-            b, db, ddb = bump((t - step.t_lift) / T)
-            delta = step.target - step.start
-            apex = step.apex
-            p = step.start + s * delta + (apex * b - c.touchdown_depth_m * s) * _EZ
-            v = (ds * delta + (apex * db - c.touchdown_depth_m * ds) * _EZ) / T
-            a = (dds * delta + (apex * ddb - c.touchdown_depth_m * dds) * _EZ) / T**2
-            foot_pos[i] = self._origin + Rt @ p
-            foot_vel[i] = Rt @ v
-            foot_acc[i] = Rt @ a
-        # Torso: CoM path → base origin, yaw from the nominal path, height along the normal.
-        com, com_v, com_a = self._com_reference(t)
-        _, yaw = self._nominal_pose(t)
-        R_des = Rt @ _rot_z(yaw)
-        offset = R_des @ self._com_offset_b
-        offset_t = Rt.T @ offset
-        base_t = np.array([com[0] - offset_t[0], com[1] - offset_t[1], self._height])
-        vel_t = np.array([com_v[0], com_v[1], 0.0])
-        acc_t = np.array([com_a[0], com_a[1], 0.0])
-        started = t >= self._t0 + c.start_s
-        omega = Rt @ np.array([0.0, 0.0, c.yaw_rate_radps if started else 0.0])
-        # Height: blend from the initial height during start-up.
-        s, ds, dds = quintic((t - self._t0) / max(c.start_s, 1e-3))
-        z0 = self._base0[2]
-        base_t[2] = z0 + s * (self._height - z0)
-        vel_t[2] = ds / max(c.start_s, 1e-3) * (self._height - z0)
-        acc_t[2] = dds / max(c.start_s, 1e-3) ** 2 * (self._height - z0)
+        prev = self._steps[k - 1] if k >= 1 else None
+        segment = self._com_segment(t)
+        torso_pos, torso_vel, torso_acc, R_des, omega, foot_pos, foot_vel, foot_acc, f_min, f_max = walk_reference(
+            t, self._t0, c.start_s, c.unload_s, c.load_s, c.swing_s, c.f_min_N, c.f_max_N, c.touchdown_depth_m,
+            c.yaw_rate_radps, self._yaw0, self._height, self._base0[2], self._origin, self.Rt, self._com_offset_b,
+            step.leg, step.t_lift, step.t_touch, step.start, step.target, 0.0 if step.apex is None else step.apex,
+            -1 if prev is None else prev.leg, 0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
+        )
+        swing = step.t_lift <= t < step.t_touch
         return Reference.trusted(
-            stance=tuple(stance),
-            torso_pos=self._origin + Rt @ base_t,
-            torso_vel=Rt @ vel_t,
-            torso_acc=Rt @ acc_t,
+            stance=tuple(not (swing and i == step.leg) for i in range(4)),
+            torso_pos=torso_pos,
+            torso_vel=torso_vel,
+            torso_acc=torso_acc,
             torso_rot=R_des,
             torso_angvel=omega,
             foot_pos=foot_pos,

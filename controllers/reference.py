@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.checks import all_finite
+
 
 def _arr(name: str, x, shape: tuple[int, ...]) -> np.ndarray:
     a = np.array(x, dtype=np.float64, copy=True)
@@ -103,18 +105,18 @@ class Reference:
             raise ValueError(f"reference stance {stance} must have 4 flags with at least 3 stance feet")
         obj = object.__new__(cls)
         object.__setattr__(obj, "stance", stance)
-        finite = True
+        given = []
         for name, _ in _FIELDS:
             a = arrays.pop(name, None)
             if a is None:
                 a = _DEFAULTS[name]
             else:
                 a.setflags(write=False)
-                finite = finite and bool(np.isfinite(a).all())
+                given.append(a)
             object.__setattr__(obj, name, a)
         if arrays:
             raise TypeError(f"unknown reference field(s) {sorted(arrays)}")
-        if not finite:
+        if not all_finite(*given):
             bad = [name for name, _ in _FIELDS if not np.isfinite(getattr(obj, name)).all()]
             raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
         return obj

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.checks import all_finite
+
 
 def _readonly(x: np.ndarray, size: int, name: str) -> np.ndarray:
     arr = np.array(x, dtype=np.float64, copy=True).reshape(-1)
@@ -44,7 +46,7 @@ class RobotState:
     def trusted(cls, q: np.ndarray, v: np.ndarray, t: float) -> RobotState:
         """A state from fresh float64 arrays of the right size (the env's conversion): no copy and no
         shape check, but still refuses NaN/inf. The arrays are made read-only."""
-        if not (np.isfinite(q).all() and np.isfinite(v).all() and math.isfinite(t)):
+        if not (all_finite(q, v) and math.isfinite(t)):
             return cls(q=q, v=v, t=t)  # the constructor names the offending field
         q.setflags(write=False)
         v.setflags(write=False)

@@ -1,10 +1,13 @@
-"""Smooth scalar profiles on s ∈ [0, 1] with zero velocity and acceleration at both ends."""
+"""Smooth scalar profiles on s ∈ [0, 1] with zero velocity and acceleration at both ends (compiled: the
+gaits evaluate them at every control tick)."""
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
+@njit(cache=True)
 def quintic(s: float) -> tuple[float, float, float]:
     """Minimum-jerk blend 10s³ − 15s⁴ + 6s⁵ and its first two derivatives with respect to s."""
     s = min(1.0, max(0.0, s))
@@ -15,6 +18,7 @@ def quintic(s: float) -> tuple[float, float, float]:
     )
 
 
+@njit(cache=True)
 def bump(s: float) -> tuple[float, float, float]:
     """64 s³ (1 − s)³: 0 at both ends, 1 at s = ½, zero velocity and acceleration at both ends."""
     s = min(1.0, max(0.0, s))
@@ -25,6 +29,7 @@ def bump(s: float) -> tuple[float, float, float]:
     )
 
 
+@njit(cache=True)
 def hermite_quintic(
     t: float, t0: float, t1: float, p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,0 +1,96 @@
+"""The static walk's reference at one instant, evaluated in one compiled call (the gait's hot path).
+
+:class:`controllers.gait.StaticWalkGait` plans in Python (footholds, CoM waypoints, lift-off
+anchoring, which happen once per step); this kernel turns the current step and the CoM knots into the
+torso and swing-foot references of one tick. It adds no rule of its own: the formulas are the ones
+described in :mod:`controllers.gait` (quintic force ramps, quintic + bump swing, quintic Hermite CoM
+with Catmull-Rom velocities, yaw from the commanded rate, height blend during start-up). Every velocity
+and acceleration is the exact time derivative of its position (``tests/test_gait.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from controllers.trajectories import bump, hermite_quintic, quintic
+
+
+@njit(cache=True)
+def _rot_z(yaw):
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@njit(cache=True)
+def com_reference(t, knot_t, knot_p, i):
+    """CoM (terrain xy) position, velocity and acceleration on segment ``i`` of the knots [m, m/s, m/s²].
+
+    ``i < 0``: before the first knot (at rest there). Knot velocities are Catmull-Rom,
+    (p_{j+1} − p_{j−1}) / (t_{j+1} − t_{j−1}), except at the first two knots (at rest at the start and
+    when walking begins); the caller has planned knot i + 2.
+    """
+    if i < 0:
+        return knot_p[0].copy(), np.zeros(2), np.zeros(2)
+    v = np.zeros((2, 2))
+    for m in range(2):
+        j = i + m
+        if j > 1:
+            v[m] = (knot_p[j + 1] - knot_p[j - 1]) / (knot_t[j + 1] - knot_t[j - 1])
+    return hermite_quintic(t, knot_t[i], knot_t[i + 1], knot_p[i], knot_p[i + 1], v[0], v[1])
+
+
+@njit(cache=True)
+def walk_reference(t, t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, depth_m, yaw_rate, yaw0, height,
+                   z0, origin, Rt, com_offset_b, leg, t_lift, t_touch, start, target, apex, prev_leg, prev_t_touch,
+                   knot_t, knot_p, segment):
+    """Torso position/velocity/acceleration, rotation and angular velocity, swing-foot position/velocity/
+    acceleration (4×3 each) and normal-force bounds (4) at time ``t`` [s] (world frame, SI units).
+
+    ``leg``, ``t_lift``, ``t_touch``, ``start``, ``target`` (terrain coordinates) and ``apex`` describe the
+    current step, ``prev_leg`` (−1 if none) and ``prev_t_touch`` the previous one; ``segment`` is the CoM
+    knot segment containing ``t`` (see :func:`com_reference`).
+    """
+    f_min = np.full(4, f_min_N)
+    f_max = np.full(4, f_max_N)
+    foot_pos = np.zeros((4, 3))
+    foot_vel = np.zeros((4, 3))
+    foot_acc = np.zeros((4, 3))
+    # Unload before lift-off (down to a 1 N upper bound), load after the previous touchdown.
+    if t_lift - unload_s <= t < t_lift:
+        q = quintic((t_lift - t) / unload_s)[0]
+        f_max[leg] = max(f_max_N * q, 1.0)
+        f_min[leg] = min(f_min_N, f_max[leg]) * q
+    if prev_leg >= 0 and prev_t_touch <= t < prev_t_touch + load_s:
+        s = quintic((t - prev_t_touch) / load_s)[0]
+        f_max[prev_leg] = f_min_N + (f_max_N - f_min_N) * s
+        f_min[prev_leg] = f_min_N * s
+    if t_lift <= t < t_touch:
+        T = swing_s
+        s, ds, dds = quintic((t - t_lift) / T)
+        b, db, ddb = bump((t - t_lift) / T)
+        p = start + s * (target - start)
+        v = ds * (target - start) / T
+        a = dds * (target - start) / (T * T)
+        p[2] += apex * b - depth_m * s
+        v[2] += (apex * db - depth_m * ds) / T
+        a[2] += (apex * ddb - depth_m * dds) / (T * T)
+        foot_pos[leg] = origin + Rt @ p
+        foot_vel[leg] = Rt @ v
+        foot_acc[leg] = Rt @ a
+    # Torso: CoM path → base origin, yaw from the commanded rate, height along the normal.
+    com, com_v, com_a = com_reference(t, knot_t, knot_p, segment)
+    started = t >= t0 + start_s
+    yaw = yaw0 + yaw_rate * max(0.0, t - (t0 + start_s))
+    R_des = Rt @ _rot_z(yaw)
+    offset_t = Rt.T @ (R_des @ com_offset_b)
+    T0 = max(start_s, 1e-3)
+    s, ds, dds = quintic((t - t0) / T0)
+    # The base origin is the CoM minus the body's CoM offset, which turns with the yaw: its rates are
+    # w ẑ × offset and −w² offset (w the commanded yaw rate once walking has started).
+    w = yaw_rate if started else 0.0
+    base_t = np.array([com[0] - offset_t[0], com[1] - offset_t[1], z0 + s * (height - z0)])
+    vel_t = np.array([com_v[0] + w * offset_t[1], com_v[1] - w * offset_t[0], ds / T0 * (height - z0)])
+    acc_t = np.array([com_a[0] + w * w * offset_t[0], com_a[1] + w * w * offset_t[1], dds / T0 ** 2 * (height - z0)])
+    omega = Rt @ np.array([0.0, 0.0, w])
+    return (origin + Rt @ base_t, Rt @ vel_t, Rt @ acc_t, R_des, omega, foot_pos, foot_vel, foot_acc, f_min, f_max)

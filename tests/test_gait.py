@@ -1,0 +1,79 @@
+"""The static walk's references are smooth, consistent in their derivatives, and unload a leg before it lifts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.gait import StaticWalkGait, WalkConfig
+from controllers.legs import LEGS
+from controllers.state import RobotState
+
+DT = 1e-5
+FIELDS = (("torso_pos", "torso_vel"), ("torso_vel", "torso_acc"), ("foot_pos", "foot_vel"), ("foot_vel", "foot_acc"))
+
+
+def _gait(robot, config: WalkConfig, normal=(0.0, 0.0, 1.0)) -> StaticWalkGait:
+    gait = StaticWalkGait(robot, config, normal)
+    q = np.array(robot.nominal_q)
+    q[2] = 0.5
+    gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
+    return gait
+
+
+@pytest.mark.parametrize("config,normal", [
+    (WalkConfig(), (0.0, 0.0, 1.0)),
+    (WalkConfig(vx_mps=0.2, vy_mps=0.05, yaw_rate_radps=0.3), (np.sin(0.3), 0.0, np.cos(0.3))),
+])
+def test_reference_velocities_and_accelerations_are_the_time_derivatives_of_the_reference(robot, config, normal):
+    gait = _gait(robot, config, normal)
+    swing_l, swing_t = config.shift_s, config.leg_period_s
+    times = np.arange(0.013, 6.0, 0.071)
+    for t in times:
+        mid = gait.reference(t)
+        lo, hi = gait.reference(t - DT), gait.reference(t + DT)
+        if lo.stance != mid.stance or hi.stance != mid.stance:
+            continue
+        for x, dx in FIELDS:
+            fd = (getattr(hi, x) - getattr(lo, x)) / (2 * DT)
+            rows = [i for i in range(4) if not mid.stance[i]] if x.startswith("foot") else slice(None)
+            np.testing.assert_allclose(getattr(mid, dx)[rows], fd[rows], atol=2e-5 * max(1.0, np.abs(fd).max()),
+                                       err_msg=f"{dx} at t={t:.3f}")
+        # Yaw rate: R_des(t+dt) R_des(t−dt)ᵀ ≈ exp([ω] 2dt).
+        dR = hi.torso_rot @ lo.torso_rot.T
+        omega = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / (4 * DT)
+        if t > config.start_s + 1e-3:
+            np.testing.assert_allclose(mid.torso_angvel, omega, atol=1e-6)
+    assert swing_l < swing_t
+
+
+def test_swing_foot_leaves_and_lands_with_zero_velocity_and_acceleration(robot):
+    config = WalkConfig()
+    gait = _gait(robot, config)
+    t_lift = config.start_s + config.shift_s
+    for t in (t_lift + 1e-9, t_lift + config.swing_s - 1e-9):
+        ref = gait.reference(t)
+        leg = ref.stance.index(False)
+        assert LEGS[leg] == config.order[0]
+        assert np.abs(ref.foot_vel[leg]).max() < 1e-6
+        assert np.abs(ref.foot_acc[leg]).max() < 1e-4
+    mid = gait.reference(t_lift + 0.5 * config.swing_s)
+    leg = mid.stance.index(False)
+    # Apex: the bump's height above the lift-off point (minus the touchdown depth's half).
+    lift = gait.reference(t_lift + 1e-9).foot_pos[leg]
+    assert mid.foot_pos[leg, 2] - lift[2] == pytest.approx(config.apex_m - 0.5 * config.touchdown_depth_m, abs=2e-3)
+
+
+def test_a_leg_is_unloaded_to_one_newton_before_lift_off_and_bounds_stay_ordered(robot):
+    config = WalkConfig()
+    gait = _gait(robot, config)
+    t_lift = config.start_s + config.shift_s
+    leg = LEGS.index(config.order[0])
+    before = gait.reference(t_lift - 1e-9)
+    assert before.stance[leg] and before.f_max_N[leg] == pytest.approx(1.0)
+    assert before.f_min_N[leg] == pytest.approx(0.0, abs=1e-6)
+    assert gait.reference(t_lift - config.unload_s - 1e-3).f_max_N[leg] == config.f_max_N
+    for t in np.arange(0.0, 8.0, 0.0025):
+        ref = gait.reference(t)
+        assert sum(ref.stance) >= 3
+        assert np.all(ref.f_min_N >= 0) and np.all(ref.f_min_N <= ref.f_max_N + 1e-12)
