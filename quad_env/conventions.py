@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from controllers.legs import JOINT_NAMES
 from controllers.state import RobotState
@@ -46,6 +47,35 @@ def rotation_from_wxyz(quat: np.ndarray) -> np.ndarray:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+@njit(cache=True)
+def _q_to_pin(qpos, joint_perm):
+    q = np.empty(19)
+    q[:3] = qpos[:3]
+    q[3], q[4], q[5], q[6] = qpos[4], qpos[5], qpos[6], qpos[3]
+    for i in range(12):
+        q[7 + i] = qpos[7 + joint_perm[i]]
+    return q
+
+
+@njit(cache=True)
+def _v_to_pin(qpos, qvel, joint_perm):
+    """v[:3] = Rᵀ v_world (R of the normalised quaternion), the rest reordered."""
+    n = np.sqrt(qpos[3] ** 2 + qpos[4] ** 2 + qpos[5] ** 2 + qpos[6] ** 2)
+    w, x, y, z = qpos[3] / n, qpos[4] / n, qpos[5] / n, qpos[6] / n
+    R = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+    v = np.empty(18)
+    for r in range(3):
+        v[r] = R[0, r] * qvel[0] + R[1, r] * qvel[1] + R[2, r] * qvel[2]
+    v[3:6] = qvel[3:6]
+    for i in range(12):
+        v[6 + i] = qvel[6 + joint_perm[i]]
+    return v
 
 
 @dataclass(frozen=True)
@@ -82,11 +112,7 @@ class EngineMap:
     # --- configuration -------------------------------------------------------------------------
     def q_to_pin(self, qpos: np.ndarray) -> np.ndarray:
         """MuJoCo ``qpos`` (19) → Pinocchio ``q`` (19)."""
-        q = np.empty(19)
-        q[:3] = qpos[:3]
-        q[3:7] = quat_wxyz_to_xyzw(qpos[3:7])
-        q[7:] = qpos[7:][self.joint_perm]
-        return q
+        return _q_to_pin(np.asarray(qpos, dtype=float), self.joint_perm)
 
     def q_to_mj(self, q: np.ndarray) -> np.ndarray:
         """Pinocchio ``q`` (19) → MuJoCo ``qpos`` (19)."""
@@ -107,11 +133,7 @@ class EngineMap:
 
     def v_to_pin(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
         """MuJoCo ``qvel`` (18) → Pinocchio ``v`` (18) at configuration ``qpos``."""
-        v = np.empty(18)
-        v[:3] = rotation_from_wxyz(qpos[3:7]).T @ qvel[:3]
-        v[3:6] = qvel[3:6]
-        v[6:] = qvel[6:][self.joint_perm]
-        return v
+        return _v_to_pin(np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float), self.joint_perm)
 
     def v_to_mj(self, qpos: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Pinocchio ``v`` (18) → MuJoCo ``qvel`` (18) at configuration ``qpos``."""
@@ -143,4 +165,6 @@ class EngineMap:
 
     def robot_state(self, data: mujoco.MjData) -> RobotState:
         """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
-        return RobotState.trusted(self.q_to_pin(data.qpos), self.v_to_pin(data.qpos, data.qvel), float(data.time))
+        qpos = data.qpos
+        return RobotState.trusted(_q_to_pin(qpos, self.joint_perm), _v_to_pin(qpos, data.qvel, self.joint_perm),
+                                  data.time)

@@ -14,10 +14,12 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+from numba import njit
 
+from controllers.checks import all_finite
 from controllers.legs import LEGS, nominal_joint_vector
 from controllers.state import RobotState
-from quad_env.conventions import EngineMap, rotation_from_wxyz
+from quad_env.conventions import EngineMap
 from quad_env.scene import FLOOR_GEOM, PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
 
 TORSO_BODY = "base_inertia"
@@ -43,6 +45,27 @@ class FallThresholds:
             raise ValueError(f"max_tilt_rad must be in (0, pi] rad, got {self.max_tilt_rad}")
 
 
+@njit(cache=True)
+def _foot_contact_velocities(cvel, subtree_com, site_xpos, site_ids, body_ids, root_ids, normal, radius):
+    """See :meth:`Simulation.foot_velocities`. MuJoCo's ``cvel`` is (angular, linear) of each body at its
+    root's subtree CoM (as ``mj_objectVelocity`` reads it): a point p moves at v + ω × (p − c_root)."""
+    out = np.empty((4, 3))
+    for k in range(4):
+        b = body_ids[k]
+        c = subtree_com[root_ids[k]]
+        s = site_xpos[site_ids[k]]
+        h = s[0] * normal[0] + s[1] * normal[1] + s[2] * normal[2]  # the plane passes through the origin
+        depth = min(radius, 0.5 * (radius + h))
+        px = s[0] - depth * normal[0] - c[0]
+        py = s[1] - depth * normal[1] - c[1]
+        pz = s[2] - depth * normal[2] - c[2]
+        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
+        out[k, 0] = cvel[b, 3] + wy * pz - wz * py
+        out[k, 1] = cvel[b, 4] + wz * px - wx * pz
+        out[k, 2] = cvel[b, 5] + wx * py - wy * px
+    return out
+
+
 class Simulation:
     """The MuJoCo world of one scenario, stepped one control tick at a time."""
 
@@ -60,6 +83,11 @@ class Simulation:
         self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
         self.robot_mass_kg = float(sum(self.model.body_mass)) - float(self.model.body_mass[self.payload_id])
         self._normal = scenario.ground_normal
+        self._normal_tuple = tuple(float(c) for c in self._normal)
+        self._payload_mass = float(self.model.body_mass[self.payload_id])
+        self._active_pushes: tuple[int, ...] = ()
+        self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
+        self._foot_root_ids = self.model.body_rootid[self._foot_body_ids].copy()
         self._nominal_qpos = self._nominal_standing_qpos()
         self.diverged = False
 
@@ -100,18 +128,26 @@ class Simulation:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = self._nominal_qpos if qpos is None else qpos
         self.data.qvel[:] = 0.0 if qvel is None else qvel
-        self._apply_time_varying()
+        self._apply_time_varying(force=True)
         mujoco.mj_forward(self.model, self.data)
         self.diverged = False
 
     # --- stepping ------------------------------------------------------------------------------
-    def _apply_time_varying(self) -> None:
-        t = float(self.data.time)
-        mass = self.scenario.payload_mass_at(t)
-        if self.model.body_mass[self.payload_id] != mass:
-            self.model.body_mass[self.payload_id] = mass
-            self.model.body_inertia[self.payload_id] = payload_inertia(mass)
-        self.data.xfrc_applied[self.torso_id] = self.scenario.external_wrench_at(t)
+    def _apply_time_varying(self, force: bool = False) -> None:
+        """Payload mass and push wrench at the current time; writes MuJoCo only when they change
+        (``force``: write them anyway, e.g. after a reset)."""
+        t = self.data.time
+        if self.scenario.payload_kg != 0.0 or force:
+            mass = self.scenario.payload_mass_at(t)
+            if force or mass != self._payload_mass:
+                self.model.body_mass[self.payload_id] = mass
+                self.model.body_inertia[self.payload_id] = payload_inertia(mass)
+                self._payload_mass = mass
+        if self.scenario.pushes or force:
+            active = tuple(i for i, p in enumerate(self.scenario.pushes) if p.active(t))
+            if force or active != self._active_pushes:
+                self.data.xfrc_applied[self.torso_id] = self.scenario.external_wrench_at(t)
+                self._active_pushes = active
 
     def step(self, tau: np.ndarray) -> None:
         """Hold joint torques ``tau`` [N·m] (controller order) for one control tick.
@@ -128,7 +164,7 @@ class Simulation:
             self._apply_time_varying()
             mujoco.mj_step(self.model, self.data)
         bad = self._warnings() > warn0
-        if bad or not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+        if bad or not all_finite(self.data.qpos, self.data.qvel):
             self.data.qpos[:], self.data.qvel[:] = qpos0, qvel0
             self.data.time = t0
             mujoco.mj_forward(self.model, self.data)
@@ -138,7 +174,9 @@ class Simulation:
                             mujoco.mjtWarning.mjWARN_BADQACC)
 
     def _warnings(self) -> int:
-        return sum(int(self.data.warning[w].number) for w in self._DIVERGENCE_WARNINGS)
+        number = self.data.warning.number
+        return int(number[self._DIVERGENCE_WARNINGS[0]] + number[self._DIVERGENCE_WARNINGS[1]]
+                   + number[self._DIVERGENCE_WARNINGS[2]])
 
     # --- read-out ------------------------------------------------------------------------------
     @property
@@ -161,8 +199,12 @@ class Simulation:
 
     def base_tilt(self) -> float:
         """Angle between the base z axis and the ground normal [rad]."""
-        z_axis = rotation_from_wxyz(self.data.qpos[3:7])[:, 2]
-        return float(math.acos(max(-1.0, min(1.0, float(z_axis @ self._normal)))))
+        w, x, y, z = self.data.qpos[3:7].tolist()
+        n2 = w * w + x * x + y * y + z * z
+        # Third column of the rotation matrix of the (normalised) quaternion (w, x, y, z).
+        nx, ny, nz = self._normal_tuple
+        cos = (2 * (x * z + w * y) * nx + 2 * (y * z - w * x) * ny + (n2 - 2 * (x * x + y * y)) * nz) / n2
+        return math.acos(max(-1.0, min(1.0, cos)))
 
     def fallen(self) -> bool:
         """Whether the robot has fallen (see :class:`FallThresholds`)."""
@@ -204,22 +246,9 @@ class Simulation:
         floor instead reads δ·ω of rolling as slip: ~1 mm/s mid-stance, 0.085 m over a 30 s walk on
         μ = 1, measured.)
         """
-        out = np.zeros((4, 3))
-        vel = np.zeros(6)
-        r = self.foot_radius
-        nx, ny, nz = self._normal
-        centres = self.data.site_xpos[self.foot_center_site_ids]
-        for k, sid in enumerate(self.foot_center_site_ids):
-            h = float(centres[k] @ self._normal)  # the ground plane passes through the world origin
-            depth = min(r, 0.5 * (r + h))
-            dx, dy, dz = -depth * nx, -depth * ny, -depth * nz
-            # [angular, linear] of the site in world axes (flag 0); v + ω × d.
-            mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
-            wx, wy, wz = vel[0], vel[1], vel[2]
-            out[k, 0] = vel[3] + wy * dz - wz * dy
-            out[k, 1] = vel[4] + wz * dx - wx * dz
-            out[k, 2] = vel[5] + wx * dy - wy * dx
-        return out
+        d = self.data
+        return _foot_contact_velocities(d.cvel, d.subtree_com, d.site_xpos, self.foot_center_site_ids,
+                                        self._foot_body_ids, self._foot_root_ids, self._normal, self.foot_radius)
 
     def foot_positions(self) -> np.ndarray:
         """Position of each foot sphere's centre in world [m], shape (4, 3)."""

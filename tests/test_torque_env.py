@@ -103,3 +103,41 @@ def test_rgb_array_rendering_returns_an_image():
     assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
     assert frame.std() > 0
     env.close()
+
+
+def test_foot_slip_velocity_is_mujocos_own_object_velocity_at_the_contact_point():
+    import mujoco
+
+    from quad_env.scene import ScenarioConfig
+    from quad_env.simulation import Simulation
+
+    sim = Simulation(ScenarioConfig(slope_deg=10.0))
+    rng = np.random.default_rng(3)
+    qvel = rng.normal(0.0, 0.5, 18)
+    sim.reset(qvel=qvel)
+    for _ in range(3):
+        sim.step(rng.uniform(-10.0, 10.0, 12))
+    got = sim.foot_velocities()
+    n, r = sim.ground_normal, sim.foot_radius
+    vel = np.zeros(6)
+    for k, sid in enumerate(sim.foot_center_site_ids):
+        mujoco.mj_objectVelocity(sim.model, sim.data, mujoco.mjtObj.mjOBJ_SITE, sid, vel, 0)
+        centre = sim.data.site_xpos[sid]
+        depth = min(r, 0.5 * (r + centre @ n))
+        want = vel[3:] + np.cross(vel[:3], -depth * n)
+        np.testing.assert_allclose(got[k], want, atol=1e-12)
+
+
+def test_fall_check_tilt_equals_the_angle_between_the_base_z_axis_and_the_normal():
+    from quad_env.conventions import rotation_from_wxyz
+    from quad_env.scene import ScenarioConfig
+    from quad_env.simulation import Simulation
+
+    sim = Simulation(ScenarioConfig(slope_deg=20.0))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        quat = rng.normal(size=4) * rng.uniform(0.5, 2.0)  # not normalised: MuJoCo normalises on use
+        sim.data.qpos[3:7] = quat
+        z_axis = rotation_from_wxyz(quat)[:, 2]
+        want = np.arccos(np.clip(z_axis @ sim.ground_normal, -1.0, 1.0))
+        assert sim.base_tilt() == pytest.approx(want, abs=1e-12)
