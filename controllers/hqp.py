@@ -67,6 +67,12 @@ class HQPConfig:
         K_ang_per_s2, D_ang_per_s: torso orientation stiffness [1/s²] and damping [1/s].
         K_swing_per_s2, D_swing_per_s: swing-foot stiffness [1/s²] and damping [1/s].
         mu: friction coefficient; pyramid: ``"inner"`` (μ/√2, as the proposed controller) or ``"outer"``.
+        friction_margin: the HQP's pyramid uses ``friction_margin · μ`` [ours]. Strict priorities drive
+            the friction rows to their bound whenever a higher task needs it: in the one-swing phases of
+            the static walk the torso and swing tasks leave a diagonal stance foot at its 10 N minimum,
+            and the last level keeps it there only with internal forces at the pyramid's corner, where
+            MuJoCo's soft contact creeps (0.058 m/s on a μ = 0.5 floor with margin 1, 0.027 with 0.9,
+            measured). The proposed controller trades tracking instead and needs no margin.
         torque_limit_Nm: |τ| bound [N·m].
         epsilon: Tikhonov weight of the task levels.
         epsilon_last: Tikhonov weight of the last (torque) level; it acts only in the null space of
@@ -90,6 +96,7 @@ class HQPConfig:
     D_swing_per_s: tuple[float, float, float] = (63.0, 63.0, 63.0)
     mu: float = 0.5
     pyramid: str = "inner"
+    friction_margin: float = 0.9
     torque_limit_Nm: float = 40.0
     epsilon: float = 1e-6
     epsilon_last: float = 1e-3
@@ -104,12 +111,15 @@ class HQPConfig:
             object.__setattr__(self, name, _vec3(getattr(self, name)))
         if not (np.isfinite(self.mu) and self.mu > 0):
             raise ValueError(f"mu must be a finite number > 0, got {self.mu}")
+        if not 0 < self.friction_margin <= 1:
+            raise ValueError(f"friction_margin must be in (0, 1], got {self.friction_margin}")
         if self.pyramid not in ("inner", "outer"):
             raise ValueError(f"pyramid must be 'inner' or 'outer', got {self.pyramid!r}")
 
     @property
     def pyramid_mu(self) -> float:
-        return self.mu if self.pyramid == "outer" else self.mu / np.sqrt(2.0)
+        mu = self.friction_margin * self.mu
+        return mu if self.pyramid == "outer" else mu / np.sqrt(2.0)
 
 
 @njit(cache=True)

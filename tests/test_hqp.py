@@ -65,6 +65,7 @@ def test_hqp_walks_statically_without_qp_failures(tmp_path):
     assert not result["fell"]
     assert result["distance_m"] >= 0.8 * result["commanded_distance_m"]
     assert result["tracking_rmse_m"]["z"] < 0.02
+    assert result["max_stance_slip_speed_mps"] < 0.05  # the controller issue's walking thresholds, all of them
     assert result["qp_failures"] == 0
     assert result["controller"] == "hqp"
 
@@ -76,4 +77,20 @@ def test_hqp_thirty_second_static_walk(tmp_path, floor_mu):
     assert not result["fell"]
     assert result["distance_m"] >= 0.8 * 0.1 * 29.5
     assert result["tracking_rmse_m"]["z"] < 0.02
+    assert result["max_stance_slip_speed_mps"] < 0.05  # the controller issue's walking thresholds, all of them
     assert result["qp_failures"] == 0
+
+
+def test_experiments_build_the_hqp_from_its_own_config_and_refuse_the_wrong_kind():
+    import dataclasses
+
+    from controllers.config import ControllerConfig
+    from controllers.hqp import HQPConfig
+    from quad_env.experiments.common import make_controller
+
+    settings = Settings(controller="hqp", controller_mu=0.4)
+    hqp = make_controller(settings, dataclasses.replace(HQPConfig(), friction_margin=0.8))
+    assert hqp.config.friction_margin == 0.8 and hqp.config.mu == 0.4  # μ comes from the settings
+    assert hqp.config.pyramid_mu == pytest.approx(0.8 * 0.4 / np.sqrt(2.0))
+    with pytest.raises(ValueError, match="HQPConfig"):
+        make_controller(settings, ControllerConfig())

@@ -83,12 +83,16 @@ def video_path(settings: Settings, out: Path, name: str) -> Path | None:
     return out / f"{name}.mp4" if settings.video else None
 
 
-def make_controller(settings: Settings, config: ControllerConfig | None = None, kind: str | None = None):
+def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | None = None, kind: str | None = None):
     """The controller named by ``kind`` (default ``settings.controller``) with the settings' friction
-    coefficient: the proposed controller (P.C.) or the HQP baseline."""
+    coefficient: the proposed controller (P.C.) or the HQP baseline. ``config`` must match the kind
+    (a ``ControllerConfig`` for P.C., an ``HQPConfig`` for the HQP); its μ is replaced by the settings'."""
     kind = kind or settings.controller
+    expected = HQPConfig if kind == "hqp" else ControllerConfig
+    if config is not None and not isinstance(config, expected):
+        raise ValueError(f"controller {kind!r} needs a {expected.__name__}, got {type(config).__name__}")
     if kind == "hqp":
-        return HQPController(HQPConfig(mu=settings.controller_mu), robot())
+        return HQPController(dataclasses.replace(config or HQPConfig(), mu=settings.controller_mu), robot())
     cfg = config or ControllerConfig()
     cfg = dataclasses.replace(cfg, qp=dataclasses.replace(cfg.qp, mu=settings.controller_mu))
     return ImpedanceQPController(cfg, robot())
