@@ -47,25 +47,46 @@ def _zero_action_stepper(env):
 
 
 def bench_env(seconds: float = 3.0) -> dict[str, float]:
-    """``AnymalTorque-v0`` steps per second (zero action, flat floor) and raw ``mj_step`` per second."""
+    """``AnymalTorque-v0`` and ``AnymalResidual-v0`` steps per second (zero action, flat floor) and, as
+    the baseline, raw ``mj_step`` per second from states of that walk (feet in contact, as in the envs)."""
     import gymnasium as gym
 
     import quad_env  # noqa: F401
 
     env = gym.make("quad_env/AnymalTorque-v0")
     torque_rate = _rate(_zero_action_stepper(env), seconds, 50)
-    sim = env.unwrapped.sim
+    residual = gym.make("quad_env/AnymalResidual-v0", task="flat")
+    step = _zero_action_stepper(residual)
+    residual_rate = _rate(step, seconds, 5)
+    # Walking states for the physics baseline: one every 0.1 s of a fresh zero-action walk.
+    residual.reset(seed=0)
+    sim = residual.unwrapped.torque_env.sim
+    states = []
+    for _ in range(100):
+        step()
+        if len(states) < 20 and sim.time > 1.0:
+            states.append((sim.data.qpos.copy(), sim.data.qvel.copy(), sim.data.ctrl.copy()))
     model, data = sim.model, mujoco.MjData(sim.model)
-    data.qpos[:] = sim.nominal_qpos
-    mj_rate = _rate(lambda: mujoco.mj_step(model, data), seconds, 200)
     substeps = sim.scenario.substeps
-    residual_rate = _rate(_zero_action_stepper(gym.make("quad_env/AnymalResidual-v0", task="flat")), seconds, 5)
+    k = [0]
+
+    def physics_tick() -> None:  # one control tick's worth of physics from a walking state
+        qpos, qvel, ctrl = states[k[0] % len(states)]
+        k[0] += 1
+        data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, ctrl
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+
+    mj_rate = substeps * _rate(physics_tick, seconds, 40)
+    ticks = residual.unwrapped.ticks_per_step
     return {
         "torque_env_steps_per_s": torque_rate,
         "mj_step_per_s": mj_rate,
         "residual_env_steps_per_s": residual_rate,
         "substeps_per_env_step": substeps,
+        "controller_ticks_per_residual_step": ticks,
         "env_overhead_ratio": (mj_rate / substeps) / torque_rate,
+        "residual_step_over_physics": (mj_rate / (substeps * ticks)) / residual_rate,
         "residual_step_over_torque_step": torque_rate / residual_rate,
     }
 
@@ -315,10 +336,12 @@ def main(argv: list[str] | None = None) -> int:
         env = bench_env(args.seconds)
         path = write_section(args.out, "env", env)
         print(f"env.torque_env_steps_per_s = {env['torque_env_steps_per_s']:10.1f}   (one 400 Hz tick each)")
-        print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   (0.5 ms physics steps, same model)")
+        print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   (0.5 ms physics steps from walking states, same model)")
         print(f"env_overhead_ratio         = {env['env_overhead_ratio']:10.2f}   (env tick time / {env['substeps_per_env_step']} mj_steps)")
-        print(f"env.residual_env_steps_per_s = {env['residual_env_steps_per_s']:8.1f}   (50 Hz policy steps = 8 controller ticks; "
-              f"{env['residual_step_over_torque_step']:.1f}× a torque-env step)")
+        ticks = env["controller_ticks_per_residual_step"]
+        print(f"env.residual_env_steps_per_s = {env['residual_env_steps_per_s']:8.1f}   (50 Hz policy steps = {ticks} "
+              f"controller ticks; {env['residual_step_over_torque_step']:.1f}× a torque-env step, "
+              f"{env['residual_step_over_physics']:.1f}× its {ticks * env['substeps_per_env_step']} mj_steps)")
         print(f"wrote {path}")
     if args.controller:
         res = bench_controller(max(1, args.repeats))

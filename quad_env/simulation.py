@@ -66,6 +66,19 @@ def _foot_contact_velocities(cvel, subtree_com, site_xpos, site_ids, body_ids, r
     return out
 
 
+@njit(cache=True)
+def _height_and_tilt(qpos, normal):
+    """Base-origin height along the ground normal [m] (the plane passes through the origin) and the
+    angle between the base z axis and the normal [rad], from MuJoCo's ``qpos`` (quaternion w, x, y, z,
+    normalised here)."""
+    height = qpos[0] * normal[0] + qpos[1] * normal[1] + qpos[2] * normal[2]
+    w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
+    n2 = w * w + x * x + y * y + z * z
+    # Third column of the rotation matrix of the quaternion, times its squared norm.
+    cos = (2 * (x * z + w * y) * normal[0] + 2 * (y * z - w * x) * normal[1] + (n2 - 2 * (x * x + y * y)) * normal[2]) / n2
+    return height, np.arccos(max(-1.0, min(1.0, cos)))
+
+
 class Simulation:
     """The MuJoCo world of one scenario, stepped one control tick at a time."""
 
@@ -83,7 +96,6 @@ class Simulation:
         self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
         self.robot_mass_kg = float(sum(self.model.body_mass)) - float(self.model.body_mass[self.payload_id])
         self._normal = scenario.ground_normal
-        self._normal_tuple = tuple(float(c) for c in self._normal)
         self._payload_mass = float(self.model.body_mass[self.payload_id])
         self._active_pushes: tuple[int, ...] = ()
         self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
@@ -195,20 +207,16 @@ class Simulation:
 
     def base_height(self) -> float:
         """Height of the base origin above the ground plane, along its normal [m]."""
-        return float(self._normal @ self.data.qpos[:3])
+        return _height_and_tilt(self.data.qpos, self._normal)[0]
 
     def base_tilt(self) -> float:
         """Angle between the base z axis and the ground normal [rad]."""
-        w, x, y, z = self.data.qpos[3:7].tolist()
-        n2 = w * w + x * x + y * y + z * z
-        # Third column of the rotation matrix of the (normalised) quaternion (w, x, y, z).
-        nx, ny, nz = self._normal_tuple
-        cos = (2 * (x * z + w * y) * nx + 2 * (y * z - w * x) * ny + (n2 - 2 * (x * x + y * y)) * nz) / n2
-        return math.acos(max(-1.0, min(1.0, cos)))
+        return _height_and_tilt(self.data.qpos, self._normal)[1]
 
     def fallen(self) -> bool:
         """Whether the robot has fallen (see :class:`FallThresholds`)."""
-        return self.base_height() < self.falls.min_height_m or self.base_tilt() > self.falls.max_tilt_rad
+        height, tilt = _height_and_tilt(self.data.qpos, self._normal)
+        return height < self.falls.min_height_m or tilt > self.falls.max_tilt_rad
 
     def _contacts_on(self, geom_ids: np.ndarray):
         """(index into ``geom_ids``, force on that geom in world [N]) for every contact touching one of them."""

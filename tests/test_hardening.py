@@ -180,3 +180,23 @@ def test_varying_mu_does_not_grow_the_controller_caches(robot):
         ctrl.set_adjustments(mu=float(mu))
         ctrl.compute(state, ref)
     assert len(ctrl._rows) <= 64
+
+
+def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
+    import json
+
+    from quad_env.bench import main
+
+    assert main(["--env", "--controller", "--repeats", "1", "--seconds", "0.2", "--out", str(tmp_path)]) == 0
+    bench = json.loads((tmp_path / "bench.json").read_text())
+    for key in ("torque_env_steps_per_s", "mj_step_per_s", "residual_env_steps_per_s", "residual_step_over_physics"):
+        assert bench["env"][key] > 0, key
+    for kind in ("pc", "hqp"):
+        for phase, qps in (("four_stance", 3), ("one_swing", 4)):
+            section = bench[kind][phase]
+            for key in ("tick_us_median", "tick_us_p99", "qp_us_median"):
+                assert section[key] > 0, (kind, phase, key)
+            assert section["qps_per_tick"] == (1 if kind == "pc" else qps)
+        assert bench[kind]["tick_us_median"] > 0 and bench[kind]["tick_us_p99"] >= bench[kind]["tick_us_median"]
+    assert set(bench["ratio_hqp_over_pc"]) == {"four_stance", "one_swing"}
+    assert bench["pc"]["four_stance"]["qp_quadprog_us_median"] > 0
