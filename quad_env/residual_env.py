@@ -223,6 +223,11 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         }
         return self._observation(state), reward, bool(terminated), bool(truncated), info
 
+    @property
+    def walk_start_s(self) -> float:
+        """Time after a reset at which the gait starts walking (it stands before) [s]."""
+        return (self._gait.config if self._gait is not None else WalkConfig()).start_s
+
     def render(self):
         return self.torque_env.render()
 

@@ -16,20 +16,21 @@ HELD_OUT_SEED = 20_000
 def _episode(env, policy, seed: int) -> dict[str, Any]:
     obs, info = env.reset(seed=seed)
     command = info["command_mps"]
-    x0 = float(env.unwrapped.torque_env.sim.data.qpos[0])
-    ret, slip, failures, fell, steps = 0.0, 0.0, 0, False, 0
+    sim = env.unwrapped.torque_env.sim
+    x0, t0 = float(sim.data.qpos[0]), sim.time
+    ret, slip, failures, fell = 0.0, 0.0, 0, False
     while True:
         action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
         ret += reward
         slip += info["slip_distance_m"]
         failures += info["qp_failures"]
-        steps += 1
         if terminated or truncated:
             fell = bool(terminated)
             break
-    progress = float(env.unwrapped.torque_env.sim.data.qpos[0]) - x0
-    walked_s = max(0.0, steps / 50.0 - 0.5)
+    progress = float(sim.data.qpos[0]) - x0
+    # Commanded distance: the command over the simulated time since the gait started walking.
+    walked_s = max(0.0, sim.time - t0 - env.unwrapped.walk_start_s)
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
             "success": (not fell) and progress >= 0.8 * command * walked_s}
 
