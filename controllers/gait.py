@@ -37,7 +37,7 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.trajectories import quintic
-from controllers.walk_reference import walk_reference
+from controllers.walk_reference import unpack, walk_reference
 
 
 @dataclass(frozen=True)
@@ -389,27 +389,15 @@ class StaticWalkGait:
             step.apex = self.apex_m
         prev = self._steps[k - 1] if k >= 1 else None
         segment = self._com_segment(t)
-        torso_pos, torso_vel, torso_acc, R_des, omega, foot_pos, foot_vel, foot_acc, f_min, f_max = walk_reference(
+        buffer = walk_reference(
             t, self._t0, c.start_s, c.unload_s, c.load_s, c.swing_s, c.f_min_N, c.f_max_N, c.touchdown_depth_m,
             c.yaw_rate_radps, self._yaw0, self._height, self._base0[2], self._origin, self.Rt, self._com_offset_b,
             step.leg, step.t_lift, step.t_touch, step.start, step.target, 0.0 if step.apex is None else step.apex,
             -1 if prev is None else prev.leg, 0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
         )
         swing = step.t_lift <= t < step.t_touch
-        return Reference.trusted(
-            stance=tuple(not (swing and i == step.leg) for i in range(4)),
-            torso_pos=torso_pos,
-            torso_vel=torso_vel,
-            torso_acc=torso_acc,
-            torso_rot=R_des,
-            torso_angvel=omega,
-            foot_pos=foot_pos,
-            foot_vel=foot_vel,
-            foot_acc=foot_acc,
-            normals=self._normals,
-            f_min_N=f_min,
-            f_max_N=f_max,
-        )
+        return Reference.trusted(stance=tuple(not (swing and i == step.leg) for i in range(4)), normals=self._normals,
+                                 **unpack(buffer))
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1) at time t (0 before walking starts)."""

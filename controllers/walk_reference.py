@@ -15,6 +15,20 @@ from numba import njit
 
 from controllers.trajectories import bump, hermite_quintic, quintic
 
+LAYOUT = (("torso_pos", 0, (3,)), ("torso_vel", 3, (3,)), ("torso_acc", 6, (3,)), ("torso_rot", 9, (3, 3)),
+          ("torso_angvel", 18, (3,)), ("foot_pos", 21, (4, 3)), ("foot_vel", 33, (4, 3)), ("foot_acc", 45, (4, 3)),
+          ("f_min_N", 57, (4,)), ("f_max_N", 61, (4,)))
+"""(name, offset, shape) of each reference field in :func:`walk_reference`'s output."""
+LAYOUT_SIZE = 65
+
+
+_SLICES = tuple((name, o, o + int(np.prod(shape)), shape) for name, o, shape in LAYOUT)
+
+
+def unpack(buffer: np.ndarray) -> dict[str, np.ndarray]:
+    """Named views of a :func:`walk_reference` output (they share its memory)."""
+    return {name: buffer[a:b].reshape(shape) for name, a, b, shape in _SLICES}
+
 
 @njit(cache=True)
 def _rot_z(yaw):
@@ -45,7 +59,8 @@ def walk_reference(t, t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, 
                    z0, origin, Rt, com_offset_b, leg, t_lift, t_touch, start, target, apex, prev_leg, prev_t_touch,
                    knot_t, knot_p, segment):
     """Torso position/velocity/acceleration, rotation and angular velocity, swing-foot position/velocity/
-    acceleration (4×3 each) and normal-force bounds (4) at time ``t`` [s] (world frame, SI units).
+    acceleration (4×3 each) and normal-force bounds (4) at time ``t`` [s] (world frame, SI units), packed
+    in one array as :data:`LAYOUT` says (:func:`unpack` gives the named views).
 
     ``leg``, ``t_lift``, ``t_touch``, ``start``, ``target`` (terrain coordinates) and ``apex`` describe the
     current step, ``prev_leg`` (−1 if none) and ``prev_t_touch`` the previous one; ``segment`` is the CoM
@@ -93,4 +108,16 @@ def walk_reference(t, t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, 
     vel_t = np.array([com_v[0] + w * offset_t[1], com_v[1] - w * offset_t[0], ds / T0 * (height - z0)])
     acc_t = np.array([com_a[0] + w * w * offset_t[0], com_a[1] + w * w * offset_t[1], dds / T0 ** 2 * (height - z0)])
     omega = Rt @ np.array([0.0, 0.0, w])
-    return (origin + Rt @ base_t, Rt @ vel_t, Rt @ acc_t, R_des, omega, foot_pos, foot_vel, foot_acc, f_min, f_max)
+    # One flat buffer (boxing each returned array costs ~1 µs): see :data:`LAYOUT`.
+    out = np.empty(LAYOUT_SIZE)
+    out[0:3] = origin + Rt @ base_t
+    out[3:6] = Rt @ vel_t
+    out[6:9] = Rt @ acc_t
+    out[9:18] = R_des.ravel()
+    out[18:21] = omega
+    out[21:33] = foot_pos.ravel()
+    out[33:45] = foot_vel.ravel()
+    out[45:57] = foot_acc.ravel()
+    out[57:61] = f_min
+    out[61:65] = f_max
+    return out
