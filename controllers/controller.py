@@ -23,14 +23,14 @@ import numpy as np
 
 from controllers.config import ControllerConfig
 from controllers.estimation import Compensation, disturbance_estimate
-from controllers.impedance import torso_errors
+from controllers.impedance import torso_errors_into
 from controllers.legs import LEGS
-from controllers.qp import QPProblem, TorqueQPSolver, stance_rows
+from controllers.qp import TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
-from controllers.terms import compute_terms
-from controllers.tick import FORM_CODES, finish_tick, fused_tick
+from controllers.terms import compute_terms_into, empty_terms
+from controllers.tick import FORM_CODES, TickWorkspace, finish_tick, fused_tick_into
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +96,10 @@ class ImpedanceQPController:
         self._pyramid_mu = self.config.qp.pyramid_mu
         self._fn_prev = np.zeros(4)  # predicted normal forces of the last tick [N]
         self._have_fn_prev = False
+        # Per-tick workspaces (overwritten every tick; outputs are copied out of them).
+        self._terms = empty_terms()
+        self._e, self._e_dot, self._acc_des = np.empty(6), np.empty(6), np.empty(6)
+        self._workspaces: dict[int, TickWorkspace] = {}
 
     def set_adjustments(self, torso_stiffness_scale: float = 1.0, swing_stiffness_scale: float = 1.0,
                         mu: float | None = None) -> None:
@@ -139,13 +143,14 @@ class ImpedanceQPController:
         cfg = self.config
         t0 = time.perf_counter()
         stance = reference.stance
-        terms = compute_terms(self.robot, state, reference.normals)
+        terms = compute_terms_into(self.robot, state, reference.normals, self._terms)
         t1 = time.perf_counter()
 
         # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).
-        e, e_dot, acc_des = torso_errors(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos,
-                                         reference.torso_rot, reference.torso_vel, reference.torso_angvel,
-                                         reference.torso_acc, reference.torso_angacc)
+        e, e_dot, acc_des = self._e, self._e_dot, self._acc_des
+        torso_errors_into(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos, reference.torso_rot,
+                          reference.torso_vel, reference.torso_angvel, reference.torso_acc, reference.torso_angacc,
+                          e, e_dot, acc_des)
         # ë is not measured: the full form (26) here is Kd e + Dd ė.
         estimate = disturbance_estimate(self._K, e, self._D, e_dot) if cfg.estimation.full_form else \
             disturbance_estimate(self._K, e)
@@ -160,20 +165,24 @@ class ImpedanceQPController:
                                                                           cfg.qp.pyramid == "diamond"))
             self._rows[key] = rows
         mask, stance_idx, Cs, Ts = rows
+        ws = self._workspaces.get(len(stance_idx))
+        if ws is None:
+            ws = self._workspaces[len(stance_idx)] = TickWorkspace(len(stance_idx), self._form == 0)
         # Load-weighted tangential rows (QPConfig.load_weighted_tangential): √(f̄ / fn,i) from the last tick's
         # predicted normal forces, floored at max(f_min, 1 N).
-        ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full = fused_tick(
+        ok = fused_tick_into(
             terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
             self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
             reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N, reference.f_max_N,
             cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, self._form, cfg.svd_rel_tol,
             self._fn_prev, max(cfg.qp.f_min_N, 1.0), cfg.qp.load_weighted_tangential and self._have_fn_prev,
+            *ws.arrays,
         )
         if not ok:
             raise ValueError(f"stance {stance} gives a rank-deficient contact Jacobian (degenerate stance)")
-        hard = self._form == 0
-        problem = QPProblem(H=H, g=g, A=A if hard else None, b=y if hard else None, C=C, l=l, u=u, lb=lb, ub=ub)
+        A, y, tau_s, A_lam, b_lam, b_full = ws.A, ws.y, ws.tau_s, ws.A_lam, ws.b_lam, ws.b_full
+        problem = ws.problem
         t2 = time.perf_counter()
         result = self.solver.solve(problem)
         t3 = time.perf_counter()
@@ -201,8 +210,8 @@ class ImpedanceQPController:
             contact_forces=forces,
             disturbance=estimate,
             compensation=self._zero6.copy() if F0 is None else F0.copy(),
-            torso_error=e,
-            torso_error_rate=e_dot,
+            torso_error=e.copy(),
+            torso_error_rate=e_dot.copy(),
             stance=stance,
             status=status,
             qp_failed=not result.ok,

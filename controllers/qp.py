@@ -77,6 +77,11 @@ class QPProblem:
     lb: np.ndarray
     ub: np.ndarray
 
+    def copy(self) -> QPProblem:
+        """A deep copy (a controller may reuse its problem's arrays at the next tick)."""
+        return QPProblem(*(None if a is None else a.copy() for a in (self.H, self.g, self.A, self.b, self.C, self.l,
+                                                                     self.u, self.lb, self.ub)))
+
     def violation(self, x: np.ndarray) -> float:
         """Largest constraint violation of ``x`` (0 when feasible)."""
         Cx = self.C @ x
@@ -237,7 +242,7 @@ class TorqueQPSolver:
         tick, a fresh ``init()`` when it changed (a stale warm start from an earlier stance phase made
         proxsuite report false primal infeasibility), and one cold retry before reporting failure."""
         if self.record is not None:
-            self.record.append(p)
+            self.record.append(p.copy())
         n_eq = 0 if p.A is None else p.A.shape[0]
         n_in = p.C.shape[0]
         key = (n_eq, n_in)

@@ -110,6 +110,43 @@ def _compiled_terms(q, v, radius, normals, parents, kinds, idx_q, idx_v, axes, p
             pos[4].copy(), rot[4].copy(), base_jac, acc[4].copy(), base_jac @ v)
 
 
+@njit(cache=True)
+def _compiled_terms_into(q, v, radius, normals, parents, kinds, idx_q, idx_v, axes, placement_R, placement_p, mass,
+                         com, inertia, ancestor, gravity, frame_joint, frame_R, frame_p, M, h, foot_pos, foot_jac,
+                         foot_drift, foot_pos_jac, foot_pos_drift, base_pos, base_rot, base_jac, base_drift, base_twist):
+    out = _compiled_terms(q, v, radius, normals, parents, kinds, idx_q, idx_v, axes, placement_R, placement_p, mass,
+                          com, inertia, ancestor, gravity, frame_joint, frame_R, frame_p)
+    M[:] = out[0]
+    h[:] = out[1]
+    foot_pos[:] = out[2]
+    foot_jac[:] = out[3]
+    foot_drift[:] = out[4]
+    foot_pos_jac[:] = out[5]
+    foot_pos_drift[:] = out[6]
+    base_pos[:] = out[7]
+    base_rot[:] = out[8]
+    base_jac[:] = out[9]
+    base_drift[:] = out[10]
+    base_twist[:] = out[11]
+
+
+def empty_terms(nv: int = 18) -> RobotTerms:
+    """A :class:`RobotTerms` of uninitialised arrays, to be filled by :func:`compute_terms_into`."""
+    return RobotTerms(M=np.empty((nv, nv)), h=np.empty(nv), foot_pos=np.empty((4, 3)), foot_jac=np.empty((4, 3, nv)),
+                      foot_drift=np.empty((4, 3)), foot_pos_jac=np.empty((4, 3, nv)), foot_pos_drift=np.empty((4, 3)),
+                      base_pos=np.empty(3), base_rot=np.empty((3, 3)), base_jac=np.empty((6, nv)),
+                      base_drift=np.empty(6), base_twist=np.empty(6))
+
+
+def compute_terms_into(robot: RobotModel, state: RobotState, normals: np.ndarray, out: RobotTerms) -> RobotTerms:
+    """:func:`compute_terms` written into the arrays of ``out`` (from :func:`empty_terms`; overwritten and
+    returned): a controller's per-tick workspace, which saves boxing twelve fresh arrays every tick."""
+    _compiled_terms_into(state.q, state.v, robot.foot_radius, normals, *robot.tree.arrays(), out.M, out.h,
+                         out.foot_pos, out.foot_jac, out.foot_drift, out.foot_pos_jac, out.foot_pos_drift, out.base_pos,
+                         out.base_rot, out.base_jac, out.base_drift, out.base_twist)
+    return out
+
+
 def compute_terms(robot: RobotModel, state: RobotState, normals: np.ndarray) -> RobotTerms:
     """Compute :class:`RobotTerms` at ``state`` in one compiled call (same definitions as
     :func:`compute_terms_pinocchio`, which the tests compare it with)."""

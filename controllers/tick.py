@@ -109,3 +109,49 @@ def finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, stance, normals):
                 fn[i] += lam[r + c] * normals[i, c]
             r += 3
     return tau, cost, forces, fn
+
+
+@njit(cache=True)
+def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
+                    stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
+                    f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted,
+                    H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full):
+    """:func:`fused_tick` written into the given arrays (sized for this stance's number of feet); returns ``ok``."""
+    out = fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
+                     stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
+                     f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted)
+    H[:] = out[1]
+    g[:] = out[2]
+    C[:] = out[3]
+    l[:] = out[4]
+    u[:] = out[5]
+    lb[:] = out[6]
+    ub[:] = out[7]
+    A[:] = out[8]
+    y[:] = out[9]
+    tau_s[:] = out[10]
+    A_lam[:] = out[11]
+    b_lam[:] = out[12]
+    b_full[:] = out[13]
+    return out[0]
+
+
+class TickWorkspace:
+    """Preallocated outputs of :func:`fused_tick_into` for a stance of ``n_stance`` feet (reused every tick:
+    boxing thirteen fresh arrays per tick costs ~10 µs). ``problem`` is the QP over these arrays."""
+
+    NAMES = ("H", "g", "C", "l", "u", "lb", "ub", "A", "y", "tau_s", "A_lam", "b_lam", "b_full")
+
+    def __init__(self, n_stance: int, hard: bool) -> None:
+        from controllers.qp import QPProblem
+
+        k = 3 * n_stance
+        m = 18 - k
+        shapes = {"H": (12, 12), "g": (12,), "C": (5 * n_stance, 12), "l": (5 * n_stance,), "u": (5 * n_stance,),
+                  "lb": (12,), "ub": (12,), "A": (m, 12), "y": (m,), "tau_s": (12,), "A_lam": (k, 12), "b_lam": (k,),
+                  "b_full": (m,)}
+        for name in self.NAMES:
+            setattr(self, name, np.zeros(shapes[name]))
+        self.arrays = tuple(getattr(self, name) for name in self.NAMES)
+        self.problem = QPProblem(H=self.H, g=self.g, A=self.A if hard else None, b=self.y if hard else None, C=self.C,
+                                 l=self.l, u=self.u, lb=self.lb, ub=self.ub)
