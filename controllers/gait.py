@@ -37,7 +37,7 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.trajectories import quintic
-from controllers.walk_reference import unpack, walk_reference
+from controllers.walk_reference import PACKED_FIELDS, walk_reference
 
 
 @dataclass(frozen=True)
@@ -396,8 +396,8 @@ class StaticWalkGait:
             -1 if prev is None else prev.leg, 0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
         )
         swing = step.t_lift <= t < step.t_touch
-        return Reference.trusted(stance=tuple(not (swing and i == step.leg) for i in range(4)), normals=self._normals,
-                                 **unpack(buffer))
+        return Reference.trusted_packed(tuple(not (swing and i == step.leg) for i in range(4)), buffer, PACKED_FIELDS,
+                                        normals=self._normals)
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1) at time t (0 before walking starts)."""

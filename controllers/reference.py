@@ -92,6 +92,20 @@ class Reference:
             raise ValueError(f"need 0 <= f_min_N <= f_max_N, got {self.f_min_N.tolist()}, {self.f_max_N.tolist()}")
 
     @classmethod
+    def trusted_packed(cls, stance: tuple[bool, bool, bool, bool], buffer: np.ndarray,
+                       slices: tuple[tuple[str, int, int, tuple[int, ...]], ...], **arrays: np.ndarray) -> Reference:
+        """:meth:`trusted` for fields packed in one float64 ``buffer``: field ``name`` is the view
+        ``buffer[a:b].reshape(shape)`` for each ``(name, a, b, shape)`` of ``slices``; other fields come from
+        ``arrays`` or the defaults. The buffer is made read-only and checked for NaN/inf once (a gait
+        builds one per tick: ten separate arrays cost ~15 µs more)."""
+        if not all_finite(buffer):
+            return cls.trusted(stance, **{name: np.array(buffer[a:b]).reshape(shape) for name, a, b, shape in slices},
+                               **arrays)  # names the offending field
+        buffer.setflags(write=False)  # its views are read-only too
+        packed = {name: buffer[a:b].reshape(shape) for name, a, b, shape in slices}
+        return cls._assemble(stance, {**arrays, **packed}, packed)
+
+    @classmethod
     def trusted(cls, stance: tuple[bool, bool, bool, bool], **arrays: np.ndarray) -> Reference:
         """A reference from arrays this package computed itself (the gaits, the residual env).
 
@@ -100,6 +114,11 @@ class Reference:
         three stance feet. Arrays are not copied: they are made read-only, so the caller must not
         reuse them. Missing fields take the constructor's defaults.
         """
+        return cls._assemble(stance, arrays, {})
+
+    @classmethod
+    def _assemble(cls, stance, arrays: dict[str, np.ndarray], checked: dict[str, np.ndarray]) -> Reference:
+        """Build without the constructor's checks; arrays in ``checked`` are already read-only and finite."""
         stance = tuple(bool(s) for s in stance)
         if len(stance) != 4 or sum(stance) < 3:
             raise ValueError(f"reference stance {stance} must have 4 flags with at least 3 stance feet")
@@ -110,13 +129,13 @@ class Reference:
             a = arrays.pop(name, None)
             if a is None:
                 a = _DEFAULTS[name]
-            else:
+            elif name not in checked:
                 a.setflags(write=False)
                 given.append(a)
             object.__setattr__(obj, name, a)
         if arrays:
             raise TypeError(f"unknown reference field(s) {sorted(arrays)}")
-        if not all_finite(*given):
+        if given and not all_finite(*given):
             bad = [name for name, _ in _FIELDS if not np.isfinite(getattr(obj, name)).all()]
             raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
         return obj

@@ -77,3 +77,17 @@ def test_a_leg_is_unloaded_to_one_newton_before_lift_off_and_bounds_stay_ordered
         ref = gait.reference(t)
         assert sum(ref.stance) >= 3
         assert np.all(ref.f_min_N >= 0) and np.all(ref.f_min_N <= ref.f_max_N + 1e-12)
+
+
+def test_a_packed_reference_is_read_only_and_refuses_nan_naming_the_field(robot):
+    from controllers.reference import Reference
+    from controllers.walk_reference import PACKED_FIELDS
+
+    gait = _gait(robot, WalkConfig())
+    ref = gait.reference(1.3)
+    assert not ref.torso_pos.flags.writeable and not ref.foot_acc.flags.writeable
+    buffer = np.zeros(65)
+    buffer[9:18] = np.eye(3).ravel()
+    buffer[40] = np.nan  # foot_vel
+    with pytest.raises(ValueError, match="foot_vel"):
+        Reference.trusted_packed((True,) * 4, buffer, PACKED_FIELDS)
