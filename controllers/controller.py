@@ -2,7 +2,8 @@
 
 Data flow of :meth:`ImpedanceQPController.compute` (paper-math §3):
 
-1. terms: M, h, contact / torso / swing Jacobians and drifts (``controllers.terms``, Pinocchio);
+1. terms: M, h, contact / torso / swing Jacobians and drifts (``controllers.terms``: one compiled call
+   built from the Pinocchio model, written into this controller's workspace);
 2. estimation F̂ = Kd e (26) and compensation F̂0 (29) (``controllers.estimation``);
 3. one compiled call (``controllers.tick``) chaining projection (P = Z Zᵀ, Ṗv, Mc⁻¹P, v̇ = G τa + g0
    (7), λ = Aλ τa + bλ (35)), torso and swing impedance (15)–(18), underactuation (24) and the QP data
@@ -51,7 +52,7 @@ class ControlOutput:
         status: solver status name, or ``"FALLBACK:<status>"`` when the fallback was applied.
         qp_failed: whether the fallback was applied.
         qp_iterations: solver iterations.
-        timings_us: wall-clock time per part [µs]: ``terms`` (Pinocchio), ``algebra`` (projection,
+        timings_us: wall-clock time per part [µs]: ``terms`` (dynamics and kinematics), ``algebra`` (projection,
             impedance, underactuation and QP assembly, one compiled call), ``qp_solve``, ``total``.
     """
 
