@@ -57,7 +57,7 @@ def _project_kernel(Jc, Jc_drift, M, h):
     L = np.linalg.cholesky(0.5 * (Ms + Ms.T))
     # Ṗ v = −Jc⁺ (J̇c v) with Jc⁺ = Q1 R⁻ᵀ, eq. (5) [R].
     w = solve_lower_nb(np.ascontiguousarray(R.T), Jc_drift.reshape(k, 1))
-    Pdot_v = -(Q1 @ w[:, 0])
+    Pdot_v = -(Q1 @ w.reshape(k))
     Ms_inv_Zt = cho_solve_nb(L, np.ascontiguousarray(Z.T))
     Mc_inv_P = Z @ Ms_inv_Zt
     G = np.ascontiguousarray(Mc_inv_P[:, 6:])
