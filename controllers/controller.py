@@ -73,6 +73,9 @@ class ControlOutput:
 class ImpedanceQPController:
     """Projected inverse dynamics + Cartesian impedance + one torque QP (Xin et al. 2020).
 
+    One tick at a time: ``compute`` reuses per-tick workspaces (its outputs are fresh arrays), so one
+    instance must not be shared between threads.
+
     Args:
         config: the controller configuration.
         robot: the Pinocchio model (loaded from example-robot-data if None).
