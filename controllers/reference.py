@@ -91,6 +91,22 @@ class Reference:
         if self.f_min_N.min() < 0 or (self.f_max_N - self.f_min_N).min() < 0:
             raise ValueError(f"need 0 <= f_min_N <= f_max_N, got {self.f_min_N.tolist()}, {self.f_max_N.tolist()}")
 
+    def with_torso(self, torso_pos: np.ndarray, torso_rot: np.ndarray) -> Reference:
+        """This reference with another torso position (3) [m] and rotation (3×3); every other field is shared.
+
+        For references this package computes (a residual policy's offsets): like :meth:`trusted`, the new
+        arrays are made read-only and refused if they hold NaN/inf; the rotation is not re-checked.
+        """
+        if not all_finite(torso_pos, torso_rot):
+            raise ValueError("reference torso_pos or torso_rot contains NaN or inf")
+        torso_pos.setflags(write=False)
+        torso_rot.setflags(write=False)
+        obj = object.__new__(type(self))
+        obj.__dict__.update(self.__dict__)
+        obj.__dict__["torso_pos"] = torso_pos
+        obj.__dict__["torso_rot"] = torso_rot
+        return obj
+
     @classmethod
     def trusted_packed(cls, stance: tuple[bool, bool, bool, bool], buffer: np.ndarray,
                        slices: tuple[tuple[str, int, int, tuple[int, ...]], ...], **arrays: np.ndarray) -> Reference:

@@ -161,13 +161,8 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             state = self.torque_env.robot_state()
             ref = self._gait.reference(state.t, state)
             if shift is not None or rot is not None:
-                ref = Reference.trusted(
-                    stance=ref.stance, torso_pos=ref.torso_pos + (0.0 if shift is None else shift),
-                    torso_rot=ref.torso_rot if rot is None else ref.torso_rot @ rot, torso_vel=ref.torso_vel,
-                    torso_acc=ref.torso_acc, torso_angvel=ref.torso_angvel, torso_angacc=ref.torso_angacc,
-                    foot_pos=ref.foot_pos, foot_vel=ref.foot_vel, foot_acc=ref.foot_acc, normals=ref.normals,
-                    f_min_N=ref.f_min_N, f_max_N=ref.f_max_N,
-                )
+                ref = ref.with_torso(ref.torso_pos + (0.0 if shift is None else shift),
+                                     ref.torso_rot if rot is None else ref.torso_rot @ rot)
             out = self.controller.compute(state, ref)
             # Exactly what AnymalTorque-v0.step does with this action, without building its
             # observation and info at every tick.

@@ -91,3 +91,17 @@ def test_a_packed_reference_is_read_only_and_refuses_nan_naming_the_field(robot)
     buffer[40] = np.nan  # foot_vel
     with pytest.raises(ValueError, match="foot_vel"):
         Reference.trusted_packed((True,) * 4, buffer, PACKED_FIELDS)
+
+
+def test_a_torso_offset_changes_only_the_torso_pose_of_the_reference(robot):
+    ref = _gait(robot, WalkConfig()).reference(1.7)
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    moved = ref.with_torso(ref.torso_pos + 0.01, ref.torso_rot @ R)
+    np.testing.assert_array_equal(moved.torso_pos, ref.torso_pos + 0.01)
+    np.testing.assert_array_equal(moved.torso_rot, ref.torso_rot @ R)
+    assert not moved.torso_pos.flags.writeable and not moved.torso_rot.flags.writeable
+    for name in ("torso_vel", "torso_acc", "torso_angvel", "foot_pos", "foot_vel", "foot_acc", "normals", "f_min_N"):
+        assert getattr(moved, name) is getattr(ref, name)
+    assert moved.stance == ref.stance
+    with pytest.raises(ValueError, match="NaN"):
+        ref.with_torso(np.array([0.0, np.nan, 0.5]), ref.torso_rot)
