@@ -98,8 +98,7 @@ class ImpedanceQPController:
         self._rows: dict = {}
         self._base_gains = (self._K.copy(), self._D.copy(), self._Ks.copy(), self._Ds.copy())
         self._pyramid_mu = self.config.qp.pyramid_mu
-        self._fn_prev = np.zeros(4)  # predicted normal forces of the last tick [N]
-        self._have_fn_prev = False
+        self._fn_prev = np.zeros(4)  # predicted normal forces of the last tick [N] (valid once ticks > 0)
         # Per-tick workspaces (overwritten every tick; outputs are copied out of them).
         self._terms = empty_terms()
         self._e, self._e_dot, self._acc_des = np.empty(6), np.empty(6), np.empty(6)
@@ -136,7 +135,6 @@ class ImpedanceQPController:
         self.qp_failures = 0
         self.ticks = 0
         self._fn_prev = np.zeros(4)
-        self._have_fn_prev = False
 
     def compute(self, state: RobotState, reference: Reference) -> ControlOutput:
         """Joint torques for ``state`` tracking ``reference`` (see the module docstring)."""
@@ -180,7 +178,7 @@ class ImpedanceQPController:
             self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
             reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N, reference.f_max_N,
             cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, self._form, cfg.svd_rel_tol,
-            self._fn_prev, max(cfg.qp.f_min_N, 1.0), cfg.qp.load_weighted_tangential and self._have_fn_prev,
+            self._fn_prev, max(cfg.qp.f_min_N, 1.0), cfg.qp.load_weighted_tangential and self.ticks > 0,
             *ws.arrays,
         )
         if not ok:
@@ -205,7 +203,6 @@ class ImpedanceQPController:
             log.log(level, "QP failed at t=%.4f s (%s); applying the clipped motion-space torque (%d fallbacks so far)",
                     state.t, result.status, self.qp_failures)
         tau, qp_cost, forces, self._fn_prev = finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, mask, reference.normals)
-        self._have_fn_prev = True
         self.ticks += 1
         t4 = time.perf_counter()
         return ControlOutput(

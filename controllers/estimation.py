@@ -13,7 +13,6 @@ Sign convention: e = x − xd. A 30 N downward push makes :math:`e_z < 0`, so
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 
 def disturbance_estimate(
@@ -36,17 +35,6 @@ def disturbance_estimate(
     return F
 
 
-@njit(cache=True)
-def sampled_offset(estimate, bias_N):
-    """F̂0 of (29) from the estimate at switch-on: a copy, with ``bias_N`` [N] added along its force."""
-    F0 = estimate.copy()
-    norm = np.sqrt(F0[0] ** 2 + F0[1] ** 2 + F0[2] ** 2)
-    if bias_N != 0.0 and norm > 0:
-        for i in range(3):
-            F0[i] += bias_N * F0[i] / norm
-    return F0
-
-
 class Compensation:
     """Eq. (29): F̂0 sampled once at ``on_s`` and held; subtracted from the torso impedance force."""
 
@@ -64,11 +52,9 @@ class Compensation:
         if self.on_s is None or t < self.on_s:
             return None
         if self.F0 is None:
-            self.F0 = sampled_offset(np.asarray(estimate, dtype=float), self.bias_N)
+            F0 = np.array(estimate, dtype=float)
+            norm = np.linalg.norm(F0[:3])
+            if self.bias_N and norm > 0:
+                F0[:3] += self.bias_N * F0[:3] / norm
+            self.F0 = F0
         return self.F0
-
-    def mode(self, t: float) -> int:
-        """0: no compensation at ``t``; 1: sample F̂0 now (from this tick's estimate); 2: F̂0 is held."""
-        if self.on_s is None or t < self.on_s:
-            return 0
-        return 1 if self.F0 is None else 2

@@ -37,7 +37,7 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.trajectories import quintic
-from controllers.walk_reference import PACKED_FIELDS, walk_reference
+from controllers.walk_reference import PACKED_FIELDS, rot_z, walk_reference
 
 
 @dataclass(frozen=True)
@@ -129,11 +129,6 @@ def height_along_normal(height_m: float, normal: np.ndarray) -> float:
     return height_m * float(normal[2])
 
 
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
 def terrain_rotation(normal: np.ndarray) -> np.ndarray:
     """Rotation whose z axis is ``normal`` and whose x axis is world x tilted into the plane."""
     n = normal / np.linalg.norm(normal)
@@ -197,7 +192,7 @@ class StandGait:
         Rt = terrain_rotation(self.normal)
         R0 = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
         yaw = math.atan2((Rt.T @ R0)[1, 0], (Rt.T @ R0)[0, 0])
-        target_rot = Rt @ _rot_z(yaw)
+        target_rot = Rt @ rot_z(yaw)
         centre = feet.mean(axis=0)
         # On a slope, move the torso uphill so that the CoM's projection along gravity (not along the
         # normal) lands on the foot centroid.
@@ -270,15 +265,15 @@ class StaticWalkGait:
         base_t = to_t(np.array(state.q[:3]))
         self._base0 = base_t
         # Nominal foot offsets from the body centre, in the heading frame.
-        R_yaw0 = _rot_z(self._yaw0)
+        R_yaw0 = rot_z(self._yaw0)
         centre = self._feet0.mean(axis=0)
         self._offsets = np.array([R_yaw0.T @ (f - centre) for f in self._feet0])
         self._centre0 = centre.copy()
         self._centre0[2] = 0.0
         self._offsets[:, 2] = 0.0
         self._steps: list[_Step] = []
-        self._knots: list[tuple[float, np.ndarray]] = []
-        self._knot_t: list[float] = []  # the knots' times, for bisection
+        self._knot_t: list[float] = []  # CoM knots: times (for bisection) and terrain-xy points
+        self._knot_p: list[np.ndarray] = []
         self._knot_arrays: tuple[np.ndarray, np.ndarray] | None = None  # (times, points) for the kernel
         self._feet = self._feet0.copy()
         com_b = self._com_offset_b
@@ -293,8 +288,8 @@ class StaticWalkGait:
         self._planned = True
 
     def _add_knot(self, t: float, p: np.ndarray) -> None:
-        self._knots.append((t, p))
         self._knot_t.append(t)
+        self._knot_p.append(p)
 
     def _nominal_pose(self, t: float) -> tuple[np.ndarray, float]:
         """Nominal body centre (terrain xy, z = 0) and yaw at time t (walking starts at start_s)."""
@@ -303,7 +298,7 @@ class StaticWalkGait:
         yaw = self._yaw0 + c.yaw_rate_radps * tau
         v = np.array([c.vx_mps, c.vy_mps, 0.0])
         if abs(c.yaw_rate_radps) < 1e-9:
-            disp = _rot_z(self._yaw0) @ v * tau
+            disp = rot_z(self._yaw0) @ v * tau
         else:
             w = c.yaw_rate_radps
             # ∫ Rz(yaw0 + w s) v ds
@@ -336,8 +331,8 @@ class StaticWalkGait:
             leg = leg_index(c.order[k % 4])
             t_lift, t_touch = self._step_times(k)
             centre, yaw = self._nominal_pose(t_touch)
-            ahead = _rot_z(yaw) @ np.array([c.vx_mps, c.vy_mps, 0.0]) * (c.cycle_s - c.swing_s) / 2
-            target = centre + _rot_z(yaw) @ self._offsets[leg] + ahead
+            ahead = rot_z(yaw) @ np.array([c.vx_mps, c.vy_mps, 0.0]) * (c.cycle_s - c.swing_s) / 2
+            target = centre + rot_z(yaw) @ self._offsets[leg] + ahead
             target[2] = 0.0
             step = _Step(leg=leg, t_lift=t_lift, t_touch=t_touch, start=self._feet[leg].copy(), target=target)
             # CoM waypoint at mid-swing: nominal path pulled into the shrunk support triangle.
@@ -365,7 +360,7 @@ class StaticWalkGait:
             if i + 2 >= len(self._knot_t):
                 self._plan(self._planned_until + 1)
         if self._knot_arrays is None or self._knot_arrays[0].size != len(self._knot_t):
-            self._knot_arrays = (np.array(self._knot_t), np.array([p for _, p in self._knots]))
+            self._knot_arrays = (np.array(self._knot_t), np.array(self._knot_p))
         return i
 
     def _current_step(self, t: float) -> tuple[int, _Step]:

@@ -14,7 +14,7 @@ from numba import njit
 from controllers.impedance import _impedance_kernel
 from controllers.linalg import cho_solve_nb, psd_pseudo_inverse_nb
 from controllers.projection import _project_kernel
-from controllers.qp import _qp_kernel
+from controllers.qp import QPProblem, _qp_kernel
 from controllers.underactuation import _actuation_kernel
 
 FORM_CODES = {"hard": 0, "tradeoff": 1, "swing_nullspace": 2}
@@ -143,8 +143,6 @@ class TickWorkspace:
     NAMES = ("H", "g", "C", "l", "u", "lb", "ub", "A", "y", "tau_s", "A_lam", "b_lam", "b_full")
 
     def __init__(self, n_stance: int, hard: bool) -> None:
-        from controllers.qp import QPProblem
-
         k = 3 * n_stance
         m = 18 - k
         shapes = {"H": (12, 12), "g": (12,), "C": (5 * n_stance, 12), "l": (5 * n_stance,), "u": (5 * n_stance,),

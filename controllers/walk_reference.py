@@ -27,7 +27,8 @@ PACKED_FIELDS = tuple((name, o, o + int(np.prod(shape)), shape) for name, o, sha
 
 
 @njit(cache=True)
-def _rot_z(yaw):
+def rot_z(yaw):
+    """Rotation about the z axis by ``yaw`` [rad]."""
     c, s = np.cos(yaw), np.sin(yaw)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -93,7 +94,7 @@ def walk_reference(t, t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, 
     com, com_v, com_a = com_reference(t, knot_t, knot_p, segment)
     started = t >= t0 + start_s
     yaw = yaw0 + yaw_rate * max(0.0, t - (t0 + start_s))
-    R_des = Rt @ _rot_z(yaw)
+    R_des = Rt @ rot_z(yaw)
     offset_t = Rt.T @ (R_des @ com_offset_b)
     T0 = max(start_s, 1e-3)
     s, ds, dds = quintic((t - t0) / T0)

@@ -37,16 +37,16 @@ def quat_xyzw_to_wxyz(quat: np.ndarray) -> np.ndarray:
     return np.array([quat[3], quat[0], quat[1], quat[2]])
 
 
+@njit(cache=True)
 def rotation_from_wxyz(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrix (body → world) of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """Rotation matrix (body → world) of the quaternion (w, x, y, z) (4, float64), normalised first."""
+    n = np.sqrt(quat[0] ** 2 + quat[1] ** 2 + quat[2] ** 2 + quat[3] ** 2)
+    w, x, y, z = quat[0] / n, quat[1] / n, quat[2] / n, quat[3] / n
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
 
 
 @njit(cache=True)
@@ -62,13 +62,7 @@ def _q_to_pin(qpos, joint_perm):
 @njit(cache=True)
 def _v_to_pin(qpos, qvel, joint_perm):
     """v[:3] = Rᵀ v_world (R of the normalised quaternion), the rest reordered."""
-    n = np.sqrt(qpos[3] ** 2 + qpos[4] ** 2 + qpos[5] ** 2 + qpos[6] ** 2)
-    w, x, y, z = qpos[3] / n, qpos[4] / n, qpos[5] / n, qpos[6] / n
-    R = np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    R = rotation_from_wxyz(qpos[3:7])
     v = np.empty(18)
     for r in range(3):
         v[r] = R[0, r] * qvel[0] + R[1, r] * qvel[1] + R[2, r] * qvel[2]

@@ -19,7 +19,7 @@ from numba import njit
 from controllers.checks import all_finite
 from controllers.legs import LEGS, nominal_joint_vector
 from controllers.state import RobotState
-from quad_env.conventions import EngineMap
+from quad_env.conventions import EngineMap, rotation_from_wxyz
 from quad_env.scene import FLOOR_GEOM, PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
 
 TORSO_BODY = "base_inertia"
@@ -72,10 +72,8 @@ def _height_and_tilt(qpos, normal):
     angle between the base z axis and the normal [rad], from MuJoCo's ``qpos`` (quaternion w, x, y, z,
     normalised here)."""
     height = qpos[0] * normal[0] + qpos[1] * normal[1] + qpos[2] * normal[2]
-    w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
-    n2 = w * w + x * x + y * y + z * z
-    # Third column of the rotation matrix of the quaternion, times its squared norm.
-    cos = (2 * (x * z + w * y) * normal[0] + 2 * (y * z - w * x) * normal[1] + (n2 - 2 * (x * x + y * y)) * normal[2]) / n2
+    R = rotation_from_wxyz(qpos[3:7])
+    cos = R[0, 2] * normal[0] + R[1, 2] * normal[1] + R[2, 2] * normal[2]  # base z axis · normal
     return height, np.arccos(max(-1.0, min(1.0, cos)))
 
 

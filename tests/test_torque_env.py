@@ -129,7 +129,8 @@ def test_foot_slip_velocity_is_mujocos_own_object_velocity_at_the_contact_point(
 
 
 def test_fall_check_tilt_equals_the_angle_between_the_base_z_axis_and_the_normal():
-    from quad_env.conventions import rotation_from_wxyz
+    import mujoco
+
     from quad_env.scene import ScenarioConfig
     from quad_env.simulation import Simulation
 
@@ -138,6 +139,8 @@ def test_fall_check_tilt_equals_the_angle_between_the_base_z_axis_and_the_normal
     for _ in range(20):
         quat = rng.normal(size=4) * rng.uniform(0.5, 2.0)  # not normalised: MuJoCo normalises on use
         sim.data.qpos[3:7] = quat
-        z_axis = rotation_from_wxyz(quat)[:, 2]
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, quat / np.linalg.norm(quat))  # MuJoCo's own conversion, independent of ours
+        z_axis = R.reshape(3, 3)[:, 2]
         want = np.arccos(np.clip(z_axis @ sim.ground_normal, -1.0, 1.0))
         assert sim.base_tilt() == pytest.approx(want, abs=1e-12)
