@@ -27,13 +27,14 @@ def _gait(robot, config: WalkConfig, normal=(0.0, 0.0, 1.0)) -> StaticWalkGait:
 ])
 def test_reference_velocities_and_accelerations_are_the_time_derivatives_of_the_reference(robot, config, normal):
     gait = _gait(robot, config, normal)
-    swing_l, swing_t = config.shift_s, config.leg_period_s
     times = np.arange(0.013, 6.0, 0.071)
+    swings_checked = 0
     for t in times:
         mid = gait.reference(t)
         lo, hi = gait.reference(t - DT), gait.reference(t + DT)
         if lo.stance != mid.stance or hi.stance != mid.stance:
             continue
+        swings_checked += not all(mid.stance)
         for x, dx in FIELDS:
             fd = (getattr(hi, x) - getattr(lo, x)) / (2 * DT)
             rows = [i for i in range(4) if not mid.stance[i]] if x.startswith("foot") else slice(None)
@@ -44,7 +45,7 @@ def test_reference_velocities_and_accelerations_are_the_time_derivatives_of_the_
         omega = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / (4 * DT)
         if t > config.start_s + 1e-3:
             np.testing.assert_allclose(mid.torso_angvel, omega, atol=1e-6)
-    assert swing_l < swing_t
+    assert swings_checked >= 10  # the swing-foot rows were exercised, not only four-stance ticks
 
 
 def test_swing_foot_leaves_and_lands_with_zero_velocity_and_acceleration(robot):
