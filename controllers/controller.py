@@ -49,7 +49,8 @@ class ControlOutput:
         compensation: F̂0 in use (29) (6) [N, N·m], zeros before switch-on.
         torso_error: e = x − xd of the torso (6) [m, rad]; torso_error_rate: ė (6).
         stance: the stance flags used.
-        status: solver status name, or ``"FALLBACK:<status>"`` when the fallback was applied.
+        status: solver status name (``"UNCONSTRAINED_OPTIMUM"`` when the QP's unconstrained minimiser was
+            feasible, else proxsuite's), or ``"FALLBACK:<status>"`` when the fallback was applied.
         qp_failed: whether the fallback was applied.
         qp_iterations: solver iterations.
         timings_us: wall-clock time per part [µs]: ``terms`` (dynamics and kinematics), ``algebra`` (projection,

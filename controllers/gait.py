@@ -39,6 +39,9 @@ from controllers.state import RobotState
 from controllers.trajectories import quintic
 from controllers.walk_reference import PACKED_FIELDS, rot_z, walk_reference
 
+_FULL_STANCE = (True, True, True, True)
+_SWING_STANCE = tuple(tuple(i != leg for i in range(4)) for leg in range(4))  # stance flags while ``leg`` swings
+
 
 @dataclass(frozen=True)
 class StandConfig:
@@ -390,9 +393,8 @@ class StaticWalkGait:
             step.leg, step.t_lift, step.t_touch, step.start, step.target, 0.0 if step.apex is None else step.apex,
             -1 if prev is None else prev.leg, 0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
         )
-        swing = step.t_lift <= t < step.t_touch
-        return Reference.trusted_packed(tuple(not (swing and i == step.leg) for i in range(4)), buffer, PACKED_FIELDS,
-                                        normals=self._normals)
+        stance = _SWING_STANCE[step.leg] if step.t_lift <= t < step.t_touch else _FULL_STANCE
+        return Reference.trusted_packed(stance, buffer, PACKED_FIELDS, normals=self._normals)
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1) at time t (0 before walking starts)."""

@@ -93,8 +93,61 @@ def cho_solve_nb(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def _spd_inverse_if_well_conditioned(Phi: np.ndarray, rel_tol: float) -> tuple[bool, np.ndarray]:
+    """Φ⁻¹ by Cholesky, and whether it certifies λ_min(Φ) ≥ rel_tol·λ_max(Φ) (so no eigenvalue is
+    below the pseudo-inverse's cut-off and Φ⁺ = Φ⁻¹). The test is sufficient, from the Frobenius
+    norms: λ_max ≤ ‖Φ‖_F and λ_min = 1/‖Φ⁻¹‖₂ ≥ 1/‖Φ⁻¹‖_F."""
+    n = Phi.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = 0.5 * (Phi[j, j] + Phi[j, j])
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False, L
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = 0.5 * (Phi[i, j] + Phi[j, i])
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    # L⁻¹ (lower triangular), then Φ⁻¹ = L⁻ᵀ L⁻¹.
+    Li = np.zeros((n, n))
+    for c in range(n):
+        Li[c, c] = 1.0 / L[c, c]
+        for i in range(c + 1, n):
+            s = 0.0
+            for k in range(c, i):
+                s -= L[i, k] * Li[k, c]
+            Li[i, c] = s / L[i, i]
+    inv = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(j, n):
+                s += Li[k, i] * Li[k, j]
+            inv[i, j] = s
+            inv[j, i] = s
+    norm_phi = 0.0
+    norm_inv = 0.0
+    for i in range(n):
+        for j in range(n):
+            norm_phi += Phi[i, j] * Phi[i, j]
+            norm_inv += inv[i, j] * inv[i, j]
+    return 1.0 / np.sqrt(norm_inv) >= rel_tol * np.sqrt(norm_phi), inv
+
+
+@njit(cache=True)
 def psd_pseudo_inverse_nb(Phi: np.ndarray, rel_tol: float) -> np.ndarray:
-    """SVD-safe inverse of a symmetric PSD matrix (eigenvalues below rel_tol·λ_max dropped)."""
+    """SVD-safe inverse of a symmetric PSD matrix (eigenvalues below rel_tol·λ_max dropped).
+
+    When Cholesky certifies that no eigenvalue is that small (nearly always: Λc⁻¹ of a proper task),
+    this is the plain inverse, ~1 µs; otherwise the eigendecomposition (3.5 µs for 3×3, 8 µs for 6×6).
+    """
+    ok, inv = _spd_inverse_if_well_conditioned(Phi, rel_tol)
+    if ok:
+        return inv
     w, V = np.linalg.eigh(0.5 * (Phi + Phi.T))
     cutoff = rel_tol * max(w[-1], 0.0)
     inv = np.zeros_like(w)

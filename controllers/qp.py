@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -187,9 +188,10 @@ def build_qp(
     return QPProblem(H=H, g=g, A=None, b=None, C=C, l=l, u=u, lb=lb, ub=ub)
 
 
-@dataclass(frozen=True)
-class QPResult:
-    """Solution of one QP: ``x`` (None on failure), ``status`` (a proxsuite status name), iterations."""
+class QPResult(NamedTuple):
+    """Solution of one QP: ``x`` (None on failure), ``status`` (a proxsuite status name), iterations.
+
+    (A named tuple: built every tick, it costs a fifth of a frozen dataclass.)"""
 
     x: np.ndarray | None
     status: str
@@ -201,11 +203,69 @@ class QPResult:
         return self.x is not None
 
 
+@njit(cache=True)
+def unconstrained_minimiser(H, g, C, l, u, lb, ub, x):
+    """The unconstrained minimiser x = −H⁻¹ g of ½xᵀHx + gᵀx, written into ``x``, and whether it
+    satisfies ``l ≤ C x ≤ u`` and ``lb ≤ x ≤ ub`` exactly (no tolerance).
+
+    This is the first step of Goldfarb–Idnani's dual active-set method, the paper's solver: when the
+    unconstrained minimiser is feasible it is the QP's solution (convexity), with no active set.
+    Cholesky in loops (12×12: no LAPACK call). False, with ``x`` unspecified, when H is not positive
+    definite (a pivot ≤ 1e-12 of its diagonal entry, or NaN) or a constraint is violated.
+    """
+    n = H.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = H[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 1e-12 * abs(H[j, j]) or not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = H[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    for i in range(n):  # L z = −g
+        s = -g[i]
+        for k in range(i):
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):  # Lᵀ x = z
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    for i in range(n):
+        if not (lb[i] <= x[i] <= ub[i]):  # also False for NaN
+            return False
+    for r in range(C.shape[0]):
+        s = 0.0
+        for k in range(n):
+            s += C[r, k] * x[k]
+        if not (l[r] <= s <= u[r]):
+            return False
+    return True
+
+
+UNCONSTRAINED = "UNCONSTRAINED_OPTIMUM"
+"""Status of a QP whose unconstrained minimiser was feasible (solved without proxsuite, 0 iterations)."""
+
+
 class TorqueQPSolver:
     """Dense proxsuite solver, one warm-started instance per problem shape (number of stance feet).
 
     ``solve`` never raises on solver trouble: a non-converged or infeasible problem returns a result
     with ``x = None`` and the solver's status, and the caller applies its documented fallback.
+
+    ``unconstrained_first`` (default): a problem without equality constraints whose unconstrained
+    minimiser −H⁻¹g violates no constraint is solved by that minimiser (status ``UNCONSTRAINED_OPTIMUM``,
+    exact, ~2 µs; Goldfarb–Idnani's first step) and proxsuite is not called. On the static walk that is
+    ~90 % of the proposed controller's ticks (the others have an active friction, force or torque
+    bound); proxsuite's answer on those ticks differed from the exact one by up to 1e-4 N·m (its
+    tolerance is on residuals, measured).
 
     ``precondition`` turns on proxsuite's Ruiz equilibration (computed at ``init``, kept through the
     warm-started updates). Off by default for both controllers: on their QPs (12 to 42 variables) it
@@ -213,19 +273,24 @@ class TorqueQPSolver:
     residuals, measured on the benchmark walk).
     """
 
-    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7, n_var: int = 12, precondition: bool = False) -> None:
+    def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7, n_var: int = 12, precondition: bool = False,
+                 unconstrained_first: bool = True) -> None:
         self.max_iter = max_iter
         self.eps_abs = eps_abs
         self.n_var = n_var
         self.precondition = precondition
+        self.unconstrained_first = unconstrained_first
         self.record: list[QPProblem] | None = None  # when a list, every solved problem is appended (benchmarks)
         self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
-        self._last_key: tuple[int, int] | None = None
+        self._last_key: tuple[int, int] | None = None  # shape of the last problem
+        self._warm_valid = False  # proxsuite solved the last problem (so its result is a fresh warm start)
+        self._x = np.empty(n_var)
 
     def reset(self) -> None:
         """Drop the warm-start state."""
         self._qps.clear()
         self._last_key = None
+        self._warm_valid = False
 
     def _new_qp(self, p: QPProblem, n_eq: int, n_in: int) -> proxsuite.proxqp.dense.QP:
         qp = proxsuite.proxqp.dense.QP(self.n_var, n_eq, n_in, True)
@@ -238,22 +303,33 @@ class TorqueQPSolver:
         return qp
 
     def solve(self, p: QPProblem) -> QPResult:
-        """Solve ``p``: warm-started ``update()`` while the problem shape is unchanged since the last
-        tick, a fresh ``init()`` when it changed (a stale warm start from an earlier stance phase made
+        """Solve ``p``: by its unconstrained minimiser when that is feasible (``unconstrained_first``), else
+        by proxsuite: a warm-started ``update()`` when proxsuite solved the previous problem and it had
+        this shape, a fresh ``init()`` otherwise (a stale warm start from an earlier stance phase made
         proxsuite report false primal infeasibility), and one cold retry before reporting failure."""
         if self.record is not None:
             self.record.append(p.copy())
         n_eq = 0 if p.A is None else p.A.shape[0]
         n_in = p.C.shape[0]
         key = (n_eq, n_in)
+        if key != self._last_key:
+            self._warm_valid = False  # a new stance phase: proxsuite's last result belongs to another one
+            self._last_key = key
+        x = self._x
+        if n_eq == 0 and self.unconstrained_first and unconstrained_minimiser(p.H, p.g, p.C, p.l, p.u, p.lb, p.ub, x):
+            # proxsuite's last result is now older than the last tick: warm-starting from it (stale
+            # multipliers of rows no longer active) gave "solved" answers 0.3 off the optimum on
+            # drifting test problems, so the next proxsuite solve starts cold.
+            self._warm_valid = False
+            return QPResult(x=x.copy(), status=UNCONSTRAINED, iterations=0, violation=0.0)
         qp = self._qps.get(key)
-        warm = qp is not None and key == self._last_key
+        warm = qp is not None and self._warm_valid
         if warm:
             qp.update(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub, False)
         else:
             qp = self._new_qp(p, n_eq, n_in)
             self._qps[key] = qp
-        self._last_key = key
+        self._warm_valid = True
         qp.solve()
         result = self._result(qp, p)
         if result.x is None and warm:

@@ -34,6 +34,8 @@ _DEFAULTS = {
 _FIELDS = (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("torso_rot", (3, 3)),
            ("torso_angvel", (3,)), ("torso_angacc", (3,)), ("foot_pos", (4, 3)), ("foot_vel", (4, 3)),
            ("foot_acc", (4, 3)), ("normals", (4, 3)), ("f_min_N", (4,)), ("f_max_N", (4,)))
+_FIELD_NAMES = frozenset(name for name, _ in _FIELDS)
+_REQUIRED = _FIELD_NAMES - _DEFAULTS.keys()  # torso_pos and torso_rot
 
 
 @dataclass(frozen=True)
@@ -138,20 +140,22 @@ class Reference:
         stance = tuple(bool(s) for s in stance)
         if len(stance) != 4 or sum(stance) < 3:
             raise ValueError(f"reference stance {stance} must have 4 flags with at least 3 stance feet")
-        obj = object.__new__(cls)
-        object.__setattr__(obj, "stance", stance)
-        given = []
-        for name, _ in _FIELDS:
-            a = arrays.pop(name, None)
-            if a is None:
-                a = _DEFAULTS[name]
-            elif name not in checked:
-                a.setflags(write=False)
-                given.append(a)
-            object.__setattr__(obj, name, a)
-        if arrays:
-            raise TypeError(f"unknown reference field(s) {sorted(arrays)}")
+        unknown = arrays.keys() - _FIELD_NAMES
+        if unknown:
+            raise TypeError(f"unknown reference field(s) {sorted(unknown)}")
+        missing = _REQUIRED - arrays.keys()
+        if missing:
+            raise TypeError(f"reference field(s) {sorted(missing)} missing")
+        given = [a for name, a in arrays.items() if name not in checked]
+        for a in given:
+            a.setflags(write=False)
         if given and not all_finite(*given):
-            bad = [name for name, _ in _FIELDS if not np.isfinite(getattr(obj, name)).all()]
+            bad = [name for name, a in arrays.items() if not np.isfinite(a).all()]
             raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+        obj = object.__new__(cls)
+        # A frozen dataclass keeps its fields in __dict__: fill it in one update instead of 13 setattr calls.
+        values = obj.__dict__
+        values.update(_DEFAULTS)
+        values.update(arrays)
+        values["stance"] = stance
         return obj

@@ -84,6 +84,7 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
         "mj_step_per_s": mj_rate,
         "residual_env_steps_per_s": residual_rate,
         "substeps_per_env_step": substeps,
+        "physics_timestep_s": float(model.opt.timestep),
         "controller_ticks_per_residual_step": ticks,
         "env_overhead_ratio": (mj_rate / substeps) / torque_rate,
         "residual_step_over_physics": (mj_rate / (substeps * ticks)) / residual_rate,
@@ -161,7 +162,8 @@ def _summary(totals: list, parts: dict) -> dict[str, Any]:
 
 
 def _quadprog_us(problems) -> float | None:
-    """Median time of the same QPs solved by quadprog (Goldfarb–Idnani, the paper's solver) [µs]."""
+    """Median time of the same QPs solved by quadprog (Goldfarb–Idnani, the paper's solver) [µs], for
+    comparison with the controller's own solver."""
     try:
         import quadprog
     except ImportError:  # pragma: no cover - quadprog is a runtime dependency
@@ -336,7 +338,9 @@ def main(argv: list[str] | None = None) -> int:
         env = bench_env(args.seconds)
         path = write_section(args.out, "env", env)
         print(f"env.torque_env_steps_per_s = {env['torque_env_steps_per_s']:10.1f}   (one 400 Hz tick each)")
-        print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   (0.5 ms physics steps from walking states, same model)")
+        step_ms = 1e3 * env["physics_timestep_s"]
+        print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   ({step_ms:g} ms physics steps from walking "
+              "states, same model)")
         print(f"env_overhead_ratio         = {env['env_overhead_ratio']:10.2f}   (env tick time / {env['substeps_per_env_step']} mj_steps)")
         ticks = env["controller_ticks_per_residual_step"]
         print(f"env.residual_env_steps_per_s = {env['residual_env_steps_per_s']:8.1f}   (50 Hz policy steps = {ticks} "
@@ -359,7 +363,8 @@ def main(argv: list[str] | None = None) -> int:
         for phase in ("four_stance", "one_swing"):
             qp = res["pc"][phase].get("qp_quadprog_us_median")
             print(f"ratio_hqp_over_pc[{phase}] = {res['ratio_hqp_over_pc'][phase]:.2f}; P.C. QP by quadprog: "
-                  f"{qp if qp is None else round(qp, 1)} µs vs proxsuite {res['pc'][phase]['qp_us_median']:.1f} µs")
+                  f"{qp if qp is None else round(qp, 1)} µs vs ours {res['pc'][phase]['qp_us_median']:.1f} µs "
+                  "(unconstrained step, proxsuite when a row binds)")
         print(f"pc.tick_us_median = {res['pc']['tick_us_median']:.1f} µs (all ticks) = "
               f"{res['pc']['tick_over_computeAllTerms']:.1f}× one pin.computeAllTerms ({res['baseline_computeAllTerms_us']:.1f} µs), "
               "same run")

@@ -99,6 +99,8 @@ class Simulation:
         self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
         self._foot_root_ids = self.model.body_rootid[self._foot_body_ids].copy()
         self._nominal_qpos = self._nominal_standing_qpos()
+        self._changes = self._change_intervals(scenario)
+        self._warning_number = self.data.warning.number  # a live view of MuJoCo's warning counters
         self.diverged = False
 
     # --- initial state -------------------------------------------------------------------------
@@ -159,6 +161,23 @@ class Simulation:
                 self.data.xfrc_applied[self.torso_id] = self.scenario.external_wrench_at(t)
                 self._active_pushes = active
 
+    @staticmethod
+    def _change_intervals(scenario: ScenarioConfig) -> np.ndarray:
+        """Closed time intervals [s] (rows ``(start, end)``) within which the payload mass or the push
+        wrench changes: the payload's ramp (a point for a step) and each push's start and end."""
+        rows = []
+        if scenario.payload_kg != 0.0:
+            rows.append((scenario.payload_start_s, scenario.payload_start_s + scenario.payload_ramp_s))
+        for p in scenario.pushes:
+            rows += [(p.start_s, p.start_s), (p.start_s + p.duration_s, p.start_s + p.duration_s)]
+        return np.array(rows, dtype=float).reshape(-1, 2)
+
+    def _constant_during(self, t0: float, t1: float) -> bool:
+        """Whether payload and pushes stay as they are at ``t0`` throughout (t0, t1] (1 µs of slack for
+        the rounding of MuJoCo's accumulated clock)."""
+        c = self._changes
+        return not bool(np.any((c[:, 0] <= t1 + 1e-6) & (c[:, 1] > t0 - 1e-6))) if c.size else True
+
     def step(self, tau: np.ndarray) -> None:
         """Hold joint torques ``tau`` [N·m] (controller order) for one control tick.
 
@@ -166,13 +185,22 @@ class Simulation:
         (a non-finite state, or MuJoCo's bad position / velocity / acceleration warnings, after which
         MuJoCo silently resets the state to the model's default), the state is restored to the one
         before this tick and :attr:`diverged` is set.
+
+        Payload mass and pushes are applied before every physics step; when neither changes during
+        the tick, the substeps run as one ``mj_step(nstep)`` call (the same steps, bit for bit).
         """
         self.data.ctrl[:] = self.map.torques_to_ctrl(tau)
         qpos0, qvel0, t0 = self.data.qpos.copy(), self.data.qvel.copy(), self.data.time
         warn0 = self._warnings()
-        for _ in range(self.scenario.substeps):
-            self._apply_time_varying()
+        substeps = self.scenario.substeps
+        self._apply_time_varying()
+        if self._constant_during(t0, t0 + self.scenario.control_dt_s):
+            mujoco.mj_step(self.model, self.data, substeps)
+        else:
             mujoco.mj_step(self.model, self.data)
+            for _ in range(substeps - 1):
+                self._apply_time_varying()
+                mujoco.mj_step(self.model, self.data)
         bad = self._warnings() > warn0
         if bad or not all_finite(self.data.qpos, self.data.qvel):
             self.data.qpos[:], self.data.qvel[:] = qpos0, qvel0
@@ -184,7 +212,7 @@ class Simulation:
                             mujoco.mjtWarning.mjWARN_BADQACC)
 
     def _warnings(self) -> int:
-        number = self.data.warning.number
+        number = self._warning_number
         return int(number[self._DIVERGENCE_WARNINGS[0]] + number[self._DIVERGENCE_WARNINGS[1]]
                    + number[self._DIVERGENCE_WARNINGS[2]])
 

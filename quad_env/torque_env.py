@@ -40,7 +40,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
     ## Action
     ``Box(-1, 1, (12,), float32)``: joint torques divided by the torque limit (``torque_limit_Nm``,
     default 40 N·m), joints in the controller's order LF, LH, RF, RH × HAA, HFE, KFE. One action is
-    held for one 400 Hz control tick (5 physics steps of 0.5 ms by default). Finite values outside
+    held for one 400 Hz control tick (2 physics steps of 1.25 ms by default). Finite values outside
     [-1, 1] are clipped and counted in ``info["action_clipped"]``; a wrong shape, NaN or inf raises
     ``ValueError``.
 

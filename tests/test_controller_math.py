@@ -175,3 +175,23 @@ def test_compiled_rotation_logarithm_equals_pinocchios_log3_near_zero_and_pi_too
         R = pin.exp3(theta * axis)
         tol = 1e-12 if theta < np.pi - 1e-2 else 1e-7  # arccos near −1 loses half the digits, in both
         np.testing.assert_allclose(log3_nb(R), pin.log3(R), atol=tol, err_msg=f"theta={theta}")
+
+
+@pytest.mark.parametrize("n", [3, 6, 9])
+def test_svd_safe_inverse_equals_the_eigendecomposition_pseudo_inverse_at_every_conditioning(n):
+    rng = np.random.default_rng(n)
+    rel_tol = 1e-6
+    for log_cond in (0, 3, 5, 5.9, 6.1, 8, 15.5):  # decades from the largest to the smallest eigenvalue
+        V = np.linalg.qr(rng.normal(size=(n, n)))[0]
+        w = np.logspace(0, -log_cond, n) * 50.0
+        Phi = (V * w) @ V.T
+        kept = np.where(w > rel_tol * w.max(), 1.0 / w, 0.0)
+        expected = (V * kept) @ V.T
+        got = svd_safe_inverse(Phi, rel_tol)
+        np.testing.assert_allclose(got, expected, rtol=1e-7, atol=1e-7 * np.abs(expected).max())
+    # Rank-deficient (a task direction the motion space cannot move): the dropped direction stays dropped.
+    u = rng.normal(size=(n, 2))
+    Phi = u @ u.T
+    got = svd_safe_inverse(Phi, rel_tol)
+    np.testing.assert_allclose(Phi @ got @ Phi, Phi, atol=1e-9 * np.abs(Phi).max())
+    assert np.linalg.matrix_rank(got, tol=1e-9 * np.abs(got).max()) == 2

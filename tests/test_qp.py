@@ -110,3 +110,122 @@ def test_diamond_pyramid_admits_mu_along_the_tangent_axes_and_mu_over_sqrt2_on_t
     for lam in (n + mu * t1, n + mu * t2):
         assert np.linalg.norm(lam - (lam @ n) * n) / (lam @ n) == pytest.approx(mu)
     assert QPConfig(mu=mu, pyramid="diamond").pyramid_mu == mu
+
+
+def _random_qp(rng, n_in=20, active=False):
+    """A strictly convex QP in 12 variables with ``l ≤ C x`` rows and box bounds; with ``active`` the
+    unconstrained minimiser is cut off by a row."""
+    from controllers.qp import INF, QPProblem
+
+    B = rng.normal(size=(12, 12))
+    H = B @ B.T / 12 + np.eye(12)  # well conditioned: proxsuite's residual tolerance bounds its solution error
+    g = rng.normal(size=12)
+    x_free = np.linalg.solve(H, -g)
+    C = rng.normal(size=(n_in, 12))
+    l = C @ x_free - rng.uniform(0.1, 1.0, n_in)  # every row inactive at x_free ...
+    if active:
+        l[0] = C[0] @ x_free + 0.5  # ... except this one
+    return QPProblem(H=H, g=g, A=None, b=None, C=C, l=l, u=np.full(n_in, INF), lb=np.full(12, -50.0),
+                     ub=np.full(12, 50.0))
+
+
+def test_a_feasible_unconstrained_minimiser_is_the_qp_solution_without_calling_proxsuite():
+    from controllers.qp import UNCONSTRAINED, TorqueQPSolver
+
+    rng = np.random.default_rng(3)
+    first, plain = TorqueQPSolver(), TorqueQPSolver(unconstrained_first=False)
+    for _ in range(20):
+        p = _random_qp(rng)
+        a, b = first.solve(p), plain.solve(p)
+        assert a.status == UNCONSTRAINED and a.iterations == 0
+        assert b.status == "PROXQP_SOLVED"
+        np.testing.assert_allclose(a.x, np.linalg.solve(p.H, -p.g), atol=1e-10)
+        np.testing.assert_allclose(a.x, b.x, atol=1e-5)
+    assert not first._qps  # proxsuite never ran
+
+
+def test_an_active_constraint_goes_to_proxsuite_and_matches_goldfarb_idnani():
+    quadprog = pytest.importorskip("quadprog")
+    from controllers.qp import TorqueQPSolver
+
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        p = _random_qp(rng, active=True)
+        r = TorqueQPSolver().solve(p)
+        assert r.status == "PROXQP_SOLVED"
+        Cq = np.vstack([p.C, np.eye(12), -np.eye(12)]).T
+        x_ref, *_, active_rows = quadprog.solve_qp(p.H, -p.g, Cq, np.concatenate([p.l, p.lb, -p.ub]), 0)
+        assert 1 in active_rows  # the cut-off row binds at the exact optimum (quadprog counts from 1)
+        np.testing.assert_allclose(r.x, x_ref, atol=5e-3)  # proxsuite stops on residuals: cold solves ~2e-3 here
+        assert (p.C @ r.x >= p.l - 1e-6).all()
+
+
+def test_the_unconstrained_step_refuses_an_indefinite_hessian_and_nan():
+    from controllers.qp import unconstrained_minimiser
+
+    rng = np.random.default_rng(5)
+    p = _random_qp(rng)
+    x = np.empty(12)
+    assert unconstrained_minimiser(p.H, p.g, p.C, p.l, p.u, p.lb, p.ub, x)
+    H = p.H.copy()
+    H[3, 3] = -1.0
+    assert not unconstrained_minimiser(H, p.g, p.C, p.l, p.u, p.lb, p.ub, x)
+    g = p.g.copy()
+    g[0] = np.nan
+    assert not unconstrained_minimiser(p.H, g, p.C, p.l, p.u, p.lb, p.ub, x)
+    assert not unconstrained_minimiser(p.H, p.g, p.C, p.l, p.u, p.lb, np.full(12, -100.0), x)  # ub < lb
+
+
+def test_tick_like_sequences_with_shape_changes_and_shortcuts_solve_like_a_fresh_solver():
+    """Consecutive problems drift slowly (as from tick to tick), switch between two shapes (four stance
+    and one swing) and between a free and an active row: warm starts and skipped proxsuite calls must
+    not change the answer."""
+    quadprog = pytest.importorskip("quadprog")
+    from controllers.qp import UNCONSTRAINED, TorqueQPSolver
+
+    rng = np.random.default_rng(6)
+    bases = {n: _random_qp(rng, n_in=n) for n in (15, 20)}
+    solver = TorqueQPSolver()
+    statuses = set()
+    for tick in range(120):
+        n = 20 if (tick // 15) % 2 == 0 else 15
+        base = bases[n]
+        g = base.g + 0.05 * np.sin(0.1 * tick + np.arange(12))
+        l = base.l.copy()
+        x_free = np.linalg.solve(base.H, -g)
+        if (tick // 5) % 2:
+            l[0] = base.C[0] @ x_free + 0.3  # the row cuts the free minimiser off every other five ticks
+        p = dataclasses.replace(base, g=g, l=l)
+        r = solver.solve(p)
+        assert r.ok
+        statuses.add(r.status)
+        Cq = np.vstack([p.C, np.eye(12), -np.eye(12)]).T
+        x_ref = quadprog.solve_qp(p.H, -p.g, Cq, np.concatenate([p.l, p.lb, -p.ub]), 0)[0]
+        # proxsuite stops on residuals (1e-7): its cold solves are within ~2e-3 of the exact optimum here,
+        # its warm ones within ~2e-5; a warm start from a stale result was off by 0.3 (measured).
+        np.testing.assert_allclose(r.x, x_ref, atol=5e-3)
+    assert statuses == {UNCONSTRAINED, "PROXQP_SOLVED"}
+
+
+def test_proxsuite_starts_cold_after_ticks_it_did_not_solve():
+    """Between constrained problems solved by proxsuite lie problems solved by the unconstrained step;
+    a warm start from proxsuite's stale result (multipliers of rows no longer active) answered "solved"
+    4.5e-2 off the optimum on this sequence, a cold start 2.5e-3 (measured)."""
+    quadprog = pytest.importorskip("quadprog")
+    from controllers.qp import TorqueQPSolver
+
+    worst = 0.0
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        base = _random_qp(rng)
+        x_free = np.linalg.solve(base.H, -base.g)
+        solver = TorqueQPSolver()
+        for cut in ([0], [], [], [1], [], [0, 2], [], [3], [], [1, 3]):
+            l = base.l.copy()
+            l[cut] = base.C[cut] @ x_free + 0.5
+            p = dataclasses.replace(base, l=l)
+            r = solver.solve(p)
+            Cq = np.vstack([p.C, np.eye(12), -np.eye(12)]).T
+            x_ref = quadprog.solve_qp(p.H, -p.g, Cq, np.concatenate([p.l, p.lb, -p.ub]), 0)[0]
+            worst = max(worst, float(np.abs(r.x - x_ref).max()))
+    assert worst < 5e-3
