@@ -67,6 +67,30 @@ def _foot_contact_velocities(cvel, subtree_com, site_xpos, site_ids, body_ids, r
 
 
 @njit(cache=True)
+def _contact_forces_on(geom_ids, geom, efc_address, dim, frame, efc_force):
+    """Force on each geom of ``geom_ids`` from all contacts, world frame [N] (len(geom_ids)×3).
+
+    For an elliptic cone (the scene's), MuJoCo's ``mj_contactForce`` is the contact's first ``dim``
+    constraint forces in its frame (normal, tangent 1, tangent 2, then torques), acting on ``geom2``;
+    an excluded contact (``efc_address < 0``) carries none. Tested against ``mj_contactForce``."""
+    out = np.zeros((geom_ids.shape[0], 3))
+    for c in range(geom.shape[0]):
+        adr = efc_address[c]
+        if adr < 0:
+            continue
+        for k in range(geom_ids.shape[0]):
+            g = geom_ids[k]
+            if g == geom[c, 0] or g == geom[c, 1]:
+                sign = 1.0 if g == geom[c, 1] else -1.0
+                for j in range(min(dim[c], 3)):
+                    f = efc_force[adr + j]
+                    for i in range(3):
+                        out[k, i] += sign * frame[c, 3 * j + i] * f
+                break
+    return out
+
+
+@njit(cache=True)
 def _height_and_tilt(qpos, normal):
     """Base-origin height along the ground normal [m] (the plane passes through the origin) and the
     angle between the base z axis and the normal [rad], from MuJoCo's ``qpos`` (quaternion w, x, y, z,
@@ -89,6 +113,7 @@ class Simulation:
         self.torso_id = self.model.body(TORSO_BODY).id
         self.payload_id = self.model.body(PAYLOAD_BODY).id
         self.floor_id = self.model.geom(FLOOR_GEOM).id
+        self._floor_ids = np.array([self.floor_id])
         self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in LEGS])
         self.foot_center_site_ids = np.array([self.model.site(f"{leg}_FOOT_CENTER").id for leg in LEGS])
         self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
@@ -244,30 +269,32 @@ class Simulation:
         height, tilt = _height_and_tilt(self.data.qpos, self._normal)
         return height < self.falls.min_height_m or tilt > self.falls.max_tilt_rad
 
-    def _contacts_on(self, geom_ids: np.ndarray):
-        """(index into ``geom_ids``, force on that geom in world [N]) for every contact touching one of them."""
+    def _forces_on(self, geom_ids: np.ndarray) -> np.ndarray:
+        """Contact force on each geom of ``geom_ids``, world frame [N] (len(geom_ids)×3)."""
+        d = self.data
+        con = d.contact
+        if self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
+            return _contact_forces_on(geom_ids, con.geom, con.efc_address, con.dim, con.frame, d.efc_force)
+        out = np.zeros((geom_ids.shape[0], 3))  # pyramidal cone: MuJoCo converts the edge forces
         wrench = np.zeros(6)
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            hit = np.nonzero((geom_ids == con.geom1) | (geom_ids == con.geom2))[0]
-            if hit.size == 0:
-                continue
-            mujoco.mj_contactForce(self.model, self.data, i, wrench)
-            # The contact frame's rows are (normal, tangent1, tangent2); the force acts on geom2.
-            f_world = con.frame.reshape(3, 3).T @ wrench[:3]
-            yield hit[0], (f_world if geom_ids[hit[0]] == con.geom2 else -f_world)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            hit = np.nonzero((geom_ids == c.geom1) | (geom_ids == c.geom2))[0]
+            if hit.size:
+                mujoco.mj_contactForce(self.model, d, i, wrench)
+                # The contact frame's rows are (normal, tangent1, tangent2); the force acts on geom2.
+                f_world = c.frame.reshape(3, 3).T @ wrench[:3]
+                out[hit[0]] += f_world if geom_ids[hit[0]] == c.geom2 else -f_world
+        return out
 
     def contact_forces(self) -> np.ndarray:
         """Ground reaction force on each foot in world [N], shape (4, 3), rows in ``LEGS`` order."""
-        forces = np.zeros((4, 3))
-        for k, f in self._contacts_on(self.foot_geom_ids):
-            forces[k] += f
-        return forces
+        return self._forces_on(self.foot_geom_ids)
 
     def total_contact_force(self) -> np.ndarray:
         """Sum of all ground contact forces on the robot in world [N] (feet and any other part)."""
         # The force on the floor, reversed: the force on whatever touches it.
-        return -sum((f for _, f in self._contacts_on(np.array([self.floor_id]))), np.zeros(3))
+        return -self._forces_on(self._floor_ids)[0]
 
     def foot_velocities(self) -> np.ndarray:
         """Velocity of each foot sphere's material point at its contact point, world frame [m/s],

@@ -101,3 +101,40 @@ def test_on_a_slope_the_nominal_legs_stand_along_gravity():
     np.testing.assert_allclose(feet[:, 0], hfe[:, 0], atol=2e-3)
     gap = feet @ sim.ground_normal - sim.foot_radius
     assert np.all((gap > 0) & (gap < 1e-3)), gap
+
+
+def _contact_forces_by_mj_contact_force(sim: Simulation, geom_ids) -> np.ndarray:
+    """Reference: MuJoCo's own mj_contactForce, contact by contact, rotated to world (force on geom2)."""
+    import mujoco
+
+    out = np.zeros((len(geom_ids), 3))
+    wrench = np.zeros(6)
+    for i in range(sim.data.ncon):
+        con = sim.data.contact[i]
+        for k, g in enumerate(geom_ids):
+            if g in (con.geom1, con.geom2):
+                mujoco.mj_contactForce(sim.model, sim.data, i, wrench)
+                f = con.frame.reshape(3, 3).T @ wrench[:3]
+                out[k] += f if g == con.geom2 else -f
+                break
+    return out
+
+
+def test_contact_forces_equal_mujocos_mj_contact_force_while_standing_and_collapsing():
+    sim = Simulation(ScenarioConfig(slope_deg=10.0, floor_mu=0.6))
+    sim.reset()
+    q0 = np.array(nominal_joint_vector())
+    checked = 0
+    for tick in range(1200):
+        # PD for 1 s, then limp: the robot collapses and its shanks, thighs and base touch the floor too.
+        state = sim.robot_state()
+        pd = 300.0 * (q0 - state.joint_positions) - 8.0 * state.joint_velocities
+        sim.step(pd if tick < 400 else np.zeros(12))
+        if tick % 25 == 0 and sim.data.ncon:
+            np.testing.assert_allclose(sim.contact_forces(), _contact_forces_by_mj_contact_force(sim, sim.foot_geom_ids),
+                                       atol=1e-9)
+            np.testing.assert_allclose(sim.total_contact_force(),
+                                       -_contact_forces_by_mj_contact_force(sim, [sim.floor_id])[0], atol=1e-9)
+            checked += 1
+    assert checked > 30
+    assert sim.data.ncon > 4  # the collapse put more than the feet on the floor
