@@ -318,8 +318,9 @@ class TorqueQPSolver:
         x = self._x
         if n_eq == 0 and self.unconstrained_first and unconstrained_minimiser(p.H, p.g, p.C, p.l, p.u, p.lb, p.ub, x):
             # proxsuite's last result is now older than the last tick: warm-starting from it (stale
-            # multipliers of rows no longer active) gave "solved" answers 0.3 off the optimum on
-            # drifting test problems, so the next proxsuite solve starts cold.
+            # multipliers of rows no longer active) gave "solved" answers 0.045 off the optimum on the
+            # test sequence of tests/test_qp.py (0.3 on unrelated problems), so the next proxsuite
+            # solve starts cold.
             self._warm_valid = False
             return QPResult(x=x.copy(), status=UNCONSTRAINED, iterations=0, violation=0.0)
         qp = self._qps.get(key)

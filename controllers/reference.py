@@ -130,9 +130,9 @@ class Reference:
         Skips the shape, rotation, unit-normal and force-bound checks of the constructor (they cost
         about 0.1 ms, a fifth of a 400 Hz tick's Python time) but still refuses NaN/inf and fewer than
         three stance feet. Arrays are not copied: they are made read-only, so the caller must not
-        reuse them. Missing fields take the constructor's defaults.
+        reuse them. Missing fields (or None) take the constructor's defaults.
         """
-        return cls._assemble(stance, arrays, {})
+        return cls._assemble(stance, {k: a for k, a in arrays.items() if a is not None}, {})
 
     @classmethod
     def _assemble(cls, stance, arrays: dict[str, np.ndarray], checked: dict[str, np.ndarray]) -> Reference:

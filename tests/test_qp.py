@@ -202,7 +202,7 @@ def test_tick_like_sequences_with_shape_changes_and_shortcuts_solve_like_a_fresh
         Cq = np.vstack([p.C, np.eye(12), -np.eye(12)]).T
         x_ref = quadprog.solve_qp(p.H, -p.g, Cq, np.concatenate([p.l, p.lb, -p.ub]), 0)[0]
         # proxsuite stops on residuals (1e-7): its cold solves are within ~2e-3 of the exact optimum here,
-        # its warm ones within ~2e-5; a warm start from a stale result was off by 0.3 (measured).
+        # its warm ones within ~2e-5 (measured).
         np.testing.assert_allclose(r.x, x_ref, atol=5e-3)
     assert statuses == {UNCONSTRAINED, "PROXQP_SOLVED"}
 
