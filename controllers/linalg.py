@@ -93,25 +93,37 @@ def cho_solve_nb(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
+def cholesky_nb(A: np.ndarray, rel_pivot: float) -> tuple[bool, np.ndarray]:
+    """Lower Cholesky factor L of the symmetric A (read from its lower triangle), A = L Lᵀ, in loops (no
+    LAPACK call: ~0.2 µs for 6×6). ``ok`` is False, with L unfinished, when a pivot is not above
+    ``rel_pivot``·|A_jj| and 0 (A not positive definite, or NaN)."""
+    n = A.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > rel_pivot * abs(A[j, j]) or not s > 0.0:
+            return False, L
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    return True, L
+
+
+@njit(cache=True)
 def _spd_inverse_if_well_conditioned(Phi: np.ndarray, rel_tol: float) -> tuple[bool, np.ndarray]:
     """Φ⁻¹ by Cholesky, and whether it certifies λ_min(Φ) ≥ rel_tol·λ_max(Φ) (so no eigenvalue is
     below the pseudo-inverse's cut-off and Φ⁺ = Φ⁻¹). The test is sufficient, from the Frobenius
     norms: λ_max ≤ ‖Φ‖_F and λ_min = 1/‖Φ⁻¹‖₂ ≥ 1/‖Φ⁻¹‖_F."""
     n = Phi.shape[0]
-    L = np.zeros((n, n))
-    for j in range(n):
-        s = 0.5 * (Phi[j, j] + Phi[j, j])
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False, L
-        d = np.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            s = 0.5 * (Phi[i, j] + Phi[j, i])
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
+    ok, L = cholesky_nb(0.5 * (Phi + Phi.T), 0.0)
+    if not ok:
+        return False, L
     # L⁻¹ (lower triangular), then Φ⁻¹ = L⁻ᵀ L⁻¹.
     Li = np.zeros((n, n))
     for c in range(n):

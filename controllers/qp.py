@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from controllers.linalg import cholesky_nb
 from controllers.solver_backend import proxsuite
 
 log = logging.getLogger(__name__)
@@ -214,20 +215,9 @@ def unconstrained_minimiser(H, g, C, l, u, lb, ub, x):
     definite (a pivot ≤ 1e-12 of its diagonal entry, or NaN) or a constraint is violated.
     """
     n = H.shape[0]
-    L = np.zeros((n, n))
-    for j in range(n):
-        s = H[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 1e-12 * abs(H[j, j]) or not s > 0.0:
-            return False
-        d = np.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            s = H[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
+    ok, L = cholesky_nb(H, 1e-12)
+    if not ok:
+        return False
     for i in range(n):  # L z = −g
         s = -g[i]
         for k in range(i):
