@@ -124,23 +124,8 @@ def _spd_inverse_if_well_conditioned(Phi: np.ndarray, rel_tol: float) -> tuple[b
     ok, L = cholesky_nb(0.5 * (Phi + Phi.T), 0.0)
     if not ok:
         return False, L
-    # L⁻¹ (lower triangular), then Φ⁻¹ = L⁻ᵀ L⁻¹.
-    Li = np.zeros((n, n))
-    for c in range(n):
-        Li[c, c] = 1.0 / L[c, c]
-        for i in range(c + 1, n):
-            s = 0.0
-            for k in range(c, i):
-                s -= L[i, k] * Li[k, c]
-            Li[i, c] = s / L[i, i]
-    inv = np.empty((n, n))
-    for i in range(n):
-        for j in range(i, n):
-            s = 0.0
-            for k in range(j, n):
-                s += Li[k, i] * Li[k, j]
-            inv[i, j] = s
-            inv[j, i] = s
+    X = cho_solve_nb(L, np.eye(n))
+    inv = 0.5 * (X + X.T)
     norm_phi = 0.0
     norm_inv = 0.0
     for i in range(n):

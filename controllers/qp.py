@@ -31,7 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from controllers.linalg import cholesky_nb
+from controllers.linalg import cho_solve_nb, cholesky_nb
 from controllers.solver_backend import proxsuite
 
 log = logging.getLogger(__name__)
@@ -218,16 +218,7 @@ def unconstrained_minimiser(H, g, C, l, u, lb, ub, x):
     ok, L = cholesky_nb(H, 1e-12)
     if not ok:
         return False
-    for i in range(n):  # L z = −g
-        s = -g[i]
-        for k in range(i):
-            s -= L[i, k] * x[k]
-        x[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):  # Lᵀ x = z
-        s = x[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+    x[:] = cho_solve_nb(L, -g.reshape(n, 1))[:, 0]
     for i in range(n):
         if not (lb[i] <= x[i] <= ub[i]):  # also False for NaN
             return False
@@ -272,15 +263,13 @@ class TorqueQPSolver:
         self.unconstrained_first = unconstrained_first
         self.record: list[QPProblem] | None = None  # when a list, every solved problem is appended (benchmarks)
         self._qps: dict[tuple[int, int], proxsuite.proxqp.dense.QP] = {}
-        self._last_key: tuple[int, int] | None = None  # shape of the last problem
-        self._warm_valid = False  # proxsuite solved the last problem (so its result is a fresh warm start)
+        self._warm_key: tuple[int, int] | None = None  # shape of the last problem, if proxsuite solved it
         self._x = np.empty(n_var)
 
     def reset(self) -> None:
         """Drop the warm-start state."""
         self._qps.clear()
-        self._last_key = None
-        self._warm_valid = False
+        self._warm_key = None
 
     def _new_qp(self, p: QPProblem, n_eq: int, n_in: int) -> proxsuite.proxqp.dense.QP:
         qp = proxsuite.proxqp.dense.QP(self.n_var, n_eq, n_in, True)
@@ -302,25 +291,21 @@ class TorqueQPSolver:
         n_eq = 0 if p.A is None else p.A.shape[0]
         n_in = p.C.shape[0]
         key = (n_eq, n_in)
-        if key != self._last_key:
-            self._warm_valid = False  # a new stance phase: proxsuite's last result belongs to another one
-            self._last_key = key
+        # Warm only from proxsuite's result of the previous problem, of this shape: one from an earlier
+        # stance phase, or older than the last tick (its multipliers of rows no longer active), answered
+        # "solved" 0.045 off the optimum on the test sequence of tests/test_qp.py (0.3 on unrelated problems).
+        warm_key, self._warm_key = self._warm_key, None
         x = self._x
         if n_eq == 0 and self.unconstrained_first and unconstrained_minimiser(p.H, p.g, p.C, p.l, p.u, p.lb, p.ub, x):
-            # proxsuite's last result is now older than the last tick: warm-starting from it (stale
-            # multipliers of rows no longer active) gave "solved" answers 0.045 off the optimum on the
-            # test sequence of tests/test_qp.py (0.3 on unrelated problems), so the next proxsuite
-            # solve starts cold.
-            self._warm_valid = False
             return QPResult(x=x.copy(), status=UNCONSTRAINED, iterations=0, violation=0.0)
         qp = self._qps.get(key)
-        warm = qp is not None and self._warm_valid
+        warm = qp is not None and warm_key == key
         if warm:
             qp.update(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub, False)
         else:
             qp = self._new_qp(p, n_eq, n_in)
             self._qps[key] = qp
-        self._warm_valid = True
+        self._warm_key = key
         qp.solve()
         result = self._result(qp, p)
         if result.x is None and warm:

@@ -74,8 +74,7 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
         qpos, qvel, ctrl = states[k[0] % len(states)]
         k[0] += 1
         data.qpos[:], data.qvel[:], data.ctrl[:] = qpos, qvel, ctrl
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
+        mujoco.mj_step(model, data, substeps)  # as Simulation.step does when nothing changes in the tick
 
     mj_rate = substeps * _rate(physics_tick, seconds, 40)
     ticks = residual.unwrapped.ticks_per_step

@@ -108,6 +108,8 @@ class Simulation:
         self.scenario = scenario
         self.falls = falls or FallThresholds()
         self.model = build_model(scenario)
+        if self.model.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:  # _contact_forces_on reads elliptic-cone forces
+            raise RuntimeError(f"the scene must use MuJoCo's elliptic friction cone, got {self.model.opt.cone}")
         self.data = mujoco.MjData(self.model)
         self.map = EngineMap.from_model(self.model)
         self.torso_id = self.model.body(TORSO_BODY).id
@@ -273,19 +275,7 @@ class Simulation:
         """Contact force on each geom of ``geom_ids``, world frame [N] (len(geom_ids)×3)."""
         d = self.data
         con = d.contact
-        if self.model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC:
-            return _contact_forces_on(geom_ids, con.geom, con.efc_address, con.dim, con.frame, d.efc_force)
-        out = np.zeros((geom_ids.shape[0], 3))  # pyramidal cone: MuJoCo converts the edge forces
-        wrench = np.zeros(6)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            hit = np.nonzero((geom_ids == c.geom1) | (geom_ids == c.geom2))[0]
-            if hit.size:
-                mujoco.mj_contactForce(self.model, d, i, wrench)
-                # The contact frame's rows are (normal, tangent1, tangent2); the force acts on geom2.
-                f_world = c.frame.reshape(3, 3).T @ wrench[:3]
-                out[hit[0]] += f_world if geom_ids[hit[0]] == c.geom2 else -f_world
-        return out
+        return _contact_forces_on(geom_ids, con.geom, con.efc_address, con.dim, con.frame, d.efc_force)
 
     def contact_forces(self) -> np.ndarray:
         """Ground reaction force on each foot in world [N], shape (4, 3), rows in ``LEGS`` order."""
