@@ -247,6 +247,9 @@ class StaticWalkGait:
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
+        # The fields the walk never changes (normals; torso_angacc zero); walk_reference packs the others.
+        self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
+                                              normals=self._normals)
         self._height = height_along_normal(self.config.height_m, self.normal)
         data = robot.create_data()
         self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
@@ -394,7 +397,7 @@ class StaticWalkGait:
             -1 if prev is None else prev.leg, 0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
         )
         stance = _SWING_STANCE[step.leg] if step.t_lift <= t < step.t_touch else _FULL_STANCE
-        return Reference.trusted_packed(stance, buffer, PACKED_FIELDS, normals=self._normals)
+        return self._packed_base.with_packed(stance, buffer, PACKED_FIELDS)
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1) at time t (0 before walking starts)."""

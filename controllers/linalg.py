@@ -13,11 +13,16 @@ from numba import njit
 
 @njit(cache=True)
 def householder_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Complete QR of a tall matrix A (n×k) by Householder reflections: Q (n×n), R (k×k), A = Q[:, :k] R."""
+    """Complete QR of a tall matrix A (n×k) by Householder reflections: Q (n×n), R (k×k), A = Q[:, :k] R.
+
+    Each reflection H = I − 2 v vᵀ is applied as ``X ← X − 2 v (vᵀ X)`` row by row, to the remaining
+    columns of A and to Qᵀ (accumulated from I), so that every inner loop runs along a contiguous row.
+    """
     n, k = A.shape
     Rw = A.copy()
-    Q = np.eye(n)
+    QT = np.eye(n)
     v = np.empty(n)
+    s = np.empty(max(n, k))
     for j in range(k):
         normx = 0.0
         for i in range(j, n):
@@ -26,10 +31,10 @@ def householder_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if normx == 0.0:
             continue
         alpha = -normx if Rw[j, j] >= 0.0 else normx
-        vnorm = 0.0
         for i in range(j, n):
             v[i] = Rw[i, j]
         v[j] -= alpha
+        vnorm = 0.0
         for i in range(j, n):
             vnorm += v[i] * v[i]
         vnorm = np.sqrt(vnorm)
@@ -38,24 +43,30 @@ def householder_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         for i in range(j, n):
             v[i] /= vnorm
         for c in range(j, k):
-            s = 0.0
-            for i in range(j, n):
-                s += v[i] * Rw[i, c]
-            s *= 2.0
-            for i in range(j, n):
-                Rw[i, c] -= s * v[i]
-        for r in range(n):
-            s = 0.0
-            for i in range(j, n):
-                s += Q[r, i] * v[i]
-            s *= 2.0
-            for i in range(j, n):
-                Q[r, i] -= s * v[i]
+            s[c] = 0.0
+        for i in range(j, n):
+            vi = v[i]
+            for c in range(j, k):
+                s[c] += vi * Rw[i, c]
+        for i in range(j, n):
+            vi2 = 2.0 * v[i]
+            for c in range(j, k):
+                Rw[i, c] -= vi2 * s[c]
+        for c in range(n):
+            s[c] = 0.0
+        for i in range(j, n):
+            vi = v[i]
+            for c in range(n):
+                s[c] += vi * QT[i, c]
+        for i in range(j, n):
+            vi2 = 2.0 * v[i]
+            for c in range(n):
+                QT[i, c] -= vi2 * s[c]
     R = np.zeros((k, k))
     for i in range(k):
         for c in range(i, k):
             R[i, c] = Rw[i, c]
-    return Q, R
+    return np.ascontiguousarray(QT.T), R
 
 
 @njit(cache=True)
@@ -152,3 +163,96 @@ def psd_pseudo_inverse_nb(Phi: np.ndarray, rel_tol: float) -> np.ndarray:
         if w[i] > cutoff:
             inv[i] = 1.0 / w[i]
     return (V * inv) @ V.T
+
+
+# --- In-place products for the fused tick (loops: no BLAS call, no allocation) ---------------------
+# On 3×3 … 18×18 operands these beat a BLAS call, whose entry and dispatch cost more than the arithmetic,
+# and keep the tick's compiled code small (it shares the core's caches with MuJoCo and Python).
+
+
+@njit(cache=True)
+def mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """out = A B (A n×p, B p×m, out n×m)."""
+    n, p = A.shape
+    m = B.shape[1]
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = 0.0
+        for k in range(p):
+            a = A[i, k]
+            for j in range(m):
+                out[i, j] += a * B[k, j]
+
+
+@njit(cache=True)
+def mtm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """out = Aᵀ B (A p×n, B p×m, out n×m)."""
+    p, n = A.shape
+    m = B.shape[1]
+    for i in range(n):
+        for j in range(m):
+            out[i, j] = 0.0
+    for k in range(p):
+        for i in range(n):
+            a = A[k, i]
+            for j in range(m):
+                out[i, j] += a * B[k, j]
+
+
+@njit(cache=True)
+def mmt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """out = A Bᵀ (A n×p, B m×p, out n×m)."""
+    n, p = A.shape
+    m = B.shape[0]
+    for i in range(n):
+        for j in range(m):
+            s = 0.0
+            for k in range(p):
+                s += A[i, k] * B[j, k]
+            out[i, j] = s
+
+
+@njit(cache=True)
+def mv_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = A x (A n×p)."""
+    n, p = A.shape
+    for i in range(n):
+        s = 0.0
+        for k in range(p):
+            s += A[i, k] * x[k]
+        out[i] = s
+
+
+@njit(cache=True)
+def mtv_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """out = Aᵀ x (A p×n)."""
+    p, n = A.shape
+    for i in range(n):
+        out[i] = 0.0
+    for k in range(p):
+        a = x[k]
+        for i in range(n):
+            out[i] += A[k, i] * a
+
+
+@njit(cache=True)
+def cho_solve_inplace(L: np.ndarray, X: np.ndarray) -> None:
+    """X ← (L Lᵀ)⁻¹ X given the lower Cholesky factor L (X n×m). Row-oriented: every inner loop runs
+    over the m right-hand sides."""
+    n, m = X.shape
+    for i in range(n):
+        for j in range(i):
+            lij = L[i, j]
+            for c in range(m):
+                X[i, c] -= lij * X[j, c]
+        d = L[i, i]
+        for c in range(m):
+            X[i, c] /= d
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            lji = L[j, i]
+            for c in range(m):
+                X[i, c] -= lji * X[j, c]
+        d = L[i, i]
+        for c in range(m):
+            X[i, c] /= d

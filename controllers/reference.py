@@ -37,6 +37,25 @@ _FIELDS = (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("tors
 _FIELD_NAMES = frozenset(name for name, _ in _FIELDS)
 _REQUIRED = _FIELD_NAMES - _DEFAULTS.keys()  # torso_pos and torso_rot
 
+_STANCES: dict[tuple, tuple[bool, bool, bool, bool]] = {}  # stance flags as given → checked tuple of bools
+
+
+def _checked_stance(stance) -> tuple[bool, bool, bool, bool]:
+    """``stance`` as a tuple of 4 bools with at least 3 True (ValueError otherwise); memoised, since the
+    gaits pass the same few tuples every tick."""
+    try:
+        hit = _STANCES.get(stance)
+    except TypeError:  # unhashable (a list or an array)
+        hit = None
+    if hit is not None:
+        return hit
+    flags = tuple(bool(s) for s in stance)
+    if len(flags) != 4 or sum(flags) < 3:
+        raise ValueError(f"reference stance {flags} must have 4 flags with at least 3 stance feet")
+    if isinstance(stance, tuple) and len(_STANCES) < 64:
+        _STANCES[stance] = flags
+    return flags
+
 
 @dataclass(frozen=True)
 class Reference:
@@ -109,19 +128,27 @@ class Reference:
         obj.__dict__["torso_rot"] = torso_rot
         return obj
 
-    @classmethod
-    def trusted_packed(cls, stance: tuple[bool, bool, bool, bool], buffer: np.ndarray,
-                       slices: tuple[tuple[str, int, int, tuple[int, ...]], ...], **arrays: np.ndarray) -> Reference:
-        """:meth:`trusted` for fields packed in one float64 ``buffer``: field ``name`` is the view
-        ``buffer[a:b].reshape(shape)`` for each ``(name, a, b, shape)`` of ``slices``; other fields come from
-        ``arrays`` or the defaults. The buffer is made read-only and checked for NaN/inf once (a gait
-        builds one per tick: ten separate arrays cost ~15 µs more)."""
+    def with_packed(self, stance: tuple[bool, bool, bool, bool], buffer: np.ndarray,
+                    slices: tuple[tuple[str, int, int, tuple[int, ...]], ...]) -> Reference:
+        """This reference with ``stance`` and the fields packed in one float64 ``buffer``: field ``name``
+        becomes the view ``buffer[a:b]`` (reshaped to ``shape``) for each ``(name, a, b, shape)`` of
+        ``slices``; every other field is shared with this one.
+
+        For references this package computes (a gait builds one buffer per tick and keeps a base
+        reference with its constant fields): like :meth:`trusted`, the buffer is made read-only and refused
+        if it holds NaN/inf (naming the field), and the stance must have 4 flags with at least 3 feet.
+        """
         if not all_finite(buffer):
-            return cls.trusted(stance, **{name: np.array(buffer[a:b]).reshape(shape) for name, a, b, shape in slices},
-                               **arrays)  # names the offending field
+            bad = [name for name, a, b, _ in slices if not np.isfinite(buffer[a:b]).all()]
+            raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
         buffer.setflags(write=False)  # its views are read-only too
-        packed = {name: buffer[a:b].reshape(shape) for name, a, b, shape in slices}
-        return cls._assemble(stance, {**arrays, **packed}, packed)
+        obj = object.__new__(type(self))
+        values = obj.__dict__
+        values.update(self.__dict__)
+        for name, a, b, shape in slices:
+            values[name] = buffer[a:b] if len(shape) == 1 else buffer[a:b].reshape(shape)
+        values["stance"] = _checked_stance(stance)
+        return obj
 
     @classmethod
     def trusted(cls, stance: tuple[bool, bool, bool, bool], **arrays: np.ndarray) -> Reference:
@@ -137,9 +164,7 @@ class Reference:
     @classmethod
     def _assemble(cls, stance, arrays: dict[str, np.ndarray], checked: dict[str, np.ndarray]) -> Reference:
         """Build without the constructor's checks; arrays in ``checked`` are already read-only and finite."""
-        stance = tuple(bool(s) for s in stance)
-        if len(stance) != 4 or sum(stance) < 3:
-            raise ValueError(f"reference stance {stance} must have 4 flags with at least 3 stance feet")
+        stance = _checked_stance(stance)
         unknown = arrays.keys() - _FIELD_NAMES
         if unknown:
             raise TypeError(f"unknown reference field(s) {sorted(unknown)}")

@@ -1,9 +1,10 @@
 """One control tick's algebra fused into a single compiled call (the controller's hot path).
 
-This module adds no mathematics: it chains the kernels of :mod:`controllers.projection`
-(eqs. 1–9, 35), :mod:`controllers.impedance` (15–18, 29), :mod:`controllers.underactuation` (24) and
-:mod:`controllers.qp` (36–39) inside one numba function, so that a tick pays the Python call overhead
-once instead of per operation. ``tests/test_tick.py`` checks it against the module-by-module path.
+This module adds no mathematics: it computes what the modules :mod:`controllers.projection` (eqs. 1–9,
+35), :mod:`controllers.impedance` (15–18, 29), :mod:`controllers.underactuation` (24) and
+:mod:`controllers.qp` (36–39) compute, in one numba function written in loops over preallocated
+outputs, so that a tick pays the Python call overhead once and no BLAS call or 18×18 intermediate.
+``tests/test_tick.py`` checks it against the module-by-module path to 1e-9.
 """
 
 from __future__ import annotations
@@ -11,85 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.impedance import _impedance_kernel
-from controllers.linalg import cho_solve_nb, psd_pseudo_inverse_nb
-from controllers.projection import _project_kernel
-from controllers.qp import QPProblem, _qp_kernel
-from controllers.underactuation import _actuation_kernel
+from controllers.linalg import (cho_solve_inplace, cholesky_nb, householder_qr, mm_into, mmt_into, mtm_into, mtv_into,
+                                mv_into, psd_pseudo_inverse_nb)
+from controllers.qp import INF, QPProblem
 
 FORM_CODES = {"hard": 0, "tradeoff": 1, "swing_nullspace": 2}
-
-
-@njit(cache=True)
-def fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
-               stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
-               f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted):
-    """Projection, torso and swing impedance, underactuation and the QP data of one tick.
-
-    ``f_min``, ``f_max`` and ``fn_prev`` are per leg (4); ``Cs``, ``Ts`` are the stance feet's rows. With
-    ``load_weighted``, the tangential rows of stance foot i are scaled by √(f̄ / fn,i), fn,i =
-    max(fn_prev,i, fn_floor) the previous tick's normal force and f̄ their mean (QPConfig.load_weighted_tangential).
-
-    Returns ``(ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full)`` where ``b_full`` is the
-    motion-space target Zᵀ τm of (25) (for the fallback) and ``ok`` is False for a degenerate stance.
-    """
-    n_st = 0
-    for i in range(4):
-        if stance[i]:
-            n_st += 1
-    k = 3 * n_st
-    f_lo = np.empty(n_st)
-    f_hi = np.empty(n_st)
-    fn = np.empty(n_st)
-    r = 0
-    for i in range(4):
-        if stance[i]:
-            f_lo[r], f_hi[r], fn[r] = f_min[i], f_max[i], max(fn_prev[i], fn_floor)
-            r += 1
-    if load_weighted:
-        Ts = Ts.copy()
-        mean = fn.sum() / n_st
-        for r in range(k):
-            Ts[r] *= np.sqrt(mean / fn[r // 3])
-    Jc = np.empty((k, 18))
-    drift = np.empty(k)
-    r = 0
-    for i in range(4):
-        if stance[i]:
-            Jc[r:r + 3] = foot_jac[i]
-            drift[r:r + 3] = foot_drift[i]
-            r += 3
-    ok, Q1, R, Z, L, Pdot_v, Ms_inv_Zt, McP, G, g0, A_lam, b_lam = _project_kernel(Jc, drift, M, h)
-    A, A_pinv = _actuation_kernel(Z)
-    _, _, _, Fb = _impedance_kernel(base_jac, base_drift, Z, Ms_inv_Zt, g0, e, e_dot, acc_des, K, D, F0, rel_tol)
-    JbtF = base_jac.T @ Fb
-    b_torso = Z.T @ JbtF
-    JstF = np.zeros(18)
-    n_sw = 4 - n_st
-    Ys = np.empty((3 * n_sw, Z.shape[1]))
-    zero3 = np.zeros(3)
-    s = 0
-    for i in range(4):
-        if not stance[i]:
-            J = np.ascontiguousarray(foot_pos_jac[i])
-            Y, _, _, Fs = _impedance_kernel(J, foot_pos_drift[i], Z, Ms_inv_Zt, g0, foot_pos[i] - foot_pos_ref[i],
-                                              J @ v - foot_vel_ref[i], foot_acc_ref[i], Ks, Ds, zero3, rel_tol)
-            JstF += J.T @ Fs
-            Ys[3 * s:3 * s + 3] = Y
-            s += 1
-    b_swing = Z.T @ JstF
-    b_full = b_torso + b_swing
-    tau_s = np.zeros(12)
-    if form == 2 and n_sw > 0:
-        # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38).
-        Lam_s = psd_pseudo_inverse_nb(Ys @ cho_solve_nb(L, np.ascontiguousarray(Ys.T)), rel_tol)
-        y = b_torso - Ys.T @ (Lam_s @ (Ys @ (Ms_inv_Zt @ JbtF)))
-        tau_s = A_pinv @ b_swing  # (39), form (24)
-    else:
-        y = b_full
-    H, g, C, l, u, lb, ub = _qp_kernel(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_lo, f_hi, tau_limit, epsilon, w_t,
-                                       tau_s, form == 0)
-    return ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full
 
 
 @njit(cache=True)
@@ -116,24 +43,275 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
                     stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
                     f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted,
                     H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full):
-    """:func:`fused_tick` written into the given arrays (sized for this stance's number of feet); returns ``ok``."""
-    out = fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
-                     stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
-                     f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted)
-    H[:] = out[1]
-    g[:] = out[2]
-    C[:] = out[3]
-    l[:] = out[4]
-    u[:] = out[5]
-    lb[:] = out[6]
-    ub[:] = out[7]
-    A[:] = out[8]
-    y[:] = out[9]
-    tau_s[:] = out[10]
-    A_lam[:] = out[11]
-    b_lam[:] = out[12]
-    b_full[:] = out[13]
-    return out[0]
+    """Projection, torso and swing impedance, underactuation and the QP data of one tick, written into
+    ``H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full`` (sized for this stance, as
+    :class:`TickWorkspace`); returns False for a degenerate stance (fewer than 3 feet, a rank-deficient
+    Jc or a singular Ms), with the outputs unspecified.
+
+    ``f_min``, ``f_max`` and ``fn_prev`` are per leg (4); ``Cs``, ``Ts`` are the stance feet's rows. With
+    ``load_weighted``, the tangential rows of stance foot i are scaled by √(f̄ / fn,i), fn,i =
+    max(fn_prev,i, fn_floor) the previous tick's normal force and f̄ their mean (QPConfig.load_weighted_tangential).
+    ``b_full`` is the motion-space target Zᵀ τm of (25) (for the fallback).
+
+    The same quantities as the modules (``tests/test_tick.py``), by products in the motion-space basis Z
+    (``Jcᵀ = [Q1 Z] [R; 0]``, ZᵀZ = I) instead of 18×18 intermediates: with Ms = Zᵀ M Z and A = Zᵀ Sᵀ,
+    G = Z Ms⁻¹ A (7), Aλ = R⁻¹ (Q1ᵀ M Z Ms⁻¹ A − Q1ᵀ Sᵀ) (35), and for a task J with Y = J Z,
+    Λc⁻¹ = Y Ms⁻¹ Yᵀ (15) and Zᵀ Jᵀ F = Yᵀ F.
+    """
+    n = 18
+    n_st = 0
+    for i in range(4):
+        if stance[i]:
+            n_st += 1
+    if n_st < 3:
+        return False
+    k = 3 * n_st
+    m = n - k
+    # Stacked stance constraint, its drift, per-foot bounds and (load-weighted) tangential rows.
+    Jct = np.empty((n, k))
+    drift = np.empty(k)
+    f_lo = np.empty(n_st)
+    f_hi = np.empty(n_st)
+    fn = np.empty(n_st)
+    r = 0
+    for i in range(4):
+        if stance[i]:
+            for c in range(3):
+                for j in range(n):
+                    Jct[j, 3 * r + c] = foot_jac[i, c, j]
+                drift[3 * r + c] = foot_drift[i, c]
+            f_lo[r], f_hi[r], fn[r] = f_min[i], f_max[i], max(fn_prev[i], fn_floor)
+            r += 1
+    if load_weighted:
+        Ts = Ts.copy()
+        mean = fn.sum() / n_st
+        for r in range(k):
+            scale = np.sqrt(mean / fn[r // 3])
+            for c in range(k):
+                Ts[r, c] *= scale
+    # (1)-(9) Jcᵀ = [Q1 Z] [R; 0]; P = Z Zᵀ.
+    Q, R = householder_qr(Jct)
+    dmax = 0.0
+    dmin = np.inf
+    for i in range(k):
+        dmax = max(dmax, abs(R[i, i]))
+        dmin = min(dmin, abs(R[i, i]))
+    if dmin < 1e-9 * max(1.0, dmax):
+        return False
+    Q1 = np.ascontiguousarray(Q[:, :k])
+    Z = np.ascontiguousarray(Q[:, k:])
+    MZ = np.empty((n, m))
+    mm_into(M, Z, MZ)
+    Ms = np.empty((m, m))
+    mtm_into(Z, MZ, Ms)
+    for i in range(m):
+        for j in range(i):
+            Ms[i, j] = Ms[j, i] = 0.5 * (Ms[i, j] + Ms[j, i])
+    chol_ok, L = cholesky_nb(Ms, 0.0)
+    if not chol_ok:
+        return False
+    # Ṗ v = −Q1 R⁻ᵀ (J̇c v), eq. (5) [R].
+    w = np.empty(k)
+    for i in range(k):
+        s = drift[i]
+        for j in range(i):
+            s -= R[j, i] * w[j]
+        w[i] = s / R[i, i]
+    Pdot_v = np.empty(n)
+    mv_into(Q1, w, Pdot_v)
+    for i in range(n):
+        Pdot_v[i] = -Pdot_v[i]
+    # g0 = −Z Ms⁻¹ Zᵀ (h + M Ṗv) + Ṗv, eq. (7).
+    hv = np.empty(n)
+    mv_into(M, Pdot_v, hv)
+    for i in range(n):
+        hv[i] += h[i]
+    zs = np.empty((m, 1))
+    mtv_into(Z, hv, zs[:, 0])
+    cho_solve_inplace(L, zs)
+    g0 = np.empty(n)
+    mv_into(Z, zs[:, 0], g0)
+    for i in range(n):
+        g0[i] = Pdot_v[i] - g0[i]
+    # (24) A = Zᵀ Sᵀ and A⁺ = Aᵀ (A Aᵀ)⁻¹.
+    for j in range(m):
+        for i in range(12):
+            A[j, i] = Z[6 + i, j]
+    AAt = np.empty((m, m))
+    mmt_into(A, A, AAt)
+    _, La = cholesky_nb(AAt, 0.0)
+    X = A.copy()
+    cho_solve_inplace(La, X)
+    A_pinv = np.ascontiguousarray(X.T)
+    # (35) λ = Aλ τa + bλ: Aλ = R⁻¹ (Q1ᵀ M Z Ms⁻¹ A − Q1ᵀ Sᵀ), bλ = R⁻¹ Q1ᵀ (M g0 + h).
+    Ms_inv_A = A.copy()
+    cho_solve_inplace(L, Ms_inv_A)
+    Q1tMZ = np.empty((k, m))
+    mtm_into(Q1, MZ, Q1tMZ)
+    mm_into(Q1tMZ, Ms_inv_A, A_lam)
+    for r in range(k):
+        for i in range(12):
+            A_lam[r, i] -= Q1[6 + i, r]
+    Mg0 = np.empty(n)
+    mv_into(M, g0, Mg0)
+    for i in range(n):
+        Mg0[i] += h[i]
+    mtv_into(Q1, Mg0, b_lam)
+    for i in range(k - 1, -1, -1):  # back substitution with R, all 13 right-hand sides at once
+        for j in range(i + 1, k):
+            rij = R[i, j]
+            b_lam[i] -= rij * b_lam[j]
+            for c in range(12):
+                A_lam[i, c] -= rij * A_lam[j, c]
+        d = R[i, i]
+        b_lam[i] /= d
+        for c in range(12):
+            A_lam[i, c] /= d
+    # Torso impedance (15)-(18), (29): F = Λc (ẍd − J g0 − J̇v) − D ė − K e − F̂0; Zᵀ Jᵀ F = Yᵀ F.
+    b_torso = np.zeros(m)
+    Yb = np.empty((6, m))
+    _task_force_into(base_jac, base_drift, Z, L, g0, e, e_dot, acc_des, K, D, F0, rel_tol, Yb, b_torso)
+    # Swing feet (at most one: the stance has at least three feet).
+    b_swing = np.zeros(m)
+    for i in range(12):
+        tau_s[i] = 0.0
+    sw = -1
+    for i in range(4):
+        if not stance[i]:
+            sw = i
+    Ys = np.zeros((3, m))
+    Lam_s = np.zeros((3, 3))
+    if sw >= 0:
+        Js = np.ascontiguousarray(foot_pos_jac[sw])
+        e_s = np.empty(3)
+        e_s_dot = np.empty(3)
+        for c in range(3):
+            rate = 0.0
+            for j in range(n):
+                rate += Js[c, j] * v[j]
+            e_s[c] = foot_pos[sw, c] - foot_pos_ref[sw, c]
+            e_s_dot[c] = rate - foot_vel_ref[sw, c]
+        Lam_s = _task_force_into(Js, foot_pos_drift[sw], Z, L, g0, e_s, e_s_dot, foot_acc_ref[sw], Ks, Ds,
+                                 np.zeros(3), rel_tol, Ys, b_swing)
+    for j in range(m):
+        b_full[j] = b_torso[j] + b_swing[j]
+    if form == 2 and sw >= 0:
+        # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38); τs,a = A⁺ b_s (39), (24).
+        t = b_torso.copy().reshape(m, 1)
+        cho_solve_inplace(L, t)
+        ys = np.empty(3)
+        mv_into(Ys, t[:, 0], ys)
+        ls = np.empty(3)
+        mv_into(Lam_s, ys, ls)
+        mtv_into(Ys, ls, y)
+        for j in range(m):
+            y[j] = b_torso[j] - y[j]
+        mv_into(A_pinv, b_swing, tau_s)
+    else:
+        for j in range(m):
+            y[j] = b_full[j]
+    _qp_data_into(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_lo, f_hi, tau_limit, epsilon, w_t, tau_s, form == 0,
+                  H, g, C, l, u, lb, ub)
+    return True
+
+
+@njit(cache=True)
+def _task_force_into(J, drift, Z, L, g0, e, e_dot, acc_des, K, D, F_offset, rel_tol, Y, b):
+    """One impedance task, eqs. (15)-(18): Y = J Z (written), Λc = (Y Ms⁻¹ Yᵀ)⁺ (returned, SVD-safe),
+    F = Λc (ẍd − J g0 − J̇v) − D ė − K e − F_offset, and b += Yᵀ F (the task's Zᵀ Jᵀ F)."""
+    t, n = J.shape
+    m = Z.shape[1]
+    mm_into(J, Z, Y)
+    W = np.ascontiguousarray(Y.T)
+    cho_solve_inplace(L, W)
+    Phi = np.empty((t, t))
+    mm_into(Y, W, Phi)
+    Lam = psd_pseudo_inverse_nb(Phi, rel_tol)
+    rhs = np.empty(t)
+    for c in range(t):
+        s = acc_des[c] - drift[c]
+        for j in range(n):
+            s -= J[c, j] * g0[j]
+        rhs[c] = s
+    for c in range(t):
+        F = -D[c] * e_dot[c] - K[c] * e[c] - F_offset[c]
+        for d in range(t):
+            F += Lam[c, d] * rhs[d]
+        for j in range(m):
+            b[j] += Y[c, j] * F
+    return Lam
+
+
+@njit(cache=True)
+def _qp_data_into(A_task, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_limit, epsilon, w_t, tau_shift, hard,
+                  H, g, C, l, u, lb, ub):
+    """The QP of (36)-(38) with (30)-(32), as :func:`controllers.qp._qp_kernel`, written into H … ub."""
+    k = A_lam.shape[0]
+    n_rows = Cs.shape[0]
+    b_tot = b_lam.copy()
+    for r in range(k):
+        for i in range(12):
+            b_tot[r] += A_lam[r, i] * tau_shift[i]
+    mm_into(Cs, A_lam, C)
+    cb = np.empty(n_rows)
+    mv_into(Cs, b_tot, cb)
+    for r in range(n_rows):
+        l[r] = -cb[r]
+        u[r] = INF
+    for i in range(n_rows // 5):
+        l[5 * i + 4] += f_min[i]
+        u[5 * i + 4] = f_max[i] - cb[5 * i + 4]
+    for i in range(12):
+        lb[i] = -tau_limit - tau_shift[i]
+        ub[i] = tau_limit - tau_shift[i]
+    T = np.empty((k, 12))
+    mm_into(Ts, A_lam, T)
+    c = np.empty(k)
+    mv_into(Ts, b_tot, c)
+    if hard:
+        mtm_into(T, T, H)
+        mtv_into(T, c, g)
+        for i in range(12):
+            g[i] *= 2.0 * w_t
+            for j in range(12):
+                H[i, j] = 2.0 * w_t * H[i, j] + (2.0 if i == j else 0.0)
+        return
+    # N = I − A⁺A (the internal-force part); c = T A⁺ y + T_b; H = 2 (AᵀA + ε N) + 2 w_t (TN)ᵀ TN, g = −2 Aᵀy + 2 w_t (TN)ᵀ c.
+    N = np.empty((12, 12))
+    mm_into(A_pinv, A_task, N)
+    for i in range(12):
+        for j in range(12):
+            N[i, j] = (1.0 if i == j else 0.0) - N[i, j]
+    ay = np.empty(12)
+    mv_into(A_pinv, y, ay)
+    for r in range(k):
+        for i in range(12):
+            c[r] += T[r, i] * ay[i]
+    TN = np.empty((k, 12))
+    mm_into(T, N, TN)
+    AtA = np.empty((12, 12))
+    mtm_into(A_task, A_task, AtA)
+    mtm_into(TN, TN, H)
+    for i in range(12):
+        for j in range(12):
+            H[i, j] = 2.0 * (AtA[i, j] + epsilon * N[i, j]) + 2.0 * w_t * H[i, j]
+    aty = np.empty(12)
+    mtv_into(A_task, y, aty)
+    mtv_into(TN, c, g)
+    for i in range(12):
+        g[i] = -2.0 * aty[i] + 2.0 * w_t * g[i]
+
+
+def fused_tick(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift, stance,
+               e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts, f_min, f_max,
+               tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted):
+    """:func:`fused_tick_into` into fresh arrays: ``(ok, H, g, C, l, u, lb, ub, A, y, tau_s, A_lam, b_lam, b_full)``."""
+    ws = TickWorkspace(int(np.count_nonzero(stance)), form == 0)
+    ok = fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos_drift, v, base_jac, base_drift,
+                         stance, e, e_dot, acc_des, K, D, F0, foot_pos_ref, foot_vel_ref, foot_acc_ref, Ks, Ds, Cs, Ts,
+                         f_min, f_max, tau_limit, epsilon, w_t, form, rel_tol, fn_prev, fn_floor, load_weighted,
+                         *ws.arrays)
+    return (ok, *ws.arrays)
 
 
 class TickWorkspace:

@@ -23,7 +23,7 @@ LAYOUT_SIZE = 65
 
 
 PACKED_FIELDS = tuple((name, o, o + int(np.prod(shape)), shape) for name, o, shape in LAYOUT)
-"""(name, start, stop, shape) of each field, for ``Reference.trusted_packed``."""
+"""(name, start, stop, shape) of each field, for ``Reference.with_packed``."""
 
 
 @njit(cache=True)
@@ -57,7 +57,7 @@ def walk_reference(t, t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, 
                    knot_t, knot_p, segment):
     """Torso position/velocity/acceleration, rotation and angular velocity, swing-foot position/velocity/
     acceleration (4×3 each) and normal-force bounds (4) at time ``t`` [s] (world frame, SI units), packed
-    in one array as :data:`LAYOUT` says (``Reference.trusted_packed`` takes it with :data:`PACKED_FIELDS`).
+    in one array as :data:`LAYOUT` says (``Reference.with_packed`` takes it with :data:`PACKED_FIELDS`).
 
     ``leg``, ``t_lift``, ``t_touch``, ``start``, ``target`` (terrain coordinates) and ``apex`` describe the
     current step, ``prev_leg`` (−1 if none) and ``prev_t_touch`` the previous one; ``segment`` is the CoM

@@ -153,6 +153,10 @@ class EngineMap:
         ctrl[self.actuator_perm] = tau
         return ctrl
 
+    def torques_into_ctrl(self, tau: np.ndarray, ctrl: np.ndarray) -> None:
+        """Write joint torques (12, controller order) [N·m] into MuJoCo's ``ctrl`` (actuator order)."""
+        ctrl[self.actuator_perm] = tau
+
     def ctrl_to_torques(self, ctrl: np.ndarray) -> np.ndarray:
         """MuJoCo ``ctrl`` → joint torques in the controller's order."""
         return np.asarray(ctrl)[self.actuator_perm].copy()

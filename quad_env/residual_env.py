@@ -61,7 +61,7 @@ from quad_env import rewards
 from quad_env.metrics import normal_and_tangential, tangential_speeds
 from quad_env.observations import gravity_in_base
 from quad_env.tasks import sample, task_by_name
-from quad_env.torque_env import AnymalTorqueEnv, validate_action
+from quad_env.torque_env import AnymalTorqueEnv, float32_torque_action, validate_action
 
 ACTION_SIZE = 9
 POSITION_OFFSET_M = 0.03
@@ -69,6 +69,7 @@ ANGLE_OFFSET_RAD = 0.1
 APEX_M = 0.08
 APEX_OFFSET_M = 0.04
 MU0 = 0.5
+_OFFSET_SCALE = np.array([POSITION_OFFSET_M] * 3 + [ANGLE_OFFSET_RAD] * 2)
 
 OBSERVATION_BLOCKS = (
     ("gravity_b", 3), ("base_lin_vel_b", 3), ("base_ang_vel_b", 3), ("joint_pos", 12), ("joint_vel", 12),
@@ -139,7 +140,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         clipped = np.clip(a, -1.0, 1.0)
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped += n_clipped
-        offsets = clipped[:5] * np.r_[np.full(3, POSITION_OFFSET_M), np.full(2, ANGLE_OFFSET_RAD)]
+        offsets = clipped[:5] * _OFFSET_SCALE
         self.controller.set_adjustments(2.0 ** clipped[5], 2.0 ** clipped[6],
                                         None if clipped[8] == 0.0 else MU0 * 2.0 ** clipped[8])
         self._gait.apex_m = APEX_M + APEX_OFFSET_M * clipped[7]
@@ -166,8 +167,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             out = self.controller.compute(state, ref)
             # Exactly what AnymalTorque-v0.step does with this action, without building its
             # observation and info at every tick.
-            action = np.clip((out.tau / limit).astype(np.float32).astype(np.float64), -1.0, 1.0)
-            sim.step(action * limit)
+            sim.step(float32_torque_action(out.tau, limit) * limit)
             truncated = bool(sim.diverged)
             terminated = sim.fallen() and not truncated
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
@@ -188,11 +188,12 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         slip_distance = float(stance_vt.sum()) * dt
         state = self.torque_env.robot_state()
         vx = float(self.torque_env.sim.data.qvel[0])
+        mean_cost = float(costs.sum()) / n
         terms = {
             "alive": 0.0 if terminated else rewards.alive(),
             "velocity_tracking": rewards.velocity_tracking(vx, self.command_mps),
             "torso_error": rewards.torso_error(self._last_out.torso_error[:3]),
-            "qp_cost": rewards.qp_cost(float(np.mean(costs))),
+            "qp_cost": rewards.qp_cost(mean_cost),
             "slip": rewards.slip(slip_max),
             "action_rate": rewards.action_rate(clipped, self._last_action),
             "fall": rewards.fall(terminated),
@@ -202,7 +203,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self._last_action = clipped
         info = {
             **weighted,
-            "qp_cost": float(np.mean(costs)),
+            "qp_cost": mean_cost,
             "qp_failures": failures,
             "qp_failures_total": self.controller.qp_failures,
             "friction_constraints_active": friction_active,

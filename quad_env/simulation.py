@@ -127,7 +127,10 @@ class Simulation:
         self._foot_root_ids = self.model.body_rootid[self._foot_body_ids].copy()
         self._nominal_qpos = self._nominal_standing_qpos()
         self._changes = self._change_intervals(scenario)
+        self._substeps = scenario.substeps
+        self._control_dt = scenario.control_dt_s
         self._warning_number = self.data.warning.number  # a live view of MuJoCo's warning counters
+        self._warning_ids = tuple(int(w) for w in self._DIVERGENCE_WARNINGS)
         self.diverged = False
 
     # --- initial state -------------------------------------------------------------------------
@@ -216,23 +219,26 @@ class Simulation:
         Payload mass and pushes are applied before every physics step; when neither changes during
         the tick, the substeps run as one ``mj_step(nstep)`` call (the same steps, bit for bit).
         """
-        self.data.ctrl[:] = self.map.torques_to_ctrl(tau)
-        qpos0, qvel0, t0 = self.data.qpos.copy(), self.data.qvel.copy(), self.data.time
+        data = self.data
+        self.map.torques_into_ctrl(tau, data.ctrl)
+        qpos0, qvel0, t0 = data.qpos.copy(), data.qvel.copy(), data.time
         warn0 = self._warnings()
-        substeps = self.scenario.substeps
-        self._apply_time_varying()
-        if self._constant_during(t0, t0 + self.scenario.control_dt_s):
-            mujoco.mj_step(self.model, self.data, substeps)
+        substeps = self._substeps
+        if not self._changes.size:  # nothing time-varying in this scenario
+            mujoco.mj_step(self.model, data, substeps)
         else:
-            mujoco.mj_step(self.model, self.data)
-            for _ in range(substeps - 1):
-                self._apply_time_varying()
-                mujoco.mj_step(self.model, self.data)
-        bad = self._warnings() > warn0
-        if bad or not all_finite(self.data.qpos, self.data.qvel):
-            self.data.qpos[:], self.data.qvel[:] = qpos0, qvel0
-            self.data.time = t0
-            mujoco.mj_forward(self.model, self.data)
+            self._apply_time_varying()
+            if self._constant_during(t0, t0 + self._control_dt):
+                mujoco.mj_step(self.model, data, substeps)
+            else:
+                mujoco.mj_step(self.model, data)
+                for _ in range(substeps - 1):
+                    self._apply_time_varying()
+                    mujoco.mj_step(self.model, data)
+        if self._warnings() > warn0 or not all_finite(data.qpos, data.qvel):
+            data.qpos[:], data.qvel[:] = qpos0, qvel0
+            data.time = t0
+            mujoco.mj_forward(self.model, data)
             self.diverged = True
 
     _DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -240,8 +246,8 @@ class Simulation:
 
     def _warnings(self) -> int:
         number = self._warning_number
-        return int(number[self._DIVERGENCE_WARNINGS[0]] + number[self._DIVERGENCE_WARNINGS[1]]
-                   + number[self._DIVERGENCE_WARNINGS[2]])
+        a, b, c = self._warning_ids
+        return int(number[a]) + int(number[b]) + int(number[c])
 
     # --- read-out ------------------------------------------------------------------------------
     @property

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
+from numba import njit
 
 from controllers.state import RobotState
 from quad_env.observations import TORQUE_OBSERVATION_BLOCKS, gravity_in_base, observation_structure
@@ -32,6 +33,16 @@ def validate_action(action: Any, size: int) -> np.ndarray:
         bad = np.nonzero(~np.isfinite(arr))[0].tolist()
         raise ValueError(f"action contains NaN or inf at indices {bad}: {arr.tolist()}")
     return arr
+
+
+@njit(cache=True)
+def float32_torque_action(tau: np.ndarray, limit: float) -> np.ndarray:
+    """The action that commands joint torques ``tau`` [N·m] through :meth:`AnymalTorqueEnv.step`:
+    ``tau / limit`` rounded to float32 (the action space's dtype) and clipped to [-1, 1], as float64."""
+    a = np.empty(tau.shape[0])
+    for i in range(tau.shape[0]):
+        a[i] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0)
+    return a
 
 
 class AnymalTorqueEnv(gym.Env, EzPickle):

@@ -20,6 +20,9 @@ def test_configuration_velocity_and_torque_round_trips_are_exact(engine_map, see
     back = engine_map.v_to_mj(qpos, engine_map.v_to_pin(qpos, qvel))
     np.testing.assert_allclose(back, qvel, rtol=0, atol=1e-14)
     assert np.array_equal(engine_map.torques_to_ctrl(engine_map.ctrl_to_torques(ctrl)), ctrl)
+    written = np.full(12, np.nan)
+    engine_map.torques_into_ctrl(engine_map.ctrl_to_torques(ctrl), written)
+    assert np.array_equal(written, ctrl)
 
 
 def test_velocity_transform_matches_the_vector_conversion(engine_map):

@@ -91,7 +91,7 @@ def test_a_packed_reference_is_read_only_and_refuses_nan_naming_the_field(robot)
     buffer[9:18] = np.eye(3).ravel()
     buffer[40] = np.nan  # foot_vel
     with pytest.raises(ValueError, match="foot_vel"):
-        Reference.trusted_packed((True,) * 4, buffer, PACKED_FIELDS)
+        ref.with_packed((True,) * 4, buffer, PACKED_FIELDS)
 
 
 def test_a_torso_offset_changes_only_the_torso_pose_of_the_reference(robot):
@@ -106,3 +106,19 @@ def test_a_torso_offset_changes_only_the_torso_pose_of_the_reference(robot):
     assert moved.stance == ref.stance
     with pytest.raises(ValueError, match="NaN"):
         ref.with_torso(np.array([0.0, np.nan, 0.5]), ref.torso_rot)
+
+
+def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_two_feet(robot):
+    from controllers.walk_reference import PACKED_FIELDS
+
+    ref = _gait(robot, WalkConfig()).reference(1.3)
+    buffer = np.zeros(65)
+    buffer[9:18] = np.eye(3).ravel()
+    buffer[0:3] = [0.1, 0.2, 0.5]
+    packed = ref.with_packed([True, False, True, True], buffer, PACKED_FIELDS)
+    assert packed.stance == (True, False, True, True) and all(type(s) is bool for s in packed.stance)
+    assert packed.normals is ref.normals and packed.torso_angacc is ref.torso_angacc
+    np.testing.assert_array_equal(packed.torso_pos, [0.1, 0.2, 0.5])
+    assert packed.torso_rot.shape == (3, 3) and packed.foot_pos.shape == (4, 3)
+    with pytest.raises(ValueError, match="at least 3"):
+        ref.with_packed((True, False, False, True), np.zeros(65), PACKED_FIELDS)

@@ -69,7 +69,8 @@ def test_fused_tick_matches_the_modules(robot, stance, form):
         y_ref = b_torso + b_swing
     p = build_qp(act.A, y_ref, A_lam_ref, b_lam_ref, UP[idx], cfg.qp.pyramid_mu, f_min, f_max, 40.0, cfg.qp.epsilon,
                  cfg.qp.tangential_weight, hard=form == "hard", tau_shift=tau_s_ref, A_pinv=act.pinv)
-    for got, want in ((A_lam, A_lam_ref), (b_lam, b_lam_ref), (y, y_ref), (tau_s, tau_s_ref), (H, p.H), (g, p.g),
-                      (C, p.C), (l, p.l), (lb, p.lb), (ub, p.ub)):
-        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    for name, got, want in (("A_lam", A_lam, A_lam_ref), ("b_lam", b_lam, b_lam_ref), ("y", y, y_ref),
+                            ("tau_s", tau_s, tau_s_ref), ("H", H, p.H), ("g", g, p.g), ("C", C, p.C), ("l", l, p.l),
+                            ("lb", lb, p.lb), ("ub", ub, p.ub)):
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9, err_msg=name)
     np.testing.assert_allclose(np.minimum(u, 1e19), np.minimum(p.u, 1e19), rtol=1e-9, atol=1e-9)

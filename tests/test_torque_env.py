@@ -144,3 +144,12 @@ def test_fall_check_tilt_equals_the_angle_between_the_base_z_axis_and_the_normal
         z_axis = R.reshape(3, 3)[:, 2]
         want = np.arccos(np.clip(z_axis @ sim.ground_normal, -1.0, 1.0))
         assert sim.base_tilt() == pytest.approx(want, abs=1e-12)
+
+
+def test_the_float32_torque_action_is_what_the_env_makes_of_a_float32_action():
+    from quad_env.torque_env import float32_torque_action
+
+    rng = np.random.default_rng(5)
+    tau = np.r_[rng.normal(0.0, 30.0, 2000), [40.0, -40.0, 1e6, -1e6, 0.0, 40.0000001, 1e-30]]
+    expected = np.clip((tau / 40.0).astype(np.float32).astype(np.float64), -1.0, 1.0)
+    np.testing.assert_array_equal(float32_torque_action(tau, 40.0), expected)
