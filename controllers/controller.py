@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -36,9 +36,8 @@ from controllers.tick import FORM_CODES, TickWorkspace, finish_tick, fused_tick_
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """Result of one tick.
+class ControlOutput(NamedTuple):
+    """Result of one tick (a named tuple: built every tick, it costs a fifth of a frozen dataclass).
 
     Attributes:
         tau: joint torques to apply (12, controller order) [N·m].
@@ -68,7 +67,7 @@ class ControlOutput:
     status: str
     qp_failed: bool
     qp_iterations: int
-    timings_us: dict[str, float] = field(default_factory=dict)
+    timings_us: dict[str, float]
 
 
 class ImpedanceQPController:

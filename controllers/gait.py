@@ -37,7 +37,7 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.trajectories import quintic
-from controllers.walk_reference import PACKED_FIELDS, rot_z, walk_reference
+from controllers.walk_reference import PACKED_FIELDS, rot_z, walk_parameters, walk_reference
 
 _FULL_STANCE = (True, True, True, True)
 _SWING_STANCE = tuple(tuple(i != leg for i in range(4)) for leg in range(4))  # stance flags while ``leg`` swings
@@ -291,6 +291,9 @@ class StaticWalkGait:
         self._add_knot(self._t0 + c.start_s, centroid - self._gravity_shift())
         self._planned_until = -1
         self._plan(4)
+        self._walk_params = walk_parameters(self._t0, c.start_s, c.unload_s, c.load_s, c.swing_s, c.f_min_N, c.f_max_N,
+                                            c.touchdown_depth_m, c.yaw_rate_radps, self._yaw0, self._height,
+                                            float(self._base0[2]))
         self._planned = True
 
     def _add_knot(self, t: float, p: np.ndarray) -> None:
@@ -379,7 +382,6 @@ class StaticWalkGait:
         """The reference at time ``t`` [s]; ``state`` (optional) anchors a swing at the actual foot."""
         if not self._planned:
             raise RuntimeError("call reset(state) before reference(t)")
-        c = self.config
         Rt = self.Rt
         k, step = self._current_step(t)
         if state is not None and step.t_lift <= t < step.t_touch and not step.anchored:
@@ -391,10 +393,9 @@ class StaticWalkGait:
         prev = self._steps[k - 1] if k >= 1 else None
         segment = self._com_segment(t)
         buffer = walk_reference(
-            t, self._t0, c.start_s, c.unload_s, c.load_s, c.swing_s, c.f_min_N, c.f_max_N, c.touchdown_depth_m,
-            c.yaw_rate_radps, self._yaw0, self._height, self._base0[2], self._origin, self.Rt, self._com_offset_b,
-            step.leg, step.t_lift, step.t_touch, step.start, step.target, 0.0 if step.apex is None else step.apex,
-            -1 if prev is None else prev.leg, 0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
+            t, self._walk_params, self._origin, Rt, self._com_offset_b, step.leg, step.t_lift, step.t_touch, step.start,
+            step.target, 0.0 if step.apex is None else step.apex, -1 if prev is None else prev.leg,
+            0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
         )
         stance = _SWING_STANCE[step.leg] if step.t_lift <= t < step.t_touch else _FULL_STANCE
         return self._packed_base.with_packed(stance, buffer, PACKED_FIELDS)

@@ -51,9 +51,7 @@ class RobotState:
         q.setflags(write=False)
         v.setflags(write=False)
         obj = object.__new__(cls)
-        object.__setattr__(obj, "q", q)
-        object.__setattr__(obj, "v", v)
-        object.__setattr__(obj, "t", float(t))
+        obj.__dict__.update(q=q, v=v, t=float(t))  # a frozen dataclass keeps its fields in __dict__
         return obj
 
     @property

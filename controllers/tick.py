@@ -12,8 +12,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from controllers.linalg import (cho_solve_inplace, cholesky_nb, householder_qr, mm_into, mmt_into, mtm_into, mtv_into,
-                                mv_into, psd_pseudo_inverse_nb)
+from controllers.linalg import (
+    cho_solve_inplace,
+    cholesky_nb,
+    householder_qr,
+    mm_into,
+    mmt_into,
+    mtm_into,
+    mtv_into,
+    mv_into,
+    psd_pseudo_inverse_nb,
+)
 from controllers.qp import INF, QPProblem
 
 FORM_CODES = {"hard": 0, "tradeoff": 1, "swing_nullspace": 2}

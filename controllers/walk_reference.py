@@ -51,18 +51,30 @@ def com_reference(t, knot_t, knot_p, i):
     return hermite_quintic(t, knot_t[i], knot_t[i + 1], knot_p[i], knot_p[i + 1], v[0], v[1])
 
 
+def walk_parameters(t0: float, start_s: float, unload_s: float, load_s: float, swing_s: float, f_min_N: float,
+                    f_max_N: float, depth_m: float, yaw_rate: float, yaw0: float, height: float, z0: float) -> np.ndarray:
+    """The constants of one planned walk as the ``params`` array of :func:`walk_reference` (SI units)."""
+    return np.array([t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, depth_m, yaw_rate, yaw0, height, z0],
+                    dtype=float)
+
+
 @njit(cache=True)
-def walk_reference(t, t0, start_s, unload_s, load_s, swing_s, f_min_N, f_max_N, depth_m, yaw_rate, yaw0, height,
-                   z0, origin, Rt, com_offset_b, leg, t_lift, t_touch, start, target, apex, prev_leg, prev_t_touch,
-                   knot_t, knot_p, segment):
+def walk_reference(t, params, origin, Rt, com_offset_b, leg, t_lift, t_touch, start, target, apex, prev_leg,
+                   prev_t_touch, knot_t, knot_p, segment):
     """Torso position/velocity/acceleration, rotation and angular velocity, swing-foot position/velocity/
     acceleration (4×3 each) and normal-force bounds (4) at time ``t`` [s] (world frame, SI units), packed
     in one array as :data:`LAYOUT` says (``Reference.with_packed`` takes it with :data:`PACKED_FIELDS`).
 
+    ``params`` holds the walk's constants, as :func:`walk_parameters` packs them: t0 (the gait's reset
+    time) [s], start_s, unload_s, load_s, swing_s [s], f_min_N, f_max_N [N], touchdown depth [m], yaw rate
+    [rad/s], initial yaw [rad], height [m] and initial base height z0 [m] (terrain frame).
     ``leg``, ``t_lift``, ``t_touch``, ``start``, ``target`` (terrain coordinates) and ``apex`` describe the
     current step, ``prev_leg`` (−1 if none) and ``prev_t_touch`` the previous one; ``segment`` is the CoM
     knot segment containing ``t`` (see :func:`com_reference`).
     """
+    t0, start_s, unload_s, load_s, swing_s = params[0], params[1], params[2], params[3], params[4]
+    f_min_N, f_max_N, depth_m, yaw_rate, yaw0, height, z0 = (params[5], params[6], params[7], params[8], params[9],
+                                                            params[10], params[11])
     f_min = np.full(4, f_min_N)
     f_max = np.full(4, f_max_N)
     foot_pos = np.zeros((4, 3))

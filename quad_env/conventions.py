@@ -72,6 +72,12 @@ def _v_to_pin(qpos, qvel, joint_perm):
     return v
 
 
+@njit(cache=True)
+def _state_to_pin(qpos, qvel, joint_perm):
+    """(q, v) of :func:`_q_to_pin` and :func:`_v_to_pin` in one call (the env's per-tick conversion)."""
+    return _q_to_pin(qpos, joint_perm), _v_to_pin(qpos, qvel, joint_perm)
+
+
 @dataclass(frozen=True)
 class EngineMap:
     """Index maps between one compiled MuJoCo model and the controller's conventions.
@@ -163,6 +169,5 @@ class EngineMap:
 
     def robot_state(self, data: mujoco.MjData) -> RobotState:
         """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
-        qpos = data.qpos
-        return RobotState.trusted(_q_to_pin(qpos, self.joint_perm), _v_to_pin(qpos, data.qvel, self.joint_perm),
-                                  data.time)
+        q, v = _state_to_pin(data.qpos, data.qvel, self.joint_perm)
+        return RobotState.trusted(q, v, data.time)

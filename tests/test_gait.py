@@ -81,7 +81,6 @@ def test_a_leg_is_unloaded_to_one_newton_before_lift_off_and_bounds_stay_ordered
 
 
 def test_a_packed_reference_is_read_only_and_refuses_nan_naming_the_field(robot):
-    from controllers.reference import Reference
     from controllers.walk_reference import PACKED_FIELDS
 
     gait = _gait(robot, WalkConfig())
