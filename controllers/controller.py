@@ -17,6 +17,7 @@ target τm of (25), clipped to the torque limits; it is logged and counted in :a
 from __future__ import annotations
 
 import logging
+import math
 import time
 from typing import NamedTuple
 
@@ -116,15 +117,15 @@ class ImpedanceQPController:
         """
         for name, value in (("torso_stiffness_scale", torso_stiffness_scale),
                             ("swing_stiffness_scale", swing_stiffness_scale)):
-            if not (np.isfinite(value) and value > 0):
+            if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {value}")
-        if mu is not None and not (np.isfinite(mu) and mu > 0):
+        if mu is not None and not (math.isfinite(mu) and mu > 0):
             raise ValueError(f"mu must be a finite number > 0, got {mu}")
         K, D, Ks, Ds = self._base_gains
         self._K = K * torso_stiffness_scale
-        self._D = D * np.sqrt(torso_stiffness_scale)
+        self._D = D * math.sqrt(torso_stiffness_scale)
         self._Ks = Ks * swing_stiffness_scale
-        self._Ds = Ds * np.sqrt(swing_stiffness_scale)
+        self._Ds = Ds * math.sqrt(swing_stiffness_scale)
         qp = self.config.qp
         self._pyramid_mu = qp.pyramid_mu if mu is None else (mu / np.sqrt(2.0) if qp.pyramid == "inner" else mu)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def rmse(x: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -65,3 +66,50 @@ def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normal: np.ndar
 def stance_slip_distance(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normal: np.ndarray) -> float:
     """Integrated tangential foot speed while in stance, summed over feet [m]."""
     return float(np.sum(tangential_speeds(foot_vel, normal)[_held_stance(stance)]) * dt)
+
+
+@njit(cache=True)
+def policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, torque_limit, mu):
+    """Statistics of the control ticks of one policy step (the residual env's ``info``), in one pass.
+
+    Args:
+        costs (T) [N·m], failed (T) flags: QP trade-off costs and fallbacks; taus (T×12) [N·m];
+        forces (T×4×3) [N] predicted contact forces; stance (T×4) flags; foot_vel (T×4×3) [m/s];
+        normal (3) the ground normal; torque_limit [N·m]; mu the QP's pyramid coefficient.
+
+    Returns ``(mean_cost, failures, torques_saturated, friction_active, slip_max, slip_sum)``: torques at
+    ≥ 99.9 % of the limit, stance feet whose tangential force is ≥ 99 % of μ times the normal force (as
+    :func:`normal_and_tangential` splits it), and the largest and summed tangential speed of stance feet
+    (as :func:`tangential_speeds`) [m/s].
+    """
+    T = costs.shape[0]
+    mean_cost = costs.sum() / T
+    failures = 0
+    saturated = 0
+    friction_active = 0
+    slip_max = 0.0
+    slip_sum = 0.0
+    for t in range(T):
+        if failed[t]:
+            failures += 1
+        for j in range(taus.shape[1]):
+            if abs(taus[t, j]) >= 0.999 * torque_limit:
+                saturated += 1
+        for i in range(4):
+            if not stance[t, i]:
+                continue
+            fn = forces[t, i, 0] * normal[0] + forces[t, i, 1] * normal[1] + forces[t, i, 2] * normal[2]
+            ft2 = 0.0
+            vn = foot_vel[t, i, 0] * normal[0] + foot_vel[t, i, 1] * normal[1] + foot_vel[t, i, 2] * normal[2]
+            vt2 = 0.0
+            for c in range(3):
+                d = forces[t, i, c] - fn * normal[c]
+                ft2 += d * d
+                w = foot_vel[t, i, c] - vn * normal[c]
+                vt2 += w * w
+            if np.sqrt(ft2) >= 0.99 * mu * max(fn, 1e-9):
+                friction_active += 1
+            vt = np.sqrt(vt2)
+            slip_max = max(slip_max, vt)
+            slip_sum += vt
+    return mean_cost, failures, saturated, friction_active, slip_max, slip_sum

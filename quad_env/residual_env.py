@@ -58,7 +58,7 @@ from controllers.gait import StaticWalkGait, WalkConfig
 from controllers.reference import Reference
 from controllers.robot import default_robot_model
 from quad_env import rewards
-from quad_env.metrics import normal_and_tangential, tangential_speeds
+from quad_env.metrics import policy_step_summary
 from quad_env.observations import gravity_in_base
 from quad_env.tasks import sample, task_by_name
 from quad_env.torque_env import AnymalTorqueEnv, float32_torque_action, validate_action
@@ -176,19 +176,13 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             self._last_ref, self._last_out = ref, out
             if terminated or truncated:
                 break
-        # Per-step statistics of the n ticks run (vectorised: one pass instead of one per tick).
-        normal = self._last_ref.normals[0]
-        costs, stance, forces = costs[:n], stance[:n], forces[:n]
-        failures = int(failed[:n].sum())
-        torque_saturated = int(np.count_nonzero(np.abs(taus[:n]) >= 0.999 * limit))
-        fn, ft = normal_and_tangential(forces, normal)
-        friction_active = int(np.count_nonzero(stance & (ft >= 0.99 * self.controller._pyramid_mu * np.maximum(fn, 1e-9))))
-        stance_vt = np.where(stance, tangential_speeds(foot_vel[:n], normal), 0.0)
-        slip_max = float(stance_vt.max())
-        slip_distance = float(stance_vt.sum()) * dt
+        # Per-step statistics of the n ticks run, in one compiled pass.
+        mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
+            costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals[0], limit,
+            self.controller._pyramid_mu)
+        slip_distance = slip_sum * dt
         state = self.torque_env.robot_state()
-        vx = float(self.torque_env.sim.data.qvel[0])
-        mean_cost = float(costs.sum()) / n
+        vx = float(sim.data.qvel[0])
         terms = {
             "alive": 0.0 if terminated else rewards.alive(),
             "velocity_tracking": rewards.velocity_tracking(vx, self.command_mps),

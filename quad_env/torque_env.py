@@ -12,6 +12,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from numba import njit
 
+from controllers.checks import all_finite
 from controllers.state import RobotState
 from quad_env.observations import TORQUE_OBSERVATION_BLOCKS, gravity_in_base, observation_structure
 from quad_env.scene import ScenarioConfig, make_scenario, scenario_from
@@ -29,7 +30,7 @@ def validate_action(action: Any, size: int) -> np.ndarray:
     arr = raw.astype(np.float64, copy=False)
     if arr.shape != (size,):
         raise ValueError(f"action must have shape ({size},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not all_finite(arr):
         bad = np.nonzero(~np.isfinite(arr))[0].tolist()
         raise ValueError(f"action contains NaN or inf at indices {bad}: {arr.tolist()}")
     return arr

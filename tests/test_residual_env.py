@@ -116,3 +116,25 @@ def test_per_step_penalties_are_bounded_so_a_fall_never_pays():
                               "fall": rewards.fall(False)})
     assert sum(worst.values()) == pytest.approx(-20.0 * 0.1 - 0.01 * 100.0 - 5.0 * 1.0)
     assert rewards.weighted({"fall": rewards.fall(True)})["reward_fall"] == rewards.WEIGHTS["fall"] < 0
+
+
+def test_the_compiled_step_summary_equals_the_numpy_metrics():
+    from quad_env.metrics import normal_and_tangential, policy_step_summary, tangential_speeds
+
+    rng = np.random.default_rng(2)
+    normal = np.array([0.0, np.sin(0.3), np.cos(0.3)])
+    costs, failed = rng.uniform(0, 5, 8), rng.random(8) < 0.3
+    taus = rng.uniform(-40.0, 40.0, (8, 12))
+    taus[2, 3] = 40.0
+    forces = rng.normal(0.0, 30.0, (8, 4, 3)) + 100.0 * normal
+    forces[1, 2] = 0.5 * normal + [0.6, 0.0, 0.0]  # at the pyramid's edge
+    stance = rng.random((8, 4)) < 0.8
+    foot_vel = rng.normal(0.0, 0.02, (8, 4, 3))
+    mu = 0.5
+    got = policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, 40.0, mu)
+    fn, ft = normal_and_tangential(forces, normal)
+    vt = np.where(stance, tangential_speeds(foot_vel, normal), 0.0)
+    want = (costs.mean(), int(failed.sum()), int(np.count_nonzero(np.abs(taus) >= 0.999 * 40.0)),
+            int(np.count_nonzero(stance & (ft >= 0.99 * mu * np.maximum(fn, 1e-9)))), vt.max(), vt.sum())
+    assert got[1:4] == want[1:4] and want[3] > 0
+    np.testing.assert_allclose([got[0], got[4], got[5]], [want[0], want[4], want[5]], rtol=1e-12)
