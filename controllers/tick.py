@@ -67,16 +67,73 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
     G = Z Ms⁻¹ A (7), Aλ = R⁻¹ (Q1ᵀ M Z Ms⁻¹ A − Q1ᵀ Sᵀ) (35), and for a task J with Y = J Z,
     Λc⁻¹ = Y Ms⁻¹ Yᵀ (15) and Zᵀ Jᵀ F = Yᵀ F.
     """
-    n = 18
     n_st = 0
     for i in range(4):
         if stance[i]:
             n_st += 1
     if n_st < 3:
         return False
+    Jct, drift, f_lo, f_hi, Ts = _stance_rows(stance, foot_jac, foot_drift, f_min, f_max, fn_prev, fn_floor, Ts,
+                                              load_weighted)
+    ok, Z, L, g0, A_pinv = _projection_into(Jct, drift, M, h, A, A_lam, b_lam)
+    if not ok:
+        return False
+    m = Z.shape[1]
+    # Torso impedance (15)-(18), (29): F = Λc (ẍd − J g0 − J̇v) − D ė − K e − F̂0; Zᵀ Jᵀ F = Yᵀ F.
+    b_torso = np.zeros(m)
+    _task_force_into(base_jac, base_drift, Z, L, g0, e, e_dot, acc_des, K, D, F0, rel_tol, np.empty((6, m)), b_torso)
+    # The swing foot (at most one: the stance has at least three feet).
+    b_swing = np.zeros(m)
+    for i in range(12):
+        tau_s[i] = 0.0
+    sw = -1
+    for i in range(4):
+        if not stance[i]:
+            sw = i
+    Ys = np.zeros((3, m))
+    Lam_s = np.zeros((3, 3))
+    if sw >= 0:
+        Js = np.ascontiguousarray(foot_pos_jac[sw])
+        e_s = np.empty(3)
+        e_s_dot = np.empty(3)
+        mv_into(Js, v, e_s_dot)
+        for c in range(3):
+            e_s[c] = foot_pos[sw, c] - foot_pos_ref[sw, c]
+            e_s_dot[c] -= foot_vel_ref[sw, c]
+        Lam_s = _task_force_into(Js, foot_pos_drift[sw], Z, L, g0, e_s, e_s_dot, foot_acc_ref[sw], Ks, Ds,
+                                 np.zeros(3), rel_tol, Ys, b_swing)
+    for j in range(m):
+        b_full[j] = b_torso[j] + b_swing[j]
+    if form == 2 and sw >= 0:
+        # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38); τs,a = A⁺ b_s (39), (24).
+        t = b_torso.copy().reshape(m, 1)
+        cho_solve_inplace(L, t)
+        ys = np.empty(3)
+        mv_into(Ys, t[:, 0], ys)
+        ls = np.empty(3)
+        mv_into(Lam_s, ys, ls)
+        mtv_into(Ys, ls, y)
+        for j in range(m):
+            y[j] = b_torso[j] - y[j]
+        mv_into(A_pinv, b_swing, tau_s)
+    else:
+        for j in range(m):
+            y[j] = b_full[j]
+    _qp_data_into(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_lo, f_hi, tau_limit, epsilon, w_t, tau_s, form == 0,
+                  H, g, C, l, u, lb, ub)
+    return True
+
+
+@njit(cache=True)
+def _stance_rows(stance, foot_jac, foot_drift, f_min, f_max, fn_prev, fn_floor, Ts, load_weighted):
+    """Jcᵀ (18×k) and J̇c v (k) of the stance feet, their normal-force bounds, and the tangential rows Ts,
+    scaled by √(f̄ / fn,i) with ``load_weighted`` (a copy; fn,i = max(fn_prev,i, fn_floor), f̄ their mean)."""
+    n_st = 0
+    for i in range(4):
+        if stance[i]:
+            n_st += 1
     k = 3 * n_st
-    m = n - k
-    # Stacked stance constraint, its drift, per-foot bounds and (load-weighted) tangential rows.
+    n = foot_jac.shape[2]
     Jct = np.empty((n, k))
     drift = np.empty(k)
     f_lo = np.empty(n_st)
@@ -98,17 +155,26 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
             scale = np.sqrt(mean / fn[r // 3])
             for c in range(k):
                 Ts[r, c] *= scale
-    # (1)-(9) Jcᵀ = [Q1 Z] [R; 0]; P = Z Zᵀ.
+    return Jct, drift, f_lo, f_hi, Ts
+
+
+@njit(cache=True)
+def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
+    """Eqs. (1)-(9), (24), (35) from ``Jcᵀ = [Q1 Z] [R; 0]`` (P = Z Zᵀ) and ``Ms = Zᵀ M Z = L Lᵀ``: writes
+    A = Zᵀ Sᵀ, Aλ and bλ; returns ``(ok, Z, L, g0, A⁺)`` with g0 the zero-torque acceleration of (7) and
+    A⁺ = Aᵀ (A Aᵀ)⁻¹. ``ok`` is False (the rest unspecified) for a rank-deficient Jc, Ms or A."""
+    n, k = Jct.shape
+    m = n - k
     Q, R = householder_qr(Jct)
     dmax = 0.0
     dmin = np.inf
     for i in range(k):
         dmax = max(dmax, abs(R[i, i]))
         dmin = min(dmin, abs(R[i, i]))
-    if dmin < 1e-9 * max(1.0, dmax):
-        return False
-    Q1 = np.ascontiguousarray(Q[:, :k])
     Z = np.ascontiguousarray(Q[:, k:])
+    if dmin < 1e-9 * max(1.0, dmax):
+        return False, Z, np.empty((m, m)), np.empty(n), np.empty((12, m))
+    Q1 = np.ascontiguousarray(Q[:, :k])
     MZ = np.empty((n, m))
     mm_into(M, Z, MZ)
     Ms = np.empty((m, m))
@@ -116,9 +182,19 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
     for i in range(m):
         for j in range(i):
             Ms[i, j] = Ms[j, i] = 0.5 * (Ms[i, j] + Ms[j, i])
-    chol_ok, L = cholesky_nb(Ms, 0.0)
-    if not chol_ok:
-        return False
+    ok_ms, L = cholesky_nb(Ms, 0.0)
+    # (24) A = Zᵀ Sᵀ and A⁺ = Aᵀ (A Aᵀ)⁻¹.
+    for j in range(m):
+        for i in range(12):
+            A[j, i] = Z[6 + i, j]
+    AAt = np.empty((m, m))
+    mmt_into(A, A, AAt)
+    ok_a, La = cholesky_nb(AAt, 0.0)
+    if not (ok_ms and ok_a):
+        return False, Z, L, np.empty(n), np.empty((12, m))
+    X = A.copy()
+    cho_solve_inplace(La, X)
+    A_pinv = np.ascontiguousarray(X.T)
     # Ṗ v = −Q1 R⁻ᵀ (J̇c v), eq. (5) [R].
     w = np.empty(k)
     for i in range(k):
@@ -142,16 +218,6 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
     mv_into(Z, zs[:, 0], g0)
     for i in range(n):
         g0[i] = Pdot_v[i] - g0[i]
-    # (24) A = Zᵀ Sᵀ and A⁺ = Aᵀ (A Aᵀ)⁻¹.
-    for j in range(m):
-        for i in range(12):
-            A[j, i] = Z[6 + i, j]
-    AAt = np.empty((m, m))
-    mmt_into(A, A, AAt)
-    _, La = cholesky_nb(AAt, 0.0)
-    X = A.copy()
-    cho_solve_inplace(La, X)
-    A_pinv = np.ascontiguousarray(X.T)
     # (35) λ = Aλ τa + bλ: Aλ = R⁻¹ (Q1ᵀ M Z Ms⁻¹ A − Q1ᵀ Sᵀ), bλ = R⁻¹ Q1ᵀ (M g0 + h).
     Ms_inv_A = A.copy()
     cho_solve_inplace(L, Ms_inv_A)
@@ -176,52 +242,7 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
         b_lam[i] /= d
         for c in range(12):
             A_lam[i, c] /= d
-    # Torso impedance (15)-(18), (29): F = Λc (ẍd − J g0 − J̇v) − D ė − K e − F̂0; Zᵀ Jᵀ F = Yᵀ F.
-    b_torso = np.zeros(m)
-    Yb = np.empty((6, m))
-    _task_force_into(base_jac, base_drift, Z, L, g0, e, e_dot, acc_des, K, D, F0, rel_tol, Yb, b_torso)
-    # Swing feet (at most one: the stance has at least three feet).
-    b_swing = np.zeros(m)
-    for i in range(12):
-        tau_s[i] = 0.0
-    sw = -1
-    for i in range(4):
-        if not stance[i]:
-            sw = i
-    Ys = np.zeros((3, m))
-    Lam_s = np.zeros((3, 3))
-    if sw >= 0:
-        Js = np.ascontiguousarray(foot_pos_jac[sw])
-        e_s = np.empty(3)
-        e_s_dot = np.empty(3)
-        for c in range(3):
-            rate = 0.0
-            for j in range(n):
-                rate += Js[c, j] * v[j]
-            e_s[c] = foot_pos[sw, c] - foot_pos_ref[sw, c]
-            e_s_dot[c] = rate - foot_vel_ref[sw, c]
-        Lam_s = _task_force_into(Js, foot_pos_drift[sw], Z, L, g0, e_s, e_s_dot, foot_acc_ref[sw], Ks, Ds,
-                                 np.zeros(3), rel_tol, Ys, b_swing)
-    for j in range(m):
-        b_full[j] = b_torso[j] + b_swing[j]
-    if form == 2 and sw >= 0:
-        # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38); τs,a = A⁺ b_s (39), (24).
-        t = b_torso.copy().reshape(m, 1)
-        cho_solve_inplace(L, t)
-        ys = np.empty(3)
-        mv_into(Ys, t[:, 0], ys)
-        ls = np.empty(3)
-        mv_into(Lam_s, ys, ls)
-        mtv_into(Ys, ls, y)
-        for j in range(m):
-            y[j] = b_torso[j] - y[j]
-        mv_into(A_pinv, b_swing, tau_s)
-    else:
-        for j in range(m):
-            y[j] = b_full[j]
-    _qp_data_into(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_lo, f_hi, tau_limit, epsilon, w_t, tau_s, form == 0,
-                  H, g, C, l, u, lb, ub)
-    return True
+    return True, Z, L, g0, A_pinv
 
 
 @njit(cache=True)
