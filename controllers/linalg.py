@@ -172,7 +172,7 @@ def psd_pseudo_inverse_nb(Phi: np.ndarray, rel_tol: float) -> np.ndarray:
 
 @njit(cache=True)
 def mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """out = A B (A n×p, B p×m, out n×m)."""
+    """out = A B (A n×p, B p×m, out n×m); ``mm_into(A.T, B, out)`` gives Aᵀ B."""
     n, p = A.shape
     m = B.shape[1]
     for i in range(n):
@@ -180,21 +180,6 @@ def mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
             out[i, j] = 0.0
         for k in range(p):
             a = A[i, k]
-            for j in range(m):
-                out[i, j] += a * B[k, j]
-
-
-@njit(cache=True)
-def mtm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """out = Aᵀ B (A p×n, B p×m, out n×m)."""
-    p, n = A.shape
-    m = B.shape[1]
-    for i in range(n):
-        for j in range(m):
-            out[i, j] = 0.0
-    for k in range(p):
-        for i in range(n):
-            a = A[k, i]
             for j in range(m):
                 out[i, j] += a * B[k, j]
 

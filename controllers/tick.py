@@ -18,7 +18,6 @@ from controllers.linalg import (
     householder_qr,
     mm_into,
     mmt_into,
-    mtm_into,
     mtv_into,
     mv_into,
     psd_pseudo_inverse_nb,
@@ -178,7 +177,7 @@ def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
     MZ = np.empty((n, m))
     mm_into(M, Z, MZ)
     Ms = np.empty((m, m))
-    mtm_into(Z, MZ, Ms)
+    mm_into(Z.T, MZ, Ms)
     for i in range(m):
         for j in range(i):
             Ms[i, j] = Ms[j, i] = 0.5 * (Ms[i, j] + Ms[j, i])
@@ -222,7 +221,7 @@ def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
     Ms_inv_A = A.copy()
     cho_solve_inplace(L, Ms_inv_A)
     Q1tMZ = np.empty((k, m))
-    mtm_into(Q1, MZ, Q1tMZ)
+    mm_into(Q1.T, MZ, Q1tMZ)
     mm_into(Q1tMZ, Ms_inv_A, A_lam)
     for r in range(k):
         for i in range(12):
@@ -299,7 +298,7 @@ def _qp_data_into(A_task, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_lim
     c = np.empty(k)
     mv_into(Ts, b_tot, c)
     if hard:
-        mtm_into(T, T, H)
+        mm_into(T.T, T, H)
         mtv_into(T, c, g)
         for i in range(12):
             g[i] *= 2.0 * w_t
@@ -320,8 +319,8 @@ def _qp_data_into(A_task, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_lim
     TN = np.empty((k, 12))
     mm_into(T, N, TN)
     AtA = np.empty((12, 12))
-    mtm_into(A_task, A_task, AtA)
-    mtm_into(TN, TN, H)
+    mm_into(A_task.T, A_task, AtA)
+    mm_into(TN.T, TN, H)
     for i in range(12):
         for j in range(12):
             H[i, j] = 2.0 * (AtA[i, j] + epsilon * N[i, j]) + 2.0 * w_t * H[i, j]
