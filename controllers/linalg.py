@@ -172,7 +172,7 @@ def psd_pseudo_inverse_nb(Phi: np.ndarray, rel_tol: float) -> np.ndarray:
 
 @njit(cache=True)
 def mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """out = A B (A n×p, B p×m, out n×m); ``mm_into(A.T, B, out)`` gives Aᵀ B."""
+    """out = A B (A n×p, B p×m, out n×m); on transposed views it gives Aᵀ B or A Bᵀ."""
     n, p = A.shape
     m = B.shape[1]
     for i in range(n):
@@ -182,19 +182,6 @@ def mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
             a = A[i, k]
             for j in range(m):
                 out[i, j] += a * B[k, j]
-
-
-@njit(cache=True)
-def mmt_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
-    """out = A Bᵀ (A n×p, B m×p, out n×m)."""
-    n, p = A.shape
-    m = B.shape[0]
-    for i in range(n):
-        for j in range(m):
-            s = 0.0
-            for k in range(p):
-                s += A[i, k] * B[j, k]
-            out[i, j] = s
 
 
 @njit(cache=True)

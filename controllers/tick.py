@@ -17,7 +17,6 @@ from controllers.linalg import (
     cholesky_nb,
     householder_qr,
     mm_into,
-    mmt_into,
     mtv_into,
     mv_into,
     psd_pseudo_inverse_nb,
@@ -187,7 +186,7 @@ def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
         for i in range(12):
             A[j, i] = Z[6 + i, j]
     AAt = np.empty((m, m))
-    mmt_into(A, A, AAt)
+    mm_into(A, A.T, AAt)
     ok_a, La = cholesky_nb(AAt, 0.0)
     if not (ok_ms and ok_a):
         return False, Z, L, np.empty(n), np.empty((12, m))
