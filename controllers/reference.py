@@ -159,11 +159,7 @@ class Reference:
         three stance feet. Arrays are not copied: they are made read-only, so the caller must not
         reuse them. Missing fields (or None) take the constructor's defaults.
         """
-        return cls._assemble(stance, {k: a for k, a in arrays.items() if a is not None}, {})
-
-    @classmethod
-    def _assemble(cls, stance, arrays: dict[str, np.ndarray], checked: dict[str, np.ndarray]) -> Reference:
-        """Build without the constructor's checks; arrays in ``checked`` are already read-only and finite."""
+        arrays = {k: a for k, a in arrays.items() if a is not None}
         stance = _checked_stance(stance)
         unknown = arrays.keys() - _FIELD_NAMES
         if unknown:
@@ -171,10 +167,9 @@ class Reference:
         missing = _REQUIRED - arrays.keys()
         if missing:
             raise TypeError(f"reference field(s) {sorted(missing)} missing")
-        given = [a for name, a in arrays.items() if name not in checked]
-        for a in given:
+        for a in arrays.values():
             a.setflags(write=False)
-        if given and not all_finite(*given):
+        if not all_finite(*arrays.values()):
             bad = [name for name, a in arrays.items() if not np.isfinite(a).all()]
             raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
         obj = object.__new__(cls)

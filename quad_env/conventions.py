@@ -156,7 +156,7 @@ class EngineMap:
     def torques_to_ctrl(self, tau: np.ndarray) -> np.ndarray:
         """Joint torques (12, controller order) [N·m] → MuJoCo ``ctrl`` (actuator order)."""
         ctrl = np.empty(12)
-        ctrl[self.actuator_perm] = tau
+        self.torques_into_ctrl(tau, ctrl)
         return ctrl
 
     def torques_into_ctrl(self, tau: np.ndarray, ctrl: np.ndarray) -> None:
