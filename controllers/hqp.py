@@ -40,7 +40,7 @@ from controllers.qp import INF, QPProblem, TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
-from controllers.terms import compute_terms
+from controllers.terms import compute_terms_into, empty_terms
 
 log = logging.getLogger(__name__)
 
@@ -193,6 +193,7 @@ class HQPController:
         self._Ks = np.array(c.K_swing_per_s2)
         self._Ds = np.array(c.D_swing_per_s)
         self._rows: dict = {}
+        self._terms = empty_terms()  # per-tick workspace, as the proposed controller's
 
     def reset(self) -> None:
         """Forget warm starts and the failure count."""
@@ -223,7 +224,7 @@ class HQPController:
             rows = (idx, *stance_rows(reference.normals[idx], cfg.pyramid_mu))
             self._rows[key] = rows
         idx, Cs, Ts = rows
-        terms = compute_terms(self.robot, state, reference.normals)
+        terms = compute_terms_into(self.robot, state, reference.normals, self._terms)
         Jc = np.ascontiguousarray(terms.foot_jac[idx].reshape(-1, 18))
         drift = np.ascontiguousarray(terms.foot_drift[idx].reshape(-1))
         k = Jc.shape[0]
