@@ -27,4 +27,4 @@ def observation_structure(blocks: tuple[tuple[str, int, str], ...]) -> dict[str,
 def gravity_in_base(state: RobotState) -> np.ndarray:
     """Unit gravity direction expressed in the base frame."""
     R = rotation_from_wxyz(quat_xyzw_to_wxyz(state.base_quaternion_xyzw))
-    return R.T @ np.array([0.0, 0.0, -1.0])
+    return -R[2]  # Rᵀ (0, 0, −1)

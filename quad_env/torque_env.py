@@ -144,7 +144,8 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         self.sim.reset(qpos=qpos)
         self._last_action = np.zeros(12)
         self._clipped = 0
-        return self._observation(), self._info()
+        forces = self.sim.contact_forces()
+        return self._observation(forces), self._info(forces)
 
     def step(self, action: Any):
         a = validate_action(action, 12)
@@ -157,10 +158,11 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         reward = float(sum(terms.values()))
         truncated = bool(self.sim.diverged)
         terminated = self.sim.fallen() and not truncated
-        info = self._info()
+        forces = self.sim.contact_forces()
+        info = self._info(forces)
         info.update(terms)
         info["action_clipped"] = n_clipped
-        return self._observation(), reward, terminated, truncated, info
+        return self._observation(forces), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -188,9 +190,10 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         return self.sim.robot_state()
 
     # --- internals -----------------------------------------------------------------------------
-    def _observation(self) -> np.ndarray:
+    def _observation(self, forces: np.ndarray) -> np.ndarray:
+        """The observation; ``forces`` are this step's contact forces per foot (4×3) [N]."""
         state = self.sim.robot_state()
-        contact = (np.linalg.norm(self.sim.contact_forces(), axis=1) > 1e-6).astype(np.float64)
+        contact = ((forces * forces).sum(axis=1) > 1e-12).astype(np.float64)  # |f| > 1e-6 N
         return np.concatenate(
             [
                 [self.sim.base_height()],
@@ -211,7 +214,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
             "reward_ctrl": -1e-3 * float(action @ action),
         }
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self, forces: np.ndarray) -> dict[str, Any]:
         d = self.sim.data
         return {
             "time_s": self.sim.time,
@@ -219,7 +222,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
             "base_quat_wxyz": d.qpos[3:7].copy(),
             "base_lin_vel_w": d.qvel[:3].copy(),
             "base_ang_vel_b": d.qvel[3:6].copy(),
-            "contact_forces_N": self.sim.contact_forces(),
+            "contact_forces_N": forces,
             "external_wrench_w": self.scenario.external_wrench_at(self.sim.time),
             "payload_kg": self.scenario.payload_mass_at(self.sim.time),
             "diverged": bool(self.sim.diverged),
