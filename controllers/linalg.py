@@ -99,8 +99,10 @@ def solve_upper_nb(U: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def cho_solve_nb(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Solve (L Lᵀ) X = B given the lower Cholesky factor L (B n×m)."""
-    return solve_upper_nb(np.ascontiguousarray(L.T), solve_lower_nb(L, B))
+    """Solve (L Lᵀ) X = B given the lower Cholesky factor L (B n×m), into a new array."""
+    X = B.copy()
+    cho_solve_inplace(L, X)
+    return X
 
 
 @njit(cache=True)

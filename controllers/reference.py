@@ -122,11 +122,7 @@ class Reference:
             raise ValueError("reference torso_pos or torso_rot contains NaN or inf")
         torso_pos.setflags(write=False)
         torso_rot.setflags(write=False)
-        obj = object.__new__(type(self))
-        obj.__dict__.update(self.__dict__)
-        obj.__dict__["torso_pos"] = torso_pos
-        obj.__dict__["torso_rot"] = torso_rot
-        return obj
+        return self._sharing({"torso_pos": torso_pos, "torso_rot": torso_rot})
 
     def with_packed(self, stance: tuple[bool, bool, bool, bool], buffer: np.ndarray,
                     slices: tuple[tuple[str, int, int, tuple[int, ...]], ...]) -> Reference:
@@ -142,12 +138,16 @@ class Reference:
             bad = [name for name, a, b, _ in slices if not np.isfinite(buffer[a:b]).all()]
             raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
         buffer.setflags(write=False)  # its views are read-only too
+        fields = {name: buffer[a:b] if len(shape) == 1 else buffer[a:b].reshape(shape) for name, a, b, shape in slices}
+        fields["stance"] = _checked_stance(stance)
+        return self._sharing(fields)
+
+    def _sharing(self, fields: dict) -> Reference:
+        """A copy of this reference with ``fields`` replaced (checked by the caller), every other array shared.
+        A frozen dataclass keeps its fields in ``__dict__``: one update instead of the constructor's checks."""
         obj = object.__new__(type(self))
-        values = obj.__dict__
-        values.update(self.__dict__)
-        for name, a, b, shape in slices:
-            values[name] = buffer[a:b] if len(shape) == 1 else buffer[a:b].reshape(shape)
-        values["stance"] = _checked_stance(stance)
+        obj.__dict__.update(self.__dict__)
+        obj.__dict__.update(fields)
         return obj
 
     @classmethod

@@ -54,8 +54,7 @@ def tangential_speeds(foot_vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
     The normal component is left out on purpose: MuJoCo's soft contacts let a foot sink a few
     millimetres when its load grows, which is not slip.
     """
-    vn = foot_vel @ normal
-    return np.linalg.norm(foot_vel - vn[..., None] * normal, axis=-1)
+    return normal_and_tangential(foot_vel, normal)[1]
 
 
 def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -66,6 +65,17 @@ def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normal: np.ndar
 def stance_slip_distance(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normal: np.ndarray) -> float:
     """Integrated tangential foot speed while in stance, summed over feet [m]."""
     return float(np.sum(tangential_speeds(foot_vel, normal)[_held_stance(stance)]) * dt)
+
+
+@njit(cache=True)
+def _split_on_plane(x, normal):
+    """(n·x, |x − (n·x) n|) of one 3-vector: its normal component and tangential magnitude."""
+    xn = x[0] * normal[0] + x[1] * normal[1] + x[2] * normal[2]
+    t2 = 0.0
+    for c in range(3):
+        d = x[c] - xn * normal[c]
+        t2 += d * d
+    return xn, np.sqrt(t2)
 
 
 @njit(cache=True)
@@ -98,18 +108,10 @@ def policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, t
         for i in range(4):
             if not stance[t, i]:
                 continue
-            fn = forces[t, i, 0] * normal[0] + forces[t, i, 1] * normal[1] + forces[t, i, 2] * normal[2]
-            ft2 = 0.0
-            vn = foot_vel[t, i, 0] * normal[0] + foot_vel[t, i, 1] * normal[1] + foot_vel[t, i, 2] * normal[2]
-            vt2 = 0.0
-            for c in range(3):
-                d = forces[t, i, c] - fn * normal[c]
-                ft2 += d * d
-                w = foot_vel[t, i, c] - vn * normal[c]
-                vt2 += w * w
-            if np.sqrt(ft2) >= 0.99 * mu * max(fn, 1e-9):
+            fn, ft = _split_on_plane(forces[t, i], normal)
+            if ft >= 0.99 * mu * max(fn, 1e-9):
                 friction_active += 1
-            vt = np.sqrt(vt2)
+            vt = _split_on_plane(foot_vel[t, i], normal)[1]
             slip_max = max(slip_max, vt)
             slip_sum += vt
     return mean_cost, failures, saturated, friction_active, slip_max, slip_sum
