@@ -29,6 +29,14 @@ def friction_ratios(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, 
     return ft[mask] / fn[mask]
 
 
+def at_friction_cone(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, mu: float, share: float = 0.99,
+                     min_normal_N: float = 5.0) -> np.ndarray:
+    """Flags (T×4): a stance foot with a normal force above ``min_normal_N`` whose tangential force is at
+    least ``share`` of ``mu`` times its normal force (at the edge of a cone of coefficient ``mu``)."""
+    fn, ft = normal_and_tangential(forces, normal)
+    return stance.astype(bool) & (fn > min_normal_N) & (ft >= share * mu * fn)
+
+
 def max_friction_ratio_per_tick(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray,
                                 min_normal_N: float = 5.0) -> np.ndarray:
     """Largest tangential / normal force ratio over the loaded stance feet at each tick (T); 0 when none."""
@@ -62,9 +70,29 @@ def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normal: np.ndar
     return tangential_speeds(foot_vel, normal)[_held_stance(stance)]
 
 
+def stance_slip_distances(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normal: np.ndarray,
+                          where: np.ndarray | None = None) -> np.ndarray:
+    """Integrated tangential speed of each foot (4) while in stance [m], counting only the ticks where
+    ``where`` (T×4 flags) holds when it is given."""
+    held = _held_stance(stance)
+    if where is not None:
+        held &= np.asarray(where, dtype=bool)
+    return np.sum(tangential_speeds(foot_vel, normal) * held, axis=0) * dt
+
+
 def stance_slip_distance(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normal: np.ndarray) -> float:
     """Integrated tangential foot speed while in stance, summed over feet [m]."""
-    return float(np.sum(tangential_speeds(foot_vel, normal)[_held_stance(stance)]) * dt)
+    return float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal)))
+
+
+def lightly_loaded(forces: np.ndarray, normal: np.ndarray, share: float = 0.1) -> np.ndarray:
+    """Flags (T×4): the foot carries less than ``share`` of the summed normal force of all feet at that tick.
+
+    With four to three feet on the ground a foot carries 25–33 % of the load; below 10 % it is being
+    unloaded before its lift-off or loaded after its touch-down.
+    """
+    fn = forces @ normal
+    return fn < share * np.sum(fn, axis=-1, keepdims=True)
 
 
 @njit(cache=True)

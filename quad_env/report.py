@@ -46,19 +46,46 @@ def _ice_rows(ice: dict[str, Any]) -> list[str]:
     ok_p, plo, phi = _ice_verdict(paper) if paper else (False, None, None)
     if plo and phi:
         out.append(_row("ice (Fig. 7), paper's regulariser", claim, _ice_measured(plo, phi), ok_p, "ice.png"))
+    outer = ice.get("paper_outer_pyramid_runs")
+    ok_o, olo, ohi = _ice_verdict(outer) if outer else (False, None, None)
+    if olo and ohi:
+        out.append(_row("ice (Fig. 7), paper's regulariser and outer pyramid", claim, _ice_measured(olo, ohi), ok_o,
+                        "ice.png"))
     if lo and hi and plo and phi and not (ok and ok_p):
-        out.append(
-            f"| | *why*: the contrast depends on the internal contact forces the QP's regulariser picks, not on the gait "
-            f"(unchanged). With the default load-weighted tangential penalty the QP asks each stance foot for a friction "
-            f"ratio of at most {lo['demanded_friction_ratio_p99']:.3f} (p99) with μ 0.2 and {hi['demanded_friction_ratio_p99']:.3f} "
-            f"with μ 0.5, well below the floor's {ice['floor_mu']}: the controller's μ hardly matters and neither run slips "
-            f"much. With the paper's minimum-torque regulariser the internal forces are limited only by the controller's "
-            f"pyramid: with μ 0.2 every foot works at its edge (p99 {plo['demanded_friction_ratio_p99']:.3f}, "
-            f"{100 * plo['demanded_friction_ratio_p99'] / ice['floor_mu']:.0f} % of the floor's cone) and MuJoCo's soft "
-            f"friction lets it creep {plo['slip_distance_m']:.3f} m; with μ 0.5 the "
-            f"demand exceeds the floor at once and the robot {'falls' if phi['fell'] else 'slides'} "
-            f"({phi['duration_s']:.2f} s). Pyramid: {ice.get('pyramid', 'inner')}. | | | |")
+        out.append(f"| | *why*: {_ice_why(ice, lo, hi, plo, phi, olo)} | | | |")
     return out
+
+
+def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo: dict | None) -> str:
+    """The measured friction ratios and slips that explain the ice verdicts (issue #5, acceptance 2)."""
+    mu = ice["floor_mu"]
+    light, total = plo.get("light_load_slip_distance_m"), plo["slip_distance_m"]
+    text = (
+        "the contrast depends on the internal contact forces the QP's regulariser picks, not on the gait (unchanged). "
+        f"With the default load-weighted tangential penalty the QP asks each stance foot for a friction ratio of at most "
+        f"{lo['demanded_friction_ratio_p99']:.3f} (p99) with μ 0.2 and {hi['demanded_friction_ratio_p99']:.3f} with μ 0.5, "
+        f"well below the floor's {mu}: the controller's μ hardly matters and neither run slips much. With the paper's "
+        "minimum-torque regulariser the internal forces are limited only by the controller's pyramid: with μ 0.2 every "
+        f"foot works at its edge (p99 {plo['demanded_friction_ratio_p99']:.3f}, "
+        f"{100 * plo['demanded_friction_ratio_p99'] / mu:.0f} % of the floor's cone); the robot walks "
+        f"{plo['distance_m']:.2f} m without a fall but its feet slide {total:.3f} m in all")
+    if light is not None and total > 0:
+        text += (f", {light:.3f} m ({100 * light / total:.0f} %) of it while a foot carried < 10 % of the load (being "
+                 f"unloaded before lift-off or loaded after touch-down), where a small error of the predicted contact "
+                 f"force is a large error of its ratio (MuJoCo's force is a median "
+                 f"{plo['light_load_force_error_median_N']:.2f} N from the QP's prediction (35) at a median normal force "
+                 f"of {plo['light_load_normal_force_median_N']:.0f} N, a ratio error of about "
+                 f"{plo['light_load_force_error_median_N'] / max(plo['light_load_normal_force_median_N'], 1e-9):.2f} "
+                 f"against the margin of {mu - plo['demanded_friction_ratio_p99']:.2f} between the pyramid's edge and "
+                 f"the floor's cone): {plo['floor_cone_light_load_ticks']} of the "
+                 f"{plo['floor_cone_ticks']} stance foot-ticks whose measured force reached the floor's cone were such "
+                 "lightly loaded ones")
+    text += (f"; with μ 0.5 the demand exceeds the floor at once and the robot {'falls' if phi['fell'] else 'slides'} "
+             f"({phi['duration_s']:.2f} s), as in the paper. Pyramid: {ice.get('pyramid', 'inner')}")
+    if olo is not None:
+        text += (f"; the paper's literal pyramid (outer, μ·√2 = {0.2 * 2 ** 0.5:.3f} along its diagonals, above the "
+                 f"floor's {mu}) with μ 0.2 {'falls' if olo['fell'] else 'walks'} ({olo['duration_s']:.2f} s)")
+    return text + "."
 
 
 def rows(out: Path) -> list[str]:

@@ -35,6 +35,32 @@ def test_report_friction_sweep_requires_growing_cost(tmp_path):
     assert "FAIL" in row
 
 
+def _ice_run(mu, fell, slip, light=0.0, **extra):
+    run = {"controller_mu": mu, "fell": fell, "slip_distance_m": slip, "distance_m": 2.9, "commanded_distance_m": 3.0,
+           "duration_s": 30.0, "demanded_friction_ratio_p99": min(mu, 0.2), "demanded_friction_ratio_max": mu,
+           "light_load_slip_distance_m": light, "floor_cone_ticks": 100, "floor_cone_light_load_ticks": 90,
+           "light_load_force_error_median_N": 0.6, "light_load_normal_force_median_N": 14.0}
+    return run | extra
+
+
+def test_report_ice_rows_judge_each_variant_and_explain_a_failure_from_the_json(tmp_path):
+    _write(tmp_path, "ice", {"floor_mu": 0.22, "pyramid": "inner",
+                             "runs": [_ice_run(0.2, False, 0.02), _ice_run(0.5, False, 0.03)],
+                             "paper_regulariser_runs": [_ice_run(0.2, False, 0.08, light=0.06), _ice_run(0.5, True, 9.0)],
+                             "paper_outer_pyramid_runs": [_ice_run(0.2, True, 9.0, duration_s=0.5),
+                                                          _ice_run(0.5, True, 9.0)]})
+    lines = write_report(tmp_path).read_text().splitlines()
+    rows = [line for line in lines if line.startswith("| ice")]
+    assert len(rows) == 3 and all("FAIL" in row for row in rows)
+    why = next(line for line in lines if "*why*" in line)
+    assert "0.060 m (75 %)" in why and "90 of the 100" in why and "falls (0.50 s)" in why
+    _write(tmp_path, "ice", {"floor_mu": 0.22, "runs": [_ice_run(0.2, False, 0.02), _ice_run(0.5, False, 0.2)],
+                             "paper_regulariser_runs": [_ice_run(0.2, False, 0.04), _ice_run(0.5, True, 9.0)]})
+    lines = write_report(tmp_path).read_text().splitlines()
+    assert [("PASS" in line) for line in lines if line.startswith("| ice")] == [True, True]
+    assert not any("*why*" in line for line in lines)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("mass", [7.0, 10.0, 15.0])
 def test_unknown_payload_is_estimated_and_compensated(tmp_path, mass):
@@ -54,31 +80,87 @@ def test_friction_sweep_trades_tracking_for_feasibility(tmp_path):
     assert runs[-1]["tracking_rmse_m"]["z"] > runs[0]["tracking_rmse_m"]["z"]
 
 
+@pytest.fixture(scope="module")
+def ice_result(tmp_path_factory):
+    return ice.run(Settings(progress=False), tmp_path_factory.mktemp("ice"))
+
+
+def _by_mu(runs):
+    return {x["controller_mu"]: x for x in runs}
+
+
 @pytest.mark.slow
-def test_ice_walk_with_controller_mu_0_2_keeps_going(tmp_path):
-    r = ice.run(Settings(progress=False), tmp_path)
-    lo = next(x for x in r["runs"] if x["controller_mu"] == 0.2)
+def test_ice_walk_with_controller_mu_0_2_keeps_going(ice_result):
+    lo = _by_mu(ice_result["runs"])[0.2]
     assert not lo["fell"] and lo["distance_m"] >= 0.8 * lo["commanded_distance_m"]
     assert lo["demanded_friction_ratio_max"] <= 0.2 + 1e-6  # the QP keeps inside its (inner) pyramid
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: default regulariser 0.017 / 0.025 m slip (1.4x, not 5x); paper's "
-                   "regulariser 0.074 m at mu 0.2 (> 0.05), fall at mu 0.5 (see report.md)")
-def test_ice_slip_claims_of_the_paper(tmp_path):
-    r = ice.run(Settings(progress=False), tmp_path)
-    lo = next(x for x in r["runs"] if x["controller_mu"] == 0.2)
-    hi = next(x for x in r["runs"] if x["controller_mu"] == 0.5)
+def test_with_the_papers_regulariser_controller_mu_0_2_walks_on_ice_and_0_5_falls(ice_result):
+    """The paper's qualitative Figure 7 result, with its minimum-torque regulariser and the inner pyramid."""
+    runs = _by_mu(ice_result["paper_regulariser_runs"])
+    assert not runs[0.2]["fell"] and runs[0.2]["distance_m"] >= 0.8 * runs[0.2]["commanded_distance_m"]
+    assert runs[0.5]["fell"]
+
+
+@pytest.mark.slow
+def test_the_papers_literal_pyramid_at_mu_0_2_asks_more_than_a_0_22_floor_gives_along_its_diagonals(ice_result):
+    """Minimum torque drives the forces to the pyramid's corners, 0.2·√2 = 0.28 > 0.22: the robot falls."""
+    runs = _by_mu(ice_result["paper_outer_pyramid_runs"])
+    assert runs[0.2]["fell"]
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: default regulariser 0.017 / 0.023 m slip (1.4x, not 5x); paper's "
+                   "regulariser 0.076 m at mu 0.2 (> 0.05; 73 % of it by feet carrying < 10 % of the load), fall at "
+                   "mu 0.5 (see report.md)")
+def test_ice_slip_claims_of_the_paper(ice_result):
+    lo, hi = _by_mu(ice_result["runs"])[0.2], _by_mu(ice_result["runs"])[0.5]
     assert lo["slip_distance_m"] < 0.05
     assert hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
+
+
+def test_slip_of_a_lightly_loaded_stance_foot_is_counted_apart_and_per_foot():
+    """Synthetic log: foot 0 slides at 0.1 m/s for 10 ticks of 2.5 ms, the first 4 while it carries 5 N of
+    300 N; foot 2 slides 0.2 m/s (normal speed ignored) for 2 ticks; foot 3 is in swing and fast."""
+    from quad_env.metrics import at_friction_cone, lightly_loaded, stance_slip_distance, stance_slip_distances
+
+    T, dt, n = 12, 0.0025, np.array([0.0, 0.0, 1.0])
+    stance = np.ones((T, 4), dtype=bool)
+    stance[:, 3] = False
+    vel = np.zeros((T, 4, 3))
+    vel[1:11, 0, 0] = 0.1
+    vel[5:7, 2] = [0.0, 0.2, -0.3]
+    vel[:, 3, 0] = 5.0
+    forces = np.zeros((T, 4, 3))
+    forces[:, :, 2] = [100.0, 100.0, 100.0, 0.0]
+    forces[1:5, 0, 2] = 5.0
+    forces[:, 1, 0] = 22.0  # foot 1 at a μ = 0.22 floor's cone
+    per_foot = stance_slip_distances(vel, stance, dt, n)
+    np.testing.assert_allclose(per_foot, [10 * 0.1 * dt, 0.0, 2 * 0.2 * dt, 0.0])
+    assert stance_slip_distance(vel, stance, dt, n) == pytest.approx(per_foot.sum())
+    light = lightly_loaded(forces, n)
+    assert light[1:5, 0].all() and light.sum() == 4 + T  # foot 0 while at 5 N, and the unloaded swing foot
+    np.testing.assert_allclose(stance_slip_distances(vel, stance, dt, n, where=light), [4 * 0.1 * dt, 0, 0, 0])
+    cone = at_friction_cone(forces, stance, n, 0.22)
+    assert cone[:, 1].all() and cone.sum() == T
+    assert not at_friction_cone(forces, stance, n, 0.25).any()
 
 
 def test_ice_and_sweep_write_the_documented_keys(tmp_path):
     r = ice.run(Settings(duration_s=2.0, progress=False), tmp_path)
     assert r["floor_mu"] == 0.22 and [x["controller_mu"] for x in r["runs"]] == [0.2, 0.5]
-    assert [x["regulariser"] for x in r["runs"] + r["paper_regulariser_runs"]] == ["default"] * 2 + ["paper"] * 2
-    for key in ("controller_mu", "fell", "distance_m", "slip_distance_m", "max_stance_slip_speed_mps"):
+    variants = r["runs"] + r["paper_regulariser_runs"] + r["paper_outer_pyramid_runs"]
+    assert [x["regulariser"] for x in variants] == ["default"] * 2 + ["paper"] * 4
+    assert [x["pyramid"] for x in variants] == ["inner"] * 4 + ["outer"] * 2
+    for key in ("controller_mu", "fell", "distance_m", "slip_distance_m", "max_stance_slip_speed_mps",
+                "light_load_slip_distance_m", "floor_cone_ticks", "floor_cone_light_load_ticks"):
         assert key in r["runs"][0]
+    for x in variants:
+        assert 0.0 <= x["light_load_slip_distance_m"] <= x["slip_distance_m"] + 1e-12
+        assert sum(x["slip_distance_per_foot_m"].values()) == pytest.approx(x["slip_distance_m"])
+        assert 0 <= x["floor_cone_light_load_ticks"] <= x["floor_cone_ticks"]
     r = friction_sweep.run(Settings(duration_s=1.0, progress=False), tmp_path)
     assert [x["controller_mu"] for x in r["runs"]] == [0.5, 0.3, 0.2, 0.15, 0.1, 0.08]
     for key in ("controller_mu", "tracking_rmse_m", "tracking_max_m", "qp_cost_mean", "qp_cost_max", "fell"):

@@ -1,11 +1,13 @@
 """Walking on "ice" (the paper's Figure 7): floor μ = 0.22, controller μ 0.2 and 0.5.
 
-Run twice: with the controller's default QP regulariser (a small load-weighted penalty on tangential
-contact forces, see ``QPConfig``) and with the paper's own, minimum torque alone
-(``tangential_weight = 0``). The paper's contrast comes from the internal forces its regulariser
-chooses: minimum torque puts large tangential forces on the feet, bounded only by the controller's
-pyramid, so the controller's μ decides whether they exceed the floor's. The demanded friction
-ratios (tangential / normal force the QP asks of each stance foot) are written for every run.
+Run three times: with the controller's default QP regulariser (a small load-weighted penalty on
+tangential contact forces, see ``QPConfig``) and inner pyramid; with the paper's own regulariser,
+minimum torque alone (``tangential_weight = 0``); and with the paper's regulariser on the paper's
+literal 4-edge pyramid (``pyramid = "outer"``, which admits μ·√2 along its diagonals). The paper's
+contrast comes from the internal forces its regulariser chooses: minimum torque puts large
+tangential forces on the feet, bounded only by the controller's pyramid, so the controller's μ
+decides whether they exceed the floor's. The demanded friction ratios (tangential / normal force the
+QP asks of each stance foot) and the slip of lightly loaded feet are written for every run.
 """
 
 from __future__ import annotations
@@ -32,24 +34,39 @@ REGULARISERS = {
     "default": "load-weighted tangential-force penalty (QPConfig default)",
     "paper": "minimum torque only, as the paper's (37)/(38) (tangential_weight = 0)",
 }
+VARIANTS = {  # JSON key of the runs: (regulariser, pyramid)
+    "runs": ("default", "inner"),
+    "paper_regulariser_runs": ("paper", "inner"),
+    "paper_outer_pyramid_runs": ("paper", "outer"),
+}
+PYRAMIDS = {
+    "inner": "inner (mu/sqrt(2) per tangent axis)",
+    "outer": "outer, the paper's literal 4-edge pyramid (mu per tangent axis, mu*sqrt(2) along its diagonals)",
+}
 
 
-def _config(regulariser: str) -> ControllerConfig:
+def _config(regulariser: str, pyramid: str = "inner") -> ControllerConfig:
     base = ControllerConfig()
-    if regulariser == "paper":
-        return dataclasses.replace(base, qp=dataclasses.replace(base.qp, tangential_weight=0.0))
-    return base
+    weight = 0.0 if regulariser == "paper" else base.qp.tangential_weight
+    return dataclasses.replace(base, qp=dataclasses.replace(base.qp, tangential_weight=weight, pyramid=pyramid))
 
 
-def _run_entry(mu: float, m: dict[str, Any], regulariser: str) -> dict[str, Any]:
+def _run_entry(mu: float, m: dict[str, Any], regulariser: str, pyramid: str) -> dict[str, Any]:
     return {
         "controller_mu": mu,
         "regulariser": regulariser,
+        "pyramid": pyramid,
         "fell": m["fell"],
         "duration_s": m["duration_s"],
         "distance_m": m["distance_m"],
         "commanded_distance_m": m["commanded_distance_m"],
         "slip_distance_m": m["slip_distance_m"],
+        "slip_distance_per_foot_m": m["slip_distance_per_foot_m"],
+        "light_load_slip_distance_m": m["light_load_slip_distance_m"],
+        "floor_cone_ticks": m["floor_cone_ticks"],
+        "floor_cone_light_load_ticks": m["floor_cone_light_load_ticks"],
+        "light_load_force_error_median_N": m["light_load_force_error_median_N"],
+        "light_load_normal_force_median_N": m["light_load_normal_force_median_N"],
         "max_stance_slip_speed_mps": m["max_stance_slip_speed_mps"],
         "demanded_friction_ratio_max": m["demanded_friction_ratio_max"],
         "demanded_friction_ratio_p99": m["demanded_friction_ratio_p99"],
@@ -59,33 +76,36 @@ def _run_entry(mu: float, m: dict[str, Any], regulariser: str) -> dict[str, Any]
 
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
-    """Walk 30 s on μ = 0.22 with each controller μ and each regulariser; write ``ice.json`` / ``ice.png``.
+    """Walk 30 s on μ = 0.22 with each controller μ in each variant; write ``ice.json`` / ``ice.png``.
 
     ``runs`` holds the default regulariser's runs (the controller as shipped); ``paper_regulariser_runs``
-    the same with the paper's minimum-torque regulariser.
+    the same with the paper's minimum-torque regulariser; ``paper_outer_pyramid_runs`` with that
+    regulariser on the paper's literal pyramid.
     """
     duration = settings.duration_s or DEFAULT_DURATION_S
     series = {}
-    for reg in REGULARISERS:
-        scenario, series[reg] = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}", out,
-                                                     config=_config(reg))
-    runs = {reg: [_run_entry(mu, m, reg) for mu, (_, m) in s.items()] for reg, s in series.items()}
-    result = {"floor_mu": FLOOR_MU, "pyramid": "inner (mu/sqrt(2) per tangent axis)", "runs": runs["default"],
-              "paper_regulariser_runs": runs["paper"], "regularisers": REGULARISERS, "seed": settings.seed}
+    for key, (reg, pyr) in VARIANTS.items():
+        scenario, series[key] = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}_{pyr}",
+                                                     out, config=_config(reg, pyr))
+    result: dict[str, Any] = {"floor_mu": FLOOR_MU, "pyramid": PYRAMIDS["inner"]}
+    for key, (reg, pyr) in VARIANTS.items():
+        result[key] = [_run_entry(mu, m, reg, pyr) for mu, (_, m) in series[key].items()]
+    result.update(regularisers=REGULARISERS, pyramids=PYRAMIDS, light_load="foot carries < 10 % of the summed normal force",
+                  seed=settings.seed)
     write_json(out, "ice", result)
-    fig, ax = plt.subplots(2, 2, figsize=(12, 5.5), sharex=True)
+    fig, ax = plt.subplots(2, len(VARIANTS), figsize=(15, 5.5), sharex=True)
     n = scenario.ground_normal
-    for col, reg in enumerate(REGULARISERS):
-        for mu, (log, _) in series[reg].items():
+    for col, (key, (reg, pyr)) in enumerate(VARIANTS.items()):
+        for mu, (log, _) in series[key].items():
             vt = tangential_speeds(log.foot_vel, n) * log.stance
             ax[0, col].plot(log.t, np.maximum(vt.max(axis=1), 1e-4), lw=0.7, label=f"controller μ = {mu}")
             ax[1, col].plot(log.t, log.base_pos[:, 0], label=f"controller μ = {mu}")
-        ax[0, col].set_title(f"{reg} regulariser", fontsize=10)
-        ax[0, col].set_ylabel("max stance-foot slip speed [m/s]")
+        ax[0, col].set_title(f"{reg} regulariser, {pyr} pyramid", fontsize=10)
         ax[0, col].set_yscale("log")
         ax[0, col].legend(fontsize=8)
-        ax[1, col].set_ylabel("torso x [m]")
         ax[1, col].set_xlabel("time [s]")
+    ax[0, 0].set_ylabel("max stance-foot slip speed [m/s]")
+    ax[1, 0].set_ylabel("torso x [m]")
     fig.suptitle(f"Static walking on a μ = {FLOOR_MU} floor (Figure 7)")
     savefig(fig, out, "ice")
     return result

@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.legs import LEGS  # noqa: E402
 from quad_env.driver import run_controller  # noqa: E402
 from quad_env.experiments.common import (  # noqa: E402
     Settings,
@@ -23,7 +24,14 @@ from quad_env.experiments.common import (  # noqa: E402
     walk_gait,
     write_json,
 )
-from quad_env.metrics import friction_ratios, rmse, stance_slip_distance, stance_slip_speeds  # noqa: E402
+from quad_env.metrics import (  # noqa: E402
+    at_friction_cone,
+    friction_ratios,
+    lightly_loaded,
+    rmse,
+    stance_slip_distances,
+    stance_slip_speeds,
+)
 from quad_env.scene import ScenarioConfig  # noqa: E402
 
 DEFAULT_DURATION_S = 30.0
@@ -40,6 +48,13 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     ratios = friction_ratios(log.contact_measured[walking], log.stance[walking], n)
     demanded = friction_ratios(log.contact_predicted[walking], log.stance[walking], n)
     walked_s = max(0.0, float(log.t[-1]) - start_s) if len(log.t) else 0.0
+    dt = scenario.control_dt_s
+    slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n)
+    light = lightly_loaded(log.contact_measured[walking], n)
+    light_slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n, where=light)
+    at_cone = at_friction_cone(log.contact_measured[walking], log.stance[walking], n, scenario.floor_mu)
+    light_stance = light & log.stance[walking].astype(bool)
+    force_error = np.linalg.norm(log.contact_measured[walking] - log.contact_predicted[walking], axis=-1)[light_stance]
     return {
         "fell": log.fell,
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
@@ -52,7 +67,17 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "qp_cost_mean": float(np.mean(log.qp_cost[walking])),
         "qp_cost_max": float(np.max(log.qp_cost[walking])),
         "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
-        "slip_distance_m": stance_slip_distance(log.foot_vel[walking], log.stance[walking], scenario.control_dt_s, n),
+        "slip_distance_m": float(np.sum(slip)),
+        "slip_distance_per_foot_m": {leg: float(x) for leg, x in zip(LEGS, slip, strict=True)},
+        # the part slid while the foot carried < 10 % of the load (unloading before lift-off, loading after touch-down)
+        "light_load_slip_distance_m": float(np.sum(light_slip)),
+        # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
+        "floor_cone_ticks": int(np.sum(at_cone)),
+        "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
+        # how far MuJoCo's contact force is from the QP's prediction (35) on lightly loaded stance feet
+        "light_load_force_error_median_N": float(np.median(force_error)) if force_error.size else 0.0,
+        "light_load_normal_force_median_N": float(np.median((log.contact_measured[walking] @ n)[light_stance]))
+        if force_error.size else 0.0,
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "demanded_friction_ratio_max": float(demanded.max()) if demanded.size else 0.0,
         "demanded_friction_ratio_p99": float(np.percentile(demanded, 99)) if demanded.size else 0.0,
