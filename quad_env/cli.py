@@ -41,8 +41,9 @@ def _summary_row(name: str, result: dict) -> str:
                 f"fell={result['fell']}")
     if name == "ice":
         return "ice    " + "  ".join(
-            f"μc={r['controller_mu']}: fell={r['fell']} slip={r['slip_distance_m']:.3f} m dist={r['distance_m']:.2f} m"
-            for r in result["runs"])
+            f"{name}: " + ", ".join(f"μc {r['controller_mu']} " + ("fell" if r["fell"] else f"slip {r['slip_distance_m']:.3f} m")
+                                    for r in result[key])
+            for name, key in (("default", "runs"), ("paper regulariser", "paper_regulariser_runs")))
     if name == "slope":
         return "slope  " + "  ".join(
             f"{r['slope_deg']:g}°: fell={r['fell']} along={r['distance_along_slope_m']:.2f} m max_ratio={r['max_friction_ratio']:.2f}"
@@ -64,7 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "all"),
                    help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e (both "
                    "controllers); walk: static walking; payload: unknown mass lowered on the torso, compensation at "
-                   "23 s; ice: floor μ 0.22 with controller μ 0.2 and 0.5; slope: walk up 30° and 20° (floor μ "
+                   "23 s; ice: floor μ 0.22 with controller μ 0.1 … 0.5 (the paper's 0.2 and 0.5 among them); "
+                   "slope: walk up 30° and 20° (floor μ "
                    "--slope-floor-mu); friction-sweep: controller μ 0.5 … 0.08; "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")

@@ -51,9 +51,31 @@ def _ice_rows(ice: dict[str, Any]) -> list[str]:
     if olo and ohi:
         out.append(_row("ice (Fig. 7), paper's regulariser and outer pyramid", claim, _ice_measured(olo, ohi), ok_o,
                         "ice.png"))
+    if paper and len(paper) > 2:
+        out.append(_ice_threshold_row(ice["floor_mu"], paper))
     if lo and hi and plo and phi and not (ok and ok_p):
         out.append(f"| | *why*: {_ice_why(ice, lo, hi, plo, phi, olo)} | | | |")
     return out
+
+
+def _ice_threshold_row(floor_mu: float, runs: list[dict[str, Any]]) -> str:
+    """The paper's E4 as stated ("walks with controller μ ≤ 0.2; a larger μ slips") over every μ that was run."""
+    by_mu = {x["controller_mu"]: x for x in runs}
+    ref = by_mu.get(0.2)
+    low = [x for mu, x in sorted(by_mu.items()) if mu <= 0.2]
+    high = [x for mu, x in sorted(by_mu.items()) if mu > 0.2]
+
+    def walks(x: dict) -> bool:
+        return not x["fell"] and x["distance_m"] >= 0.8 * x["commanded_distance_m"]
+
+    ok = (ref is not None and bool(high) and all(walks(x) for x in low)
+          and all(x["fell"] or x["slip_distance_m"] >= 5 * ref["slip_distance_m"] for x in high))
+    measured = ", ".join(f"μ {x['controller_mu']}: " + ("fell" if x["fell"] else
+                                                        f"{x['distance_m']:.2f} m, slip {x['slip_distance_m']:.3f} m")
+                         for x in low + high)
+    return _row("ice (Fig. 7), the paper's wording, paper's regulariser",
+                f"floor μ = {floor_mu}: every controller μ ≤ 0.2 walks (no fall, ≥ 80 % of the distance); every larger "
+                "μ slips ≥ 5× more than μ 0.2 or falls (no slip bound)", measured, ok, "ice_threshold.png")
 
 
 def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo: dict | None) -> str:
@@ -85,6 +107,18 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
     if olo is not None:
         text += (f"; the paper's literal pyramid (outer, μ·√2 = {0.2 * 2 ** 0.5:.3f} along its diagonals, above the "
                  f"floor's {mu}) with μ 0.2 {'falls' if olo['fell'] else 'walks'} ({olo['duration_s']:.2f} s)")
+    thresholds = ice.get("thresholds", {})
+    widest = {"paper_regulariser_runs": ("inner", 1.0), "paper_outer_pyramid_runs": ("outer", 2 ** 0.5)}
+    parts = []
+    for key, (pyramid, corner) in widest.items():
+        th = thresholds.get(key) or {}
+        walk_mu, fall_mu = th.get("largest_walking_mu"), th.get("smallest_falling_mu")
+        if walk_mu is not None and fall_mu is not None:
+            parts.append(f"on the {pyramid} pyramid it walks up to μ {walk_mu} (widest ratio {corner * walk_mu:.3f}) and "
+                         f"falls from μ {fall_mu} ({corner * fall_mu:.3f})")
+    if parts:
+        text += (f". Over every controller μ run with the paper's regulariser, {'; '.join(parts)}: the robot falls once "
+                 f"the widest friction ratio its pyramid admits exceeds the floor's {mu}")
     return text + "."
 
 

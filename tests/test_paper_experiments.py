@@ -59,6 +59,14 @@ def test_report_ice_rows_judge_each_variant_and_explain_a_failure_from_the_json(
     lines = write_report(tmp_path).read_text().splitlines()
     assert [("PASS" in line) for line in lines if line.startswith("| ice")] == [True, True]
     assert not any("*why*" in line for line in lines)
+    paper = [_ice_run(0.1, False, 0.01), _ice_run(0.2, False, 0.07), _ice_run(0.3, True, 9.0)]
+    _write(tmp_path, "ice", {"floor_mu": 0.22, "runs": paper, "paper_regulariser_runs": paper})
+    row = next(line for line in write_report(tmp_path).read_text().splitlines() if "paper's wording" in line)
+    assert "PASS" in row, "every mu <= 0.2 walks and mu 0.3 falls, whatever the slip"
+    paper[2] = _ice_run(0.3, False, 0.2)
+    _write(tmp_path, "ice", {"floor_mu": 0.22, "runs": paper, "paper_regulariser_runs": paper})
+    row = next(line for line in write_report(tmp_path).read_text().splitlines() if "paper's wording" in line)
+    assert "FAIL" in row, "mu 0.3 slips less than 5x mu 0.2's 0.07 m"
 
 
 @pytest.mark.slow
@@ -105,10 +113,25 @@ def test_with_the_papers_regulariser_controller_mu_0_2_walks_on_ice_and_0_5_fall
 
 
 @pytest.mark.slow
-def test_the_papers_literal_pyramid_at_mu_0_2_asks_more_than_a_0_22_floor_gives_along_its_diagonals(ice_result):
-    """Minimum torque drives the forces to the pyramid's corners, 0.2·√2 = 0.28 > 0.22: the robot falls."""
-    runs = _by_mu(ice_result["paper_outer_pyramid_runs"])
-    assert runs[0.2]["fell"]
+@pytest.mark.parametrize(("key", "corner"), [("paper_regulariser_runs", 1.0), ("paper_outer_pyramid_runs", 2 ** 0.5)])
+def test_with_minimum_torque_the_robot_falls_exactly_when_its_pyramids_corners_leave_the_floors_cone(ice_result, key,
+                                                                                                    corner):
+    """Minimum torque drives the forces to the pyramid's corners (ratio μ on the inner pyramid, μ·√2 on the
+    paper's literal one): a run walks while that ratio is inside the floor's 0.22 and falls once it is not."""
+    for x in ice_result[key]:
+        inside = corner * x["controller_mu"] < ice_result["floor_mu"]
+        assert x["fell"] != inside, x
+        assert (not inside) or ice.walks(x), x
+
+
+def test_walking_threshold_is_the_largest_mu_up_to_which_every_run_walks():
+    def run(mu, fell, distance=3.0):
+        return {"controller_mu": mu, "fell": fell, "distance_m": distance, "commanded_distance_m": 3.0}
+
+    th = ice.walking_threshold([run(0.3, True), run(0.1, False), run(0.2, False, distance=1.0), run(0.5, True)])
+    assert th == {"largest_walking_mu": 0.1, "smallest_falling_mu": 0.3}
+    assert ice.walking_threshold([run(0.1, False)]) == {"largest_walking_mu": 0.1, "smallest_falling_mu": None}
+    assert ice.walking_threshold([run(0.1, True)]) == {"largest_walking_mu": None, "smallest_falling_mu": 0.1}
 
 
 @pytest.mark.slow
@@ -149,11 +172,14 @@ def test_slip_of_a_lightly_loaded_stance_foot_is_counted_apart_and_per_foot():
 
 
 def test_ice_and_sweep_write_the_documented_keys(tmp_path):
-    r = ice.run(Settings(duration_s=2.0, progress=False), tmp_path)
-    assert r["floor_mu"] == 0.22 and [x["controller_mu"] for x in r["runs"]] == [0.2, 0.5]
+    r = ice.run(Settings(duration_s=1.0, progress=False), tmp_path)
+    mus = [x["controller_mu"] for x in r["runs"]]
+    assert r["floor_mu"] == 0.22 and mus == list(ice.CONTROLLER_MUS) and {0.2, 0.5} <= set(mus)
     variants = r["runs"] + r["paper_regulariser_runs"] + r["paper_outer_pyramid_runs"]
-    assert [x["regulariser"] for x in variants] == ["default"] * 2 + ["paper"] * 4
-    assert [x["pyramid"] for x in variants] == ["inner"] * 4 + ["outer"] * 2
+    k = len(mus)
+    assert [x["regulariser"] for x in variants] == ["default"] * k + ["paper"] * 2 * k
+    assert [x["pyramid"] for x in variants] == ["inner"] * 2 * k + ["outer"] * k
+    assert set(r["thresholds"]) == {"runs", "paper_regulariser_runs", "paper_outer_pyramid_runs"}
     for key in ("controller_mu", "fell", "distance_m", "slip_distance_m", "max_stance_slip_speed_mps",
                 "light_load_slip_distance_m", "floor_cone_ticks", "floor_cone_light_load_ticks"):
         assert key in r["runs"][0]
@@ -166,7 +192,7 @@ def test_ice_and_sweep_write_the_documented_keys(tmp_path):
     for key in ("controller_mu", "tracking_rmse_m", "tracking_max_m", "qp_cost_mean", "qp_cost_max", "fell"):
         assert key in r["runs"][0]
     assert set(r["runs"][0]["tracking_rmse_m"]) == {"x", "y", "z"}
-    assert (tmp_path / "ice.png").exists() and (tmp_path / "friction_sweep.png").exists()
+    assert all((tmp_path / f).exists() for f in ("ice.png", "ice_threshold.png", "friction_sweep.png"))
 
 
 def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use_on_a_20_degree_walk():

@@ -1,4 +1,4 @@
-"""Walking on "ice" (the paper's Figure 7): floor μ = 0.22, controller μ 0.2 and 0.5.
+"""Walking on "ice" (the paper's Figure 7): floor μ = 0.22, controller μ 0.2 and 0.5 and around them.
 
 Run three times: with the controller's default QP regulariser (a small load-weighted penalty on
 tangential contact forces, see ``QPConfig``) and inner pyramid; with the paper's own regulariser,
@@ -28,7 +28,7 @@ from quad_env.experiments.walk import controller_mu_series  # noqa: E402
 from quad_env.metrics import tangential_speeds  # noqa: E402
 
 FLOOR_MU = 0.22
-CONTROLLER_MUS = (0.2, 0.5)
+CONTROLLER_MUS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.5)  # the paper's 0.2 and 0.5, and around the floor's 0.22
 DEFAULT_DURATION_S = 30.0
 REGULARISERS = {
     "default": "load-weighted tangential-force penalty (QPConfig default)",
@@ -75,6 +75,41 @@ def _run_entry(mu: float, m: dict[str, Any], regulariser: str, pyramid: str) -> 
     }
 
 
+def walks(run: dict[str, Any]) -> bool:
+    """No fall and at least 80 % of the commanded distance."""
+    return not run["fell"] and run["distance_m"] >= 0.8 * run["commanded_distance_m"]
+
+
+def walking_threshold(runs: list[dict[str, Any]]) -> dict[str, float | None]:
+    """The largest controller μ up to which every run walks, and the smallest μ whose run falls."""
+    ordered = sorted(runs, key=lambda x: x["controller_mu"])
+    walking = None
+    for x in ordered:
+        if not walks(x):
+            break
+        walking = x["controller_mu"]
+    falls = [x["controller_mu"] for x in ordered if x["fell"]]
+    return {"largest_walking_mu": walking, "smallest_falling_mu": falls[0] if falls else None}
+
+
+def _slip_summary(fig_ax, result: dict[str, Any]) -> None:
+    """Slip distance against controller μ for each variant; a fall is a cross above the curves."""
+    ax = fig_ax
+    for k, (key, (reg, pyr)) in enumerate(VARIANTS.items()):
+        runs = sorted(result[key], key=lambda x: x["controller_mu"])
+        mus = [x["controller_mu"] for x in runs]
+        slip = [x["slip_distance_m"] if not x["fell"] else np.nan for x in runs]
+        line, = ax.plot(mus, slip, "o-", label=f"{reg} regulariser, {pyr} pyramid")
+        fell = [x["controller_mu"] for x in runs if x["fell"]]
+        ax.plot(fell, [1.5**k] * len(fell), "x", ms=9, color=line.get_color())  # one height per variant
+    ax.axvline(FLOOR_MU, color="k", ls=":", lw=1, label=f"floor μ = {FLOOR_MU}")
+    ax.axhline(0.05, color="gray", ls="--", lw=1, label="0.05 m")
+    ax.set_yscale("log")
+    ax.set_xlabel("controller μ")
+    ax.set_ylabel("stance slip in 30 s, summed over feet [m] (× = fell)")
+    ax.legend(fontsize=8)
+
+
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Walk 30 s on μ = 0.22 with each controller μ in each variant; write ``ice.json`` / ``ice.png``.
 
@@ -90,6 +125,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     result: dict[str, Any] = {"floor_mu": FLOOR_MU, "pyramid": PYRAMIDS["inner"]}
     for key, (reg, pyr) in VARIANTS.items():
         result[key] = [_run_entry(mu, m, reg, pyr) for mu, (_, m) in series[key].items()]
+    result["thresholds"] = {key: walking_threshold(result[key]) for key in VARIANTS}
     result.update(regularisers=REGULARISERS, pyramids=PYRAMIDS, light_load="foot carries < 10 % of the summed normal force",
                   seed=settings.seed)
     write_json(out, "ice", result)
@@ -98,7 +134,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     for col, (key, (reg, pyr)) in enumerate(VARIANTS.items()):
         for mu, (log, _) in series[key].items():
             vt = tangential_speeds(log.foot_vel, n) * log.stance
-            ax[0, col].plot(log.t, np.maximum(vt.max(axis=1), 1e-4), lw=0.7, label=f"controller μ = {mu}")
+            ax[0, col].plot(log.t, np.maximum(vt.max(axis=1), 1e-4), lw=0.5, label=f"controller μ = {mu}")
             ax[1, col].plot(log.t, log.base_pos[:, 0], label=f"controller μ = {mu}")
         ax[0, col].set_title(f"{reg} regulariser, {pyr} pyramid", fontsize=10)
         ax[0, col].set_yscale("log")
@@ -108,4 +144,8 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     ax[1, 0].set_ylabel("torso x [m]")
     fig.suptitle(f"Static walking on a μ = {FLOOR_MU} floor (Figure 7)")
     savefig(fig, out, "ice")
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _slip_summary(ax, result)
+    ax.set_title(f"Stance slip against the controller's μ on a μ = {FLOOR_MU} floor")
+    savefig(fig, out, "ice_threshold")
     return result
