@@ -71,8 +71,9 @@ class HQPConfig:
             the friction rows to their bound whenever a higher task needs it: in the one-swing phases of
             the static walk the torso and swing tasks leave a diagonal stance foot at its 10 N minimum,
             and the last level keeps it there only with internal forces at the pyramid's corner, where
-            MuJoCo's soft contact creeps (0.058 m/s on a μ = 0.5 floor with margin 1, 0.027 with 0.9,
-            measured). The proposed controller trades tracking instead and needs no margin.
+            a small error of the predicted force on that lightly loaded foot lets it slide (0.058 m/s
+            on a μ = 0.5 floor with margin 1, 0.027 with 0.9, measured; more no-slip iterations change
+            nothing). The proposed controller trades tracking instead and needs no margin.
         torque_limit_Nm: |τ| bound [N·m].
         epsilon: Tikhonov weight of the task levels.
         epsilon_last: Tikhonov weight of the last (torque) level; it acts only in the null space of
