@@ -143,3 +143,8 @@ def policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, t
             slip_max = max(slip_max, vt)
             slip_sum += vt
     return mean_cost, failures, saturated, friction_active, slip_max, slip_sum
+
+
+def walked(run: dict, share: float = 0.8) -> bool:
+    """A walk's verdict from its metrics: no fall and at least ``share`` of the commanded distance."""
+    return not run["fell"] and run["distance_m"] >= share * run["commanded_distance_m"]

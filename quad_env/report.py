@@ -6,6 +6,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from quad_env.metrics import walked
+
 
 def _load(out: Path, name: str) -> dict[str, Any] | None:
     path = out / f"{name}.json"
@@ -22,7 +24,7 @@ def _ice_verdict(runs: list[dict[str, Any]]) -> tuple[bool, dict | None, dict | 
     lo, hi = by_mu.get(0.2), by_mu.get(0.5)
     if not (lo and hi):
         return False, lo, hi
-    ok_lo = not lo["fell"] and lo["slip_distance_m"] < 0.05 and lo["distance_m"] >= 0.8 * lo["commanded_distance_m"]
+    ok_lo = walked(lo) and lo["slip_distance_m"] < 0.05
     ok_hi = hi["fell"] or hi["slip_distance_m"] >= 5 * lo["slip_distance_m"]
     return ok_lo and ok_hi, lo, hi
 
@@ -64,11 +66,7 @@ def _ice_threshold_row(floor_mu: float, runs: list[dict[str, Any]]) -> str:
     ref = by_mu.get(0.2)
     low = [x for mu, x in sorted(by_mu.items()) if mu <= 0.2]
     high = [x for mu, x in sorted(by_mu.items()) if mu > 0.2]
-
-    def walks(x: dict) -> bool:
-        return not x["fell"] and x["distance_m"] >= 0.8 * x["commanded_distance_m"]
-
-    ok = (ref is not None and bool(high) and all(walks(x) for x in low)
+    ok = (ref is not None and bool(high) and all(walked(x) for x in low)
           and all(x["fell"] or x["slip_distance_m"] >= 5 * ref["slip_distance_m"] for x in high))
     measured = ", ".join(f"μ {x['controller_mu']}: " + ("fell" if x["fell"] else
                                                         f"{x['distance_m']:.2f} m, slip {x['slip_distance_m']:.3f} m")
@@ -141,8 +139,7 @@ def rows(out: Path) -> list[str]:
         r.append(_row("walk", "static walk: no fall, ≥ 80 % of the commanded distance, z RMSE < 20 mm, stance slip < 0.05 m/s",
                       f"{w['distance_m']:.2f} of {w['commanded_distance_m']:.2f} m, z RMSE {1e3 * w['tracking_rmse_m']['z']:.1f} mm, "
                       f"slip {w['max_stance_slip_speed_mps']:.3f} m/s",
-                      not w["fell"] and w["distance_m"] >= 0.8 * w["commanded_distance_m"]
-                      and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05, "walk.png"))
+                      walked(w) and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05, "walk.png"))
     if (pl := _load(out, "payload")) is not None:
         r.append(_row("payload (Figs. 5–6)", f"F̂0 ≈ {pl['payload_kg']:g} kg · g (±10 %); mean abs. z error after < 20 % of before; no fall",
                       f"{pl['estimated_force_N']:.1f} N of {pl['payload_weight_N']:.1f} N; z error {1e3 * pl['z_error_before_m']:.1f} → "

@@ -9,6 +9,7 @@ import pytest
 
 from quad_env.experiments import friction_sweep, ice, payload
 from quad_env.experiments.common import Settings
+from quad_env.metrics import walked
 from quad_env.report import write_report
 
 
@@ -121,7 +122,7 @@ def test_with_minimum_torque_the_robot_falls_exactly_when_its_pyramids_corners_l
     for x in ice_result[key]:
         inside = corner * x["controller_mu"] < ice_result["floor_mu"]
         assert x["fell"] != inside, x
-        assert (not inside) or ice.walks(x), x
+        assert (not inside) or walked(x), x
 
 
 def test_walking_threshold_is_the_largest_mu_up_to_which_every_run_walks():

@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from controllers.config import ControllerConfig  # noqa: E402
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
 from quad_env.experiments.walk import controller_mu_series  # noqa: E402
-from quad_env.metrics import tangential_speeds  # noqa: E402
+from quad_env.metrics import tangential_speeds, walked  # noqa: E402
 
 FLOOR_MU = 0.22
 CONTROLLER_MUS = (0.1, 0.15, 0.2, 0.25, 0.3, 0.5)  # the paper's 0.2 and 0.5, and around the floor's 0.22
@@ -75,17 +75,12 @@ def _run_entry(mu: float, m: dict[str, Any], regulariser: str, pyramid: str) -> 
     }
 
 
-def walks(run: dict[str, Any]) -> bool:
-    """No fall and at least 80 % of the commanded distance."""
-    return not run["fell"] and run["distance_m"] >= 0.8 * run["commanded_distance_m"]
-
-
 def walking_threshold(runs: list[dict[str, Any]]) -> dict[str, float | None]:
     """The largest controller μ up to which every run walks, and the smallest μ whose run falls."""
     ordered = sorted(runs, key=lambda x: x["controller_mu"])
     walking = None
     for x in ordered:
-        if not walks(x):
+        if not walked(x):
             break
         walking = x["controller_mu"]
     falls = [x["controller_mu"] for x in ordered if x["fell"]]
