@@ -43,7 +43,9 @@ def _summary_row(name: str, result: dict) -> str:
         return "ice    " + "  ".join(
             f"{name}: " + ", ".join(f"μc {r['controller_mu']} " + ("fell" if r["fell"] else f"slip {r['slip_distance_m']:.3f} m")
                                     for r in result[key])
-            for name, key in (("default", "runs"), ("paper regulariser", "paper_regulariser_runs")))
+            for name, key in (("hqp" if result.get("controller") == "hqp" else "default", "runs"),
+                              ("paper regulariser", "paper_regulariser_runs"))
+            if key in result)
     if name == "slope":
         return "slope  " + "  ".join(
             f"{r['slope_deg']:g}°: fell={r['fell']} along={r['distance_along_slope_m']:.2f} m max_ratio={r['max_friction_ratio']:.2f}"
@@ -135,6 +137,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     bar = tqdm(names, desc="experiments", unit="exp", disable=args.no_progress or len(names) == 1)
     for name in bar:
+        if name == "payload" and args.experiment == "all" and settings.controller != "pc":
+            tqdm.write(f"payload skipped: {payload.PC_ONLY}")
+            continue
         start = time.perf_counter()
         try:
             result = modules[name].run(settings, args.out)
@@ -144,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(_summary_row(name, result) + f"  [{time.perf_counter() - start:.1f} s]")
         tqdm.write(rows[-1])
     report = write_report(args.out)
-    files = ", ".join(f"{n.replace('-', '_')}.json" for n in names)
+    files = ", ".join(f"{n.replace('-', '_')}.json" for n in names if (args.out / f"{n.replace('-', '_')}.json").exists())
     print(f"\nwrote {files}, plots and {report.name} to {args.out}/ in {time.perf_counter() - t0:.1f} s")
     return 0
 

@@ -43,7 +43,8 @@ def _ice_rows(ice: dict[str, Any]) -> list[str]:
              "μ = 0.5 slips ≥ 5× more or falls")
     ok, lo, hi = _ice_verdict(ice["runs"])
     if lo and hi:
-        out.append(_row("ice (Fig. 7), default regulariser", claim, _ice_measured(lo, hi), ok, "ice.png"))
+        label = "HQP baseline" if ice.get("controller") == "hqp" else "default regulariser"
+        out.append(_row(f"ice (Fig. 7), {label}", claim, _ice_measured(lo, hi), ok, "ice.png"))
     paper = ice.get("paper_regulariser_runs")
     ok_p, plo, phi = _ice_verdict(paper) if paper else (False, None, None)
     if plo and phi:
@@ -120,53 +121,82 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
     return text + "."
 
 
+def _stand_rows(s: dict[str, Any]) -> list[str]:
+    return [_row("stand", "holds the pose: no fall, height RMSE < 5 mm, 0 QP failures",
+                 f"fell={s['fell']}, RMSE {1e3 * s['height_rmse_m']:.2f} mm, {s['qp_failures']} failures",
+                 not s["fell"] and s["height_rmse_m"] < 0.005 and s["qp_failures"] == 0, "stand.png")]
+
+
+def _push_rows(p: dict[str, Any]) -> list[str]:
+    pc, hqp = p["pc"], p["hqp"]
+    f = p["applied_force_N"]
+    return [_row("push (Fig. 4)", f"P.C. Kd·e ≈ applied {f:.0f} N (±10 %); HQP gain·error ≪ force (< 20 %); similar drops (±30 %)",
+                 f"P.C. {pc['estimated_force_N']:.2f} N, HQP {hqp['estimated_force_N']:.2f} m/s²; drops "
+                 f"{1e3 * pc['height_drop_m']:.1f} / {1e3 * hqp['height_drop_m']:.1f} mm",
+                 abs(pc["estimated_force_N"] - f) <= 0.1 * f and abs(hqp["estimated_force_N"]) < 0.2 * f
+                 and abs(hqp["height_drop_m"] - pc["height_drop_m"]) <= 0.3 * abs(pc["height_drop_m"]), "push.png")]
+
+
+def _walk_rows(w: dict[str, Any]) -> list[str]:
+    return [_row("walk", "static walk: no fall, ≥ 80 % of the commanded distance, z RMSE < 20 mm, stance slip < 0.05 m/s",
+                 f"{w['distance_m']:.2f} of {w['commanded_distance_m']:.2f} m, z RMSE {1e3 * w['tracking_rmse_m']['z']:.1f} mm, "
+                 f"slip {w['max_stance_slip_speed_mps']:.3f} m/s",
+                 walked(w) and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05, "walk.png")]
+
+
+def _payload_rows(pl: dict[str, Any]) -> list[str]:
+    return [_row("payload (Figs. 5–6)", f"F̂0 ≈ {pl['payload_kg']:g} kg · g (±10 %); mean abs. z error after < 20 % of before; no fall",
+                 f"{pl['estimated_force_N']:.1f} N of {pl['payload_weight_N']:.1f} N; z error {1e3 * pl['z_error_before_m']:.1f} → "
+                 f"{1e3 * pl['z_error_after_m']:.1f} mm",
+                 abs(pl["estimated_force_N"] - pl["payload_weight_N"]) <= 0.1 * pl["payload_weight_N"]
+                 and pl["z_error_after_m"] < 0.2 * pl["z_error_before_m"] and not pl["fell"], "payload.png")]
+
+
+def _slope_rows(sl: dict[str, Any]) -> list[str]:
+    need = sl.get("required_distance_m", 1.5)
+    return [_row(f"slope {x['slope_deg']:g}° (Fig. 8)",
+                 f"floor μ = {x['floor_mu']}: climbs ≥ {need:g} m along the slope without a fall "
+                 f"(needs friction ratio tan θ = {x['required_friction_ratio']:.3f})",
+                 f"{x['distance_along_slope_m']:.2f} m in {x['duration_s']:.0f} s, fell={x['fell']}, max measured ratio "
+                 f"{x['max_friction_ratio']:.3f}, stance slip ≤ {x['max_stance_slip_speed_mps']:.3f} m/s "
+                 f"(controller μ {x['controller_mu']:.2f}, {x['pyramid']} pyramid)",
+                 not x["fell"] and x["distance_along_slope_m"] >= need, "slope.png") for x in sl["runs"]]
+
+
+def _friction_sweep_rows(fs: dict[str, Any]) -> list[str]:
+    runs = sorted(fs["runs"], key=lambda x: -x["controller_mu"])
+    costs = [x["qp_cost_mean"] for x in runs]
+    monotone = all(b >= a * 0.98 for a, b in zip(costs, costs[1:], strict=False))  # non-decreasing within 2 % noise
+    z_hi, z_lo = runs[0]["tracking_rmse_m"]["z"], runs[-1]["tracking_rmse_m"]["z"]
+    return [_row("friction sweep (Fig. 9)", "QP cost grows as μ falls; z error at μ = 0.08 > at 0.5; no fall",
+                 "cost " + ", ".join(f"{x['controller_mu']}: {x['qp_cost_mean']:.3f}" for x in runs)
+                 + f"; z RMSE {1e3 * z_hi:.2f} → {1e3 * z_lo:.2f} mm",
+                 monotone and z_lo > z_hi and not any(x["fell"] for x in runs), "friction_sweep.png")]
+
+
+ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,
+        "slope": _slope_rows, "friction_sweep": _friction_sweep_rows}
+"""Each experiment's JSON name and the function that makes its table rows, in the report's order."""
+
+
 def rows(out: Path) -> list[str]:
-    """Table rows for the experiments whose JSON exists in ``out``."""
+    """Table rows for the experiments whose JSON exists in ``out``.
+
+    A JSON file with a missing value (``null``: a run that ended before its measuring window, e.g. a
+    fall or a too short ``--duration``) or without a key this report reads gives a FAIL row that says
+    so, instead of no report.
+    """
     r: list[str] = []
-    if (s := _load(out, "stand")) is not None:
-        r.append(_row("stand", "holds the pose: no fall, height RMSE < 5 mm, 0 QP failures",
-                      f"fell={s['fell']}, RMSE {1e3 * s['height_rmse_m']:.2f} mm, {s['qp_failures']} failures",
-                      not s["fell"] and s["height_rmse_m"] < 0.005 and s["qp_failures"] == 0, "stand.png"))
-    if (p := _load(out, "push")) is not None:
-        pc, hqp = p["pc"], p["hqp"]
-        f = p["applied_force_N"]
-        r.append(_row("push (Fig. 4)", f"P.C. Kd·e ≈ applied {f:.0f} N (±10 %); HQP gain·error ≪ force (< 20 %); similar drops (±30 %)",
-                      f"P.C. {pc['estimated_force_N']:.2f} N, HQP {hqp['estimated_force_N']:.2f} m/s²; drops "
-                      f"{1e3 * pc['height_drop_m']:.1f} / {1e3 * hqp['height_drop_m']:.1f} mm",
-                      abs(pc["estimated_force_N"] - f) <= 0.1 * f and abs(hqp["estimated_force_N"]) < 0.2 * f
-                      and abs(hqp["height_drop_m"] - pc["height_drop_m"]) <= 0.3 * abs(pc["height_drop_m"]), "push.png"))
-    if (w := _load(out, "walk")) is not None:
-        r.append(_row("walk", "static walk: no fall, ≥ 80 % of the commanded distance, z RMSE < 20 mm, stance slip < 0.05 m/s",
-                      f"{w['distance_m']:.2f} of {w['commanded_distance_m']:.2f} m, z RMSE {1e3 * w['tracking_rmse_m']['z']:.1f} mm, "
-                      f"slip {w['max_stance_slip_speed_mps']:.3f} m/s",
-                      walked(w) and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05, "walk.png"))
-    if (pl := _load(out, "payload")) is not None:
-        r.append(_row("payload (Figs. 5–6)", f"F̂0 ≈ {pl['payload_kg']:g} kg · g (±10 %); mean abs. z error after < 20 % of before; no fall",
-                      f"{pl['estimated_force_N']:.1f} N of {pl['payload_weight_N']:.1f} N; z error {1e3 * pl['z_error_before_m']:.1f} → "
-                      f"{1e3 * pl['z_error_after_m']:.1f} mm",
-                      abs(pl["estimated_force_N"] - pl["payload_weight_N"]) <= 0.1 * pl["payload_weight_N"]
-                      and pl["z_error_after_m"] < 0.2 * pl["z_error_before_m"] and not pl["fell"], "payload.png"))
-    if (ice := _load(out, "ice")) is not None:
-        r.extend(_ice_rows(ice))
-    if (sl := _load(out, "slope")) is not None:
-        need = sl.get("required_distance_m", 1.5)
-        for x in sl["runs"]:
-            r.append(_row(f"slope {x['slope_deg']:g}° (Fig. 8)",
-                          f"floor μ = {x['floor_mu']}: climbs ≥ {need:g} m along the slope without a fall "
-                          f"(needs friction ratio tan θ = {x['required_friction_ratio']:.3f})",
-                          f"{x['distance_along_slope_m']:.2f} m in {x['duration_s']:.0f} s, fell={x['fell']}, max measured ratio "
-                          f"{x['max_friction_ratio']:.3f}, stance slip ≤ {x['max_stance_slip_speed_mps']:.3f} m/s "
-                          f"(controller μ {x['controller_mu']:.2f}, {x['pyramid']} pyramid)",
-                          not x["fell"] and x["distance_along_slope_m"] >= need, "slope.png"))
-    if (fs := _load(out, "friction_sweep")) is not None:
-        runs = sorted(fs["runs"], key=lambda x: -x["controller_mu"])
-        costs = [x["qp_cost_mean"] for x in runs]
-        monotone = all(b >= a * 0.98 for a, b in zip(costs, costs[1:], strict=False))  # non-decreasing within 2 % noise
-        z_hi, z_lo = runs[0]["tracking_rmse_m"]["z"], runs[-1]["tracking_rmse_m"]["z"]
-        r.append(_row("friction sweep (Fig. 9)", "QP cost grows as μ falls; z error at μ = 0.08 > at 0.5; no fall",
-                      "cost " + ", ".join(f"{x['controller_mu']}: {x['qp_cost_mean']:.3f}" for x in runs)
-                      + f"; z RMSE {1e3 * z_hi:.2f} → {1e3 * z_lo:.2f} mm",
-                      monotone and z_lo > z_hi and not any(x["fell"] for x in runs), "friction_sweep.png"))
+    for name, make in ROWS.items():
+        if (data := _load(out, name)) is None:
+            continue
+        try:
+            r.extend(make(data))
+        except (TypeError, KeyError) as exc:
+            what = f"missing key {exc}" if isinstance(exc, KeyError) else "a value is missing (null)"
+            r.append(_row(name.replace("_", " "), "—",
+                          f"incomplete {name}.json: {what}; the run ended before its measuring window or the file "
+                          "predates this report", False, f"{name}.png"))
     return r
 
 

@@ -85,6 +85,35 @@ def test_quad_eval_rejects_a_bad_push_direction(capsys):
     assert "invalid choice" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("args", "message"), [
+    (["--experiment", "push", "--duration", "1"], "push experiment needs --duration ≥ 5 s"),
+    (["--experiment", "payload", "--duration", "20"], "payload experiment needs --duration ≥ 27 s"),
+    (["--experiment", "payload", "--controller", "hqp"], "needs the proposed controller"),
+])
+def test_quad_eval_refuses_an_experiment_it_cannot_measure_and_says_why(tmp_path, capsys, args, message):
+    assert quad_eval([*args, "--out", str(tmp_path), "--no-progress"]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "report.md").exists()
+
+
+def test_the_ice_experiment_runs_the_hqp_baseline_at_every_controller_mu(tmp_path):
+    assert quad_eval(["--experiment", "ice", "--controller", "hqp", "--duration", "0.6", "--out", str(tmp_path),
+                      "--no-progress"]) == 0
+    result = json.loads((tmp_path / "ice.json").read_text())
+    assert result["controller"] == "hqp" and set(result["thresholds"]) == {"runs"}
+    assert [x["regulariser"] for x in result["runs"]] == ["hqp"] * 6
+    assert "| ice (Fig. 7), HQP baseline |" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_quad_eval_all_with_the_hqp_skips_only_the_payload(tmp_path, capsys):
+    assert quad_eval(["--experiment", "all", "--controller", "hqp", "--duration", "5", "--out", str(tmp_path),
+                      "--no-progress"]) == 0
+    assert "payload skipped" in capsys.readouterr().out
+    written = {p.stem for p in tmp_path.glob("*.json")}
+    assert written == {"stand", "push", "walk", "ice", "slope", "friction_sweep"}
+
+
 @pytest.mark.parametrize("experiment,controller", [("stand", "pc"), ("walk", "hqp")])
 def test_same_seed_gives_the_same_json_bit_for_bit(tmp_path, experiment, controller):
     """Two runs of the command in separate processes write identical JSON (timings aside).

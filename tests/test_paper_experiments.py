@@ -28,6 +28,19 @@ def test_report_marks_each_claim_pass_or_fail(tmp_path):
     assert "simulation" in text
 
 
+def test_report_marks_an_incomplete_experiment_as_failed_instead_of_failing(tmp_path):
+    _write(tmp_path, "push", {"applied_force_N": 30.0, "pc": {"estimated_force_N": None, "height_drop_m": None},
+                              "hqp": {"estimated_force_N": None, "height_drop_m": None}})
+    _write(tmp_path, "walk", {"fell": False})
+    _write(tmp_path, "stand", {"fell": False, "height_rmse_m": 0.001, "qp_failures": 0})
+    lines = write_report(tmp_path).read_text().splitlines()
+    push_row = next(line for line in lines if line.startswith("| push"))
+    walk_row = next(line for line in lines if line.startswith("| walk"))
+    assert "FAIL" in push_row and "a value is missing (null)" in push_row
+    assert "FAIL" in walk_row and "missing key 'distance_m'" in walk_row
+    assert "PASS" in next(line for line in lines if line.startswith("| stand"))
+
+
 def test_report_friction_sweep_requires_growing_cost(tmp_path):
     runs = [{"controller_mu": mu, "qp_cost_mean": c, "tracking_rmse_m": {"z": z}, "fell": False}
             for mu, c, z in ((0.5, 0.2, 0.001), (0.1, 0.1, 0.002))]

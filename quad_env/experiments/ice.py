@@ -33,6 +33,7 @@ DEFAULT_DURATION_S = 30.0
 REGULARISERS = {
     "default": "load-weighted tangential-force penalty (QPConfig default)",
     "paper": "minimum torque only, as the paper's (37)/(38) (tangential_weight = 0)",
+    "hqp": "the HQP baseline's own (HQPConfig default: tangential weight in its last level, pyramid at 0.9 mu)",
 }
 VARIANTS = {  # JSON key of the runs: (regulariser, pyramid)
     "runs": ("default", "inner"),
@@ -45,7 +46,14 @@ PYRAMIDS = {
 }
 
 
-def _config(regulariser: str, pyramid: str = "inner") -> ControllerConfig:
+def variants(controller: str) -> dict[str, tuple[str, str]]:
+    """The sets of runs for ``controller``: the three above for the proposed one, its defaults for the HQP."""
+    return VARIANTS if controller == "pc" else {"runs": ("hqp", "inner")}
+
+
+def _config(regulariser: str, pyramid: str = "inner") -> ControllerConfig | None:
+    if regulariser == "hqp":
+        return None  # the HQP's default configuration, with the settings' μ
     base = ControllerConfig()
     weight = 0.0 if regulariser == "paper" else base.qp.tangential_weight
     return dataclasses.replace(base, qp=dataclasses.replace(base.qp, tangential_weight=weight, pyramid=pyramid))
@@ -87,10 +95,9 @@ def walking_threshold(runs: list[dict[str, Any]]) -> dict[str, float | None]:
     return {"largest_walking_mu": walking, "smallest_falling_mu": falls[0] if falls else None}
 
 
-def _slip_summary(fig_ax, result: dict[str, Any]) -> None:
-    """Slip distance against controller μ for each variant; a fall is a cross above the curves."""
-    ax = fig_ax
-    for k, (key, (reg, pyr)) in enumerate(VARIANTS.items()):
+def _slip_summary(ax, result: dict[str, Any], sets: dict[str, tuple[str, str]]) -> None:
+    """Slip distance against controller μ for each set of runs; a fall is a cross above the curves."""
+    for k, (key, (reg, pyr)) in enumerate(sets.items()):
         runs = sorted(result[key], key=lambda x: x["controller_mu"])
         mus = [x["controller_mu"] for x in runs]
         slip = [x["slip_distance_m"] if not x["fell"] else np.nan for x in runs]
@@ -110,23 +117,24 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
 
     ``runs`` holds the default regulariser's runs (the controller as shipped); ``paper_regulariser_runs``
     the same with the paper's minimum-torque regulariser; ``paper_outer_pyramid_runs`` with that
-    regulariser on the paper's literal pyramid.
+    regulariser on the paper's literal pyramid. With ``--controller hqp``, ``runs`` are the HQP's.
     """
     duration = settings.duration_s or DEFAULT_DURATION_S
+    sets = variants(settings.controller)
     series = {}
-    for key, (reg, pyr) in VARIANTS.items():
+    for key, (reg, pyr) in sets.items():
         scenario, series[key] = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}_{pyr}",
                                                      out, config=_config(reg, pyr))
     result: dict[str, Any] = {"floor_mu": FLOOR_MU, "pyramid": PYRAMIDS["inner"]}
-    for key, (reg, pyr) in VARIANTS.items():
+    for key, (reg, pyr) in sets.items():
         result[key] = [_run_entry(mu, m, reg, pyr) for mu, (_, m) in series[key].items()]
-    result["thresholds"] = {key: walking_threshold(result[key]) for key in VARIANTS}
-    result.update(regularisers=REGULARISERS, pyramids=PYRAMIDS, light_load="foot carries < 10 % of the summed normal force",
-                  seed=settings.seed)
+    result["thresholds"] = {key: walking_threshold(result[key]) for key in sets}
+    result.update(controller=settings.controller, regularisers=REGULARISERS, pyramids=PYRAMIDS,
+                  light_load="foot carries < 10 % of the summed normal force", seed=settings.seed)
     write_json(out, "ice", result)
-    fig, ax = plt.subplots(2, len(VARIANTS), figsize=(15, 5.5), sharex=True)
+    fig, ax = plt.subplots(2, len(sets), figsize=(5 * len(sets), 5.5), sharex=True, squeeze=False)
     n = scenario.ground_normal
-    for col, (key, (reg, pyr)) in enumerate(VARIANTS.items()):
+    for col, (key, (reg, pyr)) in enumerate(sets.items()):
         for mu, (log, _) in series[key].items():
             vt = tangential_speeds(log.foot_vel, n) * log.stance
             ax[0, col].plot(log.t, np.maximum(vt.max(axis=1), 1e-4), lw=0.5, label=f"controller μ = {mu}")
@@ -140,7 +148,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     fig.suptitle(f"Static walking on a μ = {FLOOR_MU} floor (Figure 7)")
     savefig(fig, out, "ice")
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    _slip_summary(ax, result)
+    _slip_summary(ax, result, sets)
     ax.set_title(f"Stance slip against the controller's μ on a μ = {FLOOR_MU} floor")
     savefig(fig, out, "ice_threshold")
     return result

@@ -25,8 +25,12 @@ from quad_env.scene import ScenarioConfig  # noqa: E402
 LOAD_START_S = 10.0
 LOAD_RAMP_S = 3.0
 COMPENSATION_ON_S = 23.0
+AFTER_S = 3.0
+"""z_error_after_m is the mean |e_z| from this long after compensation switches on [s]."""
 DEFAULT_DURATION_S = 35.0
 G = 9.81
+PC_ONLY = ("the payload experiment needs the proposed controller (--controller pc): compensation (29) holds the "
+           "force-level estimate F̂0 = Kd·e, which the HQP, whose gains are accelerations, does not have")
 
 
 def config() -> ControllerConfig:
@@ -37,6 +41,13 @@ def config() -> ControllerConfig:
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Walk with a payload of ``settings.payload_kg`` (10 kg if 0); write ``payload.json`` and ``payload.png``."""
+    if settings.controller != "pc":
+        raise ValueError(f"{PC_ONLY}; got --controller {settings.controller}")
+    need = COMPENSATION_ON_S + AFTER_S + 1.0
+    if settings.duration_s is not None and settings.duration_s < need:
+        raise ValueError(f"the payload experiment needs --duration ≥ {need:g} s (compensation switches on at "
+                         f"{COMPENSATION_ON_S:g} s and the error after it is measured from {AFTER_S:g} s later), "
+                         f"got {settings.duration_s:g}")
     mass = settings.payload_kg or 10.0
     settings = dataclasses.replace(settings, payload_kg=mass)
     duration = settings.duration_s or DEFAULT_DURATION_S
@@ -45,7 +56,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     log, metrics = rollout(settings, scenario, duration, "payload", config(), out=out)
     ez = log.torso_error[:, 2]
     before = (log.t >= COMPENSATION_ON_S - 5.0) & (log.t < COMPENSATION_ON_S)
-    after = log.t >= COMPENSATION_ON_S + 3.0
+    after = log.t >= COMPENSATION_ON_S + AFTER_S
     held = log.compensation[log.t >= COMPENSATION_ON_S]
     result = {
         "payload_kg": mass,

@@ -37,6 +37,10 @@ STEADY_AFTER_S = 1.0
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Stand, push for 3 s from t = 2 s, release; write ``push.json`` and ``push.png``."""
+    need = PUSH_START_S + PUSH_DURATION_S
+    if settings.duration_s is not None and settings.duration_s < need:
+        raise ValueError(f"the push experiment needs --duration ≥ {need:g} s (the push acts from {PUSH_START_S:g} s for "
+                         f"{PUSH_DURATION_S:g} s), got {settings.duration_s:g}")
     direction = np.array(PUSH_DIRECTIONS[settings.push_dir])
     force = settings.push_N * direction
     duration = settings.duration_s or PUSH_START_S + PUSH_DURATION_S + 1.5
