@@ -80,6 +80,28 @@ def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
     assert resumed >= count + 256
 
 
+def test_resume_skips_a_checkpoint_that_a_kill_left_half_written(tmp_path, capsys):
+    """A kill between the model's and the VecNormalize's save leaves a zip without its pickle; one during
+    a save leaves a file cut short. Resuming takes the newest checkpoint that is whole."""
+    import pickle
+    import zipfile
+
+    ckpts = tmp_path / "checkpoints"
+    ckpts.mkdir()
+    for steps in (256, 512, 768):
+        with zipfile.ZipFile(ckpts / f"model_{steps}_steps.zip", "w") as z:
+            z.writestr("data", "x" * 1000)
+    (ckpts / "model_vecnormalize_256_steps.pkl").write_bytes(pickle.dumps({"count": 256}))
+    (ckpts / "model_vecnormalize_768_steps.pkl").write_bytes(pickle.dumps({"count": 768})[:-3])  # cut short
+    ckpt = latest_checkpoint(tmp_path)  # 768: pickle cut short; 512: no pickle
+    assert ckpt is not None and ckpt[0].name == "model_256_steps.zip"
+    err = capsys.readouterr().err
+    assert "model_768_steps.zip" in err and "model_512_steps.zip" in err
+    data = (ckpts / "model_256_steps.zip").read_bytes()
+    (ckpts / "model_256_steps.zip").write_bytes(data[: len(data) // 2])
+    assert latest_checkpoint(tmp_path) is None
+
+
 def test_learning_curve_counts_steps_across_resumed_sessions(tmp_path):
     """Episodes of a resumed session continue the step count from the checkpoint it resumed at."""
     from training.curve import learning_curve

@@ -43,14 +43,38 @@ def checkpoint_steps(path: Path) -> int:
     return int(re.search(r"_(\d+)_steps", path.name).group(1))
 
 
+def _complete(model: Path, norm: Path) -> bool:
+    """Both files of a checkpoint exist and read back whole (a run killed while saving leaves the model
+    without its VecNormalize pickle, or either one cut short)."""
+    import pickle
+    import zipfile
+
+    if not (norm.is_file() and zipfile.is_zipfile(model)):
+        return False
+    try:
+        with zipfile.ZipFile(model) as z:
+            if z.testzip() is not None:
+                return False
+        with norm.open("rb") as f:
+            pickle.load(f)
+    except Exception:  # noqa: BLE001 - any read error means an incomplete file
+        return False
+    return True
+
+
 def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
-    """(model zip, VecNormalize pickle) of the newest checkpoint in ``run_dir/checkpoints``."""
+    """(model zip, VecNormalize pickle) of the newest complete checkpoint in ``run_dir/checkpoints``.
+
+    An incomplete newer one (the run was killed while saving it) is skipped with a warning.
+    """
     ckpts = sorted((run_dir / "checkpoints").glob("model_*_steps.zip"), key=checkpoint_steps)
-    if not ckpts:
-        return None
-    model = ckpts[-1]
-    norm = run_dir / "checkpoints" / f"model_vecnormalize_{checkpoint_steps(model)}_steps.pkl"
-    return model, norm
+    for model in reversed(ckpts):
+        norm = run_dir / "checkpoints" / f"model_vecnormalize_{checkpoint_steps(model)}_steps.pkl"
+        if _complete(model, norm):
+            return model, norm
+        print(f"quad-train: skipping the incomplete checkpoint {model.name} (its VecNormalize statistics are "
+              "missing or a file is cut short)", file=sys.stderr)
+    return None
 
 
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
@@ -74,7 +98,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
     checkpoint = latest_checkpoint(resume) if resume is not None else None
     if resume is not None and checkpoint is None:
-        raise ValueError(f"--resume {resume}: no checkpoint under {resume / 'checkpoints'}")
+        raise ValueError(f"--resume {resume}: no complete checkpoint under {resume / 'checkpoints'}")
     start_step = 0 if checkpoint is None else checkpoint_steps(checkpoint[0])
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
     venv = make_vec_env(make_env_fn(task), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
