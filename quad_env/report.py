@@ -91,8 +91,13 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
         f"{100 * plo['demanded_friction_ratio_p99'] / mu:.0f} % of the floor's cone); the robot walks "
         f"{plo['distance_m']:.2f} m without a fall but its feet slide {total:.3f} m in all")
     if light is not None and total > 0:
-        text += (f", {light:.3f} m ({100 * light / total:.0f} %) of it while a foot carried < 10 % of the load (being "
-                 f"unloaded before lift-off or loaded after touch-down), where a small error of the predicted contact "
+        three = plo.get("light_load_slip_in_three_stance_m")
+        where = (f"{three:.3f} m of it while another leg swung and the robot's weight rested almost on the line "
+                 "through the other two stance feet, the rest while a leg was unloaded before lift-off or loaded after "
+                 "touch-down"
+                 if three is not None else "as a leg is unloaded or loaded")
+        text += (f", {light:.3f} m ({100 * light / total:.0f} %) of it while a foot carried < 10 % of the load ({where}), "
+                 f"where a small error of the predicted contact "
                  f"force is a large error of its ratio (MuJoCo's force is a median "
                  f"{plo['light_load_force_error_median_N']:.2f} N from the QP's prediction (35) at a median normal force "
                  f"of {plo['light_load_normal_force_median_N']:.0f} N, a ratio error of about "

@@ -198,7 +198,7 @@ def test_ice_and_sweep_write_the_documented_keys(tmp_path):
                 "light_load_slip_distance_m", "floor_cone_ticks", "floor_cone_light_load_ticks"):
         assert key in r["runs"][0]
     for x in variants:
-        assert 0.0 <= x["light_load_slip_distance_m"] <= x["slip_distance_m"] + 1e-12
+        assert 0.0 <= x["light_load_slip_in_three_stance_m"] <= x["light_load_slip_distance_m"] <= x["slip_distance_m"] + 1e-12
         assert sum(x["slip_distance_per_foot_m"].values()) == pytest.approx(x["slip_distance_m"])
         assert 0 <= x["floor_cone_light_load_ticks"] <= x["floor_cone_ticks"]
     r = friction_sweep.run(Settings(duration_s=1.0, progress=False), tmp_path)

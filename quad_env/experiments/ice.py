@@ -71,6 +71,7 @@ def _run_entry(mu: float, m: dict[str, Any], regulariser: str, pyramid: str) -> 
         "slip_distance_m": m["slip_distance_m"],
         "slip_distance_per_foot_m": m["slip_distance_per_foot_m"],
         "light_load_slip_distance_m": m["light_load_slip_distance_m"],
+        "light_load_slip_in_three_stance_m": m["light_load_slip_in_three_stance_m"],
         "floor_cone_ticks": m["floor_cone_ticks"],
         "floor_cone_light_load_ticks": m["floor_cone_light_load_ticks"],
         "light_load_force_error_median_N": m["light_load_force_error_median_N"],

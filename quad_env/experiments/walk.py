@@ -52,6 +52,8 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n)
     light = lightly_loaded(log.contact_measured[walking], n)
     light_slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n, where=light)
+    three_feet = (np.sum(log.stance[walking], axis=1) == 3)[:, None]  # another leg is swinging
+    light_slip_three = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n, where=light & three_feet)
     at_cone = at_friction_cone(log.contact_measured[walking], log.stance[walking], n, scenario.floor_mu)
     light_stance = light & log.stance[walking].astype(bool)
     force_error = np.linalg.norm(log.contact_measured[walking] - log.contact_predicted[walking], axis=-1)[light_stance]
@@ -71,6 +73,7 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "slip_distance_per_foot_m": {leg: float(x) for leg, x in zip(LEGS, slip, strict=True)},
         # the part slid while the foot carried < 10 % of the load (unloading before lift-off, loading after touch-down)
         "light_load_slip_distance_m": float(np.sum(light_slip)),
+        "light_load_slip_in_three_stance_m": float(np.sum(light_slip_three)),  # the part while another leg swings
         # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
         "floor_cone_ticks": int(np.sum(at_cone)),
         "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
