@@ -80,16 +80,12 @@ def stance_slip_distances(foot_vel: np.ndarray, stance: np.ndarray, dt: float, n
     return np.sum(tangential_speeds(foot_vel, normal) * held, axis=0) * dt
 
 
-def stance_slip_distance(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normal: np.ndarray) -> float:
-    """Integrated tangential foot speed while in stance, summed over feet [m]."""
-    return float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal)))
-
-
 def lightly_loaded(forces: np.ndarray, normal: np.ndarray, share: float = 0.1) -> np.ndarray:
     """Flags (T×4): the foot carries less than ``share`` of the summed normal force of all feet at that tick.
 
-    With four to three feet on the ground a foot carries 25–33 % of the load; below 10 % it is being
-    unloaded before its lift-off or loaded after its touch-down.
+    On average a stance foot carries 25–33 % of the load; below 10 % it is being unloaded before its
+    lift-off or loaded after its touch-down, or it is the third foot of a three-foot stance whose
+    weight rests almost on the line through the other two.
     """
     fn = forces @ normal
     return fn < share * np.sum(fn, axis=-1, keepdims=True)

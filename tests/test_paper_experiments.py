@@ -161,7 +161,7 @@ def test_ice_slip_claims_of_the_paper(ice_result):
 def test_slip_of_a_lightly_loaded_stance_foot_is_counted_apart_and_per_foot():
     """Synthetic log: foot 0 slides at 0.1 m/s for 10 ticks of 2.5 ms, the first 4 while it carries 5 N of
     300 N; foot 2 slides 0.2 m/s (normal speed ignored) for 2 ticks; foot 3 is in swing and fast."""
-    from quad_env.metrics import at_friction_cone, lightly_loaded, stance_slip_distance, stance_slip_distances
+    from quad_env.metrics import at_friction_cone, lightly_loaded, stance_slip_distances
 
     T, dt, n = 12, 0.0025, np.array([0.0, 0.0, 1.0])
     stance = np.ones((T, 4), dtype=bool)
@@ -176,7 +176,6 @@ def test_slip_of_a_lightly_loaded_stance_foot_is_counted_apart_and_per_foot():
     forces[:, 1, 0] = 22.0  # foot 1 at a μ = 0.22 floor's cone
     per_foot = stance_slip_distances(vel, stance, dt, n)
     np.testing.assert_allclose(per_foot, [10 * 0.1 * dt, 0.0, 2 * 0.2 * dt, 0.0])
-    assert stance_slip_distance(vel, stance, dt, n) == pytest.approx(per_foot.sum())
     light = lightly_loaded(forces, n)
     assert light[1:5, 0].all() and light.sum() == 4 + T  # foot 0 while at 5 N, and the unloaded swing foot
     np.testing.assert_allclose(stance_slip_distances(vel, stance, dt, n, where=light), [4 * 0.1 * dt, 0, 0, 0])

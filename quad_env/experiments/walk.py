@@ -71,7 +71,7 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
         "slip_distance_m": float(np.sum(slip)),
         "slip_distance_per_foot_m": {leg: float(x) for leg, x in zip(LEGS, slip, strict=True)},
-        # the part slid while the foot carried < 10 % of the load (unloading before lift-off, loading after touch-down)
+        # the part slid while the foot carried < 10 % of the load (see metrics.lightly_loaded)
         "light_load_slip_distance_m": float(np.sum(light_slip)),
         "light_load_slip_in_three_stance_m": float(np.sum(light_slip_three)),  # the part while another leg swings
         # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
