@@ -113,16 +113,18 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
                  f"floor's {mu}) with μ 0.2 {'falls' if olo['fell'] else 'walks'} ({olo['duration_s']:.2f} s)")
     thresholds = ice.get("thresholds", {})
     widest = {"paper_regulariser_runs": ("inner", 1.0), "paper_outer_pyramid_runs": ("outer", 2 ** 0.5)}
-    parts = []
+    parts, bracketed = [], True
     for key, (pyramid, corner) in widest.items():
         th = thresholds.get(key) or {}
         walk_mu, fall_mu = th.get("largest_walking_mu"), th.get("smallest_falling_mu")
         if walk_mu is not None and fall_mu is not None:
             parts.append(f"on the {pyramid} pyramid it walks up to μ {walk_mu} (widest ratio {corner * walk_mu:.3f}) and "
                          f"falls from μ {fall_mu} ({corner * fall_mu:.3f})")
+            bracketed &= corner * walk_mu < mu < corner * fall_mu
     if parts:
-        text += (f". Over every controller μ run with the paper's regulariser, {'; '.join(parts)}: the robot falls once "
-                 f"the widest friction ratio its pyramid admits exceeds the floor's {mu}")
+        rule = (f"the robot falls once the widest friction ratio its pyramid admits exceeds the floor's {mu}" if bracketed
+                else f"the widest friction ratio of the pyramid does not alone decide, against the floor's {mu}")
+        text += f". Over every controller μ run with the paper's regulariser, {'; '.join(parts)}: {rule}"
     return text + "."
 
 
