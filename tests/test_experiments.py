@@ -79,6 +79,21 @@ def test_ten_second_stand_meets_the_acceptance(tmp_path):
     assert not result["fell"] and result["height_rmse_m"] < 0.005 and result["qp_failures"] == 0
 
 
+def test_predicted_contact_forces_match_mujoco_while_walking():
+    """(35) in closed loop over a 6 s static walk: the QP's force on each held stance foot against
+    MuJoCo's [N] (median 0.36 N, p95 3.6 N measured; the touch-down impacts make the tail). A wrong
+    moment arm or frame shows here; an unknown base payload does not (the legs' torques still give
+    the forces), which the payload tests cover."""
+    from quad_env.metrics import _held_stance
+
+    scenario = ScenarioConfig()
+    log, _ = walk.rollout(Settings(progress=False), scenario, 6.0, "walk")
+    held = _held_stance(log.stance) & (log.t > 1.0)[:, None]
+    err = np.linalg.norm(log.contact_measured - log.contact_predicted, axis=-1)[held]
+    weight = 30.475 * G
+    assert np.median(err) < 1.0 and np.percentile(err, 95) < 0.02 * weight
+
+
 def test_quad_eval_rejects_a_bad_push_direction(capsys):
     with pytest.raises(SystemExit):
         quad_eval(["--experiment", "push", "--push-dir", "sideways"])
