@@ -81,9 +81,9 @@ def test_ten_second_stand_meets_the_acceptance(tmp_path):
 
 def test_predicted_contact_forces_match_mujoco_while_walking():
     """(35) in closed loop over a 6 s static walk: the QP's force on each held stance foot against
-    MuJoCo's [N] (median 0.36 N, p95 3.6 N measured; the touch-down impacts make the tail). A wrong
-    moment arm or frame shows here; an unknown base payload does not (the legs' torques still give
-    the forces), which the payload tests cover."""
+    MuJoCo's [N] (median 0.36 N, p95 3.6 N measured; the touch-down impacts make the tail). It is
+    not a payload check: with 2 kg unknown to the controller the median is 0.53 N, as the legs'
+    torques still give the forces (measured)."""
     from quad_env.metrics import _held_stance
 
     scenario = ScenarioConfig()
