@@ -24,7 +24,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 eval: setup
-	$(BIN)/quad-eval --experiment all --out $(OUT)
+	$(BIN)/quad-eval --experiment all --jobs 2 --out $(OUT)
 
 test: setup
 	$(BIN)/python -m pytest

@@ -94,6 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes for --policy")
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="processes for the independent rollouts of ice and friction-sweep (same JSON as one process)")
     p.add_argument("-v", "--verbose", action="store_true", help="log QP fallbacks and other warnings")
     return p
 
@@ -106,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
             slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx, controller=args.controller,
-            progress=not args.no_progress, video=args.video,
+            progress=not args.no_progress, video=args.video, jobs=args.jobs,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
@@ -137,8 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     bar = tqdm(names, desc="experiments", unit="exp", disable=args.no_progress or len(names) == 1)
     for name in bar:
-        if name == "payload" and args.experiment == "all" and settings.controller != "pc":
-            tqdm.write(f"payload skipped: {payload.PC_ONLY}")
+        pc_only = getattr(modules[name], "PC_ONLY", None)
+        if pc_only and args.experiment == "all" and settings.controller != "pc":
+            tqdm.write(f"{name} skipped: {pc_only}")
             continue
         start = time.perf_counter()
         try:

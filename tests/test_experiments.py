@@ -104,11 +104,22 @@ def test_quad_eval_rejects_a_bad_push_direction(capsys):
     (["--experiment", "push", "--duration", "1"], "push experiment needs --duration ≥ 5 s"),
     (["--experiment", "payload", "--duration", "20"], "payload experiment needs --duration ≥ 27 s"),
     (["--experiment", "payload", "--controller", "hqp"], "needs the proposed controller"),
+    (["--experiment", "slope", "--controller", "hqp"], "slope experiment needs the proposed controller"),
 ])
 def test_quad_eval_refuses_an_experiment_it_cannot_measure_and_says_why(tmp_path, capsys, args, message):
     assert quad_eval([*args, "--out", str(tmp_path), "--no-progress"]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "report.md").exists()
+
+
+def test_rollouts_in_two_processes_give_the_same_results_as_in_one(tmp_path):
+    from quad_env.experiments import friction_sweep
+
+    one = friction_sweep.run(Settings(duration_s=0.5, progress=False), tmp_path / "one")
+    two = friction_sweep.run(Settings(duration_s=0.5, progress=False, jobs=2), tmp_path / "two")
+    assert one == two
+    with pytest.raises(ValueError, match="jobs must be an integer >= 1, got 0"):
+        Settings(jobs=0)
 
 
 def test_the_ice_experiment_runs_the_hqp_baseline_at_every_controller_mu(tmp_path):
@@ -121,12 +132,13 @@ def test_the_ice_experiment_runs_the_hqp_baseline_at_every_controller_mu(tmp_pat
 
 
 @pytest.mark.slow
-def test_quad_eval_all_with_the_hqp_skips_only_the_payload(tmp_path, capsys):
+def test_quad_eval_all_with_the_hqp_skips_only_the_payload_and_the_slope(tmp_path, capsys):
     assert quad_eval(["--experiment", "all", "--controller", "hqp", "--duration", "5", "--out", str(tmp_path),
                       "--no-progress"]) == 0
-    assert "payload skipped" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "payload skipped" in printed and "slope skipped" in printed
     written = {p.stem for p in tmp_path.glob("*.json")}
-    assert written == {"stand", "push", "walk", "ice", "slope", "friction_sweep"}
+    assert written == {"stand", "push", "walk", "ice", "friction_sweep"}
 
 
 @pytest.mark.parametrize("experiment,controller", [("stand", "pc"), ("walk", "hqp")])

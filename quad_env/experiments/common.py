@@ -50,6 +50,7 @@ class Settings:
     controller: str = "pc"
     progress: bool = True
     video: bool = False
+    jobs: int = 1
 
     def __post_init__(self) -> None:
         if self.push_dir not in PUSH_DIRECTIONS:
@@ -58,6 +59,8 @@ class Settings:
             raise ValueError(f"duration must be > 0 s, got {self.duration_s}")
         if not (math.isfinite(self.slope_floor_mu) and self.slope_floor_mu > 0.1):
             raise ValueError(f"slope floor μ must be a finite number > 0.1, got {self.slope_floor_mu}")
+        if not (isinstance(self.jobs, int) and self.jobs >= 1):
+            raise ValueError(f"jobs must be an integer >= 1, got {self.jobs!r}")
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
 

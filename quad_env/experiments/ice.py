@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 
 from controllers.config import ControllerConfig  # noqa: E402
 from quad_env.experiments.common import Settings, savefig, write_json  # noqa: E402
-from quad_env.experiments.walk import controller_mu_series  # noqa: E402
+from quad_env.experiments.walk import controller_mu_jobs, run_jobs  # noqa: E402
 from quad_env.metrics import tangential_speeds, walked  # noqa: E402
 
 FLOOR_MU = 0.22
@@ -122,10 +122,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     """
     duration = settings.duration_s or DEFAULT_DURATION_S
     sets = variants(settings.controller)
-    series = {}
-    for key, (reg, pyr) in sets.items():
-        scenario, series[key] = controller_mu_series(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}_{pyr}",
-                                                     out, config=_config(reg, pyr))
+    jobs = {key: controller_mu_jobs(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}_{pyr}", out,
+                                    config=_config(reg, pyr)) for key, (reg, pyr) in sets.items()}
+    done = iter(run_jobs([job for js in jobs.values() for job in js], settings.jobs, "ice"))
+    series = {key: {mu: next(done) for mu in CONTROLLER_MUS} for key in jobs}
+    scenario = jobs["runs"][0].scenario
     result: dict[str, Any] = {"floor_mu": FLOOR_MU, "pyramid": PYRAMIDS["inner"]}
     for key, (reg, pyr) in sets.items():
         result[key] = [_run_entry(mu, m, reg, pyr) for mu, (_, m) in series[key].items()]

@@ -45,6 +45,8 @@ CONTROLLER_MU_MARGIN = 0.1
 PYRAMID = "diamond"
 DEFAULT_DURATION_S = 20.0
 REQUIRED_DISTANCE_M = 1.5
+PC_ONLY = ("the slope experiment needs the proposed controller (--controller pc): it climbs with the diamond "
+           "pyramid and the load-weighted regulariser of QPConfig, which the HQP's configuration does not have")
 
 
 def climb(settings: Settings, slope_deg: float, floor_mu: float, duration: float, out: Path | None):
@@ -55,8 +57,7 @@ def climb(settings: Settings, slope_deg: float, floor_mu: float, duration: float
         raise ValueError(f"slope floor μ must exceed {CONTROLLER_MU_MARGIN}, got {floor_mu}")
     base = ControllerConfig()
     config = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid=PYRAMID))
-    s = dataclasses.replace(settings, controller_mu=controller_mu, floor_mu=floor_mu, slope_deg=slope_deg,
-                            controller="pc")
+    s = dataclasses.replace(settings, controller_mu=controller_mu, floor_mu=floor_mu, slope_deg=slope_deg)
     log, m = rollout(s, scenario, duration, f"slope_{slope_deg:g}deg", config=config, out=out, reset_noise_scale=0.0)
     along = float((log.base_pos[-1] - log.base_pos[0]) @ scenario.uphill_direction) if len(log.t) else 0.0
     result = {
@@ -82,6 +83,8 @@ def climb(settings: Settings, slope_deg: float, floor_mu: float, duration: float
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Climb 30° and 20° (or only ``settings.slope_deg`` when it is set) for 20 s; write ``slope.json`` / ``.png``."""
+    if settings.controller != "pc":
+        raise ValueError(f"{PC_ONLY}; got --controller {settings.controller}")
     duration = settings.duration_s or DEFAULT_DURATION_S
     slopes = (settings.slope_deg,) if settings.slope_deg > 0 else SLOPES_DEG
     runs, logs = [], []

@@ -104,15 +104,59 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
 
 
+@dataclasses.dataclass(frozen=True)
+class RolloutJob:
+    """One independent rollout: the arguments of :func:`rollout`."""
+
+    settings: Settings
+    scenario: ScenarioConfig
+    duration: float
+    name: str
+    config: Any = None
+    out: Path | None = None
+    reset_noise_scale: float | None = None
+
+    def __call__(self):
+        return rollout(self.settings, self.scenario, self.duration, self.name, self.config, self.out,
+                       self.reset_noise_scale)
+
+
+def run_jobs(jobs: list[RolloutJob], workers: int = 1, desc: str = "rollouts") -> list:
+    """(log, metrics) of every job, in order. With ``workers`` > 1 they run in that many processes (each
+    rollout is seeded and bit-identical in any process); the bar then counts finished rollouts."""
+    workers = min(workers, len(jobs))
+    if workers <= 1:
+        return [job() for job in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm.auto import tqdm
+
+    quiet = [dataclasses.replace(job, settings=dataclasses.replace(job.settings, progress=False)) for job in jobs]
+    results: list = [None] * len(jobs)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(job): k for k, job in enumerate(quiet)}
+        bar = tqdm(total=len(jobs), desc=desc, unit="rollout", disable=not jobs[0].settings.progress, leave=False)
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            bar.update()
+        bar.close()
+    return results
+
+
+def controller_mu_jobs(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str,
+                       out: Path | None = None, config=None) -> list[RolloutJob]:
+    """One walk per controller friction coefficient on a floor of ``floor_mu``."""
+    scenario = ScenarioConfig(floor_mu=floor_mu)
+    return [RolloutJob(dataclasses.replace(settings, controller_mu=mu, floor_mu=floor_mu), scenario, duration,
+                       f"{label}_mu{mu}", config, out) for mu in controller_mus]
+
+
 def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str,
                          out: Path | None = None, config=None):
     """Walk once per controller friction coefficient on a floor of ``floor_mu``; {μ: (log, metrics)}."""
-    scenario = ScenarioConfig(floor_mu=floor_mu)
-    results = {}
-    for mu in controller_mus:
-        s = dataclasses.replace(settings, controller_mu=mu, floor_mu=floor_mu)
-        results[mu] = rollout(s, scenario, duration, f"{label}_mu{mu}", config=config, out=out)
-    return scenario, results
+    jobs = controller_mu_jobs(settings, floor_mu, controller_mus, duration, label, out, config)
+    return jobs[0].scenario, dict(zip(controller_mus, run_jobs(jobs, settings.jobs, label), strict=True))
 
 
 def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
