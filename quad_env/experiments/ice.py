@@ -59,29 +59,16 @@ def _config(regulariser: str, pyramid: str = "inner") -> ControllerConfig | None
     return dataclasses.replace(base, qp=dataclasses.replace(base.qp, tangential_weight=weight, pyramid=pyramid))
 
 
+RUN_KEYS = ("fell", "duration_s", "distance_m", "commanded_distance_m", "slip_distance_m", "slip_distance_per_foot_m",
+            "light_load_slip_distance_m", "light_load_slip_in_three_stance_m", "floor_cone_ticks",
+            "floor_cone_light_load_ticks", "light_load_force_error_median_N", "light_load_normal_force_median_N",
+            "max_stance_slip_speed_mps", "demanded_friction_ratio_max", "demanded_friction_ratio_p99", "qp_failures")
+"""The walk metrics each ice run keeps (see ``walk.walk_metrics``)."""
+
+
 def _run_entry(mu: float, m: dict[str, Any], regulariser: str, pyramid: str) -> dict[str, Any]:
-    return {
-        "controller_mu": mu,
-        "regulariser": regulariser,
-        "pyramid": pyramid,
-        "fell": m["fell"],
-        "duration_s": m["duration_s"],
-        "distance_m": m["distance_m"],
-        "commanded_distance_m": m["commanded_distance_m"],
-        "slip_distance_m": m["slip_distance_m"],
-        "slip_distance_per_foot_m": m["slip_distance_per_foot_m"],
-        "light_load_slip_distance_m": m["light_load_slip_distance_m"],
-        "light_load_slip_in_three_stance_m": m["light_load_slip_in_three_stance_m"],
-        "floor_cone_ticks": m["floor_cone_ticks"],
-        "floor_cone_light_load_ticks": m["floor_cone_light_load_ticks"],
-        "light_load_force_error_median_N": m["light_load_force_error_median_N"],
-        "light_load_normal_force_median_N": m["light_load_normal_force_median_N"],
-        "max_stance_slip_speed_mps": m["max_stance_slip_speed_mps"],
-        "demanded_friction_ratio_max": m["demanded_friction_ratio_max"],
-        "demanded_friction_ratio_p99": m["demanded_friction_ratio_p99"],
-        "measured_friction_ratio_max": m["max_friction_ratio"],
-        "qp_failures": m["qp_failures"],
-    }
+    return ({"controller_mu": mu, "regulariser": regulariser, "pyramid": pyramid} | {k: m[k] for k in RUN_KEYS}
+            | {"measured_friction_ratio_max": m["max_friction_ratio"]})
 
 
 def walking_threshold(runs: list[dict[str, Any]]) -> dict[str, float | None]:
