@@ -41,9 +41,9 @@ def _summary_row(name: str, result: dict) -> str:
                 f"fell={result['fell']}")
     if name == "ice":
         return "ice    " + "  ".join(
-            f"{name}: " + ", ".join(f"μc {r['controller_mu']} " + ("fell" if r["fell"] else f"slip {r['slip_distance_m']:.3f} m")
-                                    for r in result[key])
-            for name, key in (("hqp" if result.get("controller") == "hqp" else "default", "runs"),
+            f"{label}: " + ", ".join(f"μc {r['controller_mu']} " + ("fell" if r["fell"] else f"slip {r['slip_distance_m']:.3f} m")
+                                     for r in result[key])
+            for label, key in (("hqp" if result.get("controller") == "hqp" else "default", "runs"),
                               ("paper regulariser", "paper_regulariser_runs"))
             if key in result)
     if name == "slope":
