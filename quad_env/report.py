@@ -77,6 +77,14 @@ def _ice_threshold_row(floor_mu: float, runs: list[dict[str, Any]]) -> str:
                 "μ slips ≥ 5× more than μ 0.2 or falls (no slip bound)", measured, ok, "ice_threshold.png")
 
 
+def _per_foot(run: dict, before: str = "; ", after: str = "") -> str:
+    """The range over the four feet of each foot's median demanded friction ratio, when the JSON has it."""
+    med = run.get("demanded_friction_ratio_median_per_foot")
+    if not med:
+        return ""
+    return f"{before}median per foot {min(med.values()):.3f}–{max(med.values()):.3f}{after}"
+
+
 def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo: dict | None) -> str:
     """The measured friction ratios and slips that explain the ice verdicts (issue #5, acceptance 2)."""
     mu = ice["floor_mu"]
@@ -84,11 +92,12 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
     text = (
         "the contrast depends on the internal contact forces the QP's regulariser picks, not on the gait (unchanged). "
         f"With the default load-weighted tangential penalty the QP asks each stance foot for a friction ratio of at most "
-        f"{lo['demanded_friction_ratio_p99']:.3f} (p99) with μ 0.2 and {hi['demanded_friction_ratio_p99']:.3f} with μ 0.5, "
-        f"well below the floor's {mu}: the controller's μ hardly matters and neither run slips much. With the paper's "
+        f"{lo['demanded_friction_ratio_p99']:.3f} (p99{_per_foot(lo)}) with μ 0.2 and "
+        f"{hi['demanded_friction_ratio_p99']:.3f} with μ 0.5{_per_foot(hi, ' (', ')')}, "
+        f"below the floor's {mu}: the controller's μ hardly matters and neither run slips much. With the paper's "
         "minimum-torque regulariser the internal forces are limited only by the controller's pyramid: with μ 0.2 every "
         f"foot works at its edge (p99 {plo['demanded_friction_ratio_p99']:.3f}, "
-        f"{100 * plo['demanded_friction_ratio_p99'] / mu:.0f} % of the floor's cone); the robot walks "
+        f"{100 * plo['demanded_friction_ratio_p99'] / mu:.0f} % of the floor's cone{_per_foot(plo)}); the robot walks "
         f"{plo['distance_m']:.2f} m without a fall but its feet slide {total:.3f} m in all")
     if light is not None and total > 0:
         three = plo.get("light_load_slip_in_three_stance_m")
@@ -106,8 +115,9 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
                  f"the floor's cone): {plo['floor_cone_light_load_ticks']} of the "
                  f"{plo['floor_cone_ticks']} stance foot-ticks whose measured force reached the floor's cone were such "
                  "lightly loaded ones")
-    text += (f"; with μ 0.5 the demand exceeds the floor at once and the robot {'falls' if phi['fell'] else 'slides'} "
-             f"({phi['duration_s']:.2f} s), as in the paper. Pyramid: {ice.get('pyramid', 'inner')}")
+    text += (f"; with μ 0.5 the demand exceeds the floor at once{_per_foot(phi, ' (', ')')} and the robot "
+             f"{'falls' if phi['fell'] else 'slides'} ({phi['duration_s']:.2f} s), as in the paper. "
+             f"Pyramid: {ice.get('pyramid', 'inner')}")
     if olo is not None:
         text += (f"; the paper's literal pyramid (outer, μ·√2 = {0.2 * 2 ** 0.5:.3f} along its diagonals, above the "
                  f"floor's {mu}) with μ 0.2 {'falls' if olo['fell'] else 'walks'} ({olo['duration_s']:.2f} s)")

@@ -194,12 +194,15 @@ def test_ice_and_sweep_write_the_documented_keys(tmp_path):
     assert [x["pyramid"] for x in variants] == ["inner"] * 2 * k + ["outer"] * k
     assert set(r["thresholds"]) == {"runs", "paper_regulariser_runs", "paper_outer_pyramid_runs"}
     for key in ("controller_mu", "fell", "distance_m", "slip_distance_m", "max_stance_slip_speed_mps",
-                "light_load_slip_distance_m", "floor_cone_ticks", "floor_cone_light_load_ticks"):
+                "light_load_slip_distance_m", "floor_cone_ticks", "floor_cone_light_load_ticks",
+                "demanded_friction_ratio_p99_per_foot", "demanded_friction_ratio_median_per_foot"):
         assert key in r["runs"][0]
     for x in variants:
         assert 0.0 <= x["light_load_slip_in_three_stance_m"] <= x["light_load_slip_distance_m"] <= x["slip_distance_m"] + 1e-12
         assert sum(x["slip_distance_per_foot_m"].values()) == pytest.approx(x["slip_distance_m"])
         assert 0 <= x["floor_cone_light_load_ticks"] <= x["floor_cone_ticks"]
+        assert set(x["demanded_friction_ratio_p99_per_foot"]) == {"LF", "LH", "RF", "RH"}
+        assert max(x["demanded_friction_ratio_p99_per_foot"].values()) <= x["demanded_friction_ratio_max"] + 1e-12
     r = friction_sweep.run(Settings(duration_s=1.0, progress=False), tmp_path)
     assert [x["controller_mu"] for x in r["runs"]] == [0.5, 0.3, 0.2, 0.15, 0.1, 0.08]
     for key in ("controller_mu", "tracking_rmse_m", "tracking_max_m", "qp_cost_mean", "qp_cost_max", "fell"):

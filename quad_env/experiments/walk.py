@@ -47,6 +47,8 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     speeds = stance_slip_speeds(log.foot_vel[walking], log.stance[walking], n)
     ratios = friction_ratios(log.contact_measured[walking], log.stance[walking], n)
     demanded = friction_ratios(log.contact_predicted[walking], log.stance[walking], n)
+    demanded_per_foot = {leg: friction_ratios(log.contact_predicted[walking][:, [i]], log.stance[walking][:, [i]], n)
+                         for i, leg in enumerate(LEGS)}
     walked_s = max(0.0, float(log.t[-1]) - start_s) if len(log.t) else 0.0
     dt = scenario.control_dt_s
     slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n)
@@ -84,6 +86,10 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "demanded_friction_ratio_max": float(demanded.max()) if demanded.size else 0.0,
         "demanded_friction_ratio_p99": float(np.percentile(demanded, 99)) if demanded.size else 0.0,
+        "demanded_friction_ratio_p99_per_foot": {leg: float(np.percentile(r, 99)) if r.size else 0.0
+                                                 for leg, r in demanded_per_foot.items()},
+        "demanded_friction_ratio_median_per_foot": {leg: float(np.median(r)) if r.size else 0.0
+                                                    for leg, r in demanded_per_foot.items()},
         "qp_failures": int(qp_failures),
         "floor_mu": scenario.floor_mu,
         "controller_mu": settings.controller_mu,
