@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
 from pathlib import Path
 from typing import Any
@@ -127,6 +128,10 @@ class RolloutJob:
                        self.reset_noise_scale)
 
 
+def _init_worker(level: int) -> None:
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+
+
 def run_jobs(jobs: list[RolloutJob], workers: int = 1, desc: str = "rollouts") -> list:
     """(log, metrics) of every job, in order. With ``workers`` > 1 they run in that many processes (each
     rollout is seeded and bit-identical in any process); the bar then counts finished rollouts."""
@@ -140,7 +145,9 @@ def run_jobs(jobs: list[RolloutJob], workers: int = 1, desc: str = "rollouts") -
 
     quiet = [dataclasses.replace(job, settings=dataclasses.replace(job.settings, progress=False)) for job in jobs]
     results: list = [None] * len(jobs)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+    level = logging.getLogger().getEffectiveLevel()  # the workers log as this process does (quad-eval -v)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_init_worker, initargs=(level,)) as pool:
         futures = {pool.submit(job): k for k, job in enumerate(quiet)}
         bar = tqdm(total=len(jobs), desc=desc, unit="rollout", disable=not jobs[0].settings.progress, leave=False)
         for future in as_completed(futures):
