@@ -38,6 +38,42 @@ from quad_env.scene import ScenarioConfig  # noqa: E402
 DEFAULT_DURATION_S = 30.0
 
 
+def _per_foot(ratios: dict[str, np.ndarray], statistic) -> dict[str, float]:
+    return {leg: float(statistic(r)) if r.size else 0.0 for leg, r in ratios.items()}
+
+
+def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normal, floor_mu: float) -> dict[str, Any]:
+    """Where the stance feet slid and how close to the floor's cone they worked (the ice experiment's "why").
+
+    Args: per-tick foot velocities (T×4×3) [m/s], stance flags (T×4), measured and predicted contact
+    forces (T×4×3) [N], the tick [s], the ground normal, the floor's friction coefficient.
+    """
+    slip = stance_slip_distances(foot_vel, stance, dt, normal)
+    light = lightly_loaded(measured, normal)
+    three_feet = (np.sum(stance, axis=1) == 3)[:, None]  # another leg is swinging
+    at_cone = at_friction_cone(measured, stance, normal, floor_mu)
+    light_stance = light & stance.astype(bool)
+    force_error = np.linalg.norm(measured - predicted, axis=-1)[light_stance]
+    demanded = {leg: friction_ratios(predicted[:, [i]], stance[:, [i]], normal) for i, leg in enumerate(LEGS)}
+    return {
+        "slip_distance_m": float(np.sum(slip)),
+        "slip_distance_per_foot_m": {leg: float(x) for leg, x in zip(LEGS, slip, strict=True)},
+        # the part slid while the foot carried < 10 % of the load (see metrics.lightly_loaded)
+        "light_load_slip_distance_m": float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light))),
+        "light_load_slip_in_three_stance_m":  # the part while another leg swings
+        float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light & three_feet))),
+        # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
+        "floor_cone_ticks": int(np.sum(at_cone)),
+        "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
+        # how far MuJoCo's contact force is from the QP's prediction (35) on lightly loaded stance feet
+        "light_load_force_error_median_N": float(np.median(force_error)) if force_error.size else 0.0,
+        "light_load_normal_force_median_N": float(np.median((measured @ normal)[light_stance])) if force_error.size
+        else 0.0,
+        "demanded_friction_ratio_p99_per_foot": _per_foot(demanded, lambda r: np.percentile(r, 99)),
+        "demanded_friction_ratio_median_per_foot": _per_foot(demanded, np.median),
+    }
+
+
 def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: float, qp_failures: int) -> dict[str, Any]:
     """The walking metrics of a rollout (shared by walk, ice, friction-sweep and payload)."""
     n = scenario.ground_normal
@@ -48,18 +84,9 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
     speeds = stance_slip_speeds(log.foot_vel[walking], log.stance[walking], n)
     ratios = friction_ratios(log.contact_measured[walking], log.stance[walking], n)
     demanded = friction_ratios(log.contact_predicted[walking], log.stance[walking], n)
-    demanded_per_foot = {leg: friction_ratios(log.contact_predicted[walking][:, [i]], log.stance[walking][:, [i]], n)
-                         for i, leg in enumerate(LEGS)}
     walked_s = max(0.0, float(log.t[-1]) - start_s) if len(log.t) else 0.0
-    dt = scenario.control_dt_s
-    slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n)
-    light = lightly_loaded(log.contact_measured[walking], n)
-    light_slip = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n, where=light)
-    three_feet = (np.sum(log.stance[walking], axis=1) == 3)[:, None]  # another leg is swinging
-    light_slip_three = stance_slip_distances(log.foot_vel[walking], log.stance[walking], dt, n, where=light & three_feet)
-    at_cone = at_friction_cone(log.contact_measured[walking], log.stance[walking], n, scenario.floor_mu)
-    light_stance = light & log.stance[walking].astype(bool)
-    force_error = np.linalg.norm(log.contact_measured[walking] - log.contact_predicted[walking], axis=-1)[light_stance]
+    slips = slip_breakdown(log.foot_vel[walking], log.stance[walking], log.contact_measured[walking],
+                           log.contact_predicted[walking], scenario.control_dt_s, n, scenario.floor_mu)
     return {
         "fell": log.fell,
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
@@ -72,25 +99,10 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "qp_cost_mean": float(np.mean(log.qp_cost[walking])),
         "qp_cost_max": float(np.max(log.qp_cost[walking])),
         "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
-        "slip_distance_m": float(np.sum(slip)),
-        "slip_distance_per_foot_m": {leg: float(x) for leg, x in zip(LEGS, slip, strict=True)},
-        # the part slid while the foot carried < 10 % of the load (see metrics.lightly_loaded)
-        "light_load_slip_distance_m": float(np.sum(light_slip)),
-        "light_load_slip_in_three_stance_m": float(np.sum(light_slip_three)),  # the part while another leg swings
-        # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
-        "floor_cone_ticks": int(np.sum(at_cone)),
-        "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
-        # how far MuJoCo's contact force is from the QP's prediction (35) on lightly loaded stance feet
-        "light_load_force_error_median_N": float(np.median(force_error)) if force_error.size else 0.0,
-        "light_load_normal_force_median_N": float(np.median((log.contact_measured[walking] @ n)[light_stance]))
-        if force_error.size else 0.0,
+        **slips,
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "demanded_friction_ratio_max": float(demanded.max()) if demanded.size else 0.0,
         "demanded_friction_ratio_p99": float(np.percentile(demanded, 99)) if demanded.size else 0.0,
-        "demanded_friction_ratio_p99_per_foot": {leg: float(np.percentile(r, 99)) if r.size else 0.0
-                                                 for leg, r in demanded_per_foot.items()},
-        "demanded_friction_ratio_median_per_foot": {leg: float(np.median(r)) if r.size else 0.0
-                                                    for leg, r in demanded_per_foot.items()},
         "qp_failures": int(qp_failures),
         "floor_mu": scenario.floor_mu,
         "controller_mu": settings.controller_mu,
