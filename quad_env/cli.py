@@ -86,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--command-vx", type=float, default=0.1, help="forward walking speed [m/s]")
     p.add_argument("--controller", default="pc", choices=CONTROLLERS,
                    help="pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline "
-                   "(stand and walk; push always runs both)")
+                   "(stand, walk, ice and friction-sweep; push always runs both; payload and slope need pc)")
     p.add_argument("--policy", type=Path, default=None,
                    help="evaluate a trained residual policy (a quad-train run folder) against the analytic "
                    "controller on held-out seeds instead of running the experiments")
