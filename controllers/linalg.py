@@ -70,30 +70,48 @@ def householder_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
+def solve_lower_inplace(L: np.ndarray, X: np.ndarray) -> None:
+    """Forward substitution X ← L⁻¹ X (L lower triangular n×n, X n×m). Row-oriented: every inner loop
+    runs over the m right-hand sides; L may be a transposed view (then it solves Uᵀ X = B)."""
+    n, m = X.shape
+    for i in range(n):
+        for j in range(i):
+            lij = L[i, j]
+            for c in range(m):
+                X[i, c] -= lij * X[j, c]
+        d = L[i, i]
+        for c in range(m):
+            X[i, c] /= d
+
+
+@njit(cache=True)
+def solve_upper_inplace(U: np.ndarray, X: np.ndarray) -> None:
+    """Back substitution X ← U⁻¹ X (U upper triangular n×n, X n×m); U may be a transposed view
+    (then it solves Lᵀ X = B)."""
+    n, m = X.shape
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            uij = U[i, j]
+            for c in range(m):
+                X[i, c] -= uij * X[j, c]
+        d = U[i, i]
+        for c in range(m):
+            X[i, c] /= d
+
+
+@njit(cache=True)
 def solve_lower_nb(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Forward substitution L X = B (L lower triangular, B n×m)."""
-    n, m = B.shape
-    X = np.empty((n, m))
-    for c in range(m):
-        for i in range(n):
-            s = B[i, c]
-            for j in range(i):
-                s -= L[i, j] * X[j, c]
-            X[i, c] = s / L[i, i]
+    """Forward substitution L X = B (L lower triangular, B n×m), into a new array."""
+    X = B.copy()
+    solve_lower_inplace(L, X)
     return X
 
 
 @njit(cache=True)
 def solve_upper_nb(U: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Back substitution U X = B (U upper triangular, B n×m)."""
-    n, m = B.shape
-    X = np.empty((n, m))
-    for c in range(m):
-        for i in range(n - 1, -1, -1):
-            s = B[i, c]
-            for j in range(i + 1, n):
-                s -= U[i, j] * X[j, c]
-            X[i, c] = s / U[i, i]
+    """Back substitution U X = B (U upper triangular, B n×m), into a new array."""
+    X = B.copy()
+    solve_upper_inplace(U, X)
     return X
 
 
@@ -211,22 +229,6 @@ def mtv_into(A: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
 
 @njit(cache=True)
 def cho_solve_inplace(L: np.ndarray, X: np.ndarray) -> None:
-    """X ← (L Lᵀ)⁻¹ X given the lower Cholesky factor L (X n×m). Row-oriented: every inner loop runs
-    over the m right-hand sides."""
-    n, m = X.shape
-    for i in range(n):
-        for j in range(i):
-            lij = L[i, j]
-            for c in range(m):
-                X[i, c] -= lij * X[j, c]
-        d = L[i, i]
-        for c in range(m):
-            X[i, c] /= d
-    for i in range(n - 1, -1, -1):
-        for j in range(i + 1, n):
-            lji = L[j, i]
-            for c in range(m):
-                X[i, c] -= lji * X[j, c]
-        d = L[i, i]
-        for c in range(m):
-            X[i, c] /= d
+    """X ← (L Lᵀ)⁻¹ X given the lower Cholesky factor L (X n×m): L⁻¹, then L⁻ᵀ."""
+    solve_lower_inplace(L, X)
+    solve_upper_inplace(L.T, X)

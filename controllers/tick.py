@@ -14,12 +14,15 @@ from numba import njit
 
 from controllers.linalg import (
     cho_solve_inplace,
+    cho_solve_nb,
     cholesky_nb,
     householder_qr,
     mm_into,
     mtv_into,
     mv_into,
     psd_pseudo_inverse_nb,
+    solve_lower_inplace,
+    solve_upper_inplace,
 )
 from controllers.qp import INF, QPProblem
 
@@ -190,16 +193,10 @@ def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
     ok_a, La = cholesky_nb(AAt, 0.0)
     if not (ok_ms and ok_a):
         return False, Z, L, np.empty(n), np.empty((12, m))
-    X = A.copy()
-    cho_solve_inplace(La, X)
-    A_pinv = np.ascontiguousarray(X.T)
+    A_pinv = np.ascontiguousarray(cho_solve_nb(La, A).T)
     # Ṗ v = −Q1 R⁻ᵀ (J̇c v), eq. (5) [R].
-    w = np.empty(k)
-    for i in range(k):
-        s = drift[i]
-        for j in range(i):
-            s -= R[j, i] * w[j]
-        w[i] = s / R[i, i]
+    w = drift.copy()
+    solve_lower_inplace(R.T, w.reshape((k, 1)))
     Pdot_v = np.empty(n)
     mv_into(Q1, w, Pdot_v)
     for i in range(n):
@@ -217,8 +214,7 @@ def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
     for i in range(n):
         g0[i] = Pdot_v[i] - g0[i]
     # (35) λ = Aλ τa + bλ: Aλ = R⁻¹ (Q1ᵀ M Z Ms⁻¹ A − Q1ᵀ Sᵀ), bλ = R⁻¹ Q1ᵀ (M g0 + h).
-    Ms_inv_A = A.copy()
-    cho_solve_inplace(L, Ms_inv_A)
+    Ms_inv_A = cho_solve_nb(L, A)
     Q1tMZ = np.empty((k, m))
     mm_into(Q1.T, MZ, Q1tMZ)
     mm_into(Q1tMZ, Ms_inv_A, A_lam)
@@ -230,16 +226,8 @@ def _projection_into(Jct, drift, M, h, A, A_lam, b_lam):
     for i in range(n):
         Mg0[i] += h[i]
     mtv_into(Q1, Mg0, b_lam)
-    for i in range(k - 1, -1, -1):  # back substitution with R, all 13 right-hand sides at once
-        for j in range(i + 1, k):
-            rij = R[i, j]
-            b_lam[i] -= rij * b_lam[j]
-            for c in range(12):
-                A_lam[i, c] -= rij * A_lam[j, c]
-        d = R[i, i]
-        b_lam[i] /= d
-        for c in range(12):
-            A_lam[i, c] /= d
+    solve_upper_inplace(R, A_lam)
+    solve_upper_inplace(R, b_lam.reshape((k, 1)))
     return True, Z, L, g0, A_pinv
 
 
