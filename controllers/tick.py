@@ -107,8 +107,7 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
         b_full[j] = b_torso[j] + b_swing[j]
     if form == 2 and sw >= 0:
         # Zᵀ N_sᵀ τm,b = b_b − Ysᵀ Λs Ys Ms⁻¹ b_b  (N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P), eq. (38); τs,a = A⁺ b_s (39), (24).
-        t = b_torso.copy().reshape(m, 1)
-        cho_solve_inplace(L, t)
+        t = cho_solve_nb(L, b_torso.reshape((m, 1)))
         ys = np.empty(3)
         mv_into(Ys, t[:, 0], ys)
         ls = np.empty(3)
@@ -238,8 +237,7 @@ def _task_force_into(J, drift, Z, L, g0, e, e_dot, acc_des, K, D, F_offset, rel_
     t, n = J.shape
     m = Z.shape[1]
     mm_into(J, Z, Y)
-    W = np.ascontiguousarray(Y.T)
-    cho_solve_inplace(L, W)
+    W = cho_solve_nb(L, Y.T)
     Phi = np.empty((t, t))
     mm_into(Y, W, Phi)
     Lam = psd_pseudo_inverse_nb(Phi, rel_tol)
