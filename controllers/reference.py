@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NoReturn
 
 import numpy as np
 
@@ -36,6 +37,12 @@ _FIELDS = (("torso_pos", (3,)), ("torso_vel", (3,)), ("torso_acc", (3,)), ("tors
            ("foot_acc", (4, 3)), ("normals", (4, 3)), ("f_min_N", (4,)), ("f_max_N", (4,)))
 _FIELD_NAMES = frozenset(name for name, _ in _FIELDS)
 _REQUIRED = _FIELD_NAMES - _DEFAULTS.keys()  # torso_pos and torso_rot
+
+def _refuse_non_finite(fields) -> NoReturn:
+    """Raise the ValueError that names every (name, array) of ``fields`` holding NaN or inf."""
+    bad = [name for name, a in fields if not np.isfinite(a).all()]
+    raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+
 
 _STANCES: dict[tuple, tuple[bool, bool, bool, bool]] = {}  # stance flags as given → checked tuple of bools
 
@@ -97,8 +104,7 @@ class Reference:
         object.__setattr__(self, "stance", stance)
         arrays = [_arr(name, getattr(self, name), shape) for name, shape in _FIELDS]
         if not np.isfinite(np.concatenate([a.ravel() for a in arrays])).all():
-            bad = [name for (name, _), a in zip(_FIELDS, arrays, strict=True) if not np.isfinite(a).all()]
-            raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+            _refuse_non_finite(((name, a) for (name, _), a in zip(_FIELDS, arrays, strict=True)))
         for (name, _), a in zip(_FIELDS, arrays, strict=True):
             object.__setattr__(self, name, a)
         R = self.torso_rot
@@ -119,7 +125,7 @@ class Reference:
         arrays are made read-only and refused if they hold NaN/inf; the rotation is not re-checked.
         """
         if not all_finite(torso_pos, torso_rot):
-            raise ValueError("reference torso_pos or torso_rot contains NaN or inf")
+            _refuse_non_finite((("torso_pos", torso_pos), ("torso_rot", torso_rot)))
         torso_pos.setflags(write=False)
         torso_rot.setflags(write=False)
         return self._sharing({"torso_pos": torso_pos, "torso_rot": torso_rot})
@@ -135,8 +141,7 @@ class Reference:
         if it holds NaN/inf (naming the field), and the stance must have 4 flags with at least 3 feet.
         """
         if not all_finite(buffer):
-            bad = [name for name, a, b, _ in slices if not np.isfinite(buffer[a:b]).all()]
-            raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+            _refuse_non_finite((name, buffer[a:b]) for name, a, b, _ in slices)
         buffer.setflags(write=False)  # its views are read-only too
         fields = {name: buffer[a:b] if len(shape) == 1 else buffer[a:b].reshape(shape) for name, a, b, shape in slices}
         fields["stance"] = _checked_stance(stance)
@@ -170,8 +175,7 @@ class Reference:
         for a in arrays.values():
             a.setflags(write=False)
         if not all_finite(*arrays.values()):
-            bad = [name for name, a in arrays.items() if not np.isfinite(a).all()]
-            raise ValueError(f"reference {', '.join(bad)} contains NaN or inf")
+            _refuse_non_finite(arrays.items())
         obj = object.__new__(cls)
         # A frozen dataclass keeps its fields in __dict__: fill it in one update instead of 13 setattr calls.
         values = obj.__dict__
