@@ -135,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice, "slope": slope,
                "friction-sweep": friction_sweep}
     names = EXPERIMENTS if args.experiment == "all" else (args.experiment,)
-    rows = []
+    ran = []
     t0 = time.perf_counter()
     bar = tqdm(names, desc="experiments", unit="exp", disable=args.no_progress or len(names) == 1)
     for name in bar:
@@ -149,10 +149,10 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             print(f"quad-eval: error in {name}: {exc}", file=sys.stderr)
             return 2
-        rows.append(_summary_row(name, result) + f"  [{time.perf_counter() - start:.1f} s]")
-        tqdm.write(rows[-1])
+        tqdm.write(_summary_row(name, result) + f"  [{time.perf_counter() - start:.1f} s]")
+        ran.append(name)
     report = write_report(args.out)
-    files = ", ".join(f"{n.replace('-', '_')}.json" for n in names if (args.out / f"{n.replace('-', '_')}.json").exists())
+    files = ", ".join(f"{n.replace('-', '_')}.json" for n in ran)
     print(f"\nwrote {files}, plots and {report.name} to {args.out}/ in {time.perf_counter() - t0:.1f} s")
     return 0
 
