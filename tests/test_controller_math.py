@@ -195,3 +195,38 @@ def test_svd_safe_inverse_equals_the_eigendecomposition_pseudo_inverse_at_every_
     got = svd_safe_inverse(Phi, rel_tol)
     np.testing.assert_allclose(Phi @ got @ Phi, Phi, atol=1e-9 * np.abs(Phi).max())
     assert np.linalg.matrix_rank(got, tol=1e-9 * np.abs(got).max()) == 2
+
+
+def test_triangular_and_cholesky_solves_equal_numpys_also_on_transposed_views():
+    from controllers.linalg import (
+        cho_solve_inplace,
+        cho_solve_nb,
+        cholesky_nb,
+        solve_lower_inplace,
+        solve_lower_nb,
+        solve_upper_inplace,
+        solve_upper_nb,
+    )
+
+    rng = np.random.default_rng(7)
+    n, m = 9, 13
+    G = rng.normal(size=(n, n))
+    S = G @ G.T + n * np.eye(n)
+    ok, L = cholesky_nb(S, 0.0)
+    assert ok
+    B = rng.normal(size=(n, m))
+    np.testing.assert_allclose(solve_lower_nb(L, B), np.linalg.solve(L, B), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(solve_upper_nb(np.ascontiguousarray(L.T), B), np.linalg.solve(L.T, B), rtol=1e-12,
+                               atol=1e-12)
+    X = B.copy()
+    solve_lower_inplace(L, X)
+    np.testing.assert_allclose(X, np.linalg.solve(L, B), rtol=1e-12, atol=1e-12)
+    X = B.copy()
+    solve_upper_inplace(L.T, X)
+    np.testing.assert_allclose(X, np.linalg.solve(L.T, B), rtol=1e-12, atol=1e-12)
+    X = B.copy()
+    cho_solve_inplace(L, X)
+    np.testing.assert_allclose(X, np.linalg.solve(S, B), rtol=1e-10, atol=1e-12)
+    B0 = B.copy()
+    np.testing.assert_array_equal(cho_solve_nb(L, B), X)
+    np.testing.assert_array_equal(B, B0)  # cho_solve_nb leaves its input alone
