@@ -91,6 +91,22 @@ def lightly_loaded(forces: np.ndarray, normal: np.ndarray, share: float = 0.1) -
     return fn < share * np.sum(fn, axis=-1, keepdims=True)
 
 
+def first_half_of_swing(stance: np.ndarray) -> np.ndarray:
+    """Flags (T): the tick lies in the first half of a run of ticks where some leg is out of stance.
+
+    In the static walk's quintic swing the foot accelerates towards its foothold in the first half
+    and decelerates in the second, so the first half is where the swing leg's reaction pushes the
+    torso back (a hind leg) and moves the centre of pressure away from the front feet. A run cut by
+    the start or end of the record is halved as recorded.
+    """
+    swinging = ~np.all(np.asarray(stance, dtype=bool), axis=1)
+    flags = np.zeros(len(swinging), dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], swinging.astype(np.int8), [0]))))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):  # runs [start, stop)
+        flags[start:start + (stop - start + 1) // 2] = True
+    return flags
+
+
 @njit(cache=True)
 def _split_on_plane(x, normal):
     """(n·x, |x − (n·x) n|) of one 3-vector: its normal component and tangential magnitude."""

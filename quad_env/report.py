@@ -101,9 +101,12 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
         f"{plo['distance_m']:.2f} m without a fall but its feet slide {total:.3f} m in all")
     if light is not None and total > 0:
         three = plo.get("light_load_slip_in_three_stance_m")
+        half = plo.get("light_load_slip_in_first_half_of_swing_m")
+        early = (f" ({half:.3f} m in the first half of the swing, while the swinging leg accelerated forward and its "
+                 "reaction moved the centre of pressure away from the lightly loaded foot)" if half is not None else "")
         where = (f"{three:.3f} m of it while another leg swung and the robot's weight rested almost on the line "
-                 "through the other two stance feet, the rest while a leg was unloaded before lift-off or loaded after "
-                 "touch-down"
+                 f"through the other two stance feet{early}, the rest while a leg was unloaded before lift-off or "
+                 "loaded after touch-down"
                  if three is not None else "as a leg is unloaded or loaded")
         text += (f", {light:.3f} m ({100 * light / total:.0f} %) of it while a foot carried < 10 % of the load ({where}), "
                  f"where a small error of the predicted contact "

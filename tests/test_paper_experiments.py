@@ -184,6 +184,21 @@ def test_slip_of_a_lightly_loaded_stance_foot_is_counted_apart_and_per_foot():
     assert not at_friction_cone(forces, stance, n, 0.25).any()
 
 
+def test_the_first_half_of_each_swing_is_the_first_half_of_each_run_of_ticks_with_a_leg_out_of_stance():
+    from quad_env.metrics import first_half_of_swing
+
+    stance = np.ones((20, 4), dtype=bool)
+    stance[0:3, 1] = False    # a swing cut by the start of the record: 3 ticks, 2 in its first half
+    stance[6:10, 0] = False   # 4 ticks: the first 2
+    stance[12:15, 3] = False  # the next leg lifts as this one lands: one run of 5 ticks, the first 3
+    stance[15:17, 2] = False
+    expected = np.zeros(20, dtype=bool)
+    expected[[0, 1, 6, 7, 12, 13, 14]] = True
+    np.testing.assert_array_equal(first_half_of_swing(stance), expected)
+    assert not first_half_of_swing(np.ones((5, 4), dtype=bool)).any()
+    assert first_half_of_swing(np.ones((0, 4), dtype=bool)).shape == (0,)
+
+
 def test_ice_and_sweep_write_the_documented_keys(tmp_path):
     r = ice.run(Settings(duration_s=1.0, progress=False), tmp_path)
     mus = [x["controller_mu"] for x in r["runs"]]
@@ -199,6 +214,7 @@ def test_ice_and_sweep_write_the_documented_keys(tmp_path):
         assert key in r["runs"][0]
     for x in variants:
         assert 0.0 <= x["light_load_slip_in_three_stance_m"] <= x["light_load_slip_distance_m"] <= x["slip_distance_m"] + 1e-12
+        assert 0.0 <= x["light_load_slip_in_first_half_of_swing_m"] <= x["light_load_slip_in_three_stance_m"] + 1e-12
         assert sum(x["slip_distance_per_foot_m"].values()) == pytest.approx(x["slip_distance_m"])
         assert 0 <= x["floor_cone_light_load_ticks"] <= x["floor_cone_ticks"]
         assert set(x["demanded_friction_ratio_p99_per_foot"]) == {"LF", "LH", "RF", "RH"}

@@ -27,6 +27,7 @@ from quad_env.experiments.common import (  # noqa: E402
 )
 from quad_env.metrics import (  # noqa: E402
     at_friction_cone,
+    first_half_of_swing,
     friction_ratios,
     lightly_loaded,
     rmse,
@@ -62,6 +63,9 @@ def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normal, flo
         "light_load_slip_distance_m": float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light))),
         "light_load_slip_in_three_stance_m":  # the part while another leg swings
         float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light & three_feet))),
+        # of that, the part in the first half of the swing, while the swinging leg accelerates forward
+        "light_load_slip_in_first_half_of_swing_m": float(np.sum(stance_slip_distances(
+            foot_vel, stance, dt, normal, where=light & three_feet & first_half_of_swing(stance)[:, None]))),
         # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
         "floor_cone_ticks": int(np.sum(at_cone)),
         "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
