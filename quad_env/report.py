@@ -31,7 +31,9 @@ def _ice_verdict(runs: list[dict[str, Any]]) -> tuple[bool, dict | None, dict | 
 
 def _ice_measured(lo: dict, hi: dict) -> str:
     def one(x: dict) -> str:
-        return (f"μ {x['controller_mu']}: {'fell' if x['fell'] else 'no fall'}, slip {x['slip_distance_m']:.3f} m, "
+        if x["fell"]:  # what a falling body slides and the forces predicted for it say nothing of walking
+            return f"μ {x['controller_mu']}: fell after {x['duration_s']:.2f} s, {x['distance_m']:.2f} m walked"
+        return (f"μ {x['controller_mu']}: no fall, slip {x['slip_distance_m']:.3f} m, "
                 f"{x['distance_m']:.2f} m walked, demanded ratio p99 {x['demanded_friction_ratio_p99']:.3f} "
                 f"(max {x['demanded_friction_ratio_max']:.3f})")
     return f"{one(lo)}; {one(hi)}"

@@ -66,6 +66,7 @@ def test_report_ice_rows_judge_each_variant_and_explain_a_failure_from_the_json(
     lines = write_report(tmp_path).read_text().splitlines()
     rows = [line for line in lines if line.startswith("| ice")]
     assert len(rows) == 3 and all("FAIL" in row for row in rows)
+    assert "μ 0.2: fell after 0.50 s" in rows[2] and "slip 9.000" not in rows[2], "a fallen run's slide is not slip"
     why = next(line for line in lines if "*why*" in line)
     assert "0.060 m (75 %)" in why and "90 of the 100" in why and "falls (0.50 s)" in why
     _write(tmp_path, "ice", {"floor_mu": 0.22, "runs": [_ice_run(0.2, False, 0.02), _ice_run(0.5, False, 0.2)],
