@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 OUT    ?= results/eval
 export MUJOCO_GL ?= egl
 
-.PHONY: setup eval test test-slow bench lint clean
+.PHONY: setup eval eval-paper test test-slow bench lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +25,10 @@ setup: $(STAMP)
 
 eval: setup
 	$(BIN)/quad-eval --experiment all --jobs 2 --out $(OUT)
+
+# The same evaluation with the paper's own QP regulariser (minimum torque alone) in every experiment.
+eval-paper: setup
+	$(BIN)/quad-eval --experiment all --jobs 2 --regulariser paper --out results/eval_paper
 
 test: setup
 	$(BIN)/python -m pytest

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, Settings
+from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
 EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep")
 
@@ -87,6 +87,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default="pc", choices=CONTROLLERS,
                    help="pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline "
                    "(stand, walk, ice and friction-sweep; push always runs both; payload and slope need pc)")
+    p.add_argument("--regulariser", default="default", choices=tuple(REGULARISERS),
+                   help="what picks the proposed controller's internal contact forces: " + "; ".join(
+                       f"{k}: {v}" for k, v in REGULARISERS.items())
+                   + ". ice always runs both (and the paper's literal pyramid); not with --controller hqp")
     p.add_argument("--policy", type=Path, default=None,
                    help="evaluate a trained residual policy (a quad-train run folder) against the analytic "
                    "controller on held-out seeds instead of running the experiments")
@@ -108,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
             slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx, controller=args.controller,
-            progress=not args.no_progress, video=args.video, jobs=args.jobs,
+            regulariser=args.regulariser, progress=not args.no_progress, video=args.video, jobs=args.jobs,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)

@@ -201,6 +201,18 @@ ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload":
 """Each experiment's JSON name and the function that makes its table rows, in the report's order."""
 
 
+VARIANT_LABELS = {"paper": "paper's regulariser", "hqp": "HQP baseline"}
+"""The experiment cell's suffix for a JSON whose ``regulariser`` is not the default (ice labels its own rows)."""
+
+
+def _labelled(row: str, data: dict[str, Any]) -> str:
+    label = VARIANT_LABELS.get(data.get("regulariser") or "")
+    if label is None:
+        return row
+    head, sep, rest = row[2:].partition(" | ")
+    return f"| {head}, {label}{sep}{rest}"
+
+
 def rows(out: Path) -> list[str]:
     """Table rows for the experiments whose JSON exists in ``out``.
 
@@ -213,7 +225,7 @@ def rows(out: Path) -> list[str]:
         if (data := _load(out, name)) is None:
             continue
         try:
-            r.extend(make(data))
+            r.extend(make(data) if name == "ice" else [_labelled(row, data) for row in make(data)])
         except (TypeError, KeyError) as exc:
             what = f"missing key {exc}" if isinstance(exc, KeyError) else "a value is missing (null)"
             r.append(_row(name.replace("_", " "), "—",
@@ -229,6 +241,8 @@ def write_report(out: Path) -> Path:
         "",
         "The paper (Xin et al. 2020) ran on ANYmal hardware; this is a MuJoCo simulation of ANYmal B with the same",
         "controller. Claims are the paper's qualitative results, made measurable as in the project's issues.",
+        "The proposed controller's QP uses this project's regulariser (a load-weighted tangential-force penalty) where",
+        "a row does not name the paper's (minimum torque alone, `quad-eval --regulariser paper`).",
         "",
         "| experiment | claim | measured | verdict | plot |",
         "|---|---|---|---|---|",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -105,6 +106,7 @@ def test_quad_eval_rejects_a_bad_push_direction(capsys):
     (["--experiment", "payload", "--duration", "20"], "payload experiment needs --duration ≥ 27 s"),
     (["--experiment", "payload", "--controller", "hqp"], "needs the proposed controller"),
     (["--experiment", "slope", "--controller", "hqp"], "slope experiment needs the proposed controller"),
+    (["--experiment", "walk", "--controller", "hqp", "--regulariser", "paper"], "the HQP baseline's last level has"),
 ])
 def test_quad_eval_refuses_an_experiment_it_cannot_measure_and_says_why(tmp_path, capsys, args, message):
     assert quad_eval([*args, "--out", str(tmp_path), "--no-progress"]) == 2
@@ -129,6 +131,38 @@ def test_the_ice_experiment_runs_the_hqp_baseline_at_every_controller_mu(tmp_pat
     assert result["controller"] == "hqp" and set(result["thresholds"]) == {"runs"}
     assert [x["regulariser"] for x in result["runs"]] == ["hqp"] * 6
     assert "| ice (Fig. 7), HQP baseline |" in (tmp_path / "report.md").read_text()
+
+
+def test_the_papers_regulariser_is_minimum_torque_alone_and_every_json_and_report_row_says_so(tmp_path):
+    paper = make_controller(Settings(regulariser="paper"))
+    default = make_controller(Settings())
+    assert paper.config.qp.tangential_weight == 0.0 < default.config.qp.tangential_weight
+    assert dataclasses.replace(paper.config.qp, tangential_weight=default.config.qp.tangential_weight) == \
+        default.config.qp, "nothing else changes"
+    assert quad_eval(["--experiment", "stand", "--regulariser", "paper", "--duration", "1", "--out", str(tmp_path),
+                      "--no-progress"]) == 0
+    assert json.loads((tmp_path / "stand.json").read_text())["regulariser"] == "paper"
+    assert "| stand, paper's regulariser |" in (tmp_path / "report.md").read_text()
+    with pytest.raises(ValueError, match="regulariser must be one of"):
+        Settings(regulariser="minimum-torque")
+
+
+def test_the_ice_experiment_runs_its_own_regularisers_whatever_the_setting(monkeypatch, tmp_path):
+    from quad_env.experiments import ice
+
+    seen = []
+
+    def capture(jobs, workers=1, desc=""):
+        seen.extend(jobs)
+        raise RuntimeError("captured")
+
+    monkeypatch.setattr(ice, "run_jobs", capture)
+    with pytest.raises(RuntimeError, match="captured"):
+        ice.run(Settings(regulariser="paper", duration_s=0.5, progress=False), tmp_path)
+    assert {job.settings.regulariser for job in seen} == {"default"}
+    weights = [make_controller(job.settings, job.config).config.qp.tangential_weight for job in seen]
+    k = len(ice.CONTROLLER_MUS)
+    assert all(w > 0 for w in weights[:k]) and all(w == 0 for w in weights[k:]) and len(weights) == 3 * k
 
 
 @pytest.mark.slow

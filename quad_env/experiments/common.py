@@ -21,6 +21,11 @@ from controllers.robot import default_robot_model
 from quad_env.scene import ScenarioConfig
 
 CONTROLLERS = ("pc", "hqp")
+REGULARISERS = {
+    "default": "this project's: ε‖N_A τ‖² plus a load-weighted penalty on tangential contact forces (QPConfig)",
+    "paper": "the paper's minimum torque (33) alone: ε‖N_A τ‖² (QPConfig.tangential_weight = 0)",
+}
+"""The proposed controller's QP regularisers (its internal contact forces): ``--regulariser``."""
 """pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline."""
 
 PUSH_DIRECTIONS = {
@@ -48,6 +53,7 @@ class Settings:
     slope_floor_mu: float = 0.8
     command_vx_mps: float = 0.1
     controller: str = "pc"
+    regulariser: str = "default"
     progress: bool = True
     video: bool = False
     jobs: int = 1
@@ -63,6 +69,16 @@ class Settings:
             raise ValueError(f"jobs must be an integer >= 1, got {self.jobs!r}")
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if self.regulariser not in REGULARISERS:
+            raise ValueError(f"regulariser must be one of {tuple(REGULARISERS)}, got {self.regulariser!r}")
+        if self.regulariser != "default" and self.controller != "pc":
+            raise ValueError(f"the {self.regulariser!r} regulariser is the proposed controller's (pc); the HQP "
+                             "baseline's last level has its own (HQPConfig)")
+
+    @property
+    def qp_regulariser(self) -> str:
+        """What chooses the internal contact forces of ``controller``: a key of REGULARISERS, or "hqp"."""
+        return "hqp" if self.controller == "hqp" else self.regulariser
 
     def replace(self, **changes: Any) -> Settings:
         return dataclasses.replace(self, **changes)
@@ -89,7 +105,8 @@ def video_path(settings: Settings, out: Path, name: str) -> Path | None:
 def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | None = None, kind: str | None = None):
     """The controller named by ``kind`` (default ``settings.controller``) with the settings' friction
     coefficient: the proposed controller (P.C.) or the HQP baseline. ``config`` must match the kind
-    (a ``ControllerConfig`` for P.C., an ``HQPConfig`` for the HQP); its μ is replaced by the settings'."""
+    (a ``ControllerConfig`` for P.C., an ``HQPConfig`` for the HQP); its μ is replaced by the settings',
+    and for the P.C. with ``settings.regulariser == "paper"`` its tangential weight by 0."""
     kind = kind or settings.controller
     expected = HQPConfig if kind == "hqp" else ControllerConfig
     if config is not None and not isinstance(config, expected):
@@ -97,8 +114,10 @@ def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | N
     if kind == "hqp":
         return HQPController(dataclasses.replace(config or HQPConfig(), mu=settings.controller_mu), robot())
     cfg = config or ControllerConfig()
-    cfg = dataclasses.replace(cfg, qp=dataclasses.replace(cfg.qp, mu=settings.controller_mu))
-    return ImpedanceQPController(cfg, robot())
+    qp = dataclasses.replace(cfg.qp, mu=settings.controller_mu)
+    if settings.regulariser == "paper":
+        qp = dataclasses.replace(qp, tangential_weight=0.0)
+    return ImpedanceQPController(dataclasses.replace(cfg, qp=qp), robot())
 
 
 def stand_gait(normal) -> StandGait:

@@ -28,7 +28,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         runs.append({k: m[k] for k in ("tracking_rmse_m", "tracking_max_m", "qp_cost_mean", "qp_cost_max", "fell",
                                        "qp_failures", "distance_m", "demanded_friction_ratio_max")}
                     | {"controller_mu": mu})
-    result = {"floor_mu": FLOOR_MU, "runs": runs, "seed": settings.seed}
+    result = {"floor_mu": FLOOR_MU, "runs": runs, "seed": settings.seed, "regulariser": settings.qp_regulariser}
     write_json(out, "friction_sweep", result)
     fig, ax = plt.subplots(4, 1, figsize=(9, 9), sharex=True)
     for mu, log in logs.items():

@@ -108,9 +108,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     ``runs`` holds the default regulariser's runs (the controller as shipped); ``paper_regulariser_runs``
     the same with the paper's minimum-torque regulariser; ``paper_outer_pyramid_runs`` with that
     regulariser on the paper's literal pyramid. With ``--controller hqp``, ``runs`` are the HQP's.
+    ``settings.regulariser`` is not used: the sets name their own.
     """
     duration = settings.duration_s or DEFAULT_DURATION_S
     sets = variants(settings.controller)
+    settings = settings.replace(regulariser="default")  # each set's configuration says which it uses
     jobs = {key: controller_mu_jobs(settings, FLOOR_MU, CONTROLLER_MUS, duration, f"ice_{reg}_{pyr}", out,
                                     config=_config(reg, pyr)) for key, (reg, pyr) in sets.items()}
     done = iter(run_jobs([job for js in jobs.values() for job in js], settings.jobs, "ice"))

@@ -73,6 +73,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "load_start_s": LOAD_START_S,
         "load_ramp_s": LOAD_RAMP_S,
         "compensation_on_s": COMPENSATION_ON_S,
+        "regulariser": settings.regulariser,
         "seed": settings.seed,
     }
     write_json(out, "payload", result)

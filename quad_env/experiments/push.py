@@ -51,6 +51,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "push_direction": settings.push_dir,
         "push_start_s": PUSH_START_S,
         "push_duration_s": PUSH_DURATION_S,
+        "regulariser": settings.regulariser,  # the P.C.'s (the HQP has its own)
         "seed": settings.seed,
     }
     logs = {}

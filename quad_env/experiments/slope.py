@@ -93,6 +93,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         runs.append(r)
         logs.append((log, scenario, r))
     result = {**runs[0], "runs": runs, "required_distance_m": REQUIRED_DISTANCE_M, "seed": settings.seed,
+              "regulariser": settings.regulariser,
               "start": "exact nominal posture (no reset noise), legs along gravity"}
     write_json(out, "slope", result)
     fig, ax = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)

@@ -50,6 +50,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "qp_failures": int(controller.qp_failures),
         "controller": settings.controller,
+        "regulariser": settings.qp_regulariser,
         "qp_cost_mean": float(np.mean(log.qp_cost)),
         "contact_force_prediction_error_N": float(np.abs(log.contact_predicted[settle] - log.contact_measured[settle]).max()),
         "tick_us_median": float(np.median(log.tick_us)),

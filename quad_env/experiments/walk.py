@@ -111,6 +111,7 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "floor_mu": scenario.floor_mu,
         "controller_mu": settings.controller_mu,
         "controller": settings.controller,
+        "regulariser": settings.qp_regulariser,
         "seed": settings.seed,
         "tick_us_median": float(np.median(log.tick_us)),
     }
