@@ -265,3 +265,17 @@ def test_slope_climbs_of_the_paper(tmp_path):
     for run in r["runs"]:
         assert not run["fell"] and run["distance_along_slope_m"] >= 1.5, run
     assert [x["slope_deg"] for x in r["runs"]] == [30.0, 20.0]
+
+
+@pytest.mark.slow
+def test_with_the_papers_own_regulariser_the_payload_slope_and_sweep_claims_hold_too(tmp_path):
+    """This project's tangential penalty is not what makes these experiments pass: minimum torque alone
+    (the paper's controller as published) passes them as well (README, "The paper's regulariser")."""
+    from quad_env.experiments import slope
+
+    settings = Settings(regulariser="paper", progress=False, jobs=2)
+    for module in (payload, slope, friction_sweep):
+        assert module.run(settings, tmp_path)["regulariser"] == "paper"
+    rows = [line for line in write_report(tmp_path).read_text().splitlines()
+            if line.startswith("| ") and not line.startswith("| experiment |")]
+    assert len(rows) == 4 and all(", paper's regulariser |" in row and "| PASS |" in row for row in rows), rows
