@@ -271,7 +271,8 @@ class HQPController:
                        lb=np.full(n, -INF), ub=np.full(n, INF))
         ts = time.perf_counter()
         r1 = self._solver(f"qp1-{n}", n).solve(p1)
-        qp_us += 1e6 * (time.perf_counter() - ts)
+        qp1_us = 1e6 * (time.perf_counter() - ts)
+        qp_us += qp1_us
         n_qps = 1
         if not r1.ok:
             failed, status = True, f"FALLBACK:QP1:{r1.status}"
@@ -325,6 +326,7 @@ class HQPController:
                 "rows": 1e6 * (t2 - t1),
                 "projections": proj_us,
                 "qp_solve": qp_us,
+                "qp1": qp1_us,  # of qp_solve: the dynamic-feasibility level (the paper's Table 1 "without QP1")
                 "qps": float(n_qps),
                 "total": 1e6 * (t3 - t0),
             },

@@ -149,7 +149,10 @@ def _time_interleaved(controllers: dict, samples, repeats: int, chunk: int = 25)
 def _summary(totals: list, parts: dict) -> dict[str, Any]:
     arr = np.array(totals)
     qps = parts.get("qps")
-    return {
+    extra = {}
+    if "qp1" in parts:  # the HQP: its tick without the dynamic-feasibility level's QP (the paper's Table 1)
+        extra["tick_us_median_without_qp1"] = float(np.median(arr - np.array(parts["qp1"])))
+    return extra | {
         "tick_us_median": float(np.median(arr)),
         "tick_us_p90": float(np.percentile(arr, 90)),
         "tick_us_p99": float(np.percentile(arr, 99)),
@@ -183,13 +186,29 @@ def _quadprog_us(problems) -> float | None:
     return float(np.median(times)) if times else None
 
 
-def bench_controller(repeats: int = 3) -> dict[str, Any]:
+def table1_claims(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The paper's computation-time claims (E1, Table 1) per gait phase, from :func:`bench_controller`'s
+    medians: (a) the P.C. is faster than the HQP; (b) the HQP is slower even without its QP1; (c) the
+    HQP's QP solves alone cost about the P.C.'s whole tick, the rest of its extra cost being projectors."""
+    claims = {}
+    for phase in ("four_stance", "one_swing"):
+        pc, hqp = result["pc"][phase], result["hqp"][phase]
+        claims[phase] = {
+            "pc_faster_than_hqp": hqp["tick_us_median"] > pc["tick_us_median"],
+            "hqp_without_qp1_over_pc": hqp["tick_us_median_without_qp1"] / pc["tick_us_median"],
+            "hqp_qp_solves_over_pc_tick": hqp["qp_us_median"] / pc["tick_us_median"],
+            "hqp_projections_over_pc_tick": hqp["parts_us_median"]["projections"] / pc["tick_us_median"],
+        }
+    return claims
+
+
+def bench_controller(repeats: int = 3, seed: int = 0) -> dict[str, Any]:
     """Tick times of the proposed controller (P.C.) and the HQP per gait phase on one recorded walk."""
     import pinocchio as pin
 
     from quad_env.experiments.common import Settings, make_controller
 
-    samples = record_walk()
+    samples = record_walk(seed=seed)
     phases = {
         "four_stance": [s for s in samples if all(s[1].stance)],
         "one_swing": [s for s in samples if sum(s[1].stance) == 3],
@@ -226,6 +245,7 @@ def bench_controller(repeats: int = 3) -> dict[str, Any]:
     base_us = 1e6 * (time.perf_counter() - t0) / len(samples)
     result["baseline_computeAllTerms_us"] = base_us
     result["pc"]["tick_over_computeAllTerms"] = result["pc"]["tick_us_median"] / base_us
+    result["table1"] = table1_claims(result)
     return result
 
 
@@ -295,7 +315,7 @@ def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]
     return counts
 
 
-def _machine() -> dict[str, Any]:
+def machine_info() -> dict[str, Any]:
     return {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
             "mujoco": mujoco.__version__}
 
@@ -306,7 +326,7 @@ def write_section(out: Path, name: str, values: dict[str, Any]) -> Path:
     path = out / "bench.json"
     data = json.loads(path.read_text()) if path.exists() else {}
     data[name] = values
-    data["machine"] = _machine()
+    data["machine"] = machine_info()
     path.write_text(json.dumps(data, indent=2, sort_keys=True))
     return path
 
@@ -352,6 +372,7 @@ def main(argv: list[str] | None = None) -> int:
             path = write_section(args.out, kind, res[kind])
         path = write_section(args.out, "ratio_hqp_over_pc", res["ratio_hqp_over_pc"])
         write_section(args.out, "baseline_computeAllTerms_us", res["baseline_computeAllTerms_us"])
+        write_section(args.out, "table1", res["table1"])
         print(f"{'controller':10} {'phase':12} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'QP µs':>7} {'QPs':>4}  parts (median µs)")
         for kind, label in (("pc", "P.C."), ("hqp", "HQP")):
             for phase in ("four_stance", "one_swing"):
@@ -364,6 +385,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ratio_hqp_over_pc[{phase}] = {res['ratio_hqp_over_pc'][phase]:.2f}; P.C. QP by quadprog: "
                   f"{qp if qp is None else round(qp, 1)} µs vs ours {res['pc'][phase]['qp_us_median']:.1f} µs "
                   "(unconstrained step, proxsuite when a row binds)")
+        for phase, c in res["table1"].items():
+            print(f"table1[{phase}]: P.C. faster {c['pc_faster_than_hqp']}; HQP without QP1 = "
+                  f"{c['hqp_without_qp1_over_pc']:.2f}× the P.C.; HQP QP solves alone = {c['hqp_qp_solves_over_pc_tick']:.2f}×, "
+                  f"its projections {c['hqp_projections_over_pc_tick']:.2f}× the P.C.'s tick")
         print(f"pc.tick_us_median = {res['pc']['tick_us_median']:.1f} µs (all ticks) = "
               f"{res['pc']['tick_over_computeAllTerms']:.1f}× one pin.computeAllTerms ({res['baseline_computeAllTerms_us']:.1f} µs), "
               "same run")

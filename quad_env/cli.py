@@ -16,7 +16,7 @@ from tqdm import tqdm
 
 from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
-EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep")
+EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing")
 
 
 def _summary_row(name: str, result: dict) -> str:
@@ -54,6 +54,11 @@ def _summary_row(name: str, result: dict) -> str:
         return "sweep  " + "  ".join(
             f"μc={r['controller_mu']}: cost={r['qp_cost_mean']:.3f} z={1e3 * r['tracking_rmse_m']['z']:.2f}mm fell={r['fell']}"
             for r in result["runs"])
+    if name == "timing":
+        return "timing " + "  ".join(
+            f"{phase.replace('_', ' ')}: P.C. {result['pc'][phase]['tick_us_median']:.0f} µs, HQP "
+            f"{result['hqp'][phase]['tick_us_median']:.0f} µs ({result['ratio_hqp_over_pc'][phase]:.1f}×; without QP1 "
+            f"{result['table1'][phase]['hqp_without_qp1_over_pc']:.1f}×)" for phase in ("four_stance", "one_swing"))
     return f"{name} done"
 
 
@@ -69,7 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "controllers); walk: static walking; payload: unknown mass lowered on the torso, compensation at "
                    "23 s; ice: floor μ 0.22 with controller μ 0.1 … 0.5 (the paper's 0.2 and 0.5 among them); "
                    "slope: walk up 30° and 20° (floor μ "
-                   "--slope-floor-mu); friction-sweep: controller μ 0.5 … 0.08; "
+                   "--slope-floor-mu); friction-sweep: controller μ 0.5 … 0.08; timing: both controllers' tick "
+                   "times on one recorded walk (Table 1; the only output that varies between runs); "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
@@ -133,11 +139,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
               f"wrote {args.out}/policy_eval.json")
         return 0
-    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, walk
+    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, timing, walk
     from quad_env.report import write_report
 
     modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice, "slope": slope,
-               "friction-sweep": friction_sweep}
+               "friction-sweep": friction_sweep, "timing": timing}
     names = EXPERIMENTS if args.experiment == "all" else (args.experiment,)
     ran = []
     t0 = time.perf_counter()

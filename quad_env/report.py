@@ -196,8 +196,35 @@ def _friction_sweep_rows(fs: dict[str, Any]) -> list[str]:
                  monotone and z_lo > z_hi and not any(x["fell"] for x in runs), "friction_sweep.png")]
 
 
+def _timing_rows(t: dict[str, Any]) -> list[str]:
+    phases = ("four_stance", "one_swing")
+    claims = t["table1"]
+
+    def times(phase: str) -> str:
+        pc, hqp = t["pc"][phase], t["hqp"][phase]
+        return (f"{phase.replace('_', ' ')}: P.C. {pc['tick_us_median']:.0f} µs, HQP {hqp['tick_us_median']:.0f} µs "
+                f"({t['ratio_hqp_over_pc'][phase]:.1f}×), HQP without QP1 {hqp['tick_us_median_without_qp1']:.0f} µs "
+                f"({claims[phase]['hqp_without_qp1_over_pc']:.1f}×)")
+
+    def split(phase: str) -> str:
+        c, hqp = claims[phase], t["hqp"][phase]
+        return (f"{phase.replace('_', ' ')}: QP solves {hqp['qp_us_median']:.0f} µs = "
+                f"{c['hqp_qp_solves_over_pc_tick']:.1f}× the P.C.'s tick, projections "
+                f"{hqp['parts_us_median']['projections']:.0f} µs = {c['hqp_projections_over_pc_tick']:.1f}×")
+
+    faster = all(claims[p]["pc_faster_than_hqp"] and claims[p]["hqp_without_qp1_over_pc"] > 1 for p in phases)
+    return [
+        _row("computation time (Table 1)", "(a) the P.C.'s tick is faster than the HQP's in both gait phases; (b) the "
+             "HQP's is slower even without its QP1 (median tick times, same run, interleaved)",
+             "; ".join(times(p) for p in phases), faster, "timing.png"),
+        _row("computation time (Table 1), (c)", "the HQP's QP solves alone cost about the P.C.'s whole tick; the rest of "
+             "its extra cost is the null-space projectors (no numbers in the paper: not judged)",
+             "; ".join(split(p) for p in phases), None, "timing.png"),
+    ]
+
+
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,
-        "slope": _slope_rows, "friction_sweep": _friction_sweep_rows}
+        "slope": _slope_rows, "friction_sweep": _friction_sweep_rows, "timing": _timing_rows}
 """Each experiment's JSON name and the function that makes its table rows, in the report's order."""
 
 

@@ -172,7 +172,7 @@ def test_quad_eval_all_with_the_hqp_skips_only_the_payload_and_the_slope(tmp_pat
     printed = capsys.readouterr().out
     assert "payload skipped" in printed and "slope skipped" in printed
     written = {p.stem for p in tmp_path.glob("*.json")}
-    assert written == {"stand", "push", "walk", "ice", "friction_sweep"}
+    assert written == {"stand", "push", "walk", "ice", "friction_sweep", "timing"}
 
 
 @pytest.mark.parametrize("experiment,controller", [("stand", "pc"), ("walk", "hqp")])

@@ -200,3 +200,9 @@ def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
         assert bench[kind]["tick_us_median"] > 0 and bench[kind]["tick_us_p99"] >= bench[kind]["tick_us_median"]
     assert set(bench["ratio_hqp_over_pc"]) == {"four_stance", "one_swing"}
     assert bench["pc"]["four_stance"]["qp_quadprog_us_median"] > 0
+    for phase, claims in bench["table1"].items():  # the paper's Table 1 comparisons, from the same medians
+        hqp, pc = bench["hqp"][phase], bench["pc"][phase]
+        assert 0 < hqp["parts_us_median"]["qp1"] <= hqp["qp_us_median"]
+        assert hqp["tick_us_median_without_qp1"] < hqp["tick_us_median"]
+        assert claims["pc_faster_than_hqp"] == (hqp["tick_us_median"] > pc["tick_us_median"])
+        assert claims["hqp_qp_solves_over_pc_tick"] == pytest.approx(hqp["qp_us_median"] / pc["tick_us_median"])

@@ -200,6 +200,20 @@ def test_the_first_half_of_each_swing_is_the_first_half_of_each_run_of_ticks_wit
     assert first_half_of_swing(np.ones((0, 4), dtype=bool)).shape == (0,)
 
 
+def test_timing_writes_table_1s_comparisons_and_the_report_judges_a_and_b_only(tmp_path):
+    from quad_env.experiments import timing
+
+    r = timing.run(Settings(progress=False), tmp_path)
+    assert set(r["table1"]) == set(timing.PHASES) and (tmp_path / "timing.png").exists()
+    for phase in timing.PHASES:
+        assert r["hqp"][phase]["qps_per_tick"] == (3 if phase == "four_stance" else 4)
+        assert r["pc"][phase]["qps_per_tick"] == 1
+    rows = [line for line in write_report(tmp_path).read_text().splitlines() if line.startswith("| computation")]
+    assert len(rows) == 2 and rows[1].count("| — |") == 1
+    fast = all(c["pc_faster_than_hqp"] and c["hqp_without_qp1_over_pc"] > 1 for c in r["table1"].values())
+    assert ("| PASS |" if fast else "| FAIL |") in rows[0]
+
+
 def test_ice_and_sweep_write_the_documented_keys(tmp_path):
     r = ice.run(Settings(duration_s=1.0, progress=False), tmp_path)
     mus = [x["controller_mu"] for x in r["runs"]]
