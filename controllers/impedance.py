@@ -15,7 +15,10 @@ import numpy as np
 from numba import njit
 
 from controllers.linalg import psd_pseudo_inverse_nb
-from controllers.projection import ProjectedDynamics
+from controllers.projection import ProjectedDynamics, project
+from controllers.robot import RobotModel
+from controllers.state import RobotState
+from controllers.terms import compute_terms
 
 
 @njit(cache=True)
@@ -161,3 +164,21 @@ def impedance_task(
                                        np.asarray(acc_des, dtype=float), np.asarray(K, dtype=float),
                                        np.asarray(D, dtype=float), offset, float(rel_tol))
     return ImpedanceTask(J, Y, Phi, Lam, e, e_dot, F)
+
+
+def torso_motion_space_inertia(robot: RobotModel, q: np.ndarray, normals: np.ndarray, stance=(True, True, True, True)) -> np.ndarray:
+    """Eq. (15) for the torso at configuration ``q``: ``Λc = (Jb Mc⁻¹ P Jbᵀ)⁻¹`` (6×6) [kg, kg·m, kg·m²].
+
+    Λc depends on the configuration only (M, Jc, Jb), so the velocity is taken as zero. It converts an
+    acceleration-level task error into the wrench that causes it: the HQP's gain·error (an
+    acceleration) times Λc is its estimate of an external wrench, the "configuration-dependent
+    conversion" of the paper's Section 5.2.
+
+    Args:
+        robot: the Pinocchio model (:class:`controllers.robot.RobotModel`); q: 19-vector (Pinocchio
+        convention); normals: terrain normal per foot (4×3); stance: which feet are constrained.
+    """
+    terms = compute_terms(robot, RobotState(q=np.asarray(q, dtype=float), v=np.zeros(18)), np.asarray(normals, dtype=float))
+    idx = [i for i, s in enumerate(stance) if s]
+    pd = project(terms.foot_jac[idx].reshape(-1, 18), terms.foot_drift[idx].reshape(-1), terms.M, terms.h)
+    return np.linalg.inv(terms.base_jac @ pd.Mc_inv_P() @ terms.base_jac.T)

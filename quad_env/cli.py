@@ -28,7 +28,8 @@ def _summary_row(name: str, result: dict) -> str:
         pc, hqp = result["pc"], result["hqp"]
         return (f"push   applied={result['applied_force_N']:.1f} N ({result['push_direction']})  "
                 f"pc: Kd·e={pc['estimated_force_N']:.2f} N, drop={1e3 * pc['height_drop_m']:.1f} mm, fell={pc['fell']}  "
-                f"hqp: K·e={hqp['estimated_force_N']:.2f} m/s², drop={1e3 * hqp['height_drop_m']:.1f} mm, fell={hqp['fell']}")
+                f"hqp: K·e={hqp['estimated_force_N']:.2f} m/s² (Λc·K·e={hqp['converted_force_N']:.2f} N), "
+                f"drop={1e3 * hqp['height_drop_m']:.1f} mm, fell={hqp['fell']}")
     if name == "walk":
         r = result["tracking_rmse_m"]
         return (f"walk   fell={result['fell']!s:5}  distance={result['distance_m']:.3f} m of "

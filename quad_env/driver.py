@@ -40,6 +40,7 @@ class RolloutLog:
     """Per-tick records of a rollout (arrays after :meth:`finish`)."""
 
     t: Any = field(default_factory=list)
+    q: Any = field(default_factory=list)  # the controller's configuration (Pinocchio convention) at each tick
     base_pos: Any = field(default_factory=list)
     torso_ref: Any = field(default_factory=list)
     torso_error: Any = field(default_factory=list)
@@ -93,6 +94,7 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         action = (out.tau / limit).astype(np.float32)
         _, _, terminated, truncated, info = env.step(action)
         log.t.append(state.t)
+        log.q.append(state.q)
         log.base_pos.append(info["base_pos_w"])
         log.torso_ref.append(ref.torso_pos)
         log.torso_error.append(out.torso_error)

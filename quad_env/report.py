@@ -152,11 +152,19 @@ def _stand_rows(s: dict[str, Any]) -> list[str]:
 def _push_rows(p: dict[str, Any]) -> list[str]:
     pc, hqp = p["pc"], p["hqp"]
     f = p["applied_force_N"]
-    return [_row("push (Fig. 4)", f"P.C. Kd·e ≈ applied {f:.0f} N (±10 %); HQP gain·error ≪ force (< 20 %); similar drops (±30 %)",
+    rows = [_row("push (Fig. 4)", f"P.C. Kd·e ≈ applied {f:.0f} N (±10 %); HQP gain·error ≪ force (< 20 %); similar drops (±30 %)",
                  f"P.C. {pc['estimated_force_N']:.2f} N, HQP {hqp['estimated_force_N']:.2f} m/s²; drops "
                  f"{1e3 * pc['height_drop_m']:.1f} / {1e3 * hqp['height_drop_m']:.1f} mm",
                  abs(pc["estimated_force_N"] - f) <= 0.1 * f and abs(hqp["estimated_force_N"]) < 0.2 * f
                  and abs(hqp["height_drop_m"] - pc["height_drop_m"]) <= 0.3 * abs(pc["height_drop_m"]), "push.png")]
+    if "converted_force_N" in hqp:  # JSON files from before the conversion was measured lack it
+        rows.append(_row("push (Fig. 4), HQP's conversion",
+                         f"the HQP's gain·error becomes the force only through the configuration-dependent torso "
+                         f"inertia: Λc(q)·K·e ≈ applied {f:.0f} N (±10 %)",
+                         f"Λc·K·e = {hqp['converted_force_N']:.2f} N (Λc along the push "
+                         f"{hqp['torso_inertia_along_push_kg']:.1f} kg, eq. (15) at the pushed configuration)",
+                         abs(hqp["converted_force_N"] - f) <= 0.1 * f, "push.png"))
+    return rows
 
 
 def _walk_rows(w: dict[str, Any]) -> list[str]:

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.impedance import impedance_task, svd_safe_inverse
+from controllers.impedance import impedance_task, svd_safe_inverse, torso_motion_space_inertia
 from controllers.projection import constraint_inertia, project, projector
 from controllers.state import RobotState
 from controllers.terms import compute_terms
@@ -230,3 +230,17 @@ def test_triangular_and_cholesky_solves_equal_numpys_also_on_transposed_views():
     B0 = B.copy()
     np.testing.assert_array_equal(cho_solve_nb(L, B), X)
     np.testing.assert_array_equal(B, B0)  # cho_solve_nb leaves its input alone
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("stance", [(0, 1, 2, 3), (0, 2, 3)])
+def test_torso_motion_space_inertia_is_eq_15_from_the_literal_constraint_inertia(robot, seed, stance):
+    state, terms, Jc, _, _, _ = _setup(robot, seed, stance)
+    P = projector(Jc)
+    Mc_inv_P = np.linalg.solve(constraint_inertia(P, terms.M), P)
+    expected = np.linalg.inv(terms.base_jac @ Mc_inv_P @ terms.base_jac.T)
+    flags = [i in stance for i in range(4)]
+    Lam = torso_motion_space_inertia(robot, state.q, UP, flags)
+    np.testing.assert_allclose(Lam, expected, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(Lam, Lam.T, atol=1e-9)
+    assert np.all(np.linalg.eigvalsh(Lam) > 0)

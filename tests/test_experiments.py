@@ -46,8 +46,11 @@ def test_push_is_estimated_within_10_percent_as_stiffness_times_error(tmp_path, 
     pc, hqp = result["pc"], result["hqp"]
     assert not pc["fell"] and not hqp["fell"]
     assert pc["estimated_force_N"] == pytest.approx(force, rel=0.10)
-    # The HQP's gain times its error is an acceleration: far from the force (the paper's Figure 4).
+    # The HQP's gain times its error is an acceleration: far from the force (the paper's Figure 4), until
+    # the torso's motion-space inertia Λc(q) (15) converts it.
     assert abs(hqp["estimated_force_N"]) < 0.2 * force
+    assert hqp["converted_force_N"] == pytest.approx(force, rel=0.10)
+    assert 20.0 < hqp["torso_inertia_along_push_kg"] < 30.5, "less than the robot's 30.5 kg: the feet stand still"
     if direction == "down":
         # Similar effective vertical stiffness of the two controllers.
         assert hqp["height_drop_m"] == pytest.approx(pc["height_drop_m"], rel=0.30)

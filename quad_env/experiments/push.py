@@ -16,12 +16,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.impedance import torso_motion_space_inertia  # noqa: E402
 from quad_env.driver import run_controller  # noqa: E402
 from quad_env.experiments.common import (  # noqa: E402
     PUSH_DIRECTIONS,
     Settings,
     make_controller,
     make_env,
+    robot,
     savefig,
     stand_gait,
     video_path,
@@ -33,6 +35,20 @@ PUSH_START_S = 2.0
 PUSH_DURATION_S = 3.0
 STEADY_AFTER_S = 1.0
 """The estimate is averaged from this long after the push starts to its end (the steady part)."""
+
+
+def _converted_estimate(log, steady: np.ndarray, direction: np.ndarray, normal: np.ndarray,
+                        every: int = 20) -> dict[str, float]:
+    """The HQP's acceleration-level estimate made a force: Λc(q)·(K·e) along the push, with Λc the torso's
+    motion-space inertia (15) at each sampled steady tick's configuration (the paper's
+    "configuration-dependent conversion"), and the inertia along the push dᵀΛc d."""
+    normals = np.tile(normal, (4, 1))
+    forces, inertias = [], []
+    for k in np.flatnonzero(steady)[::every]:
+        lam = torso_motion_space_inertia(robot(), log.q[k], normals)
+        forces.append(direction @ (lam @ log.disturbance[k])[:3])
+        inertias.append(direction @ lam[:3, :3] @ direction)
+    return {"converted_force_N": float(np.mean(forces)), "torso_inertia_along_push_kg": float(np.mean(inertias))}
 
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
@@ -66,7 +82,10 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         before = (log.t >= PUSH_START_S - 1.0) & (log.t < PUSH_START_S)
         estimate = log.disturbance[:, :3] @ direction
         pos_along = log.base_pos @ np.array([0, 0, 1.0])
-        result[name] = {
+        converted = {}
+        if name == "hqp" and steady.any():
+            converted = _converted_estimate(log, steady, direction, scenario.ground_normal)
+        result[name] = converted | {
             # P.C.: Kd·e is a force [N]; HQP: its gain times the error is an acceleration [m/s²].
             "estimated_force_N": float(np.mean(estimate[steady])) if steady.any() else float("nan"),
             "estimated_force_std_N": float(np.std(estimate[steady])) if steady.any() else float("nan"),
