@@ -177,7 +177,8 @@ def _walk_rows(w: dict[str, Any]) -> list[str]:
 def _payload_rows(pl: dict[str, Any]) -> list[str]:
     return [_row("payload (Figs. 5–6)", f"F̂0 ≈ {pl['payload_kg']:g} kg · g (±10 %); mean abs. z error after < 20 % of before; no fall",
                  f"{pl['estimated_force_N']:.1f} N of {pl['payload_weight_N']:.1f} N; z error {1e3 * pl['z_error_before_m']:.1f} → "
-                 f"{1e3 * pl['z_error_after_m']:.1f} mm",
+                 f"{1e3 * pl['z_error_after_m']:.1f} mm"
+                 + (f" (before the load {1e3 * pl['z_error_unloaded_m']:.1f} mm)" if "z_error_unloaded_m" in pl else ""),
                  abs(pl["estimated_force_N"] - pl["payload_weight_N"]) <= 0.1 * pl["payload_weight_N"]
                  and pl["z_error_after_m"] < 0.2 * pl["z_error_before_m"] and not pl["fell"], "payload.png")]
 
