@@ -243,9 +243,9 @@ VARIANT_LABELS = {"paper": "paper's regulariser", "hqp": "HQP baseline"}
 
 def _labelled(row: str, data: dict[str, Any]) -> str:
     label = VARIANT_LABELS.get(data.get("regulariser") or "")
-    if label is None:
-        return row
     head, sep, rest = row[2:].partition(" | ")
+    if label is None or "HQP" in head:  # a row about the HQP alone is not the P.C.'s regulariser's
+        return row
     return f"| {head}, {label}{sep}{rest}"
 
 

@@ -21,12 +21,12 @@ from controllers.robot import default_robot_model
 from quad_env.scene import ScenarioConfig
 
 CONTROLLERS = ("pc", "hqp")
+"""pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline."""
 REGULARISERS = {
     "default": "this project's: ε‖N_A τ‖² plus a load-weighted penalty on tangential contact forces (QPConfig)",
     "paper": "the paper's minimum torque (33) alone: ε‖N_A τ‖² (QPConfig.tangential_weight = 0)",
 }
 """The proposed controller's QP regularisers (its internal contact forces): ``--regulariser``."""
-"""pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline."""
 
 PUSH_DIRECTIONS = {
     "down": (0.0, 0.0, -1.0),
