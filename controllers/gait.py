@@ -19,8 +19,10 @@ coordinates from the commanded velocity when the gait is reset, as an open-loop 
   ends only ``touchdown_depth_m`` below the ground: deeper targets cross the ground while the bump
   still descends fast (3 mm: 0.27 m/s) and the foot bounces (measured).
 
-Terrain: a plane through the robot's initial footprint with normal ``n`` (a flat floor or the
-slope); the controller is told n (the paper sets it manually).
+Terrain: a plane with normal ``n`` (a flat floor or the slope) through ``ground_point``; the
+controller is told both (the paper sets the normal manually). Without ``ground_point`` the plane goes
+through the robot's initial footprint, whose height is off by the feet's clearance and the reset's
+noise (see :func:`footprint_origin`).
 """
 
 from __future__ import annotations
@@ -149,6 +151,22 @@ def foot_contact_points(robot: RobotModel, q: np.ndarray, normal: np.ndarray) ->
     return np.array([data.oMf[robot.foot_center_frame_ids[leg]].translation - robot.foot_radius * normal for leg in LEGS])
 
 
+def footprint_origin(feet_w: np.ndarray, normal: np.ndarray, ground_point: np.ndarray | None) -> np.ndarray:
+    """The terrain frame's origin (world) [m]: the mean of the feet's contact points, moved along the
+    normal onto the ground plane through ``ground_point`` when it is given.
+
+    Without ``ground_point`` the plane is the one through the initial footprint, whose height is the
+    feet's at reset: a few millimetres off the ground (their clearance, and the reset's joint noise,
+    −1.7 … +2.0 mm over seeds 0–5 in the envs). Footholds that high above the floor are reached after
+    the planned touchdown (the swing's last millimetres take tens of milliseconds), so the gait would
+    call an airborne foot a stance foot.
+    """
+    centre = feet_w.mean(axis=0)
+    if ground_point is None:
+        return centre
+    return centre - normal * (normal @ (centre - np.asarray(ground_point, dtype=float)))
+
+
 def project_into_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> np.ndarray:
     """Closest point to ``point`` (2-D) inside triangle ``tri`` (3×2) shrunk by ``margin`` [m]."""
     centroid = tri.mean(axis=0)
@@ -182,10 +200,14 @@ def project_into_triangle(point: np.ndarray, tri: np.ndarray, margin: float) -> 
 class StandGait:
     """All four feet in stance; the torso moves from its initial pose to ``height_m`` and holds."""
 
-    def __init__(self, robot: RobotModel, config: StandConfig | None = None, normal=(0.0, 0.0, 1.0)) -> None:
+    def __init__(self, robot: RobotModel, config: StandConfig | None = None, normal=(0.0, 0.0, 1.0),
+                 ground_point=None) -> None:
+        """``normal``: the ground's unit normal (world); ``ground_point``: a point of the ground plane
+        (world) [m], or None for the plane through the initial footprint (see :func:`footprint_origin`)."""
         self.robot = robot
         self.config = config or StandConfig()
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        self.ground_point = None if ground_point is None else np.asarray(ground_point, dtype=float)
         self._normals = np.tile(self.normal, (4, 1))
         self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -196,7 +218,7 @@ class StandGait:
         R0 = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
         yaw = math.atan2((Rt.T @ R0)[1, 0], (Rt.T @ R0)[0, 0])
         target_rot = Rt @ rot_z(yaw)
-        centre = feet.mean(axis=0)
+        centre = footprint_origin(feet, self.normal, self.ground_point)
         # On a slope, move the torso uphill so that the CoM's projection along gravity (not along the
         # normal) lands on the foot centroid.
         g_t = Rt.T @ np.array([0.0, 0.0, -1.0])
@@ -241,10 +263,14 @@ class _Step:
 class StaticWalkGait:
     """One leg at a time, the CoM inside the support triangle; see the module docstring."""
 
-    def __init__(self, robot: RobotModel, config: WalkConfig | None = None, normal=(0.0, 0.0, 1.0)) -> None:
+    def __init__(self, robot: RobotModel, config: WalkConfig | None = None, normal=(0.0, 0.0, 1.0),
+                 ground_point=None) -> None:
+        """``normal``: the ground's unit normal (world); ``ground_point``: a point of the ground plane
+        (world) [m], or None for the plane through the initial footprint (see :func:`footprint_origin`)."""
         self.robot = robot
         self.config = config or WalkConfig()
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+        self.ground_point = None if ground_point is None else np.asarray(ground_point, dtype=float)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
         # The fields the walk never changes (normals; torso_angacc zero); walk_reference packs the others.
@@ -263,7 +289,7 @@ class StaticWalkGait:
         c = self.config
         self._t0 = state.t
         feet_w = foot_contact_points(self.robot, state.q, self.normal)
-        self._origin = feet_w.mean(axis=0)
+        self._origin = footprint_origin(feet_w, self.normal, self.ground_point)
         to_t = lambda p: self.Rt.T @ (p - self._origin)  # noqa: E731  world → terrain coordinates
         self._feet0 = np.array([to_t(p) for p in feet_w])
         R0 = self.Rt.T @ pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()

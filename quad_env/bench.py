@@ -100,7 +100,7 @@ def record_walk(duration_s: float = 6.0, seed: int = 0):
     scenario = ScenarioConfig()
     env = make_env(scenario)
     controller = make_controller(settings)
-    gait = walk_gait(settings, scenario.ground_normal)
+    gait = walk_gait(settings, scenario.ground_normal, scenario.ground_point)
     env.reset(seed=seed)
     state = env.robot_state()
     gait.reset(state)

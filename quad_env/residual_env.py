@@ -126,7 +126,8 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self.controller.set_adjustments()
         state = self.torque_env.robot_state()
         self._gait = StaticWalkGait(default_robot_model(), WalkConfig(vx_mps=self.command_mps),
-                                    normal=self.torque_env.scenario.ground_normal)
+                                    normal=self.torque_env.scenario.ground_normal,
+                                    ground_point=self.torque_env.scenario.ground_point)
         self._gait.reset(state)
         self._last_action = np.zeros(ACTION_SIZE)
         self._clipped = 0

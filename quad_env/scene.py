@@ -145,6 +145,11 @@ class ScenarioConfig:
         return np.array([-math.sin(a), 0.0, math.cos(a)])
 
     @property
+    def ground_point(self) -> np.ndarray:
+        """A point of the ground plane in world [m]: the floor (or slope) plane passes through the origin."""
+        return np.zeros(3)
+
+    @property
     def uphill_direction(self) -> np.ndarray:
         """Unit vector up the ground plane in world (the plane is tilted about y, +x rises)."""
         a = math.radians(self.slope_deg)

@@ -83,6 +83,26 @@ def test_ten_second_stand_meets_the_acceptance(tmp_path):
     assert not result["fell"] and result["height_rmse_m"] < 0.005 and result["qp_failures"] == 0
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_the_gait_never_calls_an_airborne_foot_a_stance_foot(seed):
+    """At every planned touchdown the foot already touches the floor, whatever the reset's joint noise
+    (it moved the feet's initial heights by −1.7 … +2.0 mm, and with them a footprint-anchored ground:
+    seeds 1 and 4 landed 2.5–10 ms after the gait said stance). And not long before: the swing's last
+    millimetres take tens of milliseconds."""
+    settings = Settings(progress=False)
+    scenario = ScenarioConfig(floor_mu=0.22)
+    gait = walk.walk_gait(settings, scenario.ground_normal, scenario.ground_point)
+    log = run_controller(make_env(scenario), make_controller(settings), gait, 4.0, seed, False)
+    stance = log.stance.astype(bool)
+    fn = log.contact_measured[..., 2]
+    touchdowns = np.argwhere(stance[1:] & ~stance[:-1]) + [1, 0]
+    assert len(touchdowns) == 4
+    for k, leg in touchdowns:
+        assert fn[k, leg] > 0.0, f"foot {leg} still in the air at its touchdown, t = {log.t[k]:.4f} s"
+        first = np.flatnonzero(fn[k - 40:k + 1, leg] > 0.0)[0]  # contact within the last 0.1 s of the swing
+        assert (40 - first) * scenario.control_dt_s < 0.05, "the foot landed more than 50 ms early"
+
+
 def test_predicted_contact_forces_match_mujoco_while_walking():
     """(35) in closed loop over a 6 s static walk: the QP's force on each held stance foot against
     MuJoCo's [N] (median 0.36 N, p95 3.6 N measured; the touch-down impacts make the tail). It is

@@ -120,12 +120,18 @@ def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | N
     return ImpedanceQPController(dataclasses.replace(cfg, qp=qp), robot())
 
 
-def stand_gait(normal) -> StandGait:
-    return StandGait(robot(), normal=normal)
+GROUND_POINT = ScenarioConfig().ground_point
+"""Every scenario's ground plane passes through the world origin (``ScenarioConfig.ground_point``); the
+gaits are told it with the normal, so their footholds lie on the floor whatever the reset's noise."""
 
 
-def walk_gait(settings: Settings, normal, **changes: Any) -> StaticWalkGait:
-    return StaticWalkGait(robot(), WalkConfig(vx_mps=settings.command_vx_mps, **changes), normal=normal)
+def stand_gait(normal, ground_point=GROUND_POINT) -> StandGait:
+    return StandGait(robot(), normal=normal, ground_point=ground_point)
+
+
+def walk_gait(settings: Settings, normal, ground_point=GROUND_POINT, **changes: Any) -> StaticWalkGait:
+    return StaticWalkGait(robot(), WalkConfig(vx_mps=settings.command_vx_mps, **changes), normal=normal,
+                          ground_point=ground_point)
 
 
 def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:

@@ -74,7 +74,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     for name in ("pc", "hqp"):
         env = make_env(scenario, render=settings.video)
         controller = make_controller(settings, kind=name)
-        gait = stand_gait(scenario.ground_normal)
+        gait = stand_gait(scenario.ground_normal, scenario.ground_point)
         log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}",
                              video_path(settings, out, f"push_{name}"))
         logs[name] = log

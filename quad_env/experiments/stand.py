@@ -33,7 +33,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     scenario = ScenarioConfig(floor_mu=settings.floor_mu, slope_deg=settings.slope_deg, payload_kg=settings.payload_kg)
     env = make_env(scenario, render=settings.video)
     controller = make_controller(settings)
-    gait = stand_gait(scenario.ground_normal)
+    gait = stand_gait(scenario.ground_normal, scenario.ground_point)
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, "stand",
                          video_path(settings, out, "stand"))
     settle = log.t >= gait.config.transition_s

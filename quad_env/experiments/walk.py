@@ -122,7 +122,7 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
     """Walk ``duration`` seconds in ``scenario``; returns (log, metrics). Writes ``out/<name>.mp4`` with --video."""
     env = make_env(scenario, render=settings.video and out is not None, reset_noise_scale=reset_noise_scale)
     controller = make_controller(settings, config)
-    gait = walk_gait(settings, scenario.ground_normal)
+    gait = walk_gait(settings, scenario.ground_normal, scenario.ground_point)
     video = video_path(settings, out, re.sub(r"[^A-Za-z0-9_.-]+", "_", name)) if out is not None else None
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name, video)
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
