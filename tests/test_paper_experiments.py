@@ -151,7 +151,7 @@ def test_walking_threshold_is_the_largest_mu_up_to_which_every_run_walks():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured: default regulariser 0.017 / 0.023 m slip (1.4x, not 5x); paper's "
-                   "regulariser 0.076 m at mu 0.2 (> 0.05; 73 % of it by feet carrying < 10 % of the load), fall at "
+                   "regulariser 0.077 m at mu 0.2 (> 0.05; 72 % of it by feet carrying < 10 % of the load), fall at "
                    "mu 0.5 (see report.md)")
 def test_ice_slip_claims_of_the_paper(ice_result):
     lo, hi = _by_mu(ice_result["runs"])[0.2], _by_mu(ice_result["runs"])[0.5]
