@@ -151,6 +151,19 @@ def foot_contact_points(robot: RobotModel, q: np.ndarray, normal: np.ndarray) ->
     return np.array([data.oMf[robot.foot_center_frame_ids[leg]].translation - robot.foot_radius * normal for leg in LEGS])
 
 
+def _ground_point(ground_point) -> np.ndarray | None:
+    """``ground_point`` as a finite 3-vector [m] (or None); a clear error otherwise."""
+    if ground_point is None:
+        return None
+    try:
+        p = np.asarray(ground_point, dtype=float)
+    except (TypeError, ValueError):
+        p = np.full(0, np.nan)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"ground_point must be a finite 3-vector (a point of the ground plane, world, m), got {ground_point!r}")
+    return p
+
+
 def footprint_origin(feet_w: np.ndarray, normal: np.ndarray, ground_point: np.ndarray | None) -> np.ndarray:
     """The terrain frame's origin (world) [m]: the mean of the feet's contact points, moved along the
     normal onto the ground plane through ``ground_point`` when it is given.
@@ -207,7 +220,7 @@ class StandGait:
         self.robot = robot
         self.config = config or StandConfig()
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-        self.ground_point = None if ground_point is None else np.asarray(ground_point, dtype=float)
+        self.ground_point = _ground_point(ground_point)
         self._normals = np.tile(self.normal, (4, 1))
         self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -270,7 +283,7 @@ class StaticWalkGait:
         self.robot = robot
         self.config = config or WalkConfig()
         self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-        self.ground_point = None if ground_point is None else np.asarray(ground_point, dtype=float)
+        self.ground_point = _ground_point(ground_point)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
         # The fields the walk never changes (normals; torso_angacc zero); walk_reference packs the others.

@@ -87,3 +87,12 @@ def test_bad_render_mode_is_rejected():
 
     with pytest.raises(ValueError, match="render_mode must be None or one of"):
         AnymalTorqueEnv(render_mode="human")
+
+
+@pytest.mark.parametrize("bad", [(0.0, 0.0), (0.0, np.nan, 0.0), "floor"])
+def test_a_gait_told_a_malformed_ground_point_names_it(robot, bad):
+    from controllers.gait import StandGait, StaticWalkGait
+
+    for gait in (StandGait, StaticWalkGait):
+        with pytest.raises(ValueError, match="ground_point must be a finite 3-vector"):
+            gait(robot, ground_point=bad)
