@@ -37,18 +37,17 @@ STEADY_AFTER_S = 1.0
 """The estimate is averaged from this long after the push starts to its end (the steady part)."""
 
 
-def _converted_estimate(log, steady: np.ndarray, direction: np.ndarray, normal: np.ndarray,
-                        every: int = 20) -> dict[str, float]:
-    """The HQP's acceleration-level estimate made a force: Λc(q)·(K·e) along the push, with Λc the torso's
-    motion-space inertia (15) at each sampled steady tick's configuration (the paper's
-    "configuration-dependent conversion"), and the inertia along the push dᵀΛc d."""
+def _converted(log, ticks: np.ndarray, direction: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The HQP's acceleration-level estimate made a force at ``ticks``: Λc(q)·(K·e) along the push [N],
+    with Λc the torso's motion-space inertia (15) at each tick's configuration (the paper's
+    "configuration-dependent conversion"), and the inertia along the push dᵀΛc d [kg]."""
     normals = np.tile(normal, (4, 1))
     forces, inertias = [], []
-    for k in np.flatnonzero(steady)[::every]:
+    for k in ticks:
         lam = torso_motion_space_inertia(robot(), log.q[k], normals)
         forces.append(direction @ (lam @ log.disturbance[k])[:3])
         inertias.append(direction @ lam[:3, :3] @ direction)
-    return {"converted_force_N": float(np.mean(forces)), "torso_inertia_along_push_kg": float(np.mean(inertias))}
+    return np.array(forces), np.array(inertias)
 
 
 def run(settings: Settings, out: Path) -> dict[str, Any]:
@@ -84,7 +83,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         pos_along = log.base_pos @ np.array([0, 0, 1.0])
         converted = {}
         if name == "hqp" and steady.any():
-            converted = _converted_estimate(log, steady, direction, scenario.ground_normal)
+            forces, inertias = _converted(log, np.flatnonzero(steady)[::20], direction, scenario.ground_normal)
+            converted = {"converted_force_N": float(np.mean(forces)),
+                         "torso_inertia_along_push_kg": float(np.mean(inertias))}
         result[name] = converted | {
             # P.C.: Kd·e is a force [N]; HQP: its gain times the error is an acceleration [m/s²].
             "estimated_force_N": float(np.mean(estimate[steady])) if steady.any() else float("nan"),
@@ -100,6 +101,10 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         ax[0, col].plot(log.t, log.external_wrench[:, :3] @ direction, label="applied (MuJoCo)")
         unit = "N" if name == "pc" else "m/s² (an acceleration)"
         ax[0, col].plot(log.t, log.disturbance[:, :3] @ direction, label=f"gain·error [{unit}]")
+        if name == "hqp":  # the conversion that makes it a force
+            ticks = np.arange(0, len(log.t), 10)
+            ax[0, col].plot(log.t[ticks], _converted(log, ticks, direction, scenario.ground_normal)[0], "--",
+                            label="Λc(q)·gain·error [N]")
         ax[0, col].set_ylabel(f"along '{settings.push_dir}'")
         ax[0, col].set_title(f"{name.upper()}: applied force [N] vs gain·error")
         ax[0, col].legend()
