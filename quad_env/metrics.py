@@ -91,19 +91,24 @@ def lightly_loaded(forces: np.ndarray, normal: np.ndarray, share: float = 0.1) -
     return fn < share * np.sum(fn, axis=-1, keepdims=True)
 
 
-def first_half_of_swing(stance: np.ndarray) -> np.ndarray:
-    """Flags (T): the tick lies in the first half of a run of ticks where some leg is out of stance.
+LIFT_SHARE = (5.0 - 5.0 ** 0.5) / 10.0
+"""Share of a swing in which the static walk's swing foot accelerates upwards: its height bump
+``64 s³(1−s)³`` has a positive second derivative ``∝ s(1−s)(5s² − 5s + 1)`` for s < (5 − √5)/10."""
 
-    In the static walk's quintic swing the foot accelerates towards its foothold in the first half
-    and decelerates in the second, so the first half is where the swing leg's reaction pushes the
-    torso back (a hind leg) and moves the centre of pressure away from the front feet. A run cut by
-    the start or end of the record is halved as recorded.
+
+def early_swing(stance: np.ndarray, share: float = LIFT_SHARE) -> np.ndarray:
+    """Flags (T): the tick lies in the first ``share`` of a run of ticks where some leg is out of stance.
+
+    With the default share, the part of each swing where the swing foot accelerates upwards: its
+    reaction pushes the torso down at that leg's hip, and for a hind leg moves the centre of pressure
+    behind the CoM, away from the front foot diagonal to it. A run cut by the start or end of the
+    record is measured as recorded.
     """
     swinging = ~np.all(np.asarray(stance, dtype=bool), axis=1)
     flags = np.zeros(len(swinging), dtype=bool)
     edges = np.flatnonzero(np.diff(np.concatenate(([0], swinging.astype(np.int8), [0]))))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):  # runs [start, stop)
-        flags[start:start + (stop - start + 1) // 2] = True
+        flags[start:start + int(round(share * (stop - start)))] = True
     return flags
 
 

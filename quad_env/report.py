@@ -103,9 +103,14 @@ def _ice_why(ice: dict[str, Any], lo: dict, hi: dict, plo: dict, phi: dict, olo:
         f"{plo['distance_m']:.2f} m without a fall but its feet slide {total:.3f} m in all")
     if light is not None and total > 0:
         three = plo.get("light_load_slip_in_three_stance_m")
-        half = plo.get("light_load_slip_in_first_half_of_swing_m")
-        early = (f" ({half:.3f} m in the first half of the swing, while the swinging leg accelerated forward and its "
-                 "reaction moved the centre of pressure away from the lightly loaded foot)" if half is not None else "")
+        lift = plo.get("light_load_slip_while_swing_foot_accelerates_up_m")
+        cop = plo.get("cop_minus_com_in_hind_swings_m") or {}
+        behind = cop.get("swing_foot_accelerating_up")
+        early = "" if lift is None else (
+            f" ({lift:.3f} m while the swing foot accelerated upwards, the first 28 % of its swing, whose reaction "
+            "pushes the torso down at that hip" + (f": during a hind leg's the centre of pressure was {-100 * behind:.1f} "
+                                                   "cm behind the CoM, away from the diagonal front foot" if behind else "")
+            + ")")
         where = (f"{three:.3f} m of it while another leg swung and the robot's weight rested almost on the line "
                  f"through the other two stance feet{early}, the rest while a leg was unloaded before lift-off or "
                  "loaded after touch-down"

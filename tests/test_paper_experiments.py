@@ -128,6 +128,16 @@ def test_with_the_papers_regulariser_controller_mu_0_2_walks_on_ice_and_0_5_fall
 
 
 @pytest.mark.slow
+def test_a_lifting_hind_foot_moves_the_centre_of_pressure_behind_the_com_where_the_light_feet_slide(ice_result):
+    """The ice "why": with minimum torque at μ 0.2 most of the three-foot-stance slip of lightly loaded feet
+    happens while a swing foot accelerates upwards, when (for a hind leg) the CoP lies behind the CoM."""
+    x = _by_mu(ice_result["paper_regulariser_runs"])[0.2]
+    cop = x["cop_minus_com_in_hind_swings_m"]
+    assert cop["swing_foot_accelerating_up"] < -0.005 and cop["rest_of_swing"] > 0.005
+    assert x["light_load_slip_while_swing_foot_accelerates_up_m"] > 0.5 * x["light_load_slip_in_three_stance_m"]
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize(("key", "corner"), [("paper_regulariser_runs", 1.0), ("paper_outer_pyramid_runs", 2 ** 0.5)])
 def test_with_minimum_torque_the_robot_falls_exactly_when_its_pyramids_corners_leave_the_floors_cone(ice_result, key,
                                                                                                     corner):
@@ -185,19 +195,27 @@ def test_slip_of_a_lightly_loaded_stance_foot_is_counted_apart_and_per_foot():
     assert not at_friction_cone(forces, stance, n, 0.25).any()
 
 
-def test_the_first_half_of_each_swing_is_the_first_half_of_each_run_of_ticks_with_a_leg_out_of_stance():
-    from quad_env.metrics import first_half_of_swing
+def test_early_swing_flags_the_first_share_of_each_run_of_ticks_with_a_leg_out_of_stance():
+    from quad_env.metrics import LIFT_SHARE, early_swing
 
     stance = np.ones((20, 4), dtype=bool)
-    stance[0:3, 1] = False    # a swing cut by the start of the record: 3 ticks, 2 in its first half
+    stance[0:3, 1] = False    # a swing cut by the start of the record: 3 ticks, the first 2 of a half
     stance[6:10, 0] = False   # 4 ticks: the first 2
-    stance[12:15, 3] = False  # the next leg lifts as this one lands: one run of 5 ticks, the first 3
+    stance[12:15, 3] = False  # the next leg lifts as this one lands: one run of 5 ticks, the first 2 (2.5)
     stance[15:17, 2] = False
     expected = np.zeros(20, dtype=bool)
-    expected[[0, 1, 6, 7, 12, 13, 14]] = True
-    np.testing.assert_array_equal(first_half_of_swing(stance), expected)
-    assert not first_half_of_swing(np.ones((5, 4), dtype=bool)).any()
-    assert first_half_of_swing(np.ones((0, 4), dtype=bool)).shape == (0,)
+    expected[[0, 1, 6, 7, 12, 13]] = True
+    np.testing.assert_array_equal(early_swing(stance, 0.5), expected)
+    assert not early_swing(np.ones((5, 4), dtype=bool)).any()
+    assert early_swing(np.ones((0, 4), dtype=bool)).shape == (0,)
+    # The default share is where the swing height 64 s³(1−s)³ has a positive second derivative.
+    s = np.linspace(0.0, 1.0, 100001)
+    z = 64 * s**3 * (1 - s) ** 3
+    upward = np.gradient(np.gradient(z, s), s) > 0
+    assert s[np.flatnonzero(~upward[10:])[0] + 10] == pytest.approx(LIFT_SHARE, abs=1e-3)
+    run = np.ones((140, 4), dtype=bool)
+    run[:, 0] = False  # one 0.35 s swing of 140 ticks
+    assert early_swing(run).sum() == round(LIFT_SHARE * 140)
 
 
 def test_timing_writes_table_1s_comparisons_and_the_report_judges_a_and_b_only(tmp_path):
@@ -229,7 +247,7 @@ def test_ice_and_sweep_write_the_documented_keys(tmp_path):
         assert key in r["runs"][0]
     for x in variants:
         assert 0.0 <= x["light_load_slip_in_three_stance_m"] <= x["light_load_slip_distance_m"] <= x["slip_distance_m"] + 1e-12
-        assert 0.0 <= x["light_load_slip_in_first_half_of_swing_m"] <= x["light_load_slip_in_three_stance_m"] + 1e-12
+        assert 0.0 <= x["light_load_slip_while_swing_foot_accelerates_up_m"] <= x["light_load_slip_in_three_stance_m"] + 1e-12
         assert sum(x["slip_distance_per_foot_m"].values()) == pytest.approx(x["slip_distance_m"])
         assert 0 <= x["floor_cone_light_load_ticks"] <= x["floor_cone_ticks"]
         assert set(x["demanded_friction_ratio_p99_per_foot"]) == {"LF", "LH", "RF", "RH"}

@@ -61,7 +61,7 @@ def _config(regulariser: str, pyramid: str = "inner") -> ControllerConfig | None
 
 RUN_KEYS = ("fell", "duration_s", "distance_m", "commanded_distance_m", "slip_distance_m", "slip_distance_per_foot_m",
             "light_load_slip_distance_m", "light_load_slip_in_three_stance_m",
-            "light_load_slip_in_first_half_of_swing_m", "floor_cone_ticks",
+            "light_load_slip_while_swing_foot_accelerates_up_m", "cop_minus_com_in_hind_swings_m", "floor_cone_ticks",
             "floor_cone_light_load_ticks", "light_load_force_error_median_N", "light_load_normal_force_median_N",
             "max_stance_slip_speed_mps", "demanded_friction_ratio_max", "demanded_friction_ratio_p99",
             "demanded_friction_ratio_p99_per_foot", "demanded_friction_ratio_median_per_foot", "qp_failures")

@@ -20,6 +20,7 @@ from quad_env.experiments.common import (  # noqa: E402
     Settings,
     make_controller,
     make_env,
+    robot,
     savefig,
     video_path,
     walk_gait,
@@ -27,7 +28,7 @@ from quad_env.experiments.common import (  # noqa: E402
 )
 from quad_env.metrics import (  # noqa: E402
     at_friction_cone,
-    first_half_of_swing,
+    early_swing,
     friction_ratios,
     lightly_loaded,
     rmse,
@@ -63,9 +64,9 @@ def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normal, flo
         "light_load_slip_distance_m": float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light))),
         "light_load_slip_in_three_stance_m":  # the part while another leg swings
         float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light & three_feet))),
-        # of that, the part in the first half of the swing, while the swinging leg accelerates forward
-        "light_load_slip_in_first_half_of_swing_m": float(np.sum(stance_slip_distances(
-            foot_vel, stance, dt, normal, where=light & three_feet & first_half_of_swing(stance)[:, None]))),
+        # of that, the part while the swing foot accelerates upwards (the first 28 % of the swing)
+        "light_load_slip_while_swing_foot_accelerates_up_m": float(np.sum(stance_slip_distances(
+            foot_vel, stance, dt, normal, where=light & three_feet & early_swing(stance)[:, None]))),
         # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
         "floor_cone_ticks": int(np.sum(at_cone)),
         "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
@@ -76,6 +77,47 @@ def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normal, flo
         "demanded_friction_ratio_p99_per_foot": _per_foot(demanded, lambda r: np.percentile(r, 99)),
         "demanded_friction_ratio_median_per_foot": _per_foot(demanded, np.median),
     }
+
+
+HIND_LEGS = (LEGS.index("LH"), LEGS.index("RH"))
+
+
+def cop_minus_com_in_hind_swings(q, forces, stance, normal) -> dict[str, float] | None:
+    """Mean of (centre of pressure − whole-body CoM) along the body's heading while a hind leg's swing
+    foot accelerates upwards (``metrics.early_swing``) and over the rest of its swing [m] (negative:
+    the CoP behind the CoM), on a flat floor.
+
+    The CoP is MuJoCo's measured normal forces on the feet (Pinocchio kinematics of the logged ``q``);
+    the CoM is Pinocchio's. The lifting foot's upward acceleration pushes the torso down at the hind
+    hip and moves the CoP behind the CoM, away from the front foot diagonal to the swinging leg (the
+    ice experiment's light-load slip). Args: q (T×19), forces (T×4×3) [N], stance (T×4) flags, the
+    ground normal. None on a slope.
+    """
+    import pinocchio as pin
+
+    if abs(normal[2] - 1.0) > 1e-9:
+        return None
+    stance = np.asarray(stance, dtype=bool)
+    early = early_swing(stance)
+    hind = np.any(~stance[:, HIND_LEGS], axis=1) & (np.sum(stance, axis=1) == 3)
+    rb = robot()
+    data = rb.create_data()
+    out = {}
+    for key, ticks in (("swing_foot_accelerating_up", hind & early), ("rest_of_swing", hind & ~early)):
+        offsets = []
+        for k in np.flatnonzero(ticks):
+            com = pin.centerOfMass(rb.model, data, q[k])  # also places the frames' joints
+            pin.updateFramePlacements(rb.model, data)
+            feet = np.array([data.oMf[rb.foot_center_frame_ids[leg]].translation for leg in LEGS])
+            fn = forces[k, :, 2] * stance[k]
+            if fn.sum() <= 0.0:
+                continue
+            cop = fn @ feet[:, :2] / fn.sum()
+            R = pin.Quaternion(np.array(q[k][3:7])).toRotationMatrix()
+            heading = R[:2, 0] / np.linalg.norm(R[:2, 0])
+            offsets.append((cop - com[:2]) @ heading)
+        out[key] = float(np.mean(offsets)) if offsets else 0.0
+    return out
 
 
 def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: float, qp_failures: int) -> dict[str, Any]:
@@ -104,6 +146,8 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "qp_cost_max": float(np.max(log.qp_cost[walking])),
         "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
         **slips,
+        "cop_minus_com_in_hind_swings_m": cop_minus_com_in_hind_swings(
+            log.q[walking], log.contact_measured[walking], log.stance[walking], n),
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "demanded_friction_ratio_max": float(demanded.max()) if demanded.size else 0.0,
         "demanded_friction_ratio_p99": float(np.percentile(demanded, 99)) if demanded.size else 0.0,
