@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from controllers.config import ControllerConfig
 from controllers.linalg import psd_pseudo_inverse_nb
 from controllers.projection import ProjectedDynamics, project
 from controllers.robot import RobotModel
@@ -166,8 +167,10 @@ def impedance_task(
     return ImpedanceTask(J, Y, Phi, Lam, e, e_dot, F)
 
 
-def torso_motion_space_inertia(robot: RobotModel, q: np.ndarray, normals: np.ndarray, stance=(True, True, True, True)) -> np.ndarray:
-    """Eq. (15) for the torso at configuration ``q``: ``Λc = (Jb Mc⁻¹ P Jbᵀ)⁻¹`` (6×6) [kg, kg·m, kg·m²].
+def torso_motion_space_inertia(robot: RobotModel, q: np.ndarray, normals: np.ndarray, stance=(True, True, True, True),
+                               rel_tol: float = ControllerConfig.svd_rel_tol) -> np.ndarray:
+    """Eq. (15) for the torso at configuration ``q``: ``Λc = (Jb Mc⁻¹ P Jbᵀ)⁻¹`` (6×6) [kg, kg·m, kg·m²],
+    by the controller's SVD-safe inverse (:func:`svd_safe_inverse`, cut-off ``rel_tol``).
 
     Λc depends on the configuration only (M, Jc, Jb), so the velocity is taken as zero. It converts an
     acceleration-level task error into the wrench that causes it: the HQP's gain·error (an
@@ -181,4 +184,4 @@ def torso_motion_space_inertia(robot: RobotModel, q: np.ndarray, normals: np.nda
     terms = compute_terms(robot, RobotState(q=np.asarray(q, dtype=float), v=np.zeros(18)), np.asarray(normals, dtype=float))
     idx = [i for i, s in enumerate(stance) if s]
     pd = project(terms.foot_jac[idx].reshape(-1, 18), terms.foot_drift[idx].reshape(-1), terms.M, terms.h)
-    return np.linalg.inv(terms.base_jac @ pd.Mc_inv_P() @ terms.base_jac.T)
+    return svd_safe_inverse(terms.base_jac @ pd.Mc_inv_P() @ terms.base_jac.T, rel_tol)
