@@ -14,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.gait import foot_contact_points  # noqa: E402
 from controllers.legs import LEGS  # noqa: E402
 from quad_env.driver import run_controller  # noqa: E402
 from quad_env.experiments.common import (  # noqa: E402
@@ -87,7 +88,8 @@ def cop_minus_com_in_hind_swings(q, forces, stance, normal) -> dict[str, float] 
     foot accelerates upwards (``metrics.early_swing``) and over the rest of its swing [m] (negative:
     the CoP behind the CoM), on a flat floor.
 
-    The CoP is MuJoCo's measured normal forces on the feet (Pinocchio kinematics of the logged ``q``);
+    The CoP is MuJoCo's measured normal forces on the feet's contact points (``gait.foot_contact_points``
+    of the logged ``q``);
     the CoM is Pinocchio's. The lifting foot's upward acceleration pushes the torso down at the hind
     hip and moves the CoP behind the CoM, away from the front foot diagonal to the swinging leg (the
     ice experiment's light-load slip). Args: q (T×19), forces (T×4×3) [N], stance (T×4) flags, the
@@ -106,9 +108,8 @@ def cop_minus_com_in_hind_swings(q, forces, stance, normal) -> dict[str, float] 
     for key, ticks in (("swing_foot_accelerating_up", hind & early), ("rest_of_swing", hind & ~early)):
         offsets = []
         for k in np.flatnonzero(ticks):
-            com = pin.centerOfMass(rb.model, data, q[k])  # also places the frames' joints
-            pin.updateFramePlacements(rb.model, data)
-            feet = np.array([data.oMf[rb.foot_center_frame_ids[leg]].translation for leg in LEGS])
+            com = pin.centerOfMass(rb.model, data, q[k])
+            feet = foot_contact_points(rb, q[k], normal)
             fn = forces[k, :, 2] * stance[k]
             if fn.sum() <= 0.0:
                 continue
