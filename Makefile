@@ -9,12 +9,13 @@ export MUJOCO_GL ?= egl
 
 .PHONY: setup eval eval-paper test test-slow bench lint clean
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every package to the version the results were measured with (pyproject.toml keeps ranges).
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	# CPU torch first, so that the `train` extra does not pull a CUDA build.
-	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[train,dev]"
+	$(BIN)/python -m pip install -q -c constraints.txt torch==2.13.0
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[train,dev]"
 	@# Offscreen rendering needs EGL; install Debian's package when it is missing (root only).
 	@ldconfig -p 2>/dev/null | grep -q libEGL.so.1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
 	  apt-get update -qq && apt-get install -y -qq libegl1 libgl1 libgles2 >/dev/null; } || \

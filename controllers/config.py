@@ -1,6 +1,6 @@
 """The controller's configuration: one frozen dataclass tree, units in every field name or docstring.
 
-Defaults marked [R] are recommendations of ``paper-math.md`` §6 (the paper's Tables 2–3 are not
+Defaults marked [R] are recommendations of docs/equations.md §6 (the paper's Tables 2–3 are not
 available); defaults marked [ours] were chosen here and are explained where they are used.
 """
 
@@ -92,13 +92,13 @@ class QPConfig:
         epsilon: Tikhonov weight ε on ‖τa‖² [1/(N·m)² relative to the tracking cost]; makes the
             Hessian strictly convex (eq. 37 note). [ours] 1e-4.
         tangential_weight: weight on the squared tangential contact forces (internal forces) [1/N²];
-            without it internal forces are large and the feet creep (paper-math §9, trap 3). [ours] 1e-3.
+            without it internal forces are large and the feet creep (docs/equations.md §9, trap 3). [ours] 1e-3.
         load_weighted_tangential: weight each stance foot's tangential term by f̄ / fn,prev (its
             normal force at the previous tick, f̄ their mean, fn floored at ``f_min_N``), so the
             regulariser spreads tangential force in proportion to normal force (equal friction use)
             instead of equally: a lightly loaded foot then is not pushed to its cone's edge (on
             slopes the uniform weight slipped the unloaded front feet). [ours] True.
-        max_iter: iteration bound of the solver (paper-math §9, trap 4).
+        max_iter: iteration bound of the solver (docs/equations.md §9, trap 4).
         eps_abs: solver absolute tolerance.
     """
 

@@ -1,6 +1,6 @@
 """``ImpedanceQPController``: the whole controller of Xin et al. (2020), one tick at a time.
 
-Data flow of :meth:`ImpedanceQPController.compute` (paper-math §3):
+Data flow of :meth:`ImpedanceQPController.compute` (docs/equations.md §3):
 
 1. terms: M, h, contact / torso / swing Jacobians and drifts (``controllers.terms``: one compiled call
    built from the Pinocchio model, written into this controller's workspace);
@@ -32,7 +32,7 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
 from controllers.terms import compute_terms_into, empty_terms
-from controllers.tick import FORM_CODES, TickWorkspace, finish_tick, fused_tick_into
+from controllers.tick import FORM_CODES, TickInputs, TickWorkspace, finish_tick, run_tick
 
 log = logging.getLogger(__name__)
 
@@ -129,6 +129,12 @@ class ImpedanceQPController:
         qp = self.config.qp
         self._pyramid_mu = qp.pyramid_mu if mu is None else (mu / np.sqrt(2.0) if qp.pyramid == "inner" else mu)
 
+    @property
+    def pyramid_mu(self) -> float:
+        """The friction coefficient of the pyramid rows in use (QPConfig.pyramid_mu, or as set by
+        :meth:`set_adjustments`)."""
+        return self._pyramid_mu
+
     def reset(self) -> None:
         """Forget warm starts, the sampled compensation and the failure count."""
         self.solver.reset()
@@ -173,15 +179,14 @@ class ImpedanceQPController:
             ws = self._workspaces[len(stance_idx)] = TickWorkspace(len(stance_idx), self._form == 0)
         # Load-weighted tangential rows (QPConfig.load_weighted_tangential): √(f̄ / fn,i) from the last tick's
         # predicted normal forces, floored at max(f_min, 1 N).
-        ok = fused_tick_into(
+        ok = run_tick(TickInputs(
             terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
             self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
             reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N, reference.f_max_N,
             cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, self._form, cfg.svd_rel_tol,
             self._fn_prev, max(cfg.qp.f_min_N, 1.0), cfg.qp.load_weighted_tangential and self.ticks > 0,
-            *ws.arrays,
-        )
+        ), ws)
         if not ok:
             raise ValueError(f"stance {stance} gives a rank-deficient contact Jacobian (degenerate stance)")
         A, y, tau_s, A_lam, b_lam, b_full = ws.A, ws.y, ws.tau_s, ws.A_lam, ws.b_lam, ws.b_full

@@ -15,7 +15,7 @@ coordinates from the commanded velocity when the gait is reset, as an open-loop 
 * the swing foot starts where the foot actually is at lift-off (a rolling foot sphere moves its
   contact point by ~1–2 cm during stance) and follows a quintic in the ground plane and a
   ``64 s³(1−s)³`` bump of height ``apex_m`` along the normal: zero velocity and acceleration at
-  lift-off and touchdown (paper-math §9: a ``sin(π s)`` profile saturates the joints). The target
+  lift-off and touchdown (docs/equations.md §9: a ``sin(π s)`` profile saturates the joints). The target
   ends only ``touchdown_depth_m`` below the ground: deeper targets cross the ground while the bump
   still descends fast (3 mm: 0.27 m/s) and the foot bounces (measured).
 

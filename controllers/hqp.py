@@ -1,4 +1,4 @@
-r"""The hierarchical-QP (HQP) baseline of the paper's Section 5.1 (paper-math §4).
+r"""The hierarchical-QP (HQP) baseline of the paper's Section 5.1 (docs/equations.md §4).
 
 De Lasa et al. (2010) strict priorities with the Herzog et al. (2016) dimension reduction: the torques
 are eliminated through the equations of motion, the decision variables are
@@ -21,7 +21,7 @@ Three QPs in four stance, four with one swing leg. Level i solves
 ``min ‖A_i Z_{i−1} u − (b_i − A_i y*_{i−1})‖² + ε‖u‖²`` subject to every inequality, evaluated at
 ``y*_{i−1} + Z_{i−1} u`` (the inequalities all belong to QP1, as in De Lasa), then
 ``Z_i = Z_{i−1} (I − (A_i Z_{i−1})⁺ (A_i Z_{i−1}))`` with the pseudo-inverse by SVD (no Escande
-variable reduction, paper-math §4). The gains are acceleration-level, so the HQP's "disturbance
+variable reduction, docs/equations.md §4). The gains are acceleration-level, so the HQP's "disturbance
 estimate" ``K e`` is an acceleration (m/s²), not a force (the paper's point).
 """
 
@@ -58,7 +58,7 @@ class HQPConfig:
 
     The torso gains are tuned so that the HQP's effective vertical stiffness under the 30 N push
     matches the proposed controller's (1000 N/m, 30 mm drop): with an effective mass of ~26 kg,
-    38 s⁻² gives the same drop (measured), critically damped (12 s⁻¹). paper-math §6's 45 s⁻² [R]
+    38 s⁻² gives the same drop (measured), critically damped (12 s⁻¹). docs/equations.md §6's 45 s⁻² [R]
     gives 25 mm. The swing gains (1000 s⁻², 63 s⁻¹, critically damped) replace §6's 600 / 35, with which
     the landing feet slipped up to 0.17 m/s on a μ = 0.5 floor (measured; 0.06 m/s with these).
 
@@ -155,7 +155,7 @@ def _feasibility_rows(M, h, Jc, drift, Cs, f_min, f_max, tau_limit):
 def _level_qp(A, b, Z, y, C, l, u, eps, slack):
     """Level QP in u (y = y* + Z u): H, g and the shifted inequalities.
 
-    Higher-level slacks are frozen (paper-math §4): a bound that y* violates (to the solver's
+    Higher-level slacks are frozen (docs/equations.md §4): a bound that y* violates (to the solver's
     tolerance) is moved to y*'s value, so u = 0 is always feasible, and every bound is widened by
     ``slack``. Rows that Z has zeroed can never be repaired; without this the lower levels were
     infeasible by ~1e-5 near contact switches and stalled at the iteration limit (measured; quadprog

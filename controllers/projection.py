@@ -4,7 +4,7 @@ With the stacked stance-foot constraint Jacobian :math:`J_c` (k×18, full row ra
 projector is :math:`P = I - J_c^+ J_c` and the constraint inertia :math:`M_c = PM + I - P`.
 
 This module computes every quantity through one QR factorisation :math:`J_c^T = [Q_1\ Z]\,[R; 0]`
-and one Cholesky factorisation instead of explicit inverses (paper-math §3 step 2, [R] "use
+and one Cholesky factorisation instead of explicit inverses (docs/equations.md §3 step 2, [R] "use
 factorisations"):
 
 * :math:`P = Z Z^T` (Z an orthonormal basis of the motion space :math:`\mathcal N(J_c)`),

@@ -16,7 +16,7 @@ A); the rest, :math:`N_A = I - A^+A`, sets the internal contact forces. We regul
 alone: :math:`\varepsilon \|N_A \tau_a\|^2` (strict convexity, as the paper's ε) plus a small weight on
 the squared tangential contact forces :math:`w_t \|T(\lambda)\|^2`, evaluated with the task part at
 its unconstrained optimum :math:`A^+ y` (otherwise minimum torque alone chooses large tangential
-forces and the feet creep, paper-math §9 trap 3). Hence, when no constraint is active, the optimum
+forces and the feet creep, docs/equations.md §9 trap 3). Hence, when no constraint is active, the optimum
 tracks exactly (cost 0) whatever the weights; when constraints are active, the trade-off is the
 paper's.
 """
@@ -133,10 +133,10 @@ def _qp_kernel(A_task, A_pinv, y, A_lam, b_lam, Cs, Ts, f_min, f_max, tau_limit,
     tangential = Ts @ A_lam
     tangential_b = Ts @ b_tot
     if hard:
-        H = 2.0 * np.eye(12) + 2.0 * w_t * (tangential.T @ tangential)
+        H = 2.0 * np.eye(A_task.shape[1]) + 2.0 * w_t * (tangential.T @ tangential)
         g = 2.0 * w_t * (tangential.T @ tangential_b)
         return H, g, C, l, u, lb, ub
-    N = np.eye(12) - A_pinv @ A_task  # projector onto null(A): the internal-force part
+    N = np.eye(A_task.shape[1]) - A_pinv @ A_task  # projector onto null(A): the internal-force part
     TN = tangential @ N
     c = tangential @ (A_pinv @ y) + tangential_b
     H = 2.0 * (A_task.T @ A_task + epsilon * N) + 2.0 * w_t * (TN.T @ TN)
@@ -159,6 +159,7 @@ def build_qp(
     hard: bool,
     tau_shift: np.ndarray | None = None,
     A_pinv: np.ndarray | None = None,
+    rows: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> QPProblem:
     """Assemble the QP of (36), (37) or (38) (pure; no solver).
 
@@ -173,11 +174,13 @@ def build_qp(
         hard: (36) — equality ``A τa = y`` and cost ‖τa‖².
         tau_shift: τs,a of (39); constraints then hold for τa + τs,a.
         A_pinv: A⁺ if already computed (12×(18−k)).
+        rows: the contact rows and tangential projector (Cs, Ts) if already built (then ``normals`` and
+            ``mu`` are not read).
     """
-    Cs, Ts = stance_rows(np.ascontiguousarray(normals, dtype=float), mu)
+    Cs, Ts = rows if rows is not None else stance_rows(np.ascontiguousarray(normals, dtype=float), mu)
     A_task = np.ascontiguousarray(A_task, dtype=float)
     if A_pinv is None:
-        A_pinv = np.ascontiguousarray(np.linalg.solve(A_task @ A_task.T, A_task).T)
+        A_pinv = np.ascontiguousarray(np.linalg.pinv(A_task, rcond=1e-6))
     shift = np.zeros(12) if tau_shift is None else np.asarray(tau_shift, dtype=float)
     H, g, C, l, u, lb, ub = _qp_kernel(
         A_task, A_pinv, np.asarray(y, dtype=float), np.ascontiguousarray(A_lam), np.asarray(b_lam, dtype=float),

@@ -9,6 +9,9 @@ import numpy as np
 
 from controllers.checks import all_finite
 
+MIN_STANCE_FEET = 2
+"""The fewest stance feet a reference may have (the compiled tick's ``MIN_STANCE_FEET``): a trot's diagonal pair."""
+
 
 def _arr(name: str, x, shape: tuple[int, ...]) -> np.ndarray:
     a = np.array(x, dtype=np.float64, copy=True)
@@ -48,8 +51,8 @@ _STANCES: dict[tuple, tuple[bool, bool, bool, bool]] = {}  # stance flags as giv
 
 
 def _checked_stance(stance) -> tuple[bool, bool, bool, bool]:
-    """``stance`` as a tuple of 4 bools with at least 3 True (ValueError otherwise); memoised, since the
-    gaits pass the same few tuples every tick."""
+    """``stance`` as a tuple of 4 bools with at least :data:`MIN_STANCE_FEET` True (ValueError otherwise);
+    memoised, since the gaits pass the same few tuples every tick."""
     try:
         hit = _STANCES.get(stance)
     except TypeError:  # unhashable (a list or an array)
@@ -57,8 +60,9 @@ def _checked_stance(stance) -> tuple[bool, bool, bool, bool]:
     if hit is not None:
         return hit
     flags = tuple(bool(s) for s in stance)
-    if len(flags) != 4 or sum(flags) < 3:
-        raise ValueError(f"reference stance {flags} must have 4 flags with at least 3 stance feet")
+    if len(flags) != 4 or sum(flags) < MIN_STANCE_FEET:
+        raise ValueError(f"reference stance {flags} must have 4 flags (LF, LH, RF, RH) with at least "
+                         f"{MIN_STANCE_FEET} stance feet, got {sum(flags)} stance feet")
     if isinstance(stance, tuple) and len(_STANCES) < 64:
         _STANCES[stance] = flags
     return flags
@@ -96,10 +100,10 @@ class Reference:
         stance = tuple(bool(s) for s in self.stance)
         if len(stance) != 4:
             raise ValueError(f"reference stance must have 4 flags (LF, LH, RF, RH), got {self.stance}")
-        if sum(stance) < 3:
+        if sum(stance) < MIN_STANCE_FEET:
             raise ValueError(
-                f"reference stance {stance} has {sum(stance)} feet; the controller needs at least 3 "
-                "(a proper stance, rank Jcb = 6)"
+                f"reference stance {stance} has {sum(stance)} stance feet; the controller accepts {MIN_STANCE_FEET} "
+                "to 4 (two, a trot's diagonal pair, leave the torso underactuated; one or none is no stance)"
             )
         object.__setattr__(self, "stance", stance)
         arrays = [_arr(name, getattr(self, name), shape) for name, shape in _FIELDS]
@@ -138,7 +142,7 @@ class Reference:
 
         For references this package computes (a gait builds one buffer per tick and keeps a base
         reference with its constant fields): like :meth:`trusted`, the buffer is made read-only and refused
-        if it holds NaN/inf (naming the field), and the stance must have 4 flags with at least 3 feet.
+        if it holds NaN/inf (naming the field), and the stance must have 4 flags with at least two feet.
         """
         if not all_finite(buffer):
             _refuse_non_finite((name, buffer[a:b]) for name, a, b, _ in slices)
@@ -161,7 +165,7 @@ class Reference:
 
         Skips the shape, rotation, unit-normal and force-bound checks of the constructor (they cost
         about 0.1 ms, a fifth of a 400 Hz tick's Python time) but still refuses NaN/inf and fewer than
-        three stance feet. Arrays are not copied: they are made read-only, so the caller must not
+        two stance feet. Arrays are not copied: they are made read-only, so the caller must not
         reuse them. Missing fields (or None) take the constructor's defaults.
         """
         arrays = {k: a for k, a in arrays.items() if a is not None}

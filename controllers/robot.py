@@ -3,7 +3,7 @@
 The model is built from the same URDF that MuJoCo compiles (see ``quad_env.model``), with a free-flyer
 root. Two operational frames are added per foot: ``<LEG>_FOOT_CENTER`` at the centre of the foot's
 collision sphere. The contact point used by the controllers is the bottom of that sphere,
-``centre - r n`` for the terrain normal ``n`` (paper-math §9, trap 2), computed in
+``centre - r n`` for the terrain normal ``n`` (docs/equations.md §9, trap 2), computed in
 :mod:`controllers.terms`.
 """
 

@@ -1,4 +1,4 @@
-"""Dynamics and kinematics terms, computed once per control tick (paper-math §3 step 1).
+"""Dynamics and kinematics terms, computed once per control tick (docs/equations.md §3 step 1).
 
 :func:`compute_terms` evaluates them in one compiled call (``controllers.tree_dynamics``, built from the
 Pinocchio model); :func:`compute_terms_pinocchio` computes the same with Pinocchio's algorithms and is
@@ -166,7 +166,7 @@ def compute_terms_pinocchio(robot: RobotModel, data: pin.Data, state: RobotState
     world). A rolling contact forbids slip of the sphere's material point at c:
     ``v_s + ω × d = 0`` with ``d = −r n``, so the constraint Jacobian is ``J_c = J_s,lin − [d]× J_s,ang``
     and, since d is constant in world, its drift is ``J̇_c v = a_s + α × d`` at ``v̇ = 0``
-    (paper-math §9, trap 2). The position of c itself moves with the centre: ``ċ = J_s,lin v``.
+    (docs/equations.md §9, trap 2). The position of c itself moves with the centre: ``ċ = J_s,lin v``.
     """
     model = robot.model
     q, v = state.q, state.v

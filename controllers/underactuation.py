@@ -6,16 +6,15 @@ actuated torque with the same motion-space component is (24):
 :math:`\tau_a = (P S^T)^+ P J_x^T F`.
 
 With the orthonormal motion-space basis Z (``P = Z Zᵀ``), :math:`(P S^T)^+ P = A^+ Z^T` where
-:math:`A = Z^T S^T` ((18−k)×12, full row rank for a proper stance), so
-:math:`\tau_a = A^T (A A^T)^{-1} Z^T J_x^T F`.
+:math:`A = Z^T S^T` ((18−k)×12), so :math:`\tau_a = A^+ Z^T J_x^T F`. A has full row rank for a proper
+stance (rank Jcb = 6), and :math:`A^+ = A^T (A A^T)^{-1}`; with two stance feet (rank Jcb = 5: the
+rotation about the line through the feet has no actuated component) A loses one rank and (24) is the
+least-squares torque by the Moore–Penrose pseudo-inverse (the paper's remark on trotting).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
-
-from controllers.linalg import cho_solve_nb
 
 
 def selection_matrix() -> np.ndarray:
@@ -36,21 +35,23 @@ def motion_space_actuation(Z: np.ndarray) -> np.ndarray:
     return Z[6:].T
 
 
-@njit(cache=True)
-def _actuation_kernel(Z):
-    A = np.ascontiguousarray(Z[6:].T)
-    L = np.linalg.cholesky(A @ A.T)
-    pinv = np.ascontiguousarray(cho_solve_nb(L, A).T)  # A⁺ = Aᵀ (A Aᵀ)⁻¹
-    return A, pinv
+def actuation_rank(A: np.ndarray, rel_tol: float = 1e-6) -> int:
+    """Rank of A = Zᵀ Sᵀ (singular values above ``rel_tol``·σ_max): 18 − k for a proper stance, one less
+    with two stance feet (rank Jcb = 5)."""
+    s = np.linalg.svd(A, compute_uv=False)
+    return int(np.sum(s > rel_tol * s[0]))
 
 
 class MotionSpaceActuation:
-    """A = Zᵀ Sᵀ with its pseudo-inverse A⁺ = Aᵀ (A Aᵀ)⁻¹, computed once per tick."""
+    """A = Zᵀ Sᵀ with its Moore–Penrose pseudo-inverse A⁺ (SVD; Aᵀ (A Aᵀ)⁻¹ when A has full row rank),
+    computed once per tick. Singular values below ``rel_tol``·σ_max are dropped, so that A⁺ stays bounded
+    when A loses rank (two stance feet)."""
 
     __slots__ = ("A", "pinv")
 
-    def __init__(self, Z: np.ndarray) -> None:
-        self.A, self.pinv = _actuation_kernel(np.ascontiguousarray(Z))
+    def __init__(self, Z: np.ndarray, rel_tol: float = 1e-6) -> None:
+        self.A = np.ascontiguousarray(Z[6:].T)
+        self.pinv = np.ascontiguousarray(np.linalg.pinv(self.A, rcond=rel_tol))
 
     def torque(self, generalized_force_z: np.ndarray) -> np.ndarray:
         """Eq. (24): τa = A⁺ b, the minimum-norm actuated torque with motion-space part ``b = Zᵀ τx``."""

@@ -55,8 +55,11 @@ class RolloutLog:
     foot_vel: Any = field(default_factory=list)
     tau: Any = field(default_factory=list)
     tick_us: Any = field(default_factory=list)
-    fell: bool = False
+    fell: bool = False  # the env terminated: the robot fell (FallThresholds)
     fall_time_s: float | None = None
+    diverged: bool = False  # the physics diverged (the env truncated with info["diverged"])
+    time_limit_reached: bool = False  # the env's time limit truncated the run before duration_s
+    end_time_s: float | None = None  # simulated time at which the run stopped early, for any of those reasons
 
     def finish(self) -> RolloutLog:
         for name in self.__dataclass_fields__:
@@ -71,7 +74,9 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
                    video_fps: float = 25.0) -> RolloutLog:
     """Reset ``env`` (seeded), then run ``controller`` on ``gait`` for ``duration_s`` of simulated time.
 
-    Stops early when the env terminates (a fall) or truncates (physics divergence). With
+    Stops early when the env terminates (a fall: ``fell``, ``fall_time_s``) or truncates: a physics
+    divergence (``diverged``) or the env's own time limit (``time_limit_reached``; not a fall: make the env
+    with ``max_episode_steps`` of at least ``duration_s`` to run the whole duration). With
     ``video_path`` (the env needs ``render_mode="rgb_array"``), frames at ``video_fps`` are written to
     an MP4 file.
     """
@@ -113,8 +118,11 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         if video_path is not None and tick % every == 0:
             frames.append(env.render())
         if terminated or truncated:
-            log.fell = bool(terminated) or bool(truncated)
-            log.fall_time_s = float(info["time_s"])
+            log.end_time_s = float(info["time_s"])
+            log.fell = bool(terminated)
+            log.fall_time_s = log.end_time_s if terminated else None
+            log.diverged = bool(info["diverged"])
+            log.time_limit_reached = bool(truncated) and not log.diverged
             break
     bar.close()
     if video_path is not None and frames:

@@ -9,7 +9,7 @@ MuJoCo's URDF importer; this module then makes the spec a valid floating-base ro
 * static (fixed-joint) links are kept as separate bodies, so that a payload body welded to the torso
   can change its mass at run time (mass ramp of the payload experiment);
 * one torque motor per joint, ``ctrl`` in N·m, clamped to ±``torque_limit_Nm``;
-* robot geoms collide with the world only, never with each other (paper-math §9, trap 1), and the
+* robot geoms collide with the world only, never with each other (docs/equations.md §9, trap 1), and the
   foot adapter cylinders (which reach the ground beside the foot sphere) not at all;
 * each foot sphere is named ``<LEG>_foot`` with point contact (condim 3); sites ``<LEG>_FOOT`` (URDF
   foot frame) and ``<LEG>_FOOT_CENTER`` (sphere centre) are added for kinematics checks.
@@ -32,7 +32,7 @@ def robot_spec(torque_limit_Nm: float = 40.0) -> mujoco.MjSpec:
     """An ``MjSpec`` of ANYmal B compiled from the example-robot-data URDF.
 
     Args:
-        torque_limit_Nm: symmetric motor torque limit [N·m] (ANYdrive-like default, paper-math §8).
+        torque_limit_Nm: symmetric motor torque limit [N·m] (ANYdrive-like default, docs/equations.md §8).
     """
     if not torque_limit_Nm > 0:
         raise ValueError(f"torque_limit_Nm must be > 0, got {torque_limit_Nm}")

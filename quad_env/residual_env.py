@@ -180,7 +180,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         # Per-step statistics of the n ticks run, in one compiled pass.
         mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
             costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals[0], limit,
-            self.controller._pyramid_mu)
+            self.controller.pyramid_mu)
         slip_distance = slip_sum * dt
         state = self.torque_env.robot_state()
         vx = float(sim.data.qvel[0])
@@ -218,6 +218,16 @@ class AnymalResidualEnv(gym.Env, EzPickle):
     def walk_start_s(self) -> float:
         """Time after a reset at which the gait starts walking (it stands before) [s]."""
         return (self._gait.config if self._gait is not None else WalkConfig()).start_s
+
+    @property
+    def model(self):
+        """The MuJoCo model under the controller (``mujoco.MjModel``), as Gymnasium's MuJoCo envs expose it."""
+        return self.torque_env.model
+
+    @property
+    def data(self):
+        """The MuJoCo data under the controller (``mujoco.MjData``); read it, do not write it."""
+        return self.torque_env.data
 
     def render(self):
         return self.torque_env.render()

@@ -202,7 +202,7 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     """Compile the MuJoCo world of ``scenario``: robot, ground plane, payload body, light, camera."""
     spec = robot_spec(scenario.torque_limit_Nm)
     spec.option.timestep = scenario.timestep_s
-    # Elliptic cone with a high impedance ratio: no friction creep of stance feet (paper-math §9, trap 3).
+    # Elliptic cone with a high impedance ratio: no friction creep of stance feet (docs/equations.md §9, trap 3).
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 100.0
     # Without the no-slip post-pass, soft friction lets loaded feet creep ~1 mm/s on a 30° slope at a

@@ -181,6 +181,17 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
             self._renderer = None
 
     # --- full state ----------------------------------------------------------------------------
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The MuJoCo model of the current scenario (as Gymnasium's MuJoCo envs expose it; rebuilt when a
+        reset changes the scenario)."""
+        return self.sim.model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The MuJoCo data of the simulation (read it; writing it bypasses the env's bookkeeping)."""
+        return self.sim.data
+
     def robot_state(self) -> RobotState:
         """Base pose, base twist, joint positions and velocities in the controller's conventions.
 

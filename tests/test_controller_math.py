@@ -1,4 +1,4 @@
-"""The controller's equations hold, each against an independent computation (paper-math §2)."""
+"""The controller's equations hold, each against an independent computation (docs/equations.md §2)."""
 
 from __future__ import annotations
 

@@ -229,3 +229,33 @@ def test_video_flag_writes_an_mp4(tmp_path):
         raise
     video = tmp_path / "stand.mp4"
     assert video.exists() and video.stat().st_size > 1000
+
+
+def test_the_env_time_limit_ends_a_run_without_calling_it_a_fall():
+    """gym.make's TimeLimit truncates a longer run; the driver reports that, not a fall."""
+    import gymnasium as gym
+
+    import quad_env  # noqa: F401
+
+    env = gym.make("quad_env/AnymalTorque-v0", max_episode_steps=200)  # 0.5 s
+    scenario = env.unwrapped.scenario
+    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario.ground_normal), 1.0, 0,
+                         False)
+    assert not log.fell and log.fall_time_s is None and not log.diverged
+    assert log.time_limit_reached and log.end_time_s == pytest.approx(0.5)
+    assert len(log.t) == 200
+    env.close()
+
+
+def test_the_torque_env_exposes_mujocos_model_and_data_like_gymnasiums_mujoco_envs():
+    import gymnasium as gym
+    import mujoco
+
+    import quad_env  # noqa: F401
+
+    for env_id in ("quad_env/AnymalTorque-v0", "quad_env/AnymalResidual-v0"):
+        env = gym.make(env_id)
+        env.reset(seed=0)
+        assert isinstance(env.unwrapped.model, mujoco.MjModel) and isinstance(env.unwrapped.data, mujoco.MjData)
+        assert env.unwrapped.data.qpos.shape == (env.unwrapped.model.nq,) == (19,)
+        env.close()

@@ -107,7 +107,7 @@ def test_a_torso_offset_changes_only_the_torso_pose_of_the_reference(robot):
         ref.with_torso(np.array([0.0, np.nan, 0.5]), ref.torso_rot)
 
 
-def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_two_feet(robot):
+def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_one_foot(robot):
     from controllers.walk_reference import PACKED_FIELDS
 
     ref = _gait(robot, WalkConfig()).reference(1.3)
@@ -119,5 +119,5 @@ def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_two_f
     assert packed.normals is ref.normals and packed.torso_angacc is ref.torso_angacc
     np.testing.assert_array_equal(packed.torso_pos, [0.1, 0.2, 0.5])
     assert packed.torso_rot.shape == (3, 3) and packed.foot_pos.shape == (4, 3)
-    with pytest.raises(ValueError, match="at least 3"):
-        ref.with_packed((True, False, False, True), np.zeros(65), PACKED_FIELDS)
+    with pytest.raises(ValueError, match="at least 2 stance feet, got 1"):
+        ref.with_packed((True, False, False, False), np.zeros(65), PACKED_FIELDS)

@@ -91,9 +91,17 @@ def test_state_with_nan_is_rejected_with_a_message():
         RobotState(q=q, v=np.zeros(18))
 
 
-def test_fewer_than_three_stance_feet_are_rejected():
-    with pytest.raises(ValueError, match="needs at least 3"):
-        Reference(stance=(True, False, False, True), torso_pos=np.zeros(3), torso_rot=np.eye(3))
+def test_fewer_than_two_stance_feet_are_rejected_naming_what_is_accepted():
+    for stance in ((True, False, False, False), (False, False, False, False)):
+        with pytest.raises(ValueError, match=r"has [01] stance feet; the controller accepts 2 to 4"):
+            Reference(stance=stance, torso_pos=np.zeros(3), torso_rot=np.eye(3))
+        with pytest.raises(ValueError, match="at least 2 stance feet"):
+            Reference.trusted(stance, torso_pos=np.zeros(3), torso_rot=np.eye(3))
+
+
+def test_a_diagonal_pair_is_a_valid_stance():
+    ref = Reference(stance=(True, False, False, True), torso_pos=np.zeros(3), torso_rot=np.eye(3))
+    assert ref.stance == (True, False, False, True)
 
 
 def test_non_positive_mu_is_rejected():

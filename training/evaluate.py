@@ -16,8 +16,8 @@ HELD_OUT_SEED = 20_000
 def _episode(env, policy, seed: int) -> dict[str, Any]:
     obs, info = env.reset(seed=seed)
     command = info["command_mps"]
-    sim = env.unwrapped.torque_env.sim
-    x0, t0 = float(sim.data.qpos[0]), sim.time
+    data = env.unwrapped.data  # MuJoCo's data, as Gymnasium's MuJoCo envs expose it
+    x0, t0 = float(data.qpos[0]), float(data.time)
     ret, slip, failures, fell = 0.0, 0.0, 0, False
     while True:
         action = policy(obs)
@@ -28,9 +28,9 @@ def _episode(env, policy, seed: int) -> dict[str, Any]:
         if terminated or truncated:
             fell = bool(terminated)
             break
-    progress = float(sim.data.qpos[0]) - x0
+    progress = float(data.qpos[0]) - x0
     # Commanded distance: the command over the simulated time since the gait started walking.
-    walked_s = max(0.0, sim.time - t0 - env.unwrapped.walk_start_s)
+    walked_s = max(0.0, float(data.time) - t0 - env.unwrapped.walk_start_s)
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
             "success": (not fell) and progress >= 0.8 * command * walked_s}
 

@@ -2,7 +2,7 @@
 
 Static walking; a mass is lowered onto the torso from t = 10 s (ramped over 3 s, unknown to the
 controller); at t = 23 s compensation (29) samples F̂0 = Kd·e once and holds it. The torso gains are
-the paper's Table 3 set ([R] of paper-math §6: Kd,z = 1500 N/m, Dd,z = 300 N·s/m).
+the paper's Table 3 set ([R] of docs/equations.md §6: Kd,z = 1500 N/m, Dd,z = 300 N·s/m).
 """
 
 from __future__ import annotations
