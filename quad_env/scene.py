@@ -15,6 +15,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from controllers.terrain import Plane, TerrainGeom, plane
 from quad_env.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_spec
 
 PAYLOAD_BODY = "payload"
@@ -150,6 +151,12 @@ class ScenarioConfig:
         return np.zeros(3)
 
     @property
+    def terrain(self) -> Plane:
+        """The ground as a :class:`controllers.terrain.Terrain`: the plane through :attr:`ground_point` with
+        :attr:`ground_normal` (the floor, or the slope)."""
+        return plane(self.ground_point, self.ground_normal)
+
+    @property
     def uphill_direction(self) -> np.ndarray:
         """Unit vector up the ground plane in world (the plane is tilted about y, +x rises)."""
         a = math.radians(self.slope_deg)
@@ -213,22 +220,8 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     spec.visual.global_.offheight = 480
 
     world = spec.worldbody
-    angle = math.radians(scenario.slope_deg)
-    # Rotation about y by -angle tilts +x upwards.
-    quat = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0]
-    floor = world.add_geom(
-        name=FLOOR_GEOM,
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[0.0, 0.0, 0.05],
-        quat=quat,
-        rgba=[0.55, 0.6, 0.65, 1.0],
-    )
-    floor.contype = WORLD_CONTYPE
-    floor.conaffinity = ROBOT_CONTYPE
-    floor.condim = 3
-    # The floor's friction wins over the robot's (higher priority): floor_mu is the contact's mu.
-    floor.priority = 1
-    floor.friction = [scenario.floor_mu, 0.005, 0.0001]
+    for geom in scenario.terrain.geoms():
+        add_terrain_geom(world, geom, scenario.floor_mu)
     world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
 
     payload = spec.body("base").add_body(name=PAYLOAD_BODY, pos=list(scenario.payload_offset_m))
@@ -246,6 +239,23 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     box.density = 0.0
     spec.body("base").add_camera(name="track", pos=[0.0, -2.2, 0.6], xyaxes=[1, 0, 0, 0, 0.3, 1])
     return spec.compile()
+
+
+_GEOM_TYPES = {"plane": mujoco.mjtGeom.mjGEOM_PLANE, "box": mujoco.mjtGeom.mjGEOM_BOX}
+
+
+def add_terrain_geom(world, geom: TerrainGeom, floor_mu: float) -> None:
+    """Add one terrain geom to the world body: it collides with robot geoms only, and its friction ``floor_mu``
+    wins over the robot's (higher priority), so ``floor_mu`` is every contact's μ."""
+    if geom.kind not in _GEOM_TYPES:
+        raise ValueError(f"terrain geom {geom.name!r} has kind {geom.kind!r}; the scene builds {sorted(_GEOM_TYPES)}")
+    g = world.add_geom(name=geom.name, type=_GEOM_TYPES[geom.kind], size=list(geom.size), pos=list(geom.pos),
+                       quat=list(geom.quat_wxyz), rgba=[0.55, 0.6, 0.65, 1.0])
+    g.contype = WORLD_CONTYPE
+    g.conaffinity = ROBOT_CONTYPE
+    g.condim = 3
+    g.priority = 1
+    g.friction = [floor_mu, 0.005, 0.0001]
 
 
 def payload_inertia(mass_kg: float) -> tuple[float, float, float]:

@@ -20,7 +20,7 @@ from controllers.checks import all_finite
 from controllers.legs import LEGS, nominal_joint_vector
 from controllers.state import RobotState
 from quad_env.conventions import EngineMap, rotation_from_wxyz
-from quad_env.scene import FLOOR_GEOM, PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
+from quad_env.scene import PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
 
 TORSO_BODY = "base_inertia"
 """Body that carries the torso's inertia; pushes act at its centre of mass."""
@@ -114,8 +114,9 @@ class Simulation:
         self.map = EngineMap.from_model(self.model)
         self.torso_id = self.model.body(TORSO_BODY).id
         self.payload_id = self.model.body(PAYLOAD_BODY).id
-        self.floor_id = self.model.geom(FLOOR_GEOM).id
-        self._floor_ids = np.array([self.floor_id])
+        self.terrain = scenario.terrain
+        self._floor_ids = np.array([self.model.geom(g.name).id for g in self.terrain.geoms()])  # every terrain geom
+        self.floor_id = int(self._floor_ids[0])
         self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in LEGS])
         self.foot_center_site_ids = np.array([self.model.site(f"{leg}_FOOT_CENTER").id for leg in LEGS])
         self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
@@ -289,8 +290,8 @@ class Simulation:
 
     def total_contact_force(self) -> np.ndarray:
         """Sum of all ground contact forces on the robot in world [N] (feet and any other part)."""
-        # The force on the floor, reversed: the force on whatever touches it.
-        return -self._forces_on(self._floor_ids)[0]
+        # The force on the terrain's geoms, reversed: the force on whatever touches them.
+        return -self._forces_on(self._floor_ids).sum(axis=0)
 
     def foot_velocities(self) -> np.ndarray:
         """Velocity of each foot sphere's material point at its contact point, world frame [m/s],

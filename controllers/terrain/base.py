@@ -1,0 +1,73 @@
+"""The terrain protocol: what every consumer of the ground may ask of it (world frame, SI units)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class TerrainQueryError(ValueError):
+    """A terrain was asked about a point outside its extent (a ``ValueError`` naming the point and the extent)."""
+
+
+@dataclass(frozen=True)
+class TerrainGeom:
+    """One MuJoCo geom of the terrain, described without MuJoCo (the scene turns it into a geom).
+
+    Attributes:
+        name: geom name.
+        kind: ``"plane"`` or ``"box"`` (heightfields come with their own kind).
+        pos: centre in world [m]; quat_wxyz: orientation (w, x, y, z).
+        size: MuJoCo's size triple (plane: half-extents for rendering, 0 = infinite; box: half-sizes) [m].
+    """
+
+    name: str
+    kind: str
+    pos: tuple[float, float, float]
+    quat_wxyz: tuple[float, float, float, float]
+    size: tuple[float, float, float]
+
+
+@runtime_checkable
+class Terrain(Protocol):
+    """The ground. Queries outside :attr:`extent_m` raise :class:`TerrainQueryError`.
+
+    Attributes:
+        extent_m: ((x_min, x_max), (y_min, y_max)) of the region the terrain describes [m].
+    """
+
+    extent_m: tuple[tuple[float, float], tuple[float, float]]
+
+    def height(self, x: float, y: float) -> float:
+        """Ground height z at (x, y) [m]."""
+        ...
+
+    def normal(self, x: float, y: float) -> np.ndarray:
+        """Unit upward normal of the ground at (x, y) (3)."""
+        ...
+
+    def heights_and_normals(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Heights (N) [m] and unit normals (N×3) at the rows of ``xy`` (N×2) [m], in one call."""
+        ...
+
+    def height_above(self, points: np.ndarray) -> np.ndarray:
+        """Distance of each point (N×3) [m] above the ground along the local normal (negative below) [m]."""
+        ...
+
+    def geoms(self) -> tuple[TerrainGeom, ...]:
+        """The geometry the simulation builds (every geom collides with the robot)."""
+        ...
+
+
+def check_in_extent(extent_m: tuple[tuple[float, float], tuple[float, float]], xy: np.ndarray, name: str) -> None:
+    """Raise :class:`TerrainQueryError` naming the first (x, y) of ``xy`` (…×2) outside ``extent_m``, or a
+    non-finite one."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    (x0, x1), (y0, y1) = extent_m
+    bad = ~(np.isfinite(xy).all(axis=1) & (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1))
+    if bad.any():
+        x, y = xy[np.argmax(bad)]
+        raise TerrainQueryError(f"{name} queried at (x, y) = ({x}, {y}) m, outside its extent x in [{x0}, {x1}] m, "
+                                f"y in [{y0}, {y1}] m")
