@@ -177,6 +177,21 @@ class ControllerConfig:
         if not 0 < self.svd_rel_tol < 1:
             raise ValueError(f"svd_rel_tol must be in (0, 1), got {self.svd_rel_tol}")
 
+    @classmethod
+    def for_robot(cls, robot: Any, **changes: Any) -> ControllerConfig:
+        """The defaults (sized for ANYmal B, as the paper's) for another robot (a ``RobotModel``): every
+        impedance gain times m / m_B (the RobotSpec gain rule: the same natural frequencies and damping
+        ratios), the robot's motor torque limit; ``changes`` replace further fields."""
+        from controllers.robots import gain_scale
+
+        k = gain_scale(robot.mass)
+        base = cls()
+        t, s = base.torso, base.swing
+        torso = TorsoGains(*(tuple(k * x for x in getattr(t, f.name)) for f in dataclasses.fields(t)))
+        swing = SwingGains(*(tuple(k * x for x in getattr(s, f.name)) for f in dataclasses.fields(s)))
+        return dataclasses.replace(base, torso=torso, swing=swing, torque_limit_Nm=robot.spec.torque_limit_Nm,
+                                   **changes)
+
 
 def replace(cfg: Any, **changes: Any) -> Any:
     """``dataclasses.replace`` that names the valid fields when one is unknown (ValueError)."""

@@ -38,6 +38,7 @@ from controllers.legs import LEGS, leg_index
 from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
+from controllers.terrain import Terrain
 from controllers.trajectories import quintic
 from controllers.walk_reference import PACKED_FIELDS, rot_z, walk_parameters, walk_reference
 
@@ -50,13 +51,14 @@ class StandConfig:
     """Standing.
 
     Attributes:
-        height_m: base-origin height above flat ground [m]; on a slope of angle θ the base is held at
+        height_m: base-origin height above flat ground [m], None for the robot's standing height
+            (RobotSpec.standing_height_m: 0.48 m for ANYmal B); on a slope of angle θ the base is held at
             height_m·cos θ along the normal, which keeps the legs' length when they stand along gravity.
         transition_s: duration of the minimum-jerk move from the initial pose to the standing pose [s].
         f_min_N, f_max_N: normal-force bounds of every foot [N].
     """
 
-    height_m: float = 0.48
+    height_m: float | None = None
     transition_s: float = 0.5
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
@@ -69,7 +71,8 @@ class WalkConfig:
     Attributes:
         vx_mps, vy_mps: commanded velocity in the heading frame [m/s].
         yaw_rate_radps: commanded yaw rate [rad/s].
-        height_m: base height above flat ground [m]; height_m·cos θ along the normal on a slope of θ.
+        height_m: base height above flat ground [m], None for the robot's standing height; height_m·cos θ
+            along the normal on a slope of θ.
         start_s: standing time before the first shift [s].
         shift_s: four-stance period per leg [s] (includes load and unload ramps).
         swing_s: swing duration [s].
@@ -85,7 +88,7 @@ class WalkConfig:
     vx_mps: float = 0.1
     vy_mps: float = 0.0
     yaw_rate_radps: float = 0.0
-    height_m: float = 0.48
+    height_m: float | None = None
     start_s: float = 0.5
     shift_s: float = 0.45
     swing_s: float = 0.35
@@ -114,8 +117,8 @@ class WalkConfig:
             )
         if sorted(self.order) != sorted(LEGS):
             raise ValueError(f"order must be a permutation of {LEGS}, got {self.order}")
-        if not 0.3 <= self.height_m <= 0.55:
-            raise ValueError(f"height_m must be in [0.3, 0.55] m, got {self.height_m}")
+        if self.height_m is not None and not 0.3 <= self.height_m <= 0.6:
+            raise ValueError(f"height_m must be in [0.3, 0.6] m (or None: the robot's), got {self.height_m}")
 
     @property
     def leg_period_s(self) -> float:
@@ -126,6 +129,11 @@ class WalkConfig:
     def cycle_s(self) -> float:
         """One swing of every leg [s]."""
         return 4 * self.leg_period_s
+
+
+def standing_height(config: StandConfig | WalkConfig, robot: RobotModel) -> float:
+    """The gait's base height above flat ground [m]: the config's, or the robot's standing height."""
+    return robot.spec.standing_height_m if config.height_m is None else config.height_m
 
 
 def height_along_normal(height_m: float, normal: np.ndarray) -> float:
@@ -149,6 +157,17 @@ def foot_contact_points(robot: RobotModel, q: np.ndarray, normal: np.ndarray) ->
     data = robot.create_data()
     pin.framesForwardKinematics(robot.model, data, q)
     return np.array([data.oMf[robot.foot_center_frame_ids[leg]].translation - robot.foot_radius * normal for leg in LEGS])
+
+
+def ground_plane_of(terrain: Terrain | None, normal, ground_point) -> tuple[np.ndarray, np.ndarray | None]:
+    """The plane a gait plans on: the terrain's tangent plane under the world origin (where the envs reset
+    the robot) when a ``terrain`` is given (exact for a :func:`controllers.terrain.plane`), else ``normal``
+    and ``ground_point``. Returns (unit normal, point or None)."""
+    if terrain is None:
+        return np.asarray(normal, dtype=float) / np.linalg.norm(normal), _ground_point(ground_point)
+    points, normals = terrain.local_planes(np.zeros((1, 2)))
+    n = np.array(normals[0], dtype=float)
+    return n / np.linalg.norm(n), np.array(points[0], dtype=float)
 
 
 def _ground_point(ground_point) -> np.ndarray | None:
@@ -214,13 +233,14 @@ class StandGait:
     """All four feet in stance; the torso moves from its initial pose to ``height_m`` and holds."""
 
     def __init__(self, robot: RobotModel, config: StandConfig | None = None, normal=(0.0, 0.0, 1.0),
-                 ground_point=None) -> None:
-        """``normal``: the ground's unit normal (world); ``ground_point``: a point of the ground plane
-        (world) [m], or None for the plane through the initial footprint (see :func:`footprint_origin`)."""
+                 ground_point=None, terrain: Terrain | None = None) -> None:
+        """``terrain``: the ground (a :class:`controllers.terrain.Terrain`; the gait plans on its tangent plane,
+        see :func:`ground_plane_of`). Without it, ``normal``: the ground's unit normal (world) and
+        ``ground_point``: a point of the ground plane (world) [m], or None for the plane through the initial
+        footprint (see :func:`footprint_origin`)."""
         self.robot = robot
         self.config = config or StandConfig()
-        self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-        self.ground_point = _ground_point(ground_point)
+        self.normal, self.ground_point = ground_plane_of(terrain, normal, ground_point)
         self._normals = np.tile(self.normal, (4, 1))
         self._start: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -235,7 +255,7 @@ class StandGait:
         # On a slope, move the torso uphill so that the CoM's projection along gravity (not along the
         # normal) lands on the foot centroid.
         g_t = Rt.T @ np.array([0.0, 0.0, -1.0])
-        height = height_along_normal(self.config.height_m, self.normal)
+        height = height_along_normal(standing_height(self.config, self.robot), self.normal)
         shift_t = height * g_t / -g_t[2]
         shift_t[2] = 0.0
         target = centre + height * self.normal - Rt @ shift_t
@@ -277,19 +297,20 @@ class StaticWalkGait:
     """One leg at a time, the CoM inside the support triangle; see the module docstring."""
 
     def __init__(self, robot: RobotModel, config: WalkConfig | None = None, normal=(0.0, 0.0, 1.0),
-                 ground_point=None) -> None:
-        """``normal``: the ground's unit normal (world); ``ground_point``: a point of the ground plane
-        (world) [m], or None for the plane through the initial footprint (see :func:`footprint_origin`)."""
+                 ground_point=None, terrain: Terrain | None = None) -> None:
+        """``terrain``: the ground (a :class:`controllers.terrain.Terrain`; the gait plans on its tangent plane,
+        see :func:`ground_plane_of`). Without it, ``normal``: the ground's unit normal (world) and
+        ``ground_point``: a point of the ground plane (world) [m], or None for the plane through the initial
+        footprint (see :func:`footprint_origin`)."""
         self.robot = robot
         self.config = config or WalkConfig()
-        self.normal = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-        self.ground_point = _ground_point(ground_point)
+        self.normal, self.ground_point = ground_plane_of(terrain, normal, ground_point)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
         # The fields the walk never changes (normals; torso_angacc zero); walk_reference packs the others.
         self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
                                               normals=self._normals)
-        self._height = height_along_normal(self.config.height_m, self.normal)
+        self._height = height_along_normal(standing_height(self.config, self.robot), self.normal)
         data = robot.create_data()
         self._com_offset_b = pin.centerOfMass(robot.model, data, robot.nominal_q) - robot.nominal_q[:3]
         self._planned = False

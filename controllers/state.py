@@ -10,9 +10,9 @@ import numpy as np
 from controllers.checks import all_finite
 
 
-def _readonly(x: np.ndarray, size: int, name: str) -> np.ndarray:
+def _readonly(x: np.ndarray, size: int | None, name: str) -> np.ndarray:
     arr = np.array(x, dtype=np.float64, copy=True).reshape(-1)
-    if arr.shape != (size,):
+    if size is not None and arr.shape != (size,):
         raise ValueError(f"{name} must have {size} entries, got shape {np.shape(x)}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or inf: {arr}")
@@ -25,10 +25,10 @@ class RobotState:
     """Configuration and velocity of the floating-base robot (Pinocchio conventions).
 
     Attributes:
-        q: 19 entries: base position in world [m], base quaternion (x, y, z, w), 12 joint angles [rad]
-            in :data:`controllers.legs.JOINT_NAMES` order.
-        v: 18 entries: base linear velocity in the base frame [m/s], base angular velocity in the base
-            frame [rad/s], 12 joint velocities [rad/s].
+        q: nq = 7 + n entries: base position in world [m], base quaternion (x, y, z, w), n joint angles
+            [rad] in the robot spec's joint order (:data:`controllers.legs.JOINT_NAMES` for ANYmal: 19).
+        v: nv = 6 + n entries: base linear velocity in the base frame [m/s], base angular velocity in the
+            base frame [rad/s], n joint velocities [rad/s] (18 for ANYmal).
         t: simulated time [s].
     """
 
@@ -37,8 +37,11 @@ class RobotState:
     t: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "q", _readonly(self.q, 19, "q"))
-        object.__setattr__(self, "v", _readonly(self.v, 18, "v"))
+        v = _readonly(self.v, None, "v")
+        if v.shape[0] < 6:
+            raise ValueError(f"v must have 6 + n entries (base twist, n joint rates), got shape {np.shape(self.v)}")
+        object.__setattr__(self, "q", _readonly(self.q, v.shape[0] + 1, "q"))
+        object.__setattr__(self, "v", v)
         if not np.isfinite(self.t):
             raise ValueError(f"t must be finite, got {self.t}")
 
@@ -66,10 +69,10 @@ class RobotState:
 
     @property
     def joint_positions(self) -> np.ndarray:
-        """12 joint angles [rad]."""
+        """Joint angles [rad]."""
         return self.q[7:]
 
     @property
     def joint_velocities(self) -> np.ndarray:
-        """12 joint velocities [rad/s]."""
+        """Joint velocities [rad/s]."""
         return self.v[6:]

@@ -100,7 +100,7 @@ def record_walk(duration_s: float = 6.0, seed: int = 0):
     scenario = ScenarioConfig()
     env = make_env(scenario)
     controller = make_controller(settings)
-    gait = walk_gait(settings, scenario.ground_normal, scenario.ground_point)
+    gait = walk_gait(settings, scenario)
     env.reset(seed=seed)
     state = env.robot_state()
     gait.reset(state)
@@ -109,7 +109,7 @@ def record_walk(duration_s: float = 6.0, seed: int = 0):
         state = env.robot_state()
         ref = gait.reference(state.t, state)
         out = controller.compute(state, ref)
-        env.step((out.tau / scenario.torque_limit_Nm).astype(np.float32))
+        env.step((out.tau / scenario.motor_torque_limit_Nm).astype(np.float32))
         if state.t >= gait.config.start_s:
             samples.append((state, ref))
     return samples

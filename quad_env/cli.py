@@ -14,9 +14,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from controllers.robots import DEFAULT_ROBOT, ROBOTS
 from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
 EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing")
+ROBOT_EXPERIMENTS = {"anymal_c": ("stand", "push", "walk")}
+"""The experiments of robots other than ANYmal B (which runs them all)."""
 
 
 def _summary_row(name: str, result: dict) -> str:
@@ -79,6 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "times on one recorded walk (Table 1; the only output that varies between runs); "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
+                   help="the robot (controllers.robots): anymal_b, the paper's, runs every experiment; anymal_c runs "
+                   f"{', '.join(ROBOT_EXPERIMENTS['anymal_c'])} with the gains of the mass-scaling rule (RobotSpec)")
     p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default per experiment)")
     p.add_argument("--push-N", type=float, default=30.0, help="push magnitude [N]")
@@ -120,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
             slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx, controller=args.controller,
             regulariser=args.regulariser, progress=not args.no_progress, video=args.video, jobs=args.jobs,
+            robot=args.robot,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
@@ -145,7 +152,12 @@ def main(argv: list[str] | None = None) -> int:
 
     modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice, "slope": slope,
                "friction-sweep": friction_sweep, "timing": timing}
-    names = EXPERIMENTS if args.experiment == "all" else (args.experiment,)
+    supported = ROBOT_EXPERIMENTS.get(settings.robot, EXPERIMENTS)
+    if args.experiment != "all" and args.experiment not in supported:
+        print(f"quad-eval: error: --experiment {args.experiment} is calibrated for ANYmal B only (its gains, "
+              f"payload and slope settings); {settings.robot} runs {', '.join(supported)}", file=sys.stderr)
+        return 2
+    names = tuple(n for n in EXPERIMENTS if n in supported) if args.experiment == "all" else (args.experiment,)
     ran = []
     t0 = time.perf_counter()
     bar = tqdm(names, desc="experiments", unit="exp", disable=args.no_progress or len(names) == 1)

@@ -51,10 +51,10 @@ def rotation_from_wxyz(quat: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def _q_to_pin(qpos, joint_perm):
-    q = np.empty(19)
+    q = np.empty(qpos.shape[0])
     q[:3] = qpos[:3]
     q[3], q[4], q[5], q[6] = qpos[4], qpos[5], qpos[6], qpos[3]
-    for i in range(12):
+    for i in range(joint_perm.shape[0]):
         q[7 + i] = qpos[7 + joint_perm[i]]
     return q
 
@@ -63,11 +63,11 @@ def _q_to_pin(qpos, joint_perm):
 def _v_to_pin(qpos, qvel, joint_perm):
     """v[:3] = Rᵀ v_world (R of the normalised quaternion), the rest reordered."""
     R = rotation_from_wxyz(qpos[3:7])
-    v = np.empty(18)
+    v = np.empty(qvel.shape[0])
     for r in range(3):
         v[r] = R[0, r] * qvel[0] + R[1, r] * qvel[1] + R[2, r] * qvel[2]
     v[3:6] = qvel[3:6]
-    for i in range(12):
+    for i in range(joint_perm.shape[0]):
         v[6 + i] = qvel[6 + joint_perm[i]]
     return v
 
@@ -92,31 +92,34 @@ class EngineMap:
     actuator_perm: np.ndarray
 
     @staticmethod
-    def from_model(model: mujoco.MjModel) -> EngineMap:
-        """Build the maps from joint and actuator names; raises ``ValueError`` if a joint is missing."""
-        if model.nq != 19 or model.nv != 18 or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
-            raise ValueError(f"expected a free-floating 12-joint robot, got nq={model.nq}, nv={model.nv}")
+    def from_model(model: mujoco.MjModel, joint_names: tuple[str, ...] = JOINT_NAMES) -> EngineMap:
+        """Build the maps from joint and actuator names (``joint_names`` in the controller's order, the robot
+        spec's); raises ``ValueError`` if a joint is missing."""
+        n = len(joint_names)
+        if model.nq != 7 + n or model.nv != 6 + n or model.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"expected a free-floating {n}-joint robot (nq={7 + n}, nv={6 + n}), got nq={model.nq}, "
+                             f"nv={model.nv}")
         slots = {}
         for j in range(1, model.njnt):
             slots[model.joint(j).name] = model.jnt_dofadr[j] - 6
         acts = {model.actuator(a).name: a for a in range(model.nu)}
-        missing = [n for n in JOINT_NAMES if n not in slots or n not in acts]
+        missing = [name for name in joint_names if name not in slots or name not in acts]
         if missing:
             raise ValueError(f"MuJoCo model lacks joints/actuators {missing}")
-        joint_perm = np.array([slots[n] for n in JOINT_NAMES])
-        actuator_perm = np.array([acts[n] for n in JOINT_NAMES])
+        joint_perm = np.array([slots[name] for name in joint_names])
+        actuator_perm = np.array([acts[name] for name in joint_names])
         joint_perm.setflags(write=False)
         actuator_perm.setflags(write=False)
         return EngineMap(joint_perm=joint_perm, actuator_perm=actuator_perm)
 
     # --- configuration -------------------------------------------------------------------------
     def q_to_pin(self, qpos: np.ndarray) -> np.ndarray:
-        """MuJoCo ``qpos`` (19) → Pinocchio ``q`` (19)."""
+        """MuJoCo ``qpos`` (nq) → Pinocchio ``q`` (nq)."""
         return _q_to_pin(np.asarray(qpos, dtype=float), self.joint_perm)
 
     def q_to_mj(self, q: np.ndarray) -> np.ndarray:
-        """Pinocchio ``q`` (19) → MuJoCo ``qpos`` (19)."""
-        qpos = np.empty(19)
+        """Pinocchio ``q`` (nq) → MuJoCo ``qpos`` (nq)."""
+        qpos = np.empty(7 + self.joint_perm.shape[0])
         qpos[:3] = q[:3]
         qpos[3:7] = quat_xyzw_to_wxyz(q[3:7])
         qpos[7:][self.joint_perm] = q[7:]
@@ -124,20 +127,21 @@ class EngineMap:
 
     # --- velocity ------------------------------------------------------------------------------
     def velocity_transform(self, qpos: np.ndarray) -> np.ndarray:
-        """T (18×18) with ``v_pin = T v_mj`` at configuration ``qpos``."""
-        T = np.zeros((18, 18))
+        """T (nv×nv) with ``v_pin = T v_mj`` at configuration ``qpos``."""
+        nj = self.joint_perm.shape[0]
+        T = np.zeros((6 + nj, 6 + nj))
         T[:3, :3] = rotation_from_wxyz(qpos[3:7]).T
         T[3:6, 3:6] = np.eye(3)
-        T[6 + np.arange(12), 6 + self.joint_perm] = 1.0
+        T[6 + np.arange(nj), 6 + self.joint_perm] = 1.0
         return T
 
     def v_to_pin(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-        """MuJoCo ``qvel`` (18) → Pinocchio ``v`` (18) at configuration ``qpos``."""
+        """MuJoCo ``qvel`` (nv) → Pinocchio ``v`` (nv) at configuration ``qpos``."""
         return _v_to_pin(np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float), self.joint_perm)
 
     def v_to_mj(self, qpos: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Pinocchio ``v`` (18) → MuJoCo ``qvel`` (18) at configuration ``qpos``."""
-        qvel = np.empty(18)
+        """Pinocchio ``v`` (nv) → MuJoCo ``qvel`` (nv) at configuration ``qpos``."""
+        qvel = np.empty(6 + self.joint_perm.shape[0])
         qvel[:3] = rotation_from_wxyz(qpos[3:7]) @ v[:3]
         qvel[3:6] = v[3:6]
         qvel[6:][self.joint_perm] = v[6:]
@@ -146,7 +150,7 @@ class EngineMap:
     def a_to_pin(self, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray) -> np.ndarray:
         """MuJoCo ``qacc`` → Pinocchio ``a`` (the time derivative of ``v_pin``)."""
         R = rotation_from_wxyz(qpos[3:7])
-        a = np.empty(18)
+        a = np.empty(6 + self.joint_perm.shape[0])
         a[:3] = R.T @ qacc[:3] - np.cross(qvel[3:6], R.T @ qvel[:3])
         a[3:6] = qacc[3:6]
         a[6:] = qacc[6:][self.joint_perm]
@@ -154,13 +158,13 @@ class EngineMap:
 
     # --- actuation -----------------------------------------------------------------------------
     def torques_to_ctrl(self, tau: np.ndarray) -> np.ndarray:
-        """Joint torques (12, controller order) [N·m] → MuJoCo ``ctrl`` (actuator order)."""
-        ctrl = np.empty(12)
+        """Joint torques (controller order) [N·m] → MuJoCo ``ctrl`` (actuator order)."""
+        ctrl = np.empty(self.actuator_perm.shape[0])
         self.torques_into_ctrl(tau, ctrl)
         return ctrl
 
     def torques_into_ctrl(self, tau: np.ndarray, ctrl: np.ndarray) -> None:
-        """Write joint torques (12, controller order) [N·m] into MuJoCo's ``ctrl`` (actuator order)."""
+        """Write joint torques (controller order) [N·m] into MuJoCo's ``ctrl`` (actuator order)."""
         ctrl[self.actuator_perm] = tau
 
     def ctrl_to_torques(self, ctrl: np.ndarray) -> np.ndarray:

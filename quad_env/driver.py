@@ -50,11 +50,13 @@ class RolloutLog:
     qp_cost: Any = field(default_factory=list)
     qp_failed: Any = field(default_factory=list)
     stance: Any = field(default_factory=list)
+    normals: Any = field(default_factory=list)  # the ground normal under each foot the gait told the controller (T×4×3)
     contact_measured: Any = field(default_factory=list)
     contact_predicted: Any = field(default_factory=list)
     foot_vel: Any = field(default_factory=list)
     tau: Any = field(default_factory=list)
     tick_us: Any = field(default_factory=list)
+    robot: str = "anymal_b"  # the scenario's robot (controllers.robots)
     fell: bool = False  # the env terminated: the robot fell (FallThresholds)
     fall_time_s: float | None = None
     diverged: bool = False  # the physics diverged (the env truncated with info["diverged"])
@@ -85,9 +87,9 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
     controller.reset()
     state = base.robot_state()
     gait.reset(state)
-    limit = base.scenario.torque_limit_Nm
+    limit = base.scenario.motor_torque_limit_Nm
     n_ticks = int(round(duration_s * base.scenario.control_hz))
-    log = RolloutLog()
+    log = RolloutLog(robot=base.scenario.robot)
     bar = tqdm(total=n_ticks, desc=desc or "rollout", unit="tick", disable=not progress, leave=False,
                mininterval=0.5)
     frames = []
@@ -109,6 +111,7 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         log.qp_cost.append(out.qp_cost)
         log.qp_failed.append(out.qp_failed)
         log.stance.append(ref.stance)
+        log.normals.append(ref.normals)
         log.contact_measured.append(info["contact_forces_N"])
         log.contact_predicted.append(out.contact_forces)
         log.foot_vel.append(base.sim.foot_velocities())

@@ -12,35 +12,56 @@ def rmse(x: np.ndarray, axis: int = 0) -> np.ndarray:
     return np.sqrt(np.mean(x * x, axis=axis)) if x.size else np.full(x.shape[1:], np.nan)
 
 
-def normal_and_tangential(forces: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Normal component and tangential magnitude of contact forces (…×3) on a plane of unit ``normal`` [N]."""
-    fn = forces @ normal
-    return fn, np.linalg.norm(forces - fn[..., None] * normal, axis=-1)
+def uniform_normal(normals: np.ndarray) -> np.ndarray | None:
+    """The one normal (3) when every row of ``normals`` (…×3) is the same (a plane, every foot, every tick),
+    else None."""
+    flat = np.asarray(normals, dtype=float).reshape(-1, 3)
+    return flat[0] if (flat == flat[0]).all() else None
 
 
-def friction_ratios(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, min_normal_N: float = 5.0) -> np.ndarray:
+def normal_components(x: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """n · x of vectors ``x`` (…×3) with the ground normals ``normals`` under them (…×3, broadcast with x)."""
+    n = uniform_normal(normals)
+    return x @ n if n is not None else np.einsum("...i,...i->...", x, normals)
+
+
+def normal_and_tangential(forces: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Normal component and tangential magnitude of contact forces (…×3) [N] on the ground whose unit normal
+    under each force is ``normals`` (…×3, broadcast with ``forces``: per foot and tick, as the gait's
+    references give them, ``RolloutLog.normals``)."""
+    n = uniform_normal(normals)
+    if n is None:
+        n = np.asarray(normals, dtype=float)
+        fn = np.einsum("...i,...i->...", forces, n)
+    else:
+        fn = forces @ n
+    return fn, np.linalg.norm(forces - fn[..., None] * n, axis=-1)
+
+
+def friction_ratios(forces: np.ndarray, stance: np.ndarray, normals: np.ndarray, min_normal_N: float = 5.0) -> np.ndarray:
     """Tangential / normal force of every stance foot and tick with a normal force above ``min_normal_N``.
 
     Args:
-        forces: measured contact forces (T×4×3) [N]; stance: (T×4) flags; normal: ground normal (3).
+        forces: measured contact forces (T×4×3) [N]; stance: (T×4) flags; normals: the ground normal under
+        each foot (T×4×3).
     """
-    fn, ft = normal_and_tangential(forces, normal)
+    fn, ft = normal_and_tangential(forces, normals)
     mask = stance.astype(bool) & (fn > min_normal_N)
     return ft[mask] / fn[mask]
 
 
-def at_friction_cone(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray, mu: float, share: float = 0.99,
+def at_friction_cone(forces: np.ndarray, stance: np.ndarray, normals: np.ndarray, mu: float, share: float = 0.99,
                      min_normal_N: float = 5.0) -> np.ndarray:
     """Flags (T×4): a stance foot with a normal force above ``min_normal_N`` whose tangential force is at
     least ``share`` of ``mu`` times its normal force (at the edge of a cone of coefficient ``mu``)."""
-    fn, ft = normal_and_tangential(forces, normal)
+    fn, ft = normal_and_tangential(forces, normals)
     return stance.astype(bool) & (fn > min_normal_N) & (ft >= share * mu * fn)
 
 
-def max_friction_ratio_per_tick(forces: np.ndarray, stance: np.ndarray, normal: np.ndarray,
+def max_friction_ratio_per_tick(forces: np.ndarray, stance: np.ndarray, normals: np.ndarray,
                                 min_normal_N: float = 5.0) -> np.ndarray:
     """Largest tangential / normal force ratio over the loaded stance feet at each tick (T); 0 when none."""
-    fn, ft = normal_and_tangential(forces, normal)
+    fn, ft = normal_and_tangential(forces, normals)
     ok = stance.astype(bool) & (fn > min_normal_N)
     ratio = np.where(ok, ft / np.maximum(fn, min_normal_N), 0.0)
     return ratio.max(axis=1) if ratio.size else np.zeros(0)
@@ -56,38 +77,38 @@ def _held_stance(stance: np.ndarray) -> np.ndarray:
     return held
 
 
-def tangential_speeds(foot_vel: np.ndarray, normal: np.ndarray) -> np.ndarray:
+def tangential_speeds(foot_vel: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Speed of each contact point in the ground plane (T×4) [m/s].
 
     The normal component is left out on purpose: MuJoCo's soft contacts let a foot sink a few
     millimetres when its load grows, which is not slip.
     """
-    return normal_and_tangential(foot_vel, normal)[1]
+    return normal_and_tangential(foot_vel, normals)[1]
 
 
-def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normal: np.ndarray) -> np.ndarray:
+def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Tangential speed of each foot at every tick where the gait says it is (and was) in stance [m/s]."""
-    return tangential_speeds(foot_vel, normal)[_held_stance(stance)]
+    return tangential_speeds(foot_vel, normals)[_held_stance(stance)]
 
 
-def stance_slip_distances(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normal: np.ndarray,
+def stance_slip_distances(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normals: np.ndarray,
                           where: np.ndarray | None = None) -> np.ndarray:
     """Integrated tangential speed of each foot (4) while in stance [m], counting only the ticks where
     ``where`` (T×4 flags) holds when it is given."""
     held = _held_stance(stance)
     if where is not None:
         held &= np.asarray(where, dtype=bool)
-    return np.sum(tangential_speeds(foot_vel, normal) * held, axis=0) * dt
+    return np.sum(tangential_speeds(foot_vel, normals) * held, axis=0) * dt
 
 
-def lightly_loaded(forces: np.ndarray, normal: np.ndarray, share: float = 0.1) -> np.ndarray:
+def lightly_loaded(forces: np.ndarray, normals: np.ndarray, share: float = 0.1) -> np.ndarray:
     """Flags (T×4): the foot carries less than ``share`` of the summed normal force of all feet at that tick.
 
     On average a stance foot carries 25–33 % of the load; below 10 % it is being unloaded before its
     lift-off or loaded after its touch-down, or it is the third foot of a three-foot stance whose
     weight rests almost on the line through the other two.
     """
-    fn = forces @ normal
+    fn = normal_components(forces, normals)
     return fn < share * np.sum(fn, axis=-1, keepdims=True)
 
 
@@ -124,13 +145,13 @@ def _split_on_plane(x, normal):
 
 
 @njit(cache=True)
-def policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, torque_limit, mu):
+def policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normals, torque_limit, mu):
     """Statistics of the control ticks of one policy step (the residual env's ``info``), in one pass.
 
     Args:
         costs (T) [N·m], failed (T) flags: QP trade-off costs and fallbacks; taus (T×12) [N·m];
         forces (T×4×3) [N] predicted contact forces; stance (T×4) flags; foot_vel (T×4×3) [m/s];
-        normal (3) the ground normal; torque_limit [N·m]; mu the QP's pyramid coefficient.
+        normals (4×3) the ground normal under each foot; torque_limit [N·m]; mu the QP's pyramid coefficient.
 
     Returns ``(mean_cost, failures, torques_saturated, friction_active, slip_max, slip_sum)``: torques at
     ≥ 99.9 % of the limit, stance feet whose tangential force is ≥ 99 % of μ times the normal force (as
@@ -150,13 +171,13 @@ def policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, t
         for j in range(taus.shape[1]):
             if abs(taus[t, j]) >= 0.999 * torque_limit:
                 saturated += 1
-        for i in range(4):
+        for i in range(stance.shape[1]):
             if not stance[t, i]:
                 continue
-            fn, ft = _split_on_plane(forces[t, i], normal)
+            fn, ft = _split_on_plane(forces[t, i], normals[i])
             if ft >= 0.99 * mu * max(fn, 1e-9):
                 friction_active += 1
-            vt = _split_on_plane(foot_vel[t, i], normal)[1]
+            vt = _split_on_plane(foot_vel[t, i], normals[i])[1]
             slip_max = max(slip_max, vt)
             slip_sum += vt
     return mean_cost, failures, saturated, friction_active, slip_max, slip_sum

@@ -277,10 +277,14 @@ def rows(out: Path) -> list[str]:
 
 def write_report(out: Path) -> Path:
     """Write ``out/report.md`` from the JSON files in ``out``."""
+    robots = sorted({json.loads(p.read_text()).get("robot", "anymal_b") for p in out.glob("*.json")
+                     if p.name in ("stand.json", "push.json", "walk.json")}) or ["anymal_b"]
+    robot_title = " and ".join(r.replace("anymal_", "ANYmal ").replace("ANYmal b", "ANYmal B").replace("ANYmal c", "ANYmal C")
+                               for r in robots)
     lines = [
         "# Evaluation report",
         "",
-        "The paper (Xin et al. 2020) ran on ANYmal hardware; this is a MuJoCo simulation of ANYmal B with the same",
+        f"The paper (Xin et al. 2020) ran on ANYmal hardware; this is a MuJoCo simulation of {robot_title} with the same",
         "controller. Claims are the paper's qualitative results, made measurable as in the project's issues.",
         "The proposed controller's QP uses this project's regulariser (a load-weighted tangential-force penalty) where",
         "a row does not name the paper's (minimum torque alone, `quad-eval --regulariser paper`).",

@@ -57,6 +57,7 @@ from controllers.controller import ImpedanceQPController
 from controllers.gait import StaticWalkGait, WalkConfig
 from controllers.reference import Reference
 from controllers.robot import default_robot_model
+from controllers.robots import DEFAULT_ROBOT
 from quad_env import rewards
 from quad_env.metrics import policy_step_summary
 from quad_env.observations import gravity_in_base
@@ -90,17 +91,19 @@ class AnymalResidualEnv(gym.Env, EzPickle):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, task: str = "flat", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
-                 render_mode: str | None = None) -> None:
-        EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode)
+                 render_mode: str | None = None, robot: str = DEFAULT_ROBOT) -> None:
+        EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot)
         self.task_name = task
         self.task = task_by_name(task)
-        self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode)
+        self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot)
+        self.robot = default_robot_model(robot)
         ticks = self.torque_env.scenario.control_hz / policy_hz
         if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")
         self.ticks_per_step = round(ticks)
         self.render_mode = render_mode
-        self.controller = ImpedanceQPController(ControllerConfig(), default_robot_model())
+        config = ControllerConfig() if robot == DEFAULT_ROBOT else ControllerConfig.for_robot(self.robot)
+        self.controller = ImpedanceQPController(config, self.robot)
         self.observation_structure = dict(OBSERVATION_BLOCKS)
         n_obs = sum(self.observation_structure.values())
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
@@ -125,9 +128,8 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self.controller.reset()
         self.controller.set_adjustments()
         state = self.torque_env.robot_state()
-        self._gait = StaticWalkGait(default_robot_model(), WalkConfig(vx_mps=self.command_mps),
-                                    normal=self.torque_env.scenario.ground_normal,
-                                    ground_point=self.torque_env.scenario.ground_point)
+        self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps),
+                                    terrain=self.torque_env.scenario.terrain)
         self._gait.reset(state)
         self._last_action = np.zeros(ACTION_SIZE)
         self._clipped = 0
@@ -147,7 +149,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self._gait.apex_m = APEX_M + APEX_OFFSET_M * clipped[7]
         rot = None if offsets[3] == 0.0 and offsets[4] == 0.0 else _rpy(offsets[3], offsets[4])
         shift = None if not np.any(offsets[:3]) else offsets[:3]
-        limit = self.torque_env.scenario.torque_limit_Nm
+        limit = self.torque_env.scenario.motor_torque_limit_Nm
         sim = self.torque_env.sim
         dt = self.torque_env.scenario.control_dt_s
         n_max = self.ticks_per_step
@@ -179,7 +181,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
                 break
         # Per-step statistics of the n ticks run, in one compiled pass.
         mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
-            costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals[0], limit,
+            costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals, limit,
             self.controller.pyramid_mu)
         slip_distance = slip_sum * dt
         state = self.torque_env.robot_state()

@@ -15,8 +15,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from controllers.robots import RobotSpec, robot_spec
 from controllers.terrain import Plane, TerrainGeom, plane
-from quad_env.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_spec
+from quad_env.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_mjspec
 
 PAYLOAD_BODY = "payload"
 FLOOR_GEOM = "floor"
@@ -88,7 +89,8 @@ class ScenarioConfig:
             and ``tests/test_physics_step.py`` holds a walk at both steps to the same outcome; it costs
             2 instead of 5 ``mj_step`` calls per tick.
         control_hz: control rate [Hz]; ``1 / (control_hz * timestep_s)`` must be an integer.
-        torque_limit_Nm: motor torque limit [N·m].
+        torque_limit_Nm: motor torque limit [N·m]; None (default) for the robot's (:attr:`motor_torque_limit_Nm`).
+        robot: which robot (a name of ``controllers.robots.ROBOTS``: ``anymal_b``, the default, or ``anymal_c``).
     """
 
     floor_mu: float = 1.0
@@ -100,7 +102,8 @@ class ScenarioConfig:
     pushes: tuple[Push, ...] = field(default_factory=tuple)
     timestep_s: float = 0.00125
     control_hz: float = 400.0
-    torque_limit_Nm: float = 40.0
+    torque_limit_Nm: float | None = None
+    robot: str = "anymal_b"
 
     def __post_init__(self) -> None:
         if not _finite("floor_mu", self.floor_mu) > 0:
@@ -126,8 +129,19 @@ class ScenarioConfig:
                 f"1 / (control_hz * timestep_s) must be a positive integer, got {ratio} "
                 f"(control_hz={self.control_hz}, timestep_s={self.timestep_s})"
             )
-        if not _finite("torque_limit_Nm", self.torque_limit_Nm) > 0:
+        if self.torque_limit_Nm is not None and not _finite("torque_limit_Nm", self.torque_limit_Nm) > 0:
             raise ValueError(f"torque_limit_Nm must be > 0 N·m, got {self.torque_limit_Nm}")
+        robot_spec(self.robot)  # a ValueError naming the accepted robots
+
+    @property
+    def robot_spec(self) -> RobotSpec:
+        """The robot's :class:`~controllers.robots.RobotSpec`."""
+        return robot_spec(self.robot)
+
+    @property
+    def motor_torque_limit_Nm(self) -> float:
+        """The motor torque limit in force [N·m]: :attr:`torque_limit_Nm`, or the robot's when that is None."""
+        return self.robot_spec.torque_limit_Nm if self.torque_limit_Nm is None else float(self.torque_limit_Nm)
 
     @property
     def substeps(self) -> int:
@@ -207,7 +221,7 @@ def scenario_from(value: ScenarioConfig | Mapping[str, Any] | None) -> ScenarioC
 
 def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     """Compile the MuJoCo world of ``scenario``: robot, ground plane, payload body, light, camera."""
-    spec = robot_spec(scenario.torque_limit_Nm)
+    spec = robot_mjspec(scenario.robot, scenario.motor_torque_limit_Nm)
     spec.option.timestep = scenario.timestep_s
     # Elliptic cone with a high impedance ratio: no friction creep of stance feet (docs/equations.md §9, trap 3).
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC

@@ -17,13 +17,9 @@ import numpy as np
 from numba import njit
 
 from controllers.checks import all_finite
-from controllers.legs import LEGS, nominal_joint_vector
 from controllers.state import RobotState
 from quad_env.conventions import EngineMap, rotation_from_wxyz
 from quad_env.scene import PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
-
-TORSO_BODY = "base_inertia"
-"""Body that carries the torso's inertia; pushes act at its centre of mass."""
 
 
 @dataclass(frozen=True)
@@ -46,15 +42,18 @@ class FallThresholds:
 
 
 @njit(cache=True)
-def _foot_contact_velocities(cvel, subtree_com, site_xpos, site_ids, body_ids, root_ids, normal, radius):
+def _foot_contact_velocities(cvel, subtree_com, site_xpos, site_ids, body_ids, root_ids, points, normals, radius):
     """See :meth:`Simulation.foot_velocities`. MuJoCo's ``cvel`` is (angular, linear) of each body at its
-    root's subtree CoM (as ``mj_objectVelocity`` reads it): a point p moves at v + ω × (p − c_root)."""
-    out = np.empty((4, 3))
-    for k in range(4):
+    root's subtree CoM (as ``mj_objectVelocity`` reads it): a point p moves at v + ω × (p − c_root).
+    ``points``, ``normals``: the ground's tangent plane under each foot (Terrain.local_planes)."""
+    out = np.empty((site_ids.shape[0], 3))
+    for k in range(site_ids.shape[0]):
         b = body_ids[k]
         c = subtree_com[root_ids[k]]
         s = site_xpos[site_ids[k]]
-        h = s[0] * normal[0] + s[1] * normal[1] + s[2] * normal[2]  # the plane passes through the origin
+        normal = normals[k]
+        p = points[k]
+        h = (s[0] - p[0]) * normal[0] + (s[1] - p[1]) * normal[1] + (s[2] - p[2]) * normal[2]  # above the ground
         depth = min(radius, 0.5 * (radius + h))
         px = s[0] - depth * normal[0] - c[0]
         py = s[1] - depth * normal[1] - c[1]
@@ -91,11 +90,11 @@ def _contact_forces_on(geom_ids, geom, efc_address, dim, frame, efc_force):
 
 
 @njit(cache=True)
-def _height_and_tilt(qpos, normal):
-    """Base-origin height along the ground normal [m] (the plane passes through the origin) and the
-    angle between the base z axis and the normal [rad], from MuJoCo's ``qpos`` (quaternion w, x, y, z,
-    normalised here)."""
-    height = qpos[0] * normal[0] + qpos[1] * normal[1] + qpos[2] * normal[2]
+def _height_and_tilt(qpos, point, normal):
+    """Base-origin height above the ground's tangent plane through ``point`` with ``normal`` (the ground
+    under the base) [m] and the angle between the base z axis and the normal [rad], from MuJoCo's ``qpos``
+    (quaternion w, x, y, z, normalised here)."""
+    height = (qpos[0] - point[0]) * normal[0] + (qpos[1] - point[1]) * normal[1] + (qpos[2] - point[2]) * normal[2]
     R = rotation_from_wxyz(qpos[3:7])
     cos = R[0, 2] * normal[0] + R[1, 2] * normal[1] + R[2, 2] * normal[2]  # base z axis · normal
     return height, np.arccos(max(-1.0, min(1.0, cos)))
@@ -111,17 +110,19 @@ class Simulation:
         if self.model.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:  # _contact_forces_on reads elliptic-cone forces
             raise RuntimeError(f"the scene must use MuJoCo's elliptic friction cone, got {self.model.opt.cone}")
         self.data = mujoco.MjData(self.model)
-        self.map = EngineMap.from_model(self.model)
-        self.torso_id = self.model.body(TORSO_BODY).id
+        self.robot = scenario.robot_spec
+        self.legs = self.robot.legs
+        self.map = EngineMap.from_model(self.model, self.robot.joint_names)
+        self.torso_id = self.model.body(self.robot.torso_body).id  # pushes act at its centre of mass
         self.payload_id = self.model.body(PAYLOAD_BODY).id
         self.terrain = scenario.terrain
         self._floor_ids = np.array([self.model.geom(g.name).id for g in self.terrain.geoms()])  # every terrain geom
         self.floor_id = int(self._floor_ids[0])
-        self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in LEGS])
-        self.foot_center_site_ids = np.array([self.model.site(f"{leg}_FOOT_CENTER").id for leg in LEGS])
+        self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in self.legs])
+        self.foot_center_site_ids = np.array([self.model.site(f"{leg}_FOOT_CENTER").id for leg in self.legs])
         self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
         self.robot_mass_kg = float(sum(self.model.body_mass)) - float(self.model.body_mass[self.payload_id])
-        self._normal = scenario.ground_normal
+        self._origin_xy = np.zeros((1, 2))
         self._payload_mass = float(self.model.body_mass[self.payload_id])
         self._active_pushes: tuple[int, ...] = ()
         self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
@@ -140,14 +141,14 @@ class Simulation:
         so every foot is straight below its HFE axis along gravity (the legs vertical, as a robot
         that walked onto the incline stands; with the legs normal to a 30° slope the CoM lies 0.28 m
         downhill of the support centre and the hind knees saturate)."""
-        joints = np.array(nominal_joint_vector())
+        joints = np.array(self.robot.nominal_joint_vector())
         joints[1::3] += math.radians(self.scenario.slope_deg)
         return self.standing_qpos(joints)
 
     def standing_qpos(self, joint_positions: np.ndarray) -> np.ndarray:
         """``qpos`` with the given joint angles (controller order), the base parallel to the ground
         and the lowest foot sphere 0.5 mm above it."""
-        q_pin = np.zeros(19)
+        q_pin = np.zeros(self.robot.nq)
         q_pin[6] = 1.0
         q_pin[7:] = joint_positions
         data = mujoco.MjData(self.model)
@@ -156,8 +157,9 @@ class Simulation:
         centers = data.site_xpos[self.foot_center_site_ids]
         height = -float(centers[:, 2].min()) + self.foot_radius + 0.0005
         angle = math.radians(self.scenario.slope_deg)
+        point, normal = (a[0] for a in self.terrain.local_planes(self._origin_xy))  # the ground under the origin
         qpos = data.qpos.copy()
-        qpos[:3] = height * self._normal
+        qpos[:3] = point + height * normal
         qpos[3:7] = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0]
         return qpos
 
@@ -260,22 +262,27 @@ class Simulation:
         """Base pose, base twist, joint positions and velocities in the controller's conventions."""
         return self.map.robot_state(self.data)
 
+    def _ground_under_base(self) -> tuple[np.ndarray, np.ndarray]:
+        """The terrain's tangent plane under the base origin: (point (3), normal (3))."""
+        points, normals = self.terrain.local_planes(self.data.qpos[:2].reshape(1, 2))
+        return points[0], normals[0]
+
     @property
     def ground_normal(self) -> np.ndarray:
-        """Unit normal of the ground plane in world."""
-        return self._normal.copy()
+        """Unit normal of the ground under the base origin, in world."""
+        return self._ground_under_base()[1].copy()
 
     def base_height(self) -> float:
-        """Height of the base origin above the ground plane, along its normal [m]."""
-        return _height_and_tilt(self.data.qpos, self._normal)[0]
+        """Height of the base origin above the ground under it, along the ground's normal [m]."""
+        return _height_and_tilt(self.data.qpos, *self._ground_under_base())[0]
 
     def base_tilt(self) -> float:
-        """Angle between the base z axis and the ground normal [rad]."""
-        return _height_and_tilt(self.data.qpos, self._normal)[1]
+        """Angle between the base z axis and the ground normal under the base [rad]."""
+        return _height_and_tilt(self.data.qpos, *self._ground_under_base())[1]
 
     def fallen(self) -> bool:
         """Whether the robot has fallen (see :class:`FallThresholds`)."""
-        height, tilt = _height_and_tilt(self.data.qpos, self._normal)
+        height, tilt = _height_and_tilt(self.data.qpos, *self._ground_under_base())
         return height < self.falls.min_height_m or tilt > self.falls.max_tilt_rad
 
     def _forces_on(self, geom_ids: np.ndarray) -> np.ndarray:
@@ -285,7 +292,7 @@ class Simulation:
         return _contact_forces_on(geom_ids, con.geom, con.efc_address, con.dim, con.frame, d.efc_force)
 
     def contact_forces(self) -> np.ndarray:
-        """Ground reaction force on each foot in world [N], shape (4, 3), rows in ``LEGS`` order."""
+        """Ground reaction force on each foot in world [N], shape (legs, 3), rows in the robot's leg order."""
         return self._forces_on(self.foot_geom_ids)
 
     def total_contact_force(self) -> np.ndarray:
@@ -305,8 +312,10 @@ class Simulation:
         μ = 1, measured.)
         """
         d = self.data
+        centres = d.site_xpos[self.foot_center_site_ids]
+        points, normals = self.terrain.local_planes(centres[:, :2])
         return _foot_contact_velocities(d.cvel, d.subtree_com, d.site_xpos, self.foot_center_site_ids,
-                                        self._foot_body_ids, self._foot_root_ids, self._normal, self.foot_radius)
+                                        self._foot_body_ids, self._foot_root_ids, points, normals, self.foot_radius)
 
     def foot_positions(self) -> np.ndarray:
         """Position of each foot sphere's centre in world [m], shape (4, 3)."""

@@ -50,8 +50,9 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
     """ANYmal B on a MuJoCo floor, driven by joint torques.
 
     ## Action
-    ``Box(-1, 1, (12,), float32)``: joint torques divided by the torque limit (``torque_limit_Nm``,
-    default 40 N·m), joints in the controller's order LF, LH, RF, RH × HAA, HFE, KFE. One action is
+    ``Box(-1, 1, (12,), float32)``: joint torques divided by the motor torque limit
+    (``ScenarioConfig.motor_torque_limit_Nm``: 40 N·m for ANYmal B, 80 for ANYmal C; ``robot=`` picks
+    the robot), joints in the controller's order LF, LH, RF, RH × HAA, HFE, KFE. One action is
     held for one 400 Hz control tick (2 physics steps of 1.25 ms by default). Finite values outside
     [-1, 1] are clipped and counted in ``info["action_clipped"]``; a wrong shape, NaN or inf raises
     ``ValueError``.
@@ -104,15 +105,18 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
+        robot: str | None = None,
     ) -> None:
         EzPickle.__init__(
-            self, scenario, reset_noise_scale, fall_height_m, fall_tilt_rad, render_mode, width, height
+            self, scenario, reset_noise_scale, fall_height_m, fall_tilt_rad, render_mode, width, height, robot
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         if not (math.isfinite(reset_noise_scale) and reset_noise_scale >= 0):
             raise ValueError(f"reset_noise_scale must be a finite number >= 0 rad, got {reset_noise_scale}")
         self.scenario = scenario_from(scenario)
+        if robot is not None:  # ``gym.make(..., robot="anymal_c")``: the scenario's robot
+            self.scenario = make_scenario(self.scenario, robot=robot)
         self.falls = FallThresholds(min_height_m=fall_height_m, max_tilt_rad=fall_tilt_rad)
         self.reset_noise_scale = float(reset_noise_scale)
         self.render_mode = render_mode
@@ -122,8 +126,9 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         self.observation_structure = observation_structure(TORQUE_OBSERVATION_BLOCKS)
         n_obs = sum(self.observation_structure.values())
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
-        self.action_space = spaces.Box(-1.0, 1.0, (12,), np.float32)
-        self._last_action = np.zeros(12)
+        self.n_joints = self.scenario.robot_spec.n_joints
+        self.action_space = spaces.Box(-1.0, 1.0, (self.n_joints,), np.float32)
+        self._last_action = np.zeros(self.n_joints)
         self._clipped = 0
 
     # --- Gymnasium API -------------------------------------------------------------------------
@@ -140,19 +145,19 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         if options:
             raise ValueError(f"unknown reset option(s) {sorted(options)}; expected 'scenario'")
         qpos = self.sim.nominal_qpos
-        qpos[7:] += self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, 12)
+        qpos[7:] += self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, self.n_joints)
         self.sim.reset(qpos=qpos)
-        self._last_action = np.zeros(12)
+        self._last_action = np.zeros(self.n_joints)
         self._clipped = 0
         forces = self.sim.contact_forces()
         return self._observation(forces), self._info(forces)
 
     def step(self, action: Any):
-        a = validate_action(action, 12)
+        a = validate_action(action, self.n_joints)
         clipped = np.clip(a, -1.0, 1.0)
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped += n_clipped
-        self.sim.step(clipped * self.scenario.torque_limit_Nm)
+        self.sim.step(clipped * self.scenario.motor_torque_limit_Nm)
         self._last_action = clipped
         terms = self._reward_terms(clipped)
         reward = float(sum(terms.values()))

@@ -13,7 +13,7 @@ import pytest
 
 from controllers.robot import RobotModel, load_robot_model
 from quad_env.conventions import EngineMap
-from quad_env.model import robot_spec
+from quad_env.model import robot_mjspec
 
 
 @pytest.fixture(scope="session")
@@ -24,7 +24,7 @@ def robot() -> RobotModel:
 @pytest.fixture(scope="session")
 def mj_model() -> mujoco.MjModel:
     """The robot alone (no floor): free-floating dynamics comparisons."""
-    return robot_spec().compile()
+    return robot_mjspec().compile()
 
 
 @pytest.fixture(scope="session")

@@ -23,7 +23,7 @@ def test_predicted_contact_forces_match_mujoco_while_standing():
     scenario = ScenarioConfig()
     env = make_env(scenario)
     settings = Settings(progress=False)
-    log = run_controller(env, make_controller(settings), stand_gait(scenario.ground_normal), 2.0, 0, False)
+    log = run_controller(env, make_controller(settings), stand_gait(scenario), 2.0, 0, False)
     weight = env.sim.robot_mass_kg * G
     settled = log.t > 1.0
     err = np.abs(log.contact_predicted[settled] - log.contact_measured[settled]).max()
@@ -91,7 +91,7 @@ def test_the_gait_never_calls_an_airborne_foot_a_stance_foot(seed):
     millimetres take tens of milliseconds."""
     settings = Settings(progress=False)
     scenario = ScenarioConfig(floor_mu=0.22)
-    gait = walk.walk_gait(settings, scenario.ground_normal, scenario.ground_point)
+    gait = walk.walk_gait(settings, scenario)
     log = run_controller(make_env(scenario), make_controller(settings), gait, 4.0, seed, False)
     stance = log.stance.astype(bool)
     fn = log.contact_measured[..., 2]
@@ -239,7 +239,7 @@ def test_the_env_time_limit_ends_a_run_without_calling_it_a_fall():
 
     env = gym.make("quad_env/AnymalTorque-v0", max_episode_steps=200)  # 0.5 s
     scenario = env.unwrapped.scenario
-    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario.ground_normal), 1.0, 0,
+    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario), 1.0, 0,
                          False)
     assert not log.fell and log.fall_time_s is None and not log.diverged
     assert log.time_limit_reached and log.end_time_s == pytest.approx(0.5)

@@ -277,7 +277,7 @@ def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use
     cfg = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid="diamond"))
     settings = Settings(controller_mu=0.7, progress=False)
     log = run_controller(make_env(scenario, reset_noise_scale=0.0), make_controller(settings, cfg),
-                         walk_gait(settings, scenario.ground_normal), 4.0, 0, False)
+                         walk_gait(settings, scenario), 4.0, 0, False)
     assert not log.fell
     fn, ft = normal_and_tangential(log.contact_predicted, scenario.ground_normal)
     loaded = log.stance & (fn > 20.0)

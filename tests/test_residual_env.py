@@ -35,7 +35,7 @@ def test_zero_action_is_the_analytic_controller_bit_for_bit():
 
     settings = Settings(progress=False)
     torque_env = make_env(ScenarioConfig())
-    run_controller(torque_env, make_controller(settings), walk_gait(settings, (0.0, 0.0, 1.0)), 40 * 8 / 400, 11, False)
+    run_controller(torque_env, make_controller(settings), walk_gait(settings, ScenarioConfig()), 40 * 8 / 400, 11, False)
     np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
 
 
@@ -118,20 +118,24 @@ def test_per_step_penalties_are_bounded_so_a_fall_never_pays():
     assert rewards.weighted({"fall": rewards.fall(True)})["reward_fall"] == rewards.WEIGHTS["fall"] < 0
 
 
-def test_the_compiled_step_summary_equals_the_numpy_metrics():
+@pytest.mark.parametrize("per_foot", [False, True])
+def test_the_compiled_step_summary_equals_the_numpy_metrics(per_foot):
+    """Also with a different ground normal under each foot (the terrain's local planes)."""
     from quad_env.metrics import normal_and_tangential, policy_step_summary, tangential_speeds
 
     rng = np.random.default_rng(2)
-    normal = np.array([0.0, np.sin(0.3), np.cos(0.3)])
+    angles = np.array([0.3, -0.2, 0.1, 0.25]) if per_foot else np.full(4, 0.3)
+    normals = np.c_[np.zeros(4), np.sin(angles), np.cos(angles)]
+    normal = normals
     costs, failed = rng.uniform(0, 5, 8), rng.random(8) < 0.3
     taus = rng.uniform(-40.0, 40.0, (8, 12))
     taus[2, 3] = 40.0
     forces = rng.normal(0.0, 30.0, (8, 4, 3)) + 100.0 * normal
-    forces[1, 2] = 0.5 * normal + [0.6, 0.0, 0.0]  # at the pyramid's edge
+    forces[1, 2] = 0.5 * normal[2] + [0.6, 0.0, 0.0]  # at the pyramid's edge
     stance = rng.random((8, 4)) < 0.8
     foot_vel = rng.normal(0.0, 0.02, (8, 4, 3))
     mu = 0.5
-    got = policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normal, 40.0, mu)
+    got = policy_step_summary(costs, failed, taus, forces, stance, foot_vel, normals, 40.0, mu)
     fn, ft = normal_and_tangential(forces, normal)
     vt = np.where(stance, tangential_speeds(foot_vel, normal), 0.0)
     want = (costs.mean(), int(failed.sum()), int(np.count_nonzero(np.abs(taus) >= 0.999 * 40.0)),

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numba import njit
 
 
 class TerrainQueryError(ValueError):
@@ -52,6 +53,12 @@ class Terrain(Protocol):
         """Heights (N) [m] and unit normals (N×3) at the rows of ``xy`` (N×2) [m], in one call."""
         ...
 
+    def local_planes(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ground's tangent plane under each row of ``xy`` (N×2) [m]: a point of the ground there (N×3)
+        [m] and the unit normal (N×3). What the fall check, the slip metrics and the gaits read (read-only
+        arrays; the hot path calls it every control tick)."""
+        ...
+
     def height_above(self, points: np.ndarray) -> np.ndarray:
         """Distance of each point (N×3) [m] above the ground along the local normal (negative below) [m]."""
         ...
@@ -61,13 +68,24 @@ class Terrain(Protocol):
         ...
 
 
+@njit(cache=True)
+def first_outside(xy: np.ndarray, x0: float, x1: float, y0: float, y1: float) -> int:
+    """Index of the first row (x, y) of ``xy`` outside [x0, x1] × [y0, y1] or not finite, −1 if none."""
+    for i in range(xy.shape[0]):
+        x = xy[i, 0]
+        y = xy[i, 1]
+        if not (x0 <= x <= x1 and y0 <= y <= y1):  # also catches NaN
+            return i
+    return -1
+
+
 def check_in_extent(extent_m: tuple[tuple[float, float], tuple[float, float]], xy: np.ndarray, name: str) -> None:
     """Raise :class:`TerrainQueryError` naming the first (x, y) of ``xy`` (…×2) outside ``extent_m``, or a
     non-finite one."""
-    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    xy = np.ascontiguousarray(xy, dtype=float).reshape(-1, 2)
     (x0, x1), (y0, y1) = extent_m
-    bad = ~(np.isfinite(xy).all(axis=1) & (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1))
-    if bad.any():
-        x, y = xy[np.argmax(bad)]
+    i = first_outside(xy, x0, x1, y0, y1)
+    if i >= 0:
+        x, y = xy[i]
         raise TerrainQueryError(f"{name} queried at (x, y) = ({x}, {y}) m, outside its extent x in [{x0}, {x1}] m, "
                                 f"y in [{y0}, {y1}] m")

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.terrain.base import TerrainGeom, check_in_extent
+from controllers.terrain.base import TerrainGeom, check_in_extent, first_outside
 
 
 @dataclass(frozen=True)
@@ -25,6 +25,9 @@ class Plane:
     normal_w: tuple[float, float, float] = (0.0, 0.0, 1.0)
     half_extent_m: float = 100.0
     _n: np.ndarray = field(init=False, repr=False, compare=False)
+    _p: np.ndarray = field(init=False, repr=False, compare=False)
+    _box: tuple[float, float, float, float] = field(init=False, repr=False, compare=False)
+    _tiles: dict = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         p = np.asarray(self.point, dtype=float).reshape(-1)
@@ -41,6 +44,12 @@ class Plane:
         if not (math.isfinite(self.half_extent_m) and self.half_extent_m > 0):
             raise ValueError(f"plane half_extent_m must be a finite number > 0 m, got {self.half_extent_m}")
         n.setflags(write=False)
+        p = p.copy()
+        p.setflags(write=False)
+        object.__setattr__(self, "_p", p)
+        object.__setattr__(self, "_tiles", {})
+        object.__setattr__(self, "_box", (p[0] - self.half_extent_m, p[0] + self.half_extent_m,
+                                          p[1] - self.half_extent_m, p[1] + self.half_extent_m))
         object.__setattr__(self, "point", tuple(float(v) for v in p))
         object.__setattr__(self, "normal_w", tuple(float(v) for v in n))
         object.__setattr__(self, "_n", n)
@@ -72,6 +81,18 @@ class Plane:
         px, py, pz = self.point
         nx, ny, nz = self.normal_w
         return pz - (nx * (xy[:, 0] - px) + ny * (xy[:, 1] - py)) / nz, np.tile(self._n, (xy.shape[0], 1))
+
+    def local_planes(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The plane itself under every point: its ``point`` and normal, broadcast to N rows (read-only views)."""
+        if first_outside(xy, *self._box) >= 0:
+            check_in_extent(self.extent_m, xy, "plane")
+        tiles = self._tiles.get(xy.shape[0])
+        if tiles is None:
+            tiles = (np.tile(self._p, (xy.shape[0], 1)), np.tile(self._n, (xy.shape[0], 1)))
+            for a in tiles:
+                a.setflags(write=False)
+            self._tiles[xy.shape[0]] = tiles
+        return tiles
 
     def height_above(self, points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, dtype=float).reshape(-1, 3)

@@ -18,6 +18,7 @@ from controllers.controller import ImpedanceQPController
 from controllers.gait import StandGait, StaticWalkGait, WalkConfig
 from controllers.hqp import HQPConfig, HQPController
 from controllers.robot import default_robot_model
+from controllers.robots import DEFAULT_ROBOT, robot_spec
 from quad_env.scene import ScenarioConfig
 
 CONTROLLERS = ("pc", "hqp")
@@ -57,8 +58,13 @@ class Settings:
     progress: bool = True
     video: bool = False
     jobs: int = 1
+    robot: str = DEFAULT_ROBOT
 
     def __post_init__(self) -> None:
+        robot_spec(self.robot)  # ValueError naming the accepted robots
+        self._check()
+
+    def _check(self) -> None:
         if self.push_dir not in PUSH_DIRECTIONS:
             raise ValueError(f"push direction must be one of {sorted(PUSH_DIRECTIONS)}, got {self.push_dir!r}")
         if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
@@ -84,8 +90,22 @@ class Settings:
         return dataclasses.replace(self, **changes)
 
 
-robot = default_robot_model
-"""The Pinocchio model, loaded once per process."""
+def robot(name: str = DEFAULT_ROBOT):
+    """The Pinocchio model of robot ``name``, loaded once per process."""
+    return default_robot_model(name)
+
+
+def scenario_for(settings: Settings, **fields: Any) -> ScenarioConfig:
+    """The scenario of ``fields`` with the settings' robot."""
+    return ScenarioConfig(robot=settings.robot, **fields)
+
+
+def default_controller_config(robot_name: str = DEFAULT_ROBOT) -> ControllerConfig:
+    """The proposed controller's configuration for a robot: the defaults (ANYmal B's, the paper's) with the
+    impedance gains scaled by the robot's mass (the RobotSpec gain rule) and its torque limit."""
+    if robot_name == DEFAULT_ROBOT:
+        return ControllerConfig()
+    return ControllerConfig.for_robot(robot(robot_name))
 
 
 def make_env(scenario: ScenarioConfig, render: bool = False, reset_noise_scale: float | None = None):
@@ -112,26 +132,27 @@ def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | N
     if config is not None and not isinstance(config, expected):
         raise ValueError(f"controller {kind!r} needs a {expected.__name__}, got {type(config).__name__}")
     if kind == "hqp":
-        return HQPController(dataclasses.replace(config or HQPConfig(), mu=settings.controller_mu), robot())
-    cfg = config or ControllerConfig()
+        hqp = config or HQPConfig()
+        if config is None and settings.robot != DEFAULT_ROBOT:
+            hqp = dataclasses.replace(hqp, torque_limit_Nm=robot(settings.robot).spec.torque_limit_Nm)
+        return HQPController(dataclasses.replace(hqp, mu=settings.controller_mu), robot(settings.robot))
+    cfg = config or default_controller_config(settings.robot)
     qp = dataclasses.replace(cfg.qp, mu=settings.controller_mu)
     if settings.regulariser == "paper":
         qp = dataclasses.replace(qp, tangential_weight=0.0)
-    return ImpedanceQPController(dataclasses.replace(cfg, qp=qp), robot())
+    return ImpedanceQPController(dataclasses.replace(cfg, qp=qp), robot(settings.robot))
 
 
-GROUND_POINT = ScenarioConfig().ground_point
-"""Every scenario's ground plane passes through the world origin (``ScenarioConfig.ground_point``); the
-gaits are told it with the normal, so their footholds lie on the floor whatever the reset's noise."""
+def stand_gait(scenario: ScenarioConfig) -> StandGait:
+    """The stand of the scenario's robot on its terrain."""
+    return StandGait(robot(scenario.robot), terrain=scenario.terrain)
 
 
-def stand_gait(normal, ground_point=GROUND_POINT) -> StandGait:
-    return StandGait(robot(), normal=normal, ground_point=ground_point)
-
-
-def walk_gait(settings: Settings, normal, ground_point=GROUND_POINT, **changes: Any) -> StaticWalkGait:
-    return StaticWalkGait(robot(), WalkConfig(vx_mps=settings.command_vx_mps, **changes), normal=normal,
-                          ground_point=ground_point)
+def walk_gait(settings: Settings, scenario: ScenarioConfig, **changes: Any) -> StaticWalkGait:
+    """The static walk at the settings' command, of the scenario's robot on its terrain; ``changes`` are
+    further WalkConfig fields."""
+    return StaticWalkGait(robot(scenario.robot), WalkConfig(vx_mps=settings.command_vx_mps, **changes),
+                          terrain=scenario.terrain)
 
 
 def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:

@@ -117,7 +117,6 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                                     config=_config(reg, pyr)) for key, (reg, pyr) in sets.items()}
     done = iter(run_jobs([job for js in jobs.values() for job in js], settings.jobs, "ice"))
     series = {key: {mu: next(done) for mu in CONTROLLER_MUS} for key in jobs}
-    scenario = jobs["runs"][0].scenario
     result: dict[str, Any] = {"floor_mu": FLOOR_MU, "pyramid": PYRAMIDS["inner"]}
     for key, (reg, pyr) in sets.items():
         result[key] = [_run_entry(mu, m, reg, pyr) for mu, (_, m) in series[key].items()]
@@ -126,10 +125,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                   light_load="foot carries < 10 % of the summed normal force", seed=settings.seed)
     write_json(out, "ice", result)
     fig, ax = plt.subplots(2, len(sets), figsize=(5 * len(sets), 5.5), sharex=True, squeeze=False)
-    n = scenario.ground_normal
     for col, (key, (reg, pyr)) in enumerate(sets.items()):
         for mu, (log, _) in series[key].items():
-            vt = tangential_speeds(log.foot_vel, n) * log.stance
+            vt = tangential_speeds(log.foot_vel, log.normals) * log.stance
             ax[0, col].plot(log.t, np.maximum(vt.max(axis=1), 1e-4), lw=0.5, label=f"controller μ = {mu}")
             ax[1, col].plot(log.t, log.base_pos[:, 0], label=f"controller μ = {mu}")
         ax[0, col].set_title(f"{reg} regulariser, {pyr} pyramid", fontsize=10)

@@ -25,11 +25,12 @@ from quad_env.experiments.common import (  # noqa: E402
     make_env,
     robot,
     savefig,
+    scenario_for,
     stand_gait,
     video_path,
     write_json,
 )
-from quad_env.scene import Push, ScenarioConfig  # noqa: E402
+from quad_env.scene import Push  # noqa: E402
 
 PUSH_START_S = 2.0
 PUSH_DURATION_S = 3.0
@@ -37,14 +38,13 @@ STEADY_AFTER_S = 1.0
 """The estimate is averaged from this long after the push starts to its end (the steady part)."""
 
 
-def _converted(log, ticks: np.ndarray, direction: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _converted(log, ticks: np.ndarray, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The HQP's acceleration-level estimate made a force at ``ticks``: Λc(q)·(K·e) along the push [N],
     with Λc the torso's motion-space inertia (15) at each tick's configuration (the paper's
     "configuration-dependent conversion"), and the inertia along the push dᵀΛc d [kg]."""
-    normals = np.tile(normal, (4, 1))
     forces, inertias = [], []
     for k in ticks:
-        lam = torso_motion_space_inertia(robot(), log.q[k], normals)
+        lam = torso_motion_space_inertia(robot(log.robot), log.q[k], log.normals[k])  # the normals the gait gave
         forces.append(direction @ (lam @ log.disturbance[k])[:3])
         inertias.append(direction @ lam[:3, :3] @ direction)
     return np.array(forces), np.array(inertias)
@@ -60,9 +60,10 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     force = settings.push_N * direction
     duration = settings.duration_s or PUSH_START_S + PUSH_DURATION_S + 1.5
     push = Push(start_s=PUSH_START_S, duration_s=PUSH_DURATION_S, force_N=tuple(force))
-    scenario = ScenarioConfig(floor_mu=settings.floor_mu, pushes=(push,))
+    scenario = scenario_for(settings, floor_mu=settings.floor_mu, pushes=(push,))
     result: dict[str, Any] = {
         "applied_force_N": float(settings.push_N),
+        "robot": settings.robot,
         "push_direction": settings.push_dir,
         "push_start_s": PUSH_START_S,
         "push_duration_s": PUSH_DURATION_S,
@@ -73,7 +74,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     for name in ("pc", "hqp"):
         env = make_env(scenario, render=settings.video)
         controller = make_controller(settings, kind=name)
-        gait = stand_gait(scenario.ground_normal, scenario.ground_point)
+        gait = stand_gait(scenario)
         log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}",
                              video_path(settings, out, f"push_{name}"))
         logs[name] = log
@@ -83,7 +84,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         pos_along = log.base_pos @ np.array([0, 0, 1.0])
         converted = {}
         if name == "hqp" and steady.any():
-            forces, inertias = _converted(log, np.flatnonzero(steady)[::20], direction, scenario.ground_normal)
+            forces, inertias = _converted(log, np.flatnonzero(steady)[::20], direction)
             converted = {"converted_force_N": float(np.mean(forces)),
                          "torso_inertia_along_push_kg": float(np.mean(inertias))}
         result[name] = converted | {
@@ -103,7 +104,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         ax[0, col].plot(log.t, log.disturbance[:, :3] @ direction, label=f"gain·error [{unit}]")
         if name == "hqp":  # the conversion that makes it a force
             ticks = np.arange(0, len(log.t), 10)
-            ax[0, col].plot(log.t[ticks], _converted(log, ticks, direction, scenario.ground_normal)[0], "--",
+            ax[0, col].plot(log.t[ticks], _converted(log, ticks, direction)[0], "--",
                             label="Λc(q)·gain·error [N]")
         ax[0, col].set_ylabel(f"along '{settings.push_dir}'")
         ax[0, col].set_title(f"{name.upper()}: applied force [N] vs gain·error")

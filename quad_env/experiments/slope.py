@@ -101,7 +101,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         label = f"{r['slope_deg']:g}° (fell={r['fell']})"
         along = (log.base_pos - log.base_pos[0]) @ scenario.uphill_direction
         ax[0].plot(log.t, along, label=label)
-        ax[1].plot(log.t, max_friction_ratio_per_tick(log.contact_measured, log.stance, scenario.ground_normal), lw=0.6, label=label)
+        ax[1].plot(log.t, max_friction_ratio_per_tick(log.contact_measured, log.stance, log.normals), lw=0.6, label=label)
     ax[0].axhline(REQUIRED_DISTANCE_M, color="k", ls=":", lw=0.8)
     ax[0].set_ylabel("torso progress along slope [m]")
     ax[0].legend()

@@ -17,12 +17,12 @@ from quad_env.experiments.common import (  # noqa: E402
     make_controller,
     make_env,
     savefig,
+    scenario_for,
     stand_gait,
     video_path,
     write_json,
 )
 from quad_env.metrics import friction_ratios, rmse  # noqa: E402
-from quad_env.scene import ScenarioConfig  # noqa: E402
 
 DEFAULT_DURATION_S = 10.0
 
@@ -30,19 +30,20 @@ DEFAULT_DURATION_S = 10.0
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Stand for ``duration_s`` (default 10 s); write ``stand.json`` and ``stand.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario = ScenarioConfig(floor_mu=settings.floor_mu, slope_deg=settings.slope_deg, payload_kg=settings.payload_kg)
+    scenario = scenario_for(settings, floor_mu=settings.floor_mu, slope_deg=settings.slope_deg, payload_kg=settings.payload_kg)
     env = make_env(scenario, render=settings.video)
     controller = make_controller(settings)
-    gait = stand_gait(scenario.ground_normal, scenario.ground_point)
+    gait = stand_gait(scenario)
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, "stand",
                          video_path(settings, out, "stand"))
     settle = log.t >= gait.config.transition_s
     if not settle.any():  # a run shorter than the transition: measure all of it
         settle = np.ones_like(log.t, dtype=bool)
     err = log.torso_error[settle]
-    ratios = friction_ratios(log.contact_measured, log.stance, scenario.ground_normal)
+    ratios = friction_ratios(log.contact_measured, log.stance, log.normals)
     result = {
         "fell": log.fell,
+        "robot": settings.robot,
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
         "height_rmse_m": float(rmse(err[:, 2])),
         "orientation_rmse_rad": float(rmse(np.linalg.norm(err[:, 3:], axis=1))),

@@ -23,6 +23,7 @@ from quad_env.experiments.common import (  # noqa: E402
     make_env,
     robot,
     savefig,
+    scenario_for,
     video_path,
     walk_gait,
     write_json,
@@ -32,9 +33,11 @@ from quad_env.metrics import (  # noqa: E402
     early_swing,
     friction_ratios,
     lightly_loaded,
+    normal_components,
     rmse,
     stance_slip_distances,
     stance_slip_speeds,
+    uniform_normal,
 )
 from quad_env.scene import ScenarioConfig  # noqa: E402
 
@@ -45,35 +48,36 @@ def _per_foot(ratios: dict[str, np.ndarray], statistic) -> dict[str, float]:
     return {leg: float(statistic(r)) if r.size else 0.0 for leg, r in ratios.items()}
 
 
-def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normal, floor_mu: float) -> dict[str, Any]:
+def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normals, floor_mu: float) -> dict[str, Any]:
     """Where the stance feet slid and how close to the floor's cone they worked (the ice experiment's "why").
 
     Args: per-tick foot velocities (T×4×3) [m/s], stance flags (T×4), measured and predicted contact
-    forces (T×4×3) [N], the tick [s], the ground normal, the floor's friction coefficient.
+    forces (T×4×3) [N], the tick [s], the ground normal under each foot (T×4×3), the floor's friction
+    coefficient.
     """
-    slip = stance_slip_distances(foot_vel, stance, dt, normal)
-    light = lightly_loaded(measured, normal)
+    slip = stance_slip_distances(foot_vel, stance, dt, normals)
+    light = lightly_loaded(measured, normals)
     three_feet = (np.sum(stance, axis=1) == 3)[:, None]  # another leg is swinging
-    at_cone = at_friction_cone(measured, stance, normal, floor_mu)
+    at_cone = at_friction_cone(measured, stance, normals, floor_mu)
     light_stance = light & stance.astype(bool)
     force_error = np.linalg.norm(measured - predicted, axis=-1)[light_stance]
-    demanded = {leg: friction_ratios(predicted[:, [i]], stance[:, [i]], normal) for i, leg in enumerate(LEGS)}
+    demanded = {leg: friction_ratios(predicted[:, [i]], stance[:, [i]], normals[:, [i]]) for i, leg in enumerate(LEGS)}
     return {
         "slip_distance_m": float(np.sum(slip)),
         "slip_distance_per_foot_m": {leg: float(x) for leg, x in zip(LEGS, slip, strict=True)},
         # the part slid while the foot carried < 10 % of the load (see metrics.lightly_loaded)
-        "light_load_slip_distance_m": float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light))),
+        "light_load_slip_distance_m": float(np.sum(stance_slip_distances(foot_vel, stance, dt, normals, where=light))),
         "light_load_slip_in_three_stance_m":  # the part while another leg swings
-        float(np.sum(stance_slip_distances(foot_vel, stance, dt, normal, where=light & three_feet))),
+        float(np.sum(stance_slip_distances(foot_vel, stance, dt, normals, where=light & three_feet))),
         # of that, the part while the swing foot accelerates upwards (the first 28 % of the swing)
         "light_load_slip_while_swing_foot_accelerates_up_m": float(np.sum(stance_slip_distances(
-            foot_vel, stance, dt, normal, where=light & three_feet & early_swing(stance)[:, None]))),
+            foot_vel, stance, dt, normals, where=light & three_feet & early_swing(stance)[:, None]))),
         # stance foot-ticks whose measured force reached ≥ 99 % of the floor's cone, and those of them lightly loaded
         "floor_cone_ticks": int(np.sum(at_cone)),
         "floor_cone_light_load_ticks": int(np.sum(at_cone & light)),
         # how far MuJoCo's contact force is from the QP's prediction (35) on lightly loaded stance feet
         "light_load_force_error_median_N": float(np.median(force_error)) if force_error.size else 0.0,
-        "light_load_normal_force_median_N": float(np.median((measured @ normal)[light_stance])) if force_error.size
+        "light_load_normal_force_median_N": float(np.median(normal_components(measured, normals)[light_stance])) if force_error.size
         else 0.0,
         "demanded_friction_ratio_p99_per_foot": _per_foot(demanded, lambda r: np.percentile(r, 99)),
         "demanded_friction_ratio_median_per_foot": _per_foot(demanded, np.median),
@@ -83,7 +87,7 @@ def slip_breakdown(foot_vel, stance, measured, predicted, dt: float, normal, flo
 HIND_LEGS = (LEGS.index("LH"), LEGS.index("RH"))
 
 
-def cop_minus_com_in_hind_swings(q, forces, stance, normal) -> dict[str, float] | None:
+def cop_minus_com_in_hind_swings(q, forces, stance, normals, robot_name: str = "anymal_b") -> dict[str, float] | None:
     """Mean of (centre of pressure − whole-body CoM) along the body's heading while a hind leg's swing
     foot accelerates upwards (``metrics.early_swing``) and over the rest of its swing [m] (negative:
     the CoP behind the CoM), on a flat floor.
@@ -93,16 +97,17 @@ def cop_minus_com_in_hind_swings(q, forces, stance, normal) -> dict[str, float] 
     the CoM is Pinocchio's. The lifting foot's upward acceleration pushes the torso down at the hind
     hip and moves the CoP behind the CoM, away from the front foot diagonal to the swinging leg (the
     ice experiment's light-load slip). Args: q (T×19), forces (T×4×3) [N], stance (T×4) flags, the
-    ground normal. None on a slope.
+    ground normal under each foot (T×4×3). None unless the ground is one flat floor.
     """
     import pinocchio as pin
 
-    if abs(normal[2] - 1.0) > 1e-9:
+    normal = uniform_normal(normals)
+    if normal is None or abs(normal[2] - 1.0) > 1e-9:
         return None
     stance = np.asarray(stance, dtype=bool)
     early = early_swing(stance)
     hind = np.any(~stance[:, HIND_LEGS], axis=1) & (np.sum(stance, axis=1) == 3)
-    rb = robot()
+    rb = robot(robot_name)
     data = rb.create_data()
     out = {}
     for key, ticks in (("swing_foot_accelerating_up", hind & early), ("rest_of_swing", hind & ~early)):
@@ -123,11 +128,11 @@ def cop_minus_com_in_hind_swings(q, forces, stance, normal) -> dict[str, float] 
 
 def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: float, qp_failures: int) -> dict[str, Any]:
     """The walking metrics of a rollout (shared by walk, ice, friction-sweep and payload)."""
-    n = scenario.ground_normal
     walking = log.t >= start_s
     if not walking.any():  # fell (or stopped) before walking began: measure what there is
         walking = np.ones(len(log.t), dtype=bool)
     err = log.torso_error[:, :3]
+    n = log.normals[walking]  # the ground normal under each foot, per tick
     speeds = stance_slip_speeds(log.foot_vel[walking], log.stance[walking], n)
     ratios = friction_ratios(log.contact_measured[walking], log.stance[walking], n)
     demanded = friction_ratios(log.contact_predicted[walking], log.stance[walking], n)
@@ -136,6 +141,7 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
                            log.contact_predicted[walking], scenario.control_dt_s, n, scenario.floor_mu)
     return {
         "fell": log.fell,
+        "robot": settings.robot,
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
         "command_vx_mps": settings.command_vx_mps,
         "commanded_distance_m": settings.command_vx_mps * walked_s,
@@ -148,7 +154,7 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
         **slips,
         "cop_minus_com_in_hind_swings_m": cop_minus_com_in_hind_swings(
-            log.q[walking], log.contact_measured[walking], log.stance[walking], n),
+            log.q[walking], log.contact_measured[walking], log.stance[walking], n, log.robot),
         "max_friction_ratio": float(ratios.max()) if ratios.size else 0.0,
         "demanded_friction_ratio_max": float(demanded.max()) if demanded.size else 0.0,
         "demanded_friction_ratio_p99": float(np.percentile(demanded, 99)) if demanded.size else 0.0,
@@ -167,7 +173,7 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
     """Walk ``duration`` seconds in ``scenario``; returns (log, metrics). Writes ``out/<name>.mp4`` with --video."""
     env = make_env(scenario, render=settings.video and out is not None, reset_noise_scale=reset_noise_scale)
     controller = make_controller(settings, config)
-    gait = walk_gait(settings, scenario.ground_normal, scenario.ground_point)
+    gait = walk_gait(settings, scenario)
     video = video_path(settings, out, re.sub(r"[^A-Za-z0-9_.-]+", "_", name)) if out is not None else None
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name, video)
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
@@ -222,7 +228,7 @@ def run_jobs(jobs: list[RolloutJob], workers: int = 1, desc: str = "rollouts") -
 def controller_mu_jobs(settings: Settings, floor_mu: float, controller_mus, duration: float, label: str,
                        out: Path | None = None, config=None) -> list[RolloutJob]:
     """One walk per controller friction coefficient on a floor of ``floor_mu``."""
-    scenario = ScenarioConfig(floor_mu=floor_mu)
+    scenario = scenario_for(settings, floor_mu=floor_mu)
     return [RolloutJob(dataclasses.replace(settings, controller_mu=mu, floor_mu=floor_mu), scenario, duration,
                        f"{label}_mu{mu}", config, out) for mu in controller_mus]
 
@@ -237,7 +243,7 @@ def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, du
 def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
     """Walk for ``duration_s`` (default 30 s) at ``command_vx_mps``; write ``<name>.json`` and ``.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
-    scenario = ScenarioConfig(floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
+    scenario = scenario_for(settings, floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
     log, result = rollout(settings, scenario, duration, name, out=out)
     write_json(out, name, result)
     err = log.torso_error[:, :3]
