@@ -169,7 +169,7 @@ class ImpedanceQPController:
         if rows is None:
             if len(self._rows) >= 64:  # a residual policy varies μ continuously: keep the cache bounded
                 self._rows.clear()
-            stance_idx = [i for i in range(4) if stance[i]]
+            stance_idx = [i for i in range(len(stance)) if stance[i]]
             rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], self._pyramid_mu,
                                                                           cfg.qp.pyramid == "diamond"))
             self._rows[key] = rows

@@ -221,7 +221,7 @@ class HQPController:
         if rows is None:
             if len(self._rows) >= 64:
                 self._rows.clear()
-            idx = np.array([i for i in range(4) if stance[i]])
+            idx = np.array([i for i in range(len(stance)) if stance[i]])
             rows = (idx, *stance_rows(reference.normals[idx], cfg.pyramid_mu))
             self._rows[key] = rows
         idx, Cs, Ts = rows
@@ -241,7 +241,7 @@ class HQPController:
         A_torso[:, :18] = terms.base_jac
         b_torso = acc - self._K * e - self._D * e_dot - terms.base_drift
         levels: list[tuple[str, np.ndarray, np.ndarray]] = [("torso", A_torso, b_torso)]
-        swing = [i for i in range(4) if not stance[i]]
+        swing = [i for i in range(len(stance)) if not stance[i]]
         if swing:
             A_sw = np.zeros((3 * len(swing), n))
             b_sw = np.empty(3 * len(swing))
@@ -304,7 +304,7 @@ class HQPController:
             log.log(level, "HQP level failed at t=%.4f s (%s; %d so far)", state.t, status, self.qp_failures)
         qdd, lam = y[:18], y[18:]
         tau = np.clip(terms.M[6:] @ qdd + terms.h[6:] - Jc[:, 6:].T @ lam, -cfg.torque_limit_Nm, cfg.torque_limit_Nm)
-        forces = np.zeros((4, 3))
+        forces = np.zeros((len(stance), 3))
         forces[idx] = lam.reshape(-1, 3)
         self.ticks += 1
         t3 = time.perf_counter()

@@ -181,7 +181,7 @@ def torso_motion_space_inertia(robot: RobotModel, q: np.ndarray, normals: np.nda
         robot: the Pinocchio model (:class:`controllers.robot.RobotModel`); q: 19-vector (Pinocchio
         convention); normals: terrain normal per foot (4×3); stance: which feet are constrained.
     """
-    terms = compute_terms(robot, RobotState(q=np.asarray(q, dtype=float), v=np.zeros(18)), np.asarray(normals, dtype=float))
+    terms = compute_terms(robot, RobotState(q=np.asarray(q, dtype=float), v=np.zeros(robot.model.nv)), np.asarray(normals, dtype=float))
     idx = [i for i, s in enumerate(stance) if s]
     pd = project(terms.foot_jac[idx].reshape(-1, 18), terms.foot_drift[idx].reshape(-1), terms.M, terms.h)
     return svd_safe_inverse(terms.base_jac @ pd.Mc_inv_P() @ terms.base_jac.T, rel_tol)

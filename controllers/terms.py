@@ -74,12 +74,14 @@ def _symmetrize_upper(M):
 @njit(cache=True)
 def _contact_point_terms(J6, acc, centre, radius, normals):
     """Contact-point Jacobians ``J_lin − [d]× J_ang``, drifts ``a + α × d`` and positions ``s + d``
-    (d = −r n) of the four feet from their sphere-centre Jacobians and classical accelerations."""
+    (d = −r n) of the feet (one per row of ``normals``) from their sphere-centre Jacobians and classical
+    accelerations."""
     nv = J6.shape[2]
-    jac = np.empty((4, 3, nv))
-    drift = np.empty((4, 3))
-    pos = np.empty((4, 3))
-    for i in range(4):
+    nf = normals.shape[0]
+    jac = np.empty((nf, 3, nv))
+    drift = np.empty((nf, 3))
+    pos = np.empty((nf, 3))
+    for i in range(nf):
         d0 = -radius * normals[i, 0]
         d1 = -radius * normals[i, 1]
         d2 = -radius * normals[i, 2]

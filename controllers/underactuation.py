@@ -17,9 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def selection_matrix() -> np.ndarray:
-    """S = [0_{12×6} I_12] (12×18): τ = Sᵀ τa."""
-    return np.hstack([np.zeros((12, 6)), np.eye(12)])
+def selection_matrix(n_joints: int = 12) -> np.ndarray:
+    """S = [0_{n×6} I_n] (n×(n+6)): τ = Sᵀ τa."""
+    return np.hstack([np.zeros((n_joints, 6)), np.eye(n_joints)])
 
 
 def underactuation_consistent_torque(P: np.ndarray, tau_x: np.ndarray) -> np.ndarray:

@@ -94,6 +94,7 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
 def record_walk(duration_s: float = 6.0, seed: int = 0):
     """States and references of a fixed static-walking rollout (flat floor, 0.1 m/s), for timing."""
     from quad_env.experiments.common import Settings, make_controller, make_env, walk_gait
+    from quad_env.loop import ControlLoop
     from quad_env.scene import ScenarioConfig
 
     settings = Settings(progress=False)
@@ -102,14 +103,12 @@ def record_walk(duration_s: float = 6.0, seed: int = 0):
     controller = make_controller(settings)
     gait = walk_gait(settings, scenario)
     env.reset(seed=seed)
-    state = env.robot_state()
-    gait.reset(state)
+    loop = ControlLoop(env, controller, gait)
+    loop.reset()
+    limit = scenario.motor_torque_limit_Nm
     samples = []
     for _ in range(int(duration_s * scenario.control_hz)):
-        state = env.robot_state()
-        ref = gait.reference(state.t, state)
-        out = controller.compute(state, ref)
-        env.step((out.tau / scenario.motor_torque_limit_Nm).astype(np.float32))
+        state, ref, _, _ = loop.tick(lambda tau: env.step((tau / limit).astype(np.float32)))
         if state.t >= gait.config.start_s:
             samples.append((state, ref))
     return samples

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -66,12 +67,25 @@ def _summary_row(name: str, result: dict) -> str:
     return f"{name} done"
 
 
+COMMANDS = {
+    "quad-eval (python -m quad_env.cli)": "this command: the paper's experiments, standalone (no learning)",
+    "quad-bench (python -m quad_env.bench)": "throughput of the envs and tick times of both controllers (bench.json)",
+    "quad-train": "train a residual policy over the controller (python -m training.cli train)",
+    "quad-policy-eval": "a trained policy against the analytic controller (python -m training.cli evaluate)",
+}
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Defaults in the help, the epilog's lines kept."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="quad-eval",
         description="Evaluate the Cartesian-impedance + QP controller of Xin et al. (2020) on ANYmal in MuJoCo. "
         "Writes DIR/<experiment>.json and PNG plots; every run is seeded and deterministic.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_Formatter,
+        epilog="the project's commands:\n" + "\n".join(f"  {k:28} {v}" for k, v in COMMANDS.items()),
     )
     p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "all"),
                    help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e (both "
@@ -132,21 +146,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
         return 2
     if args.policy is not None:
-        from training.evaluate import evaluate  # lazy: the train extra
-
-        try:
-            r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress)
-        except (ValueError, FileNotFoundError) as exc:
-            print(f"quad-eval: error: {exc}", file=sys.stderr)
-            return 2
-        for name in ("policy", "baseline"):
-            x = r[name]
-            print(f"{name:9} success={x['success_rate']:.2f} return={x['mean_return']:.1f} progress={x['mean_progress_m']:.2f} m "
-                  f"falls={x['falls']} slip={x['mean_slip_distance_m']:.3f} m qp_failures={x['qp_failures']}")
-        lo, hi = r["success_rate_difference_ci95"]
-        print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
-              f"wrote {args.out}/policy_eval.json")
-        return 0
+        # The training package's own command, as a separate process: quad_env imports nothing from training.
+        cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", str(args.policy), "--task", args.task,
+               "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else [])
+        return subprocess.call(cmd)
     from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, timing, walk
     from quad_env.report import write_report
 

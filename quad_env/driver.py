@@ -9,30 +9,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from controllers.controller import ControlOutput
-from controllers.reference import Reference
-from controllers.state import RobotState
-
-
-class Controller(Protocol):
-    """What the driver needs of a controller (``ImpedanceQPController`` and the HQP baseline)."""
-
-    qp_failures: int
-
-    def compute(self, state: RobotState, reference: Reference) -> ControlOutput: ...
-
-    def reset(self) -> None: ...
-
-
-class Gait(Protocol):
-    def reset(self, state: RobotState) -> None: ...
-
-    def reference(self, t: float, state: RobotState | None = None) -> Reference: ...
+from controllers.contracts import Controller, Gait
+from quad_env.loop import ControlLoop
 
 
 @dataclass
@@ -84,9 +67,8 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
     """
     base = env.unwrapped
     env.reset(seed=seed)
-    controller.reset()
-    state = base.robot_state()
-    gait.reset(state)
+    loop = ControlLoop(base, controller, gait)
+    loop.reset()
     limit = base.scenario.motor_torque_limit_Nm
     n_ticks = int(round(duration_s * base.scenario.control_hz))
     log = RolloutLog(robot=base.scenario.robot)
@@ -94,12 +76,11 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
                mininterval=0.5)
     frames = []
     every = max(1, round(base.scenario.control_hz / video_fps))
+    def apply(tau):  # through the env's step (its wrappers: the time limit), as an agent would
+        return env.step((tau / limit).astype(np.float32))
+
     for tick in range(n_ticks):
-        state = base.robot_state()
-        ref = gait.reference(state.t, state)
-        out = controller.compute(state, ref)
-        action = (out.tau / limit).astype(np.float32)
-        _, _, terminated, truncated, info = env.step(action)
+        state, ref, out, (_, _, terminated, truncated, info) = loop.tick(apply)
         log.t.append(state.t)
         log.q.append(state.q)
         log.base_pos.append(info["base_pos_w"])

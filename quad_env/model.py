@@ -73,7 +73,7 @@ def robot_mjspec(robot: str | RobotSpec = DEFAULT_ROBOT, torque_limit_Nm: float 
                 g.conaffinity = 0
         geom = spheres[0]
         geom.name = f"{leg}_foot"
-        foot.add_site(name=f"{leg}_FOOT", pos=[0.0, 0.0, 0.0], size=[0.005, 0, 0])
+        foot.add_site(name=f"{leg}_FOOT", pos=[0.0, 0.0, 0.0], size=[0.005, 0, 0])  # the foot frame (a site name)
         foot.add_site(name=f"{leg}_FOOT_CENTER", pos=list(sphere.center_in_foot_frame), size=[0.005, 0, 0])
 
     # One motor per joint, in MuJoCo's joint order (conventions.py permutes to the controller's order).

@@ -59,10 +59,11 @@ from controllers.reference import Reference
 from controllers.robot import default_robot_model
 from controllers.robots import DEFAULT_ROBOT
 from quad_env import rewards
+from quad_env.loop import ControlLoop
 from quad_env.metrics import policy_step_summary
 from quad_env.observations import gravity_in_base
 from quad_env.tasks import sample, task_by_name
-from quad_env.torque_env import AnymalTorqueEnv, float32_torque_action, validate_action
+from quad_env.torque_env import AnymalTorqueEnv, validate_action
 
 ACTION_SIZE = 9
 POSITION_OFFSET_M = 0.03
@@ -125,12 +126,11 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         current = self.torque_env.scenario
         changed = any(getattr(current, k) != v for k, v in scenario.items())
         self.torque_env.reset(seed=inner_seed, options={"scenario": scenario} if changed else None)
-        self.controller.reset()
         self.controller.set_adjustments()
-        state = self.torque_env.robot_state()
         self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps),
                                     terrain=self.torque_env.scenario.terrain)
-        self._gait.reset(state)
+        self._loop = ControlLoop(self.torque_env, self.controller, self._gait)
+        state = self._loop.reset()
         self._last_action = np.zeros(ACTION_SIZE)
         self._clipped = 0
         self._last_ref = self._gait.reference(state.t, state)
@@ -161,18 +161,13 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         foot_vel = np.empty((n_max, 4, 3))
         terminated = truncated = False
         n = 0
+        loop = self._loop
+        loop.adjust = None if shift is None and rot is None else (
+            lambda r: r.with_torso(r.torso_pos + (0.0 if shift is None else shift),
+                                   r.torso_rot if rot is None else r.torso_rot @ rot))
+        apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for _ in range(n_max):
-            state = self.torque_env.robot_state()
-            ref = self._gait.reference(state.t, state)
-            if shift is not None or rot is not None:
-                ref = ref.with_torso(ref.torso_pos + (0.0 if shift is None else shift),
-                                     ref.torso_rot if rot is None else ref.torso_rot @ rot)
-            out = self.controller.compute(state, ref)
-            # Exactly what AnymalTorque-v0.step does with this action, without building its
-            # observation and info at every tick.
-            sim.step(float32_torque_action(out.tau, limit) * limit)
-            truncated = bool(sim.diverged)
-            terminated = sim.fallen() and not truncated
+            _, ref, out, (terminated, truncated) = loop.tick(apply)
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
             foot_vel[n] = sim.foot_velocities()
             n += 1

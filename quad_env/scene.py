@@ -238,7 +238,7 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
         add_terrain_geom(world, geom, scenario.floor_mu)
     world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
 
-    payload = spec.body("base").add_body(name=PAYLOAD_BODY, pos=list(scenario.payload_offset_m))
+    payload = spec.body(scenario.robot_spec.base_link).add_body(name=PAYLOAD_BODY, pos=list(scenario.payload_offset_m))
     m0 = max(scenario.payload_mass_at(0.0), 0.0)
     payload.mass = m0
     payload.inertia = list(payload_inertia(m0))
@@ -251,7 +251,7 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     box.conaffinity = 0
     box.mass = 0.0
     box.density = 0.0
-    spec.body("base").add_camera(name="track", pos=[0.0, -2.2, 0.6], xyaxes=[1, 0, 0, 0, 0.3, 1])
+    spec.body(scenario.robot_spec.base_link).add_camera(name="track", pos=[0.0, -2.2, 0.6], xyaxes=[1, 0, 0, 0, 0.3, 1])
     return spec.compile()
 
 

@@ -123,6 +123,12 @@ class Simulation:
         self.foot_radius = float(self.model.geom_size[self.foot_geom_ids[0], 0])
         self.robot_mass_kg = float(sum(self.model.body_mass)) - float(self.model.body_mass[self.payload_id])
         self._origin_xy = np.zeros((1, 2))
+        # A terrain whose tangent plane is the same everywhere (a plane) is read once, not at every tick.
+        self._fixed_base_plane = self._fixed_feet_planes = None
+        if self.terrain.constant_tangent_plane:
+            p, n = self.terrain.local_planes(self._origin_xy)
+            self._fixed_base_plane = (p[0], n[0])
+            self._fixed_feet_planes = self.terrain.local_planes(np.zeros((len(self.legs), 2)))
         self._payload_mass = float(self.model.body_mass[self.payload_id])
         self._active_pushes: tuple[int, ...] = ()
         self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
@@ -264,6 +270,8 @@ class Simulation:
 
     def _ground_under_base(self) -> tuple[np.ndarray, np.ndarray]:
         """The terrain's tangent plane under the base origin: (point (3), normal (3))."""
+        if self._fixed_base_plane is not None:
+            return self._fixed_base_plane
         points, normals = self.terrain.local_planes(self.data.qpos[:2].reshape(1, 2))
         return points[0], normals[0]
 
@@ -312,8 +320,10 @@ class Simulation:
         μ = 1, measured.)
         """
         d = self.data
-        centres = d.site_xpos[self.foot_center_site_ids]
-        points, normals = self.terrain.local_planes(centres[:, :2])
+        if self._fixed_feet_planes is not None:
+            points, normals = self._fixed_feet_planes
+        else:
+            points, normals = self.terrain.local_planes(np.ascontiguousarray(d.site_xpos[self.foot_center_site_ids, :2]))
         return _foot_contact_velocities(d.cvel, d.subtree_com, d.site_xpos, self.foot_center_site_ids,
                                         self._foot_body_ids, self._foot_root_ids, points, normals, self.foot_radius)
 

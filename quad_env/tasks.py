@@ -34,7 +34,7 @@ TASKS: dict[str, Task] = {
     "hard": Task(payload_kg=(5.0, 15.0), floor_mu=(0.15, 0.3), push_force_N=(20.0, 50.0), pushes_per_episode=2),
     # Inclines walked uphill; the controller is told the slope normal, not the floor's friction.
     "slope": Task(slope_deg=(0.0, 20.0), floor_mu=(0.6, 1.0)),
-    "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.15),
+    "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.1),
                   push_force_N=(0.0, 50.0), pushes_per_episode=1, slope_deg=(0.0, 10.0)),
 }
 

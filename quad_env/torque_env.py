@@ -152,6 +152,16 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         forces = self.sim.contact_forces()
         return self._observation(forces), self._info(forces)
 
+    def apply_torques(self, tau: np.ndarray) -> tuple[bool, bool]:
+        """Hold joint torques ``tau`` [N·m] (controller order) for one control tick exactly as
+        ``step(tau / limit)`` would (the float32 action's rounding and clipping), without building the
+        observation, the reward or ``info`` and without counting the action; returns (terminated, truncated).
+        For a control loop stepping the physics itself (:mod:`quad_env.loop`, the residual env)."""
+        limit = self.scenario.motor_torque_limit_Nm
+        self.sim.step(float32_torque_action(tau, limit) * limit)
+        truncated = bool(self.sim.diverged)
+        return self.sim.fallen() and not truncated, truncated
+
     def step(self, action: Any):
         a = validate_action(action, self.n_joints)
         clipped = np.clip(a, -1.0, 1.0)

@@ -23,11 +23,13 @@ def _gait(robot, config: WalkConfig, normal=(0.0, 0.0, 1.0)) -> StaticWalkGait:
 
 @pytest.mark.parametrize("config,normal", [
     (WalkConfig(), (0.0, 0.0, 1.0)),
-    (WalkConfig(vx_mps=0.2, vy_mps=0.05, yaw_rate_radps=0.3), (np.sin(0.3), 0.0, np.cos(0.3))),
+    (WalkConfig(vx_mps=0.04, vy_mps=0.015, yaw_rate_radps=0.04), (np.sin(0.3), 0.0, np.cos(0.3))),
 ])
 def test_reference_velocities_and_accelerations_are_the_time_derivatives_of_the_reference(robot, config, normal):
     gait = _gait(robot, config, normal)
-    times = np.arange(0.013, 6.0, 0.071)
+    # Off the CoM spline's knots (mid-swing, 1.125 + 0.8 k s), where the jerk jumps and a central difference of the
+    # velocity is off by DT·Δjerk (t = 0.013 + 0.071·72 = 5.125 s is one).
+    times = np.arange(0.0131, 6.0, 0.071)
     swings_checked = 0
     for t in times:
         mid = gait.reference(t)
@@ -121,3 +123,19 @@ def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_one_f
     assert packed.torso_rot.shape == (3, 3) and packed.foot_pos.shape == (4, 3)
     with pytest.raises(ValueError, match="at least 2 stance feet, got 1"):
         ref.with_packed((True, False, False, False), np.zeros(65), PACKED_FIELDS)
+
+
+@pytest.mark.parametrize("command", [(0.15, 0.0, 0.0), (-0.1, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, 0.0, 0.3),
+                                     (0.1, 0.02, 0.05)])
+def test_a_command_outside_the_measured_walking_envelope_is_refused_naming_it(command):
+    with pytest.raises(ValueError, match=r"outside what the static walk was measured to hold .*0.1 m/s forward"):
+        WalkConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2])
+
+
+def test_the_envelopes_corners_are_accepted():
+    from controllers.gait import WALK_ENVELOPE
+
+    e = WALK_ENVELOPE
+    for vx, vy, w in ((e["vx_forward_mps"], 0, 0), (-e["vx_backward_mps"], 0, 0), (0, e["vy_mps"], 0),
+                      (0, 0, -e["yaw_rate_radps"]), (0.05, 0.025, 0.0)):
+        WalkConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=w)

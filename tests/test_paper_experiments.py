@@ -7,10 +7,12 @@ import json
 import numpy as np
 import pytest
 
+from quad_env.driver import run_controller
 from quad_env.experiments import friction_sweep, ice, payload
-from quad_env.experiments.common import Settings
+from quad_env.experiments.common import Settings, make_controller, make_env
 from quad_env.metrics import walked
 from quad_env.report import write_report
+from quad_env.scene import ScenarioConfig
 
 
 def _write(path, name, data):
@@ -311,3 +313,30 @@ def test_with_the_papers_own_regulariser_the_payload_slope_and_sweep_claims_hold
     rows = [line for line in write_report(tmp_path).read_text().splitlines()
             if line.startswith("| ") and not line.startswith("| experiment |")]
     assert len(rows) == 4 and all(", paper's regulariser |" in row and "| PASS |" in row for row in rows), rows
+
+
+def _envelope_points():
+    """The six corners of the walk's command envelope (reset seeds 0-4) and the midpoints of its edges (seed 3)."""
+    import itertools
+
+    from controllers.gait import WALK_ENVELOPE
+
+    e = WALK_ENVELOPE
+    corners = [(e["vx_forward_mps"], 0.0, 0.0), (-e["vx_backward_mps"], 0.0, 0.0), (0.0, e["vy_mps"], 0.0),
+               (0.0, -e["vy_mps"], 0.0), (0.0, 0.0, e["yaw_rate_radps"]), (0.0, 0.0, -e["yaw_rate_radps"])]
+    mids = [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True)) for a, b in itertools.combinations(corners, 2)
+            if not any(x != 0 and y != 0 for x, y in zip(a, b, strict=True))]
+    return [(c, seed) for c in corners for seed in range(5)] + [(m, 3) for m in mids]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command,seed", _envelope_points())
+def test_the_static_walk_holds_every_corner_of_the_commands_it_accepts_for_20_s(command, seed):
+    from controllers.gait import StaticWalkGait, WalkConfig
+    from quad_env.experiments.common import robot
+
+    scenario = ScenarioConfig()
+    gait = StaticWalkGait(robot(), WalkConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
+                          terrain=scenario.terrain)
+    log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 20.0, seed, False)
+    assert not log.fell, f"command {command} fell at {log.fall_time_s} s on seed {seed}"

@@ -37,9 +37,12 @@ class Terrain(Protocol):
 
     Attributes:
         extent_m: ((x_min, x_max), (y_min, y_max)) of the region the terrain describes [m].
+        constant_tangent_plane: whether :meth:`local_planes` gives the same plane everywhere (a plane): the
+            simulation then reads it once instead of at every control tick.
     """
 
     extent_m: tuple[tuple[float, float], tuple[float, float]]
+    constant_tangent_plane: bool
 
     def height(self, x: float, y: float) -> float:
         """Ground height z at (x, y) [m]."""

@@ -54,6 +54,9 @@ class Plane:
         object.__setattr__(self, "normal_w", tuple(float(v) for v in n))
         object.__setattr__(self, "_n", n)
 
+    constant_tangent_plane = True
+    """A plane's tangent plane is itself, everywhere."""
+
     @property
     def extent_m(self) -> tuple[tuple[float, float], tuple[float, float]]:
         px, py, _ = self.point

@@ -1,0 +1,68 @@
+"""The one control loop: state → reference → torques → physics, one 400 Hz tick at a time.
+
+The driver (standalone evaluation), the residual env (a policy's step of 8 ticks) and the benchmark all run
+their ticks through :class:`ControlLoop`; they differ only in how the torques reach the physics (``apply``):
+through the Gymnasium env's ``step`` (its wrappers, observation and info) or straight into the simulation
+(:meth:`quad_env.torque_env.AnymalTorqueEnv.apply_torques`, the same rounding and clipping, no observation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple, Protocol
+
+from controllers.contracts import Controller, Gait
+from controllers.controller import ControlOutput
+from controllers.reference import Reference
+from controllers.state import RobotState
+
+
+class StateSource(Protocol):
+    """Where the loop reads the robot's state: the torque env (:meth:`robot_state`, Pinocchio conventions)."""
+
+    def robot_state(self) -> RobotState: ...
+
+
+class Tick(NamedTuple):
+    """One tick of the loop: the state it read, the reference the gait gave, the controller's output, and what
+    ``apply`` returned (the env's step tuple, or the simulation's (terminated, truncated))."""
+
+    state: RobotState
+    reference: Reference
+    output: ControlOutput
+    applied: Any
+
+
+class ControlLoop:
+    """A controller, a gait and a state source, stepped together.
+
+    Args:
+        source: the unwrapped torque env (its ``robot_state``).
+        controller: the proposed controller or the HQP (``compute``, ``reset``).
+        gait: a :class:`controllers.contracts.Gait`.
+        adjust: optional map of each tick's reference before the controller sees it (a residual policy's
+            torso offsets); None leaves it as the gait gave it.
+    """
+
+    def __init__(self, source: StateSource, controller: Controller, gait: Gait,
+                 adjust: Callable[[Reference], Reference] | None = None) -> None:
+        self.source = source
+        self.controller = controller
+        self.gait = gait
+        self.adjust = adjust
+
+    def reset(self) -> RobotState:
+        """Reset the controller and plan the gait from the current state (after the env's reset)."""
+        self.controller.reset()
+        state = self.source.robot_state()
+        self.gait.reset(state)
+        return state
+
+    def tick(self, apply: Callable[[Any], Any]) -> Tick:
+        """Read the state, get the reference, compute the torques and hand them to ``apply`` (physics)."""
+        state = self.source.robot_state()
+        ref = self.gait.reference(state.t, state)
+        if self.adjust is not None:
+            ref = self.adjust(ref)
+        out = self.controller.compute(state, ref)
+        return Tick(state, ref, out, apply(out.tau))
