@@ -65,4 +65,4 @@ class ControlLoop:
         if self.adjust is not None:
             ref = self.adjust(ref)
         out = self.controller.compute(state, ref)
-        return Tick(state, ref, out, apply(out.tau))
+        return tuple.__new__(Tick, (state, ref, out, apply(out.tau)))  # no keyword handling: 0.16 µs, not 0.5

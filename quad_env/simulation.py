@@ -111,6 +111,7 @@ class Simulation:
             raise RuntimeError(f"the scene must use MuJoCo's elliptic friction cone, got {self.model.opt.cone}")
         self.data = mujoco.MjData(self.model)
         self.robot = scenario.robot_spec
+        self.torque_limit_Nm = scenario.motor_torque_limit_Nm  # the motors' limit [N·m] (the scenario's or the robot's)
         self.legs = self.robot.legs
         self.map = EngineMap.from_model(self.model, self.robot.joint_names)
         self.torso_id = self.model.body(self.robot.torso_body).id  # pushes act at its centre of mass

@@ -157,7 +157,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         ``step(tau / limit)`` would (the float32 action's rounding and clipping), without building the
         observation, the reward or ``info`` and without counting the action; returns (terminated, truncated).
         For a control loop stepping the physics itself (:mod:`quad_env.loop`, the residual env)."""
-        limit = self.scenario.motor_torque_limit_Nm
+        limit = self.sim.torque_limit_Nm
         self.sim.step(float32_torque_action(tau, limit) * limit)
         truncated = bool(self.sim.diverged)
         return self.sim.fallen() and not truncated, truncated
@@ -167,7 +167,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         clipped = np.clip(a, -1.0, 1.0)
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped += n_clipped
-        self.sim.step(clipped * self.scenario.motor_torque_limit_Nm)
+        self.sim.step(clipped * self.sim.torque_limit_Nm)
         self._last_action = clipped
         terms = self._reward_terms(clipped)
         reward = float(sum(terms.values()))
