@@ -340,3 +340,20 @@ def test_the_static_walk_holds_every_corner_of_the_commands_it_accepts_for_20_s(
                           terrain=scenario.terrain)
     log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 20.0, seed, False)
     assert not log.fell, f"command {command} fell at {log.fall_time_s} s on seed {seed}"
+
+
+@pytest.mark.slow
+def test_anymal_c_passes_the_stand_push_and_walk_claims_with_the_gain_rule(tmp_path):
+    """quad-eval --robot anymal_c: its gains are ANYmal B's × m/m_B (ControllerConfig.for_robot), nothing tuned."""
+    from quad_env.cli import main as quad_eval
+
+    assert quad_eval(["--robot", "anymal_c", "--experiment", "all", "--out", str(tmp_path), "--no-progress"]) == 0
+    push = json.loads((tmp_path / "push.json").read_text())
+    walk = json.loads((tmp_path / "walk.json").read_text())
+    assert push["robot"] == walk["robot"] == "anymal_c"
+    assert abs(push["pc"]["estimated_force_N"] - 30.0) <= 3.0
+    assert not walk["fell"] and walk["distance_m"] >= 0.8 * walk["commanded_distance_m"]
+    assert walk["max_stance_slip_speed_mps"] < 0.05
+    report = (tmp_path / "report.md").read_text()
+    assert "ANYmal C" in report and "FAIL" not in report and report.count("PASS") >= 4
+    assert not (tmp_path / "payload.json").exists()  # calibrated for ANYmal B only
