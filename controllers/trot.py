@@ -1,0 +1,284 @@
+"""A trot: diagonal leg pairs swing in turn, footholds from the Raibert heuristic, commands (vx, vy, yaw rate).
+
+The schedule (period T, duty factor β = the share of T a foot is in stance): the pair LF + RH lifts at the cycle's
+start, LH + RF half a period later; each swings (1 − β) T. With β > ½ every lift-off and touchdown falls inside a
+short four-foot phase of (β − ½) T, in which the leg about to lift is unloaded by ramping its normal-force bound
+to zero, and a landed leg is loaded by ramping it up (the paper's normal-force bounds (30)).
+
+* Torso: the heading frame follows the commanded yaw rate; the commanded body velocity (heading frame) is
+  rate-limited (``accel_mps2``, ``yaw_accel_radps2``) and integrated into the torso's reference position, which is
+  kept within ``max_position_lead_m`` of the measured torso (no wind-up when the body lags); height and the
+  roll/pitch references are constant.
+* Footholds (Raibert with velocity feedback and the centrifugal term), replanned at every tick of the swing:
+  p = p_hip + v T_st / 2 + k (v − v_cmd) + (h / 2g) (v × ω_cmd), with p_hip the hip's nominal foot position at
+  touchdown (the heading rotated by the yaw command over the rest of the swing), v the measured horizontal base
+  velocity, k = ``feedback_gain_s`` and the offset from the hip clipped to ``max_step_m``.
+* Swing: from where the foot lifted off to the foothold, a quintic blend in the plane and a 64 s³(1 − s)³ bump
+  of ``apex_m`` along the normal: zero velocity and acceleration at lift-off and touchdown; the target ends
+  ``touchdown_depth_m`` below the ground.
+
+Flat or inclined plane terrains (the :class:`~controllers.terrain.Terrain`'s tangent plane under the origin).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from controllers.gait import foot_contact_points, ground_plane_of, height_along_normal, terrain_rotation
+from controllers.reference import Reference
+from controllers.robot import RobotModel
+from controllers.state import RobotState
+from controllers.terrain import Terrain
+from controllers.trajectories import bump, quintic
+from controllers.walk_reference import rot_z
+
+PAIRS = ((True, False, False, True), (False, True, True, False))
+"""Which legs (LF, LH, RF, RH) swing in the first and the second half of a cycle: LF + RH, then LH + RF."""
+
+GRAVITY = 9.81
+
+TROT_ENVELOPE = {"vx_mps": 0.5, "vy_mps": 0.1, "yaw_rate_radps": 1.0}
+"""The commands this trot was measured to hold (ANYmal B, floor μ 1, 10 s, reset seed 0): |vx|/0.5 + |vy|/0.1 +
+|yaw rate|/1.0 ≤ 1; its corners (±0.5 m/s, ±0.1 m/s sideways, ±1 rad/s in place) and (0.25 m/s, 0.5 rad/s) trot
+without a fall. Beyond it the gait falls within 2–3 s: 0.8 and 1.0 m/s forward, 0.2 and 0.4 m/s sideways, (0.6,
+0.2, 0.5) (measured; the roll error about the stance diagonal grows to 0.15 rad before the fall sideways)."""
+
+
+def trot_command_share(vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> float:
+    """How far a command lies towards the edge of :data:`TROT_ENVELOPE` (1 on the edge)."""
+    e = TROT_ENVELOPE
+    return abs(vx_mps) / e["vx_mps"] + abs(vy_mps) / e["vy_mps"] + abs(yaw_rate_radps) / e["yaw_rate_radps"]
+
+
+@dataclass(frozen=True)
+class TrotConfig:
+    """A trot. Speeds in the heading frame.
+
+    Attributes:
+        vx_mps, vy_mps, yaw_rate_radps: the command [m/s, rad/s] (``TrotGait.set_command`` changes it).
+        period_s: one cycle, both pairs swinging once [s] (ANYmal-class trots: 0.6–0.7 s).
+        duty: share of the period a foot is in stance, in (0.5, 0.8) (ANYmal-class: 0.5–0.6).
+        height_m: base height above flat ground [m], None for the robot's standing height.
+        start_s: standing time before the first lift-off [s].
+        apex_m: swing apex along the normal [m].
+        feedback_gain_s: k of the Raibert foothold's velocity feedback [s].
+        max_step_m: the foothold's largest offset from the hip's nominal position, per axis [m].
+        accel_mps2, yaw_accel_radps2: rate limits of the commanded velocity and yaw rate.
+        max_position_lead_m: how far the torso's reference position may run ahead of the measured torso [m].
+        unload_s: the normal-force ramp before lift-off and after touchdown [s] (inside the four-foot phase).
+        touchdown_depth_m: the swing target ends this far below the ground [m].
+        f_min_N, f_max_N: the normal-force bounds of a loaded stance foot [N].
+    """
+
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    yaw_rate_radps: float = 0.0
+    period_s: float = 0.6
+    duty: float = 0.6
+    height_m: float | None = None
+    start_s: float = 0.5
+    apex_m: float = 0.1
+    feedback_gain_s: float = 0.1
+    max_step_m: float = 0.3
+    accel_mps2: float = 1.0
+    yaw_accel_radps2: float = 2.0
+    max_position_lead_m: float = 0.05
+    unload_s: float = 0.025
+    touchdown_depth_m: float = 0.002
+    f_min_N: float = 10.0
+    f_max_N: float = 1000.0
+
+    def __post_init__(self) -> None:
+        for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        if trot_command_share(self.vx_mps, self.vy_mps, self.yaw_rate_radps) > 1.0 + 1e-9:
+            raise ValueError(
+                f"command ({self.vx_mps} m/s, {self.vy_mps} m/s, {self.yaw_rate_radps} rad/s) is outside the trot's "
+                "measured envelope |vx|/0.5 m/s + |vy|/0.1 m/s + |yaw rate|/1.0 rad/s <= 1")
+        if not (math.isfinite(self.period_s) and 0.2 <= self.period_s <= 2.0):
+            raise ValueError(f"period_s must be in [0.2, 2] s, got {self.period_s}")
+        if not (math.isfinite(self.duty) and 0.5 < self.duty < 0.8):
+            raise ValueError(f"duty must be in (0.5, 0.8): above 0.5 so that a four-foot phase of (duty − 0.5)·period "
+                             f"separates the pairs' swings, got {self.duty}")
+        if not 0 < 2 * self.unload_s <= (self.duty - 0.5) * self.period_s + 1e-12:
+            raise ValueError(f"unload_s {self.unload_s} s must fit twice into the four-foot phase of "
+                             f"{(self.duty - 0.5) * self.period_s:.3f} s (duty − 0.5)·period")
+
+    @property
+    def swing_s(self) -> float:
+        return (1.0 - self.duty) * self.period_s
+
+    @property
+    def stance_s(self) -> float:
+        return self.duty * self.period_s
+
+
+class TrotGait:
+    """The trot of the module docstring; a :class:`controllers.contracts.Gait`."""
+
+    def __init__(self, robot: RobotModel, config: TrotConfig | None = None, terrain: Terrain | None = None) -> None:
+        self.robot = robot
+        self.config = config or TrotConfig()
+        self.normal, ground_point = ground_plane_of(terrain, (0.0, 0.0, 1.0), None)
+        self.ground_point = np.zeros(3) if ground_point is None else ground_point
+        self.Rt = terrain_rotation(self.normal)
+        self._normals = np.tile(self.normal, (4, 1))
+        h = robot.spec.standing_height_m if self.config.height_m is None else self.config.height_m
+        self._height = height_along_normal(h, self.normal)
+        self.command = np.array([self.config.vx_mps, self.config.vy_mps, self.config.yaw_rate_radps])
+        self._ready = False
+
+    # --- commands ------------------------------------------------------------------------------
+    def set_command(self, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> None:
+        """A new command (heading frame), reached at the configured rate limits."""
+        TrotConfig(vx_mps=vx_mps, vy_mps=vy_mps, yaw_rate_radps=yaw_rate_radps)  # validation
+        self.command = np.array([vx_mps, vy_mps, yaw_rate_radps], dtype=float)
+
+    # --- planning ------------------------------------------------------------------------------
+    def reset(self, state: RobotState) -> None:
+        """Stand where the robot is; the nominal foot offsets in the heading frame come from the nominal posture."""
+        q = np.array(self.robot.nominal_q)
+        feet_nominal = foot_contact_points(self.robot, q, np.array([0.0, 0.0, 1.0]))
+        self._hip_offsets = feet_nominal[:, :2] - q[:2]  # foot under each hip, heading frame [m]
+        R0 = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+        self._yaw = math.atan2(R0[1, 0], R0[0, 0])
+        feet = foot_contact_points(self.robot, state.q, self.normal)
+        centre = feet.mean(axis=0)
+        centre = centre - self.normal * (self.normal @ (centre - self.ground_point))
+        self._pos = centre + self._height * self.normal  # torso reference position (world)
+        self._vel_cmd = np.zeros(3)  # rate-limited (vx, vy, yaw rate), heading frame
+        self._t_last = state.t
+        self._t0 = state.t
+        self._feet = feet.copy()  # where each foot stands (world)
+        self._liftoff = feet.copy()
+        self._swinging = np.zeros(4, dtype=bool)
+        self._ready = True
+
+    def phase(self, t: float) -> float:
+        """Cycle phase in [0, 1) (0 at the first pair's lift-off); 0 while standing."""
+        tc = t - self._t0 - self.config.start_s
+        return 0.0 if tc < 0 else (tc / self.config.period_s) % 1.0
+
+    def _leg_swing_s(self, t: float, leg: int) -> float | None:
+        """How long leg ``leg`` has been swinging at ``t`` [s], or None when it is in stance."""
+        c = self.config
+        tc = t - self._t0 - c.start_s
+        if tc < 0:
+            return None
+        offset = 0.0 if PAIRS[0][leg] else 0.5 * c.period_s
+        ts = (tc - offset) % c.period_s
+        if tc - offset < 0:
+            return None
+        return ts if ts < c.swing_s else None
+
+    def _force_bound(self, t: float, leg: int) -> float:
+        """The normal-force bound of a stance leg: ramped to 0 before its lift-off, up after its touchdown [N]."""
+        c = self.config
+        tc = t - self._t0 - c.start_s
+        if tc < -c.unload_s:
+            return c.f_max_N
+        offset = 0.0 if PAIRS[0][leg] else 0.5 * c.period_s
+        ts = (tc - offset) % c.period_s  # time since this leg's latest lift-off (mod period)
+        to_liftoff = c.period_s - ts
+        since_touchdown = ts - c.swing_s
+        if tc - offset < 0:  # before its first lift-off
+            to_liftoff = offset - tc
+            since_touchdown = np.inf
+        scale = min(1.0, to_liftoff / c.unload_s, since_touchdown / c.unload_s)
+        return max(0.0, scale) * c.f_max_N
+
+    # --- the reference ---------------------------------------------------------------------------
+    def reference(self, t: float, state: RobotState | None = None) -> Reference:
+        """The reference at ``t`` [s]; ``state`` (needed once trotting) gives the measured body velocity for the
+        footholds and the torso position the reference may not run ahead of."""
+        if not self._ready:
+            raise RuntimeError("call reset(state) before reference(t)")
+        c = self.config
+        dt = max(0.0, t - self._t_last)
+        self._t_last = t
+        trotting = t - self._t0 >= c.start_s
+        target = self.command if trotting else np.zeros(3)
+        lim = np.array([c.accel_mps2, c.accel_mps2, c.yaw_accel_radps2]) * dt
+        acc_cmd = np.clip(target - self._vel_cmd, -lim, lim) / dt if dt > 0 else np.zeros(3)
+        self._vel_cmd = self._vel_cmd + acc_cmd * dt
+        self._yaw += self._vel_cmd[2] * dt
+        Rh = self.Rt @ rot_z(self._yaw)  # heading frame in world (z along the normal)
+        v_w = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
+        a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + np.cross(Rh[:, 2] * self._vel_cmd[2], v_w)
+        self._pos = self._pos + v_w * dt
+        base = None if state is None else np.array(state.q[:3])
+        if base is not None:  # the reference never runs more than max_position_lead_m ahead of the torso
+            lead = self._pos - base
+            lead -= self.normal * (self.normal @ lead)
+            n = np.linalg.norm(lead)
+            if n > c.max_position_lead_m:
+                self._pos = self._pos - lead * (1.0 - c.max_position_lead_m / n)
+        self._pos = self._pos - self.normal * (self.normal @ (self._pos - self.ground_point) - self._height)
+        stance = [True, True, True, True]
+        foot_pos = np.zeros((4, 3))
+        foot_vel = np.zeros((4, 3))
+        foot_acc = np.zeros((4, 3))
+        f_max = np.empty(4)
+        v_meas = v_w if state is None else _world_base_velocity(state)
+        for leg in range(4):
+            ts = self._leg_swing_s(t, leg)
+            if ts is None:
+                if self._swinging[leg]:  # touched down: it stands where it landed
+                    self._swinging[leg] = False
+                    self._feet[leg] = self._foothold(leg, Rh, v_meas, 0.0)
+                f_max[leg] = self._force_bound(t, leg)
+                continue
+            if not self._swinging[leg]:  # lift-off: the swing starts where the foot is
+                self._swinging[leg] = True
+                if state is not None:
+                    self._liftoff[leg] = foot_contact_points(self.robot, state.q, self.normal)[leg]
+                else:
+                    self._liftoff[leg] = self._feet[leg]
+            stance[leg] = False
+            f_max[leg] = 0.0
+            s = ts / c.swing_s
+            goal = self._foothold(leg, Rh, v_meas, c.swing_s - ts)
+            p0 = self._liftoff[leg]
+            b, db, ddb = quintic(s)
+            h, dh, ddh = bump(s)
+            T = c.swing_s
+            d = goal - p0
+            d -= self.normal * (self.normal @ d)  # in the ground plane
+            z = (c.apex_m + c.touchdown_depth_m) * h - c.touchdown_depth_m * b
+            dz = ((c.apex_m + c.touchdown_depth_m) * dh - c.touchdown_depth_m * db) / T
+            ddz = ((c.apex_m + c.touchdown_depth_m) * ddh - c.touchdown_depth_m * ddb) / (T * T)
+            foot_pos[leg] = p0 + b * d + z * self.normal
+            foot_vel[leg] = db / T * d + dz * self.normal
+            foot_acc[leg] = ddb / (T * T) * d + ddz * self.normal
+        f_min = np.minimum(np.full(4, c.f_min_N), f_max)
+        R_ref = Rh
+        w_ref = Rh[:, 2] * self._vel_cmd[2]
+        return Reference.trusted(tuple(stance), torso_pos=self._pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,
+                                 torso_acc=a_w, torso_angvel=w_ref, foot_pos=foot_pos, foot_vel=foot_vel,
+                                 foot_acc=foot_acc, normals=self._normals, f_min_N=f_min, f_max_N=f_max)
+
+    def _foothold(self, leg: int, Rh: np.ndarray, v_meas: np.ndarray, time_to_touchdown: float) -> np.ndarray:
+        """The Raibert foothold of ``leg`` (world, on the ground plane) for a touchdown ``time_to_touchdown`` from
+        now, from the torso reference's heading ``Rh`` and the measured base velocity ``v_meas`` (world)."""
+        c = self.config
+        v_cmd = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
+        yaw_ahead = self._vel_cmd[2] * time_to_touchdown
+        R_td = Rh @ rot_z(yaw_ahead)
+        hip = self._pos + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
+        v = v_meas - self.normal * (self.normal @ v_meas)
+        w = Rh[:, 2] * self._vel_cmd[2]
+        offset = v * c.stance_s / 2 + c.feedback_gain_s * (v - v_cmd) + (self._height / (2 * GRAVITY)) * np.cross(v, w)
+        offset = np.clip(offset, -c.max_step_m, c.max_step_m)
+        p = hip + offset
+        return p - self.normal * (self.normal @ (p - self.ground_point))
+
+
+def _world_base_velocity(state: RobotState) -> np.ndarray:
+    """The base origin's linear velocity in world [m/s] (Pinocchio's v is in the base frame)."""
+    R = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+    return R @ state.v[:3]

@@ -1,0 +1,109 @@
+"""The trot: its schedule (diagonal pairs, four-foot phases with unloading ramps), its references (smooth swing
+feet that land on the Raibert foothold), its validation, and — slow — 10 s trots in its measured envelope."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.state import RobotState
+from controllers.trot import PAIRS, TrotConfig, TrotGait
+from quad_env.scene import ScenarioConfig
+
+DT = 1.0 / 400.0
+
+
+def _gait(robot, **config):
+    gait = TrotGait(robot, TrotConfig(**config), terrain=ScenarioConfig().terrain)
+    q = np.array(robot.nominal_q)
+    q[2] = robot.spec.standing_height_m
+    gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
+    return gait
+
+
+def test_the_diagonal_pairs_swing_in_turn_with_four_foot_phases_between(robot):
+    gait = _gait(robot, vx_mps=0.3)
+    c = gait.config
+    refs = [gait.reference(k * DT) for k in range(int((c.start_s + 2 * c.period_s) / DT))]
+    stances = np.array([r.stance for r in refs])
+    t = np.arange(len(refs)) * DT
+    assert stances[t < c.start_s].all()  # stands first
+    swinging = stances[t >= c.start_s]
+    for row in swinging:
+        n = int(row.sum())
+        assert n in (2, 4)
+        if n == 2:
+            assert tuple(~row) in PAIRS
+    assert np.mean(swinging.sum(axis=1) == 2) == pytest.approx(2 * (1 - c.duty), abs=0.02)
+
+
+def test_a_leg_is_unloaded_before_it_lifts_and_loaded_after_it_lands(robot):
+    gait = _gait(robot, vx_mps=0.3)
+    c = gait.config
+    refs = [gait.reference(k * DT) for k in range(int((c.start_s + 2 * c.period_s) / DT))]
+    f_max = np.array([r.f_max_N for r in refs])
+    stance = np.array([r.stance for r in refs])
+    for leg in range(4):
+        lifts = np.flatnonzero(stance[:-1, leg] & ~stance[1:, leg])
+        for k in lifts:
+            assert f_max[k, leg] <= 0.11 * c.f_max_N  # ramped down before lift-off (the last tick: one of 10)
+        lands = np.flatnonzero(~stance[:-1, leg] & stance[1:, leg]) + 1
+        for k in lands:
+            assert f_max[k, leg] < 0.2 * c.f_max_N and f_max[k + int(c.unload_s / DT) + 1, leg] == c.f_max_N
+
+
+def test_swing_feet_move_smoothly_and_their_velocity_is_the_derivative_of_their_position(robot):
+    gait = _gait(robot, vx_mps=0.4, yaw_rate_radps=0.2)
+    c = gait.config
+    t = np.arange(c.start_s, c.start_s + c.period_s, DT)
+    refs = [gait.reference(x) for x in t]
+    for leg in range(4):
+        rows = [k for k in range(1, len(refs) - 1) if not (refs[k - 1].stance[leg] or refs[k].stance[leg]
+                                                            or refs[k + 1].stance[leg])]
+        assert rows
+        for k in rows:
+            fd = (refs[k + 1].foot_pos[leg] - refs[k - 1].foot_pos[leg]) / (2 * DT)
+            np.testing.assert_allclose(refs[k].foot_vel[leg], fd, atol=0.02)  # replanning adds a little
+            apex = refs[k].foot_pos[leg][2]
+            assert -c.touchdown_depth_m - 1e-3 <= apex <= c.apex_m + c.touchdown_depth_m + 1e-3
+
+
+@pytest.mark.parametrize("command", [(0.6, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, 1.5), (0.3, 0.05, 0.5),
+                                     (math.nan, 0.0, 0.0)])
+def test_a_command_outside_the_measured_envelope_or_nan_is_refused(robot, command):
+    with pytest.raises(ValueError, match="envelope|finite"):
+        TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2])
+    gait = _gait(robot)
+    with pytest.raises(ValueError, match="envelope|finite"):
+        gait.set_command(*command)
+
+
+@pytest.mark.parametrize("duty, unload", [(0.5, 0.025), (0.55, 0.02)])
+def test_a_duty_factor_without_a_four_foot_phase_for_the_ramps_is_refused(duty, unload):
+    with pytest.raises(ValueError, match="duty|unload_s"):
+        TrotConfig(duty=duty, unload_s=unload, period_s=0.6 if duty != 0.55 else 0.3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", [(0.5, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, 0.0, 1.0),
+                                     (0.25, 0.0, 0.5)])
+def test_the_trot_holds_its_envelope_for_10_s(command):
+    from quad_env.driver import run_controller
+    from quad_env.experiments.common import Settings, make_controller, make_env, robot
+
+    scenario = ScenarioConfig()
+    gait = TrotGait(robot(), TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
+                    terrain=scenario.terrain)
+    log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 10.0, 0, False)
+    assert not log.fell and int(np.sum(log.qp_failed)) == 0
+    steady = log.t > 3.0
+    q = log.q[steady]
+    yaw = np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
+    yaw_rate = (yaw[-1] - yaw[0]) / (log.t[steady][-1] - log.t[steady][0])
+    assert yaw_rate == pytest.approx(command[2], abs=0.1 * abs(command[2]) + 0.02)
+    if command[2] == 0.0:
+        span = log.t[steady][-1] - log.t[steady][0]
+        v = (log.base_pos[steady][-1, :2] - log.base_pos[steady][0, :2]) / span
+        np.testing.assert_allclose(v, command[:2], atol=0.1 * max(abs(command[0]), abs(command[1])) + 0.01)
