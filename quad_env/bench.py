@@ -91,9 +91,11 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
     }
 
 
-def record_walk(duration_s: float = 6.0, seed: int = 0):
-    """States and references of a fixed static-walking rollout (flat floor, 0.1 m/s), for timing."""
-    from quad_env.experiments.common import Settings, make_controller, make_env, walk_gait
+def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
+    """States and references of a fixed rollout on a flat floor, for timing: the static walk at 0.1 m/s, or
+    (``gait="trot"``) the trot at 0.5 m/s."""
+    from controllers.trot import TrotConfig, TrotGait
+    from quad_env.experiments.common import Settings, make_controller, make_env, robot, walk_gait
     from quad_env.loop import ControlLoop
     from quad_env.scene import ScenarioConfig
 
@@ -101,7 +103,10 @@ def record_walk(duration_s: float = 6.0, seed: int = 0):
     scenario = ScenarioConfig()
     env = make_env(scenario)
     controller = make_controller(settings)
-    gait = walk_gait(settings, scenario)
+    if gait == "trot":
+        gait = TrotGait(robot(), TrotConfig(vx_mps=0.5), terrain=scenario.terrain)
+    else:
+        gait = walk_gait(settings, scenario)
     env.reset(seed=seed)
     loop = ControlLoop(env, controller, gait)
     loop.reset()
@@ -122,9 +127,9 @@ def _time_interleaved(controllers: dict, samples, repeats: int, chunk: int = 25)
     minutes — hits both alike. Returns ``{(kind, phase): (totals, parts)}`` with phase ``four_stance``,
     ``one_swing`` or ``all``.
     """
-    phase_of = ["four_stance" if all(ref.stance) else "one_swing" if sum(ref.stance) == 3 else None
-                for _, ref in samples]
-    timed = {(kind, name): ([], {}) for kind in controllers for name in ("four_stance", "one_swing", "all")}
+    names = {4: "four_stance", 3: "one_swing", 2: "two_stance"}
+    phase_of = [names.get(sum(ref.stance)) for _, ref in samples]
+    timed = {(kind, name): ([], {}) for kind in controllers for name in (*names.values(), "all")}
     for _ in range(repeats):
         for controller in controllers.values():
             controller.reset()
@@ -217,9 +222,14 @@ def bench_controller(repeats: int = 3, seed: int = 0) -> dict[str, Any]:
     controllers = {kind: make_controller(settings, kind=kind) for kind in kinds}
     _time_interleaved(controllers, samples[:100], 1)  # warm-up (JIT caches, allocator)
     timed = _time_interleaved(controllers, samples, repeats)
+    # The trot's two-stance ticks (a diagonal pair), timed the same way on a 0.5 m/s trot.
+    trot = [s for s in record_walk(duration_s=4.0, seed=seed, gait="trot") if sum(s[1].stance) == 2]
+    _time_interleaved(controllers, trot[:50], 1)
+    timed_trot = _time_interleaved(controllers, trot, repeats)
     result: dict[str, Any] = {}
     for kind in kinds:
         section = {name: _summary(*timed[kind, name]) for name in phases}
+        section["two_stance"] = _summary(*timed_trot[kind, "two_stance"])
         everything = _summary(*timed[kind, "all"])
         section["tick_us_median"] = everything["tick_us_median"]
         section["tick_us_p99"] = everything["tick_us_p99"]
@@ -234,8 +244,12 @@ def bench_controller(repeats: int = 3, seed: int = 0) -> dict[str, Any]:
         controller.solver.record = None
         result["pc"][name]["qp_quadprog_us_median"] = _quadprog_us(problems)
     result["ratio_hqp_over_pc"] = {
-        name: result["hqp"][name]["tick_us_median"] / result["pc"][name]["tick_us_median"] for name in phases
+        name: result["hqp"][name]["tick_us_median"] / result["pc"][name]["tick_us_median"]
+        for name in (*phases, "two_stance")
     }
+    # The P.C.'s two-stance tick against its four-stance one (same run): what a trot costs over a stand.
+    result["pc"]["two_stance_over_four_stance"] = (result["pc"]["two_stance"]["tick_us_median"]
+                                                   / result["pc"]["four_stance"]["tick_us_median"])
     # Baseline in the same process: Pinocchio's computeAllTerms on the same states.
     model, data = controller.robot.model, controller.robot.create_data()
     t0 = time.perf_counter()
@@ -374,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
         write_section(args.out, "table1", res["table1"])
         print(f"{'controller':10} {'phase':12} {'median µs':>10} {'p90 µs':>8} {'p99 µs':>8} {'QP µs':>7} {'QPs':>4}  parts (median µs)")
         for kind, label in (("pc", "P.C."), ("hqp", "HQP")):
-            for phase in ("four_stance", "one_swing"):
+            for phase in ("four_stance", "one_swing", "two_stance"):
                 r = res[kind][phase]
                 parts = ", ".join(f"{k} {v:.0f}" for k, v in r["parts_us_median"].items())
                 print(f"{label:10} {phase:12} {r['tick_us_median']:10.1f} {r['tick_us_p90']:8.1f} {r['tick_us_p99']:8.1f} "
@@ -384,6 +398,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"ratio_hqp_over_pc[{phase}] = {res['ratio_hqp_over_pc'][phase]:.2f}; P.C. QP by quadprog: "
                   f"{qp if qp is None else round(qp, 1)} µs vs ours {res['pc'][phase]['qp_us_median']:.1f} µs "
                   "(unconstrained step, proxsuite when a row binds)")
+        print(f"ratio_hqp_over_pc[two_stance] = {res['ratio_hqp_over_pc']['two_stance']:.2f} (a 0.5 m/s trot's diagonal "
+              f"pairs); the P.C.'s two-stance tick = {res['pc']['two_stance_over_four_stance']:.2f}× its four-stance tick")
         for phase, c in res["table1"].items():
             print(f"table1[{phase}]: P.C. faster {c['pc_faster_than_hqp']}; HQP without QP1 = "
                   f"{c['hqp_without_qp1_over_pc']:.2f}× the P.C.; HQP QP solves alone = {c['hqp_qp_solves_over_pc_tick']:.2f}×, "

@@ -200,13 +200,14 @@ def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
     for key in ("torque_env_steps_per_s", "mj_step_per_s", "residual_env_steps_per_s", "residual_step_over_physics"):
         assert bench["env"][key] > 0, key
     for kind in ("pc", "hqp"):
-        for phase, qps in (("four_stance", 3), ("one_swing", 4)):
+        for phase, qps in (("four_stance", 3), ("one_swing", 4), ("two_stance", 4)):
             section = bench[kind][phase]
             for key in ("tick_us_median", "tick_us_p99", "qp_us_median"):
                 assert section[key] > 0, (kind, phase, key)
             assert section["qps_per_tick"] == (1 if kind == "pc" else qps)
         assert bench[kind]["tick_us_median"] > 0 and bench[kind]["tick_us_p99"] >= bench[kind]["tick_us_median"]
-    assert set(bench["ratio_hqp_over_pc"]) == {"four_stance", "one_swing"}
+    assert set(bench["ratio_hqp_over_pc"]) == {"four_stance", "one_swing", "two_stance"}
+    assert bench["pc"]["two_stance_over_four_stance"] > 0  # a trot's diagonal pairs (issue: ≤ 1.5× measured)
     assert bench["pc"]["four_stance"]["qp_quadprog_us_median"] > 0
     for phase, claims in bench["table1"].items():  # the paper's Table 1 comparisons, from the same medians
         hqp, pc = bench["hqp"][phase], bench["pc"][phase]
