@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from controllers.commands import CommandEnvelope
 from controllers.legs import LEGS, leg_index
 from controllers.reference import Reference
 from controllers.robot import RobotModel
@@ -64,21 +65,12 @@ class StandConfig:
     f_max_N: float = 1000.0
 
 
-WALK_ENVELOPE = {"vx_forward_mps": 0.1, "vx_backward_mps": 0.05, "vy_mps": 0.05, "yaw_rate_radps": 0.15}
-"""The static walk's measured command envelope: |vx|/vx_max + |vy|/vy_max + |yaw rate|/yaw_max ≤ 1, with vx_max
-the forward or backward limit. Its six corners and the midpoints of its edges walk 20 s without a fall on reset
-seeds 0–4 (ANYmal B, floor μ 1; tests/test_paper_experiments.py walks them); beyond it the crawl falls: pure
-forward 0.15 m/s on seeds 0 and 4, −0.15 m/s backward, 0.15 m/s with 0.02 m/s sideways and 0.05 rad/s (measured)."""
-
-WALK_ENVELOPE_TEXT = ("|vx|/vx_max + |vy|/0.05 m/s + |yaw rate|/0.15 rad/s <= 1 with vx_max 0.1 m/s forward, 0.05 m/s "
-                      "backward")
-
-
-def command_envelope_share(vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> float:
-    """How far a command lies towards the edge of :data:`WALK_ENVELOPE` (1 on the edge)."""
-    e = WALK_ENVELOPE
-    vx_max = e["vx_forward_mps"] if vx_mps >= 0 else e["vx_backward_mps"]
-    return abs(vx_mps) / vx_max + abs(vy_mps) / e["vy_mps"] + abs(yaw_rate_radps) / e["yaw_rate_radps"]
+WALK_ENVELOPE = CommandEnvelope(vx_forward_mps=0.1, vx_backward_mps=0.05, vy_mps=0.05, yaw_rate_radps=0.15,
+                                measured="20 s, no fall, reset seeds 0-4")
+"""The static walk's measured command envelope. Its six corners and the midpoints of its edges walk 20 s without a
+fall on reset seeds 0–4 (ANYmal B, floor μ 1; tests/test_paper_experiments.py walks them); beyond it the crawl
+falls: pure forward 0.15 m/s on seeds 0 and 4, −0.15 m/s backward, 0.15 m/s with 0.02 m/s sideways and
+0.05 rad/s (measured)."""
 
 
 @dataclass(frozen=True)
@@ -120,14 +112,7 @@ class WalkConfig:
     f_max_N: float = 1000.0
 
     def __post_init__(self) -> None:
-        for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
-        if command_envelope_share(self.vx_mps, self.vy_mps, self.yaw_rate_radps) > 1.0 + 1e-9:
-            raise ValueError(
-                f"command ({self.vx_mps} m/s, {self.vy_mps} m/s, {self.yaw_rate_radps} rad/s) is outside what the static "
-                f"walk was measured to hold (20 s, no fall, reset seeds 0-4): {WALK_ENVELOPE_TEXT}"
-            )
+        WALK_ENVELOPE.check("static walk", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
         if not (self.shift_s > self.load_s + self.unload_s and self.swing_s > 0 and self.load_s >= 0 and self.unload_s > 0):
             raise ValueError(
                 f"need shift_s > load_s + unload_s, swing_s > 0, unload_s > 0; got shift_s={self.shift_s}, "

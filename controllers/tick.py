@@ -79,10 +79,7 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
     """
     n_legs = stance.shape[0]
     nj = tau_s.shape[0]
-    n_st = 0
-    for i in range(n_legs):
-        if stance[i]:
-            n_st += 1
+    n_st = _n_stance(stance)
     if n_st < MIN_STANCE_FEET:
         return False
     Jct, drift, f_lo, f_hi, Ts = _stance_rows(stance, foot_jac, foot_drift, f_min, f_max, fn_prev, fn_floor, Ts,
@@ -132,14 +129,21 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
 
 
 @njit(cache=True)
+def _n_stance(stance) -> int:
+    """How many legs are in stance."""
+    n = 0
+    for i in range(stance.shape[0]):
+        if stance[i]:
+            n += 1
+    return n
+
+
+@njit(cache=True)
 def _stance_rows(stance, foot_jac, foot_drift, f_min, f_max, fn_prev, fn_floor, Ts, load_weighted):
     """Jcᵀ (18×k) and J̇c v (k) of the stance feet, their normal-force bounds, and the tangential rows Ts,
     scaled by √(f̄ / fn,i) with ``load_weighted`` (a copy; fn,i = max(fn_prev,i, fn_floor), f̄ their mean)."""
     n_legs = stance.shape[0]
-    n_st = 0
-    for i in range(n_legs):
-        if stance[i]:
-            n_st += 1
+    n_st = _n_stance(stance)
     k = 3 * n_st
     n = foot_jac.shape[2]
     Jct = np.empty((n, k))
@@ -172,11 +176,7 @@ def _swing_rows(stance, foot_pos, foot_pos_jac, foot_pos_drift, v, foot_pos_ref,
     e_s = x − xd [m], ė_s = Js v − ẋd [m/s], ẍd [m/s²] and the per-row stiffness and damping."""
     n_legs = stance.shape[0]
     n = foot_pos_jac.shape[2]
-    n_sw = 0
-    for i in range(n_legs):
-        if not stance[i]:
-            n_sw += 1
-    ts = 3 * n_sw
+    ts = 3 * (n_legs - _n_stance(stance))
     Js = np.empty((ts, n))
     drift = np.empty(ts)
     e = np.empty(ts)

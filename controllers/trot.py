@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from controllers.commands import CommandEnvelope
 from controllers.gait import foot_contact_points, ground_plane_of, height_along_normal, terrain_rotation
 from controllers.reference import Reference
 from controllers.robot import RobotModel
@@ -41,17 +42,12 @@ PAIRS = ((True, False, False, True), (False, True, True, False))
 
 GRAVITY = 9.81
 
-TROT_ENVELOPE = {"vx_mps": 0.5, "vy_mps": 0.1, "yaw_rate_radps": 1.0}
-"""The commands this trot was measured to hold (ANYmal B, floor μ 1, 10 s, reset seed 0): |vx|/0.5 + |vy|/0.1 +
-|yaw rate|/1.0 ≤ 1; its corners (±0.5 m/s, ±0.1 m/s sideways, ±1 rad/s in place) and (0.25 m/s, 0.5 rad/s) trot
-without a fall. Beyond it the gait falls within 2–3 s: 0.8 and 1.0 m/s forward, 0.2 and 0.4 m/s sideways, (0.6,
-0.2, 0.5) (measured; the roll error about the stance diagonal grows to 0.15 rad before the fall sideways)."""
-
-
-def trot_command_share(vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> float:
-    """How far a command lies towards the edge of :data:`TROT_ENVELOPE` (1 on the edge)."""
-    e = TROT_ENVELOPE
-    return abs(vx_mps) / e["vx_mps"] + abs(vy_mps) / e["vy_mps"] + abs(yaw_rate_radps) / e["yaw_rate_radps"]
+TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=0.5, vx_backward_mps=0.5, vy_mps=0.1, yaw_rate_radps=1.0,
+                                measured="ANYmal B, floor μ 1, 10 s, reset seed 0")
+"""The commands this trot was measured to hold: its corners (±0.5 m/s, ±0.1 m/s sideways, ±1 rad/s in place) and
+(0.25 m/s, 0.5 rad/s) trot without a fall. Beyond it the gait falls within 2–3 s: 0.8 and 1.0 m/s forward, 0.2 and
+0.4 m/s sideways, (0.6, 0.2, 0.5) (measured; the roll error about the stance diagonal grows to 0.15 rad before the
+fall sideways)."""
 
 
 @dataclass(frozen=True)
@@ -93,13 +89,7 @@ class TrotConfig:
     f_max_N: float = 1000.0
 
     def __post_init__(self) -> None:
-        for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
-            if not math.isfinite(getattr(self, name)):
-                raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
-        if trot_command_share(self.vx_mps, self.vy_mps, self.yaw_rate_radps) > 1.0 + 1e-9:
-            raise ValueError(
-                f"command ({self.vx_mps} m/s, {self.vy_mps} m/s, {self.yaw_rate_radps} rad/s) is outside the trot's "
-                "measured envelope |vx|/0.5 m/s + |vy|/0.1 m/s + |yaw rate|/1.0 rad/s <= 1")
+        TROT_ENVELOPE.check("trot", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
         if not (math.isfinite(self.period_s) and 0.2 <= self.period_s <= 2.0):
             raise ValueError(f"period_s must be in [0.2, 2] s, got {self.period_s}")
         if not (math.isfinite(self.duty) and 0.5 < self.duty < 0.8):

@@ -128,7 +128,7 @@ def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_one_f
 @pytest.mark.parametrize("command", [(0.15, 0.0, 0.0), (-0.1, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, 0.0, 0.3),
                                      (0.1, 0.02, 0.05)])
 def test_a_command_outside_the_measured_walking_envelope_is_refused_naming_it(command):
-    with pytest.raises(ValueError, match=r"outside what the static walk was measured to hold .*0.1 m/s forward"):
+    with pytest.raises(ValueError, match=r"outside the static walk's measured envelope .*0.1 m/s forward"):
         WalkConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2])
 
 
@@ -136,6 +136,6 @@ def test_the_envelopes_corners_are_accepted():
     from controllers.gait import WALK_ENVELOPE
 
     e = WALK_ENVELOPE
-    for vx, vy, w in ((e["vx_forward_mps"], 0, 0), (-e["vx_backward_mps"], 0, 0), (0, e["vy_mps"], 0),
-                      (0, 0, -e["yaw_rate_radps"]), (0.05, 0.025, 0.0)):
+    for vx, vy, w in ((e.vx_forward_mps, 0, 0), (-e.vx_backward_mps, 0, 0), (0, e.vy_mps, 0),
+                      (0, 0, -e.yaw_rate_radps), (0.05, 0.025, 0.0)):
         WalkConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=w)

@@ -322,8 +322,8 @@ def _envelope_points():
     from controllers.gait import WALK_ENVELOPE
 
     e = WALK_ENVELOPE
-    corners = [(e["vx_forward_mps"], 0.0, 0.0), (-e["vx_backward_mps"], 0.0, 0.0), (0.0, e["vy_mps"], 0.0),
-               (0.0, -e["vy_mps"], 0.0), (0.0, 0.0, e["yaw_rate_radps"]), (0.0, 0.0, -e["yaw_rate_radps"])]
+    corners = [(e.vx_forward_mps, 0.0, 0.0), (-e.vx_backward_mps, 0.0, 0.0), (0.0, e.vy_mps, 0.0),
+               (0.0, -e.vy_mps, 0.0), (0.0, 0.0, e.yaw_rate_radps), (0.0, 0.0, -e.yaw_rate_radps)]
     mids = [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True)) for a, b in itertools.combinations(corners, 2)
             if not any(x != 0 and y != 0 for x, y in zip(a, b, strict=True))]
     return [(c, seed) for c in corners for seed in range(5)] + [(m, 3) for m in mids]
