@@ -121,7 +121,7 @@ def fused_tick_into(M, h, foot_jac, foot_drift, foot_pos, foot_pos_jac, foot_pos
     else:
         for j in range(m):
             y[j] = b_full[j]
-    # Two stance feet: the targets' unactuated part is given up along the swing null space (not orthogonally).
+    # Two stance feet: the targets' unactuated part is given up where it keeps the swing feet, eq. (24a).
     _realizable_along_swing_nullspace(U, Ys, Lam_s, L, y)
     _qp_data_into(A, A_pinv, y, A_lam, b_lam, Cs, Ts, f_lo, f_hi, tau_limit, epsilon, w_t, tau_s, form == 0,
                   H, g, C, l, u, lb, ub)
@@ -312,33 +312,36 @@ def _rank_deficient_pinv(A, AAt, rel_tol):
 
 @njit(cache=True)
 def _realizable_along_swing_nullspace(U, Ys, Lam_s, L, b):
-    """Remove from the motion-space torque ``b`` its part along the unactuated directions U (uᵀ b, which no
-    torque produces) along the swing legs' null space: b − N U (Uᵀ N U)⁺ Uᵀ b with N = I − Ysᵀ Λs Ys Ms⁻¹
-    (Zᵀ N_sᵀ Z of (38)). The result lies in range(A) and accelerates the swing feet as ``b`` does, so the
-    least-squares torque of (24) no longer disturbs the swing legs; a no-op when U is empty."""
+    """Eq. (24a): remove from the motion-space torque ``b`` its part along the unactuated directions U (Uᵀ b, which
+    no torque produces) along W = Ms U − Ysᵀ Λs Ys U: b − W (Uᵀ W)⁺ Uᵀ b. The result lies in range(A); it
+    accelerates the swing feet as ``b`` does (Ys Ms⁻¹ W = 0), and what it gives up costs the least acceleration in
+    the kinetic-energy metric (W ∝ Ms U: the error is the unactuated motion itself, plus what keeps the swing feet
+    on their paths, not a pitch or height error of the torso). A no-op when U is empty."""
     m, r = U.shape
     if r == 0:
         return
-    NU = U.copy()
+    LtU = np.empty((m, r))
+    mm_into(L.T, U, LtU)
+    W = np.empty((m, r))
+    mm_into(L, LtU, W)  # Ms U
     if Ys.shape[0] > 0:
-        W = cho_solve_nb(L, U)  # Ms⁻¹ U
-        YW = np.empty((Ys.shape[0], r))
-        mm_into(Ys, W, YW)
-        LYW = np.empty((Ys.shape[0], r))
-        mm_into(Lam_s, YW, LYW)
+        YU = np.empty((Ys.shape[0], r))
+        mm_into(Ys, U, YU)
+        LYU = np.empty((Ys.shape[0], r))
+        mm_into(Lam_s, YU, LYU)
         corr = np.empty((m, r))
-        mm_into(Ys.T, LYW, corr)
+        mm_into(Ys.T, LYU, corr)
         for i in range(m):
             for j in range(r):
-                NU[i, j] -= corr[i, j]
-    UtNU = np.empty((r, r))
-    mm_into(U.T, NU, UtNU)
+                W[i, j] -= corr[i, j]
+    UtW = np.empty((r, r))
+    mm_into(U.T, W, UtW)
     Utb = np.empty(r)
     mtv_into(U, b, Utb)
-    c = np.linalg.pinv(UtNU) @ Utb
+    c = np.linalg.pinv(UtW) @ Utb
     for i in range(m):
         for j in range(r):
-            b[i] -= NU[i, j] * c[j]
+            b[i] -= W[i, j] * c[j]
 
 
 @njit(cache=True)

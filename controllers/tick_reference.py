@@ -11,9 +11,9 @@ of the maths lands in both, in one commit, with that test.
 4. the QP target: (25) for (36)/(37); for (38) ``N_sᵀ τm,b`` with the literal
    ``N_sᵀ = P − P Jsᵀ Λs Js Mc⁻¹ P`` and the swing torque ``τs,a = (P Sᵀ)⁺ P Jsᵀ Fs`` (24), (39);
 5. with two stance feet (rank Jcb = 5) no torque produces the motion-space direction u of the rotation
-   about the line through the feet (uᵀ A = 0): the targets give up their part along u along the swing
-   null space, ``b ← b − N u (uᵀ N u)⁻¹ uᵀ b`` with ``N = Zᵀ N_sᵀ Z`` (eq. 24a of ``docs/equations.md``), so the
-   least-squares torque of (24) leaves the swing feet's closed loop exact;
+   about the line through the feet (uᵀ A = 0): the targets give up their part along u where it keeps the swing
+   feet's acceleration and costs the least acceleration in the kinetic-energy metric,
+   ``b ← b − w (uᵀ w)⁻¹ uᵀ b`` with ``w = Ms u − Ysᵀ Λs Ys u`` (eq. 24a of ``docs/equations.md``);
 6. the QP's rows and cost (30)–(32), (36)–(38): :func:`controllers.qp.build_qp`.
 """
 
@@ -86,13 +86,15 @@ def unactuated_directions(A: np.ndarray, rel_tol: float = 1e-6) -> np.ndarray:
     return Uf[:, rank:]
 
 
-def realizable_along_swing_nullspace(b: np.ndarray, U: np.ndarray, N: np.ndarray) -> np.ndarray:
-    """Eq. (24a): ``b − N U (Uᵀ N U)⁺ Uᵀ b``, the motion-space torque ``b`` without its unactuated part,
-    removed along the swing null space N = Zᵀ N_sᵀ Z (so that the swing feet's acceleration is kept)."""
+def realizable_along_swing_nullspace(b: np.ndarray, U: np.ndarray, Ms: np.ndarray, Ys: np.ndarray,
+                                     Lam_s: np.ndarray) -> np.ndarray:
+    """Eq. (24a): ``b − W (Uᵀ W)⁺ Uᵀ b`` with ``W = Ms U − Ysᵀ Λs Ys U``: the motion-space torque ``b`` without its
+    unactuated part, given up where it keeps the swing feet's acceleration (Ys Ms⁻¹ W = 0) and costs the least
+    acceleration in the kinetic-energy metric."""
     if U.shape[1] == 0:
         return b
-    NU = N @ U
-    return b - NU @ (np.linalg.pinv(U.T @ NU) @ (U.T @ b))
+    W = Ms @ U - Ys.T @ Lam_s @ Ys @ U
+    return b - W @ (np.linalg.pinv(U.T @ W) @ (U.T @ b))
 
 
 def reference_tick(x: TickInputs) -> ReferenceTick:
@@ -119,14 +121,15 @@ def reference_tick(x: TickInputs) -> ReferenceTick:
     b_full = pd.Z.T @ (tau_m_b + tau_m_s)  # Zᵀ τm, (25)
     tau_s = np.zeros(x.M.shape[0] - 6)
     Ns_T = P - P @ Js.T @ swing.Lam @ Js @ pd.Mc_inv_P() if swing is not None else P  # N_sᵀ of (38)
-    N = pd.Z.T @ Ns_T @ pd.Z
     U = unactuated_directions(act.A)  # empty unless rank Jcb < 6
+    Ms = pd.Z.T @ x.M @ pd.Z
+    Ys, Lam_s = (swing.Y, swing.Lam) if swing is not None else (np.zeros((0, pd.Z.shape[1])), np.zeros((0, 0)))
     if x.form == 2 and swing is not None:
         y = pd.Z.T @ (Ns_T @ tau_m_b)
-        tau_s = act.pinv @ realizable_along_swing_nullspace(pd.Z.T @ tau_m_s, U, N)  # τs,a of (24), (39)
+        tau_s = act.pinv @ realizable_along_swing_nullspace(pd.Z.T @ tau_m_s, U, Ms, Ys, Lam_s)  # τs,a, (24), (39)
     else:
         y = b_full
-    y = realizable_along_swing_nullspace(y, U, N)  # (24a)
+    y = realizable_along_swing_nullspace(y, U, Ms, Ys, Lam_s)  # (24a)
     Ts = x.Ts
     if x.load_weighted:
         Ts = load_weighted_tangential_rows(Ts, np.asarray(x.fn_prev)[idx], x.fn_floor)

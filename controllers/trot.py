@@ -42,12 +42,11 @@ PAIRS = ((True, False, False, True), (False, True, True, False))
 
 GRAVITY = 9.81
 
-TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=0.5, vx_backward_mps=0.5, vy_mps=0.1, yaw_rate_radps=1.0,
-                                measured="ANYmal B, floor μ 1, 10 s, reset seed 0")
-"""The commands this trot was measured to hold: its corners (±0.5 m/s, ±0.1 m/s sideways, ±1 rad/s in place) and
-(0.25 m/s, 0.5 rad/s) trot without a fall. Beyond it the gait falls within 2–3 s: 0.8 and 1.0 m/s forward, 0.2 and
-0.4 m/s sideways, (0.6, 0.2, 0.5) (measured; the roll error about the stance diagonal grows to 0.15 rad before the
-fall sideways)."""
+TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=0.8, vx_backward_mps=0.8, vy_mps=0.4, yaw_rate_radps=1.0,
+                                measured="ANYmal B, floor μ 1, 10 s, no fall and no QP failure on reset seeds 0-2")
+"""The commands this trot was measured to hold: its six corners (±0.8 m/s, ±0.4 m/s sideways, ±1 rad/s in place) on
+reset seeds 0–2 and the midpoints of its edges on seed 0 (30 runs; the slow tests trot them). Beyond it: 0.9 m/s
+falls after 5.9 s, 1.0 m/s after 2.5 s (measured)."""
 
 
 @dataclass(frozen=True)

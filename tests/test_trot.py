@@ -70,7 +70,7 @@ def test_swing_feet_move_smoothly_and_their_velocity_is_the_derivative_of_their_
             assert -c.touchdown_depth_m - 1e-3 <= apex <= c.apex_m + c.touchdown_depth_m + 1e-3
 
 
-@pytest.mark.parametrize("command", [(0.6, 0.0, 0.0), (0.0, 0.2, 0.0), (0.0, 0.0, 1.5), (0.3, 0.05, 0.5),
+@pytest.mark.parametrize("command", [(0.9, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 1.5), (0.5, 0.2, 0.5),
                                      (math.nan, 0.0, 0.0)])
 def test_a_command_outside_the_measured_envelope_or_nan_is_refused(robot, command):
     with pytest.raises(ValueError, match="envelope|finite"):
@@ -86,24 +86,36 @@ def test_a_duty_factor_without_a_four_foot_phase_for_the_ramps_is_refused(duty, 
         TrotConfig(duty=duty, unload_s=unload, period_s=0.6 if duty != 0.55 else 0.3)
 
 
+def _envelope_points():
+    """The trot envelope's six corners (reset seeds 0-2) and the midpoints of its edges (seed 0)."""
+    import itertools
+
+    from controllers.trot import TROT_ENVELOPE as e
+
+    corners = [(e.vx_forward_mps, 0.0, 0.0), (-e.vx_backward_mps, 0.0, 0.0), (0.0, e.vy_mps, 0.0), (0.0, -e.vy_mps, 0.0),
+               (0.0, 0.0, e.yaw_rate_radps), (0.0, 0.0, -e.yaw_rate_radps)]
+    mids = [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True)) for a, b in itertools.combinations(corners, 2)
+            if not any(x != 0 and y != 0 for x, y in zip(a, b, strict=True))]
+    return [(c, seed) for c in corners for seed in range(3)] + [(m, 0) for m in mids]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("command", [(0.5, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.1, 0.0), (0.0, 0.0, 1.0),
-                                     (0.25, 0.0, 0.5)])
-def test_the_trot_holds_its_envelope_for_10_s(command):
+@pytest.mark.parametrize("command,seed", _envelope_points())
+def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_speed(command, seed):
     from quad_env.driver import run_controller
     from quad_env.experiments.common import Settings, make_controller, make_env, robot
 
     scenario = ScenarioConfig()
     gait = TrotGait(robot(), TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
                     terrain=scenario.terrain)
-    log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 10.0, 0, False)
+    log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 10.0, seed, False)
     assert not log.fell and int(np.sum(log.qp_failed)) == 0
     steady = log.t > 3.0
     q = log.q[steady]
     yaw = np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
     yaw_rate = (yaw[-1] - yaw[0]) / (log.t[steady][-1] - log.t[steady][0])
     assert yaw_rate == pytest.approx(command[2], abs=0.1 * abs(command[2]) + 0.02)
-    if command[2] == 0.0:
+    if command[2] == 0.0:  # straight lines: the mean velocity within 0.15 m/s of the command (the trot issue's bound)
         span = log.t[steady][-1] - log.t[steady][0]
         v = (log.base_pos[steady][-1, :2] - log.base_pos[steady][0, :2]) / span
-        np.testing.assert_allclose(v, command[:2], atol=0.1 * max(abs(command[0]), abs(command[1])) + 0.01)
+        assert np.linalg.norm(v - np.array(command[:2])) < 0.15, f"mean velocity {v} for the command {command[:2]}"
