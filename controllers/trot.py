@@ -67,6 +67,7 @@ class TrotConfig:
         unload_s: the normal-force ramp before lift-off and after touchdown [s] (inside the four-foot phase).
         touchdown_depth_m: the swing target ends this far below the ground [m].
         f_min_N, f_max_N: the normal-force bounds of a loaded stance foot [N].
+        beyond_envelope: accept commands outside :data:`TROT_ENVELOPE` (for the experiments that measure it).
     """
 
     vx_mps: float = 0.0
@@ -86,9 +87,15 @@ class TrotConfig:
     touchdown_depth_m: float = 0.002
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
+    beyond_envelope: bool = False
 
     def __post_init__(self) -> None:
-        TROT_ENVELOPE.check("trot", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
+        if self.beyond_envelope:  # measuring past the envelope (quad-eval --experiment trot): finite is enough
+            for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
+                if not math.isfinite(getattr(self, name)):
+                    raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        else:
+            TROT_ENVELOPE.check("trot", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
         if not (math.isfinite(self.period_s) and 0.2 <= self.period_s <= 2.0):
             raise ValueError(f"period_s must be in [0.2, 2] s, got {self.period_s}")
         if not (math.isfinite(self.duty) and 0.5 < self.duty < 0.8):
@@ -125,7 +132,8 @@ class TrotGait:
     # --- commands ------------------------------------------------------------------------------
     def set_command(self, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> None:
         """A new command (heading frame), reached at the configured rate limits."""
-        TrotConfig(vx_mps=vx_mps, vy_mps=vy_mps, yaw_rate_radps=yaw_rate_radps)  # validation
+        TrotConfig(vx_mps=vx_mps, vy_mps=vy_mps, yaw_rate_radps=yaw_rate_radps,
+                   beyond_envelope=self.config.beyond_envelope)  # validation
         self.command = np.array([vx_mps, vy_mps, yaw_rate_radps], dtype=float)
 
     # --- planning ------------------------------------------------------------------------------

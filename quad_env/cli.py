@@ -18,7 +18,7 @@ from tqdm import tqdm
 from controllers.robots import DEFAULT_ROBOT, ROBOTS
 from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
-EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing")
+EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing", "trot")
 ROBOT_EXPERIMENTS = {"anymal_c": ("stand", "push", "walk")}
 """The experiments of robots other than ANYmal B (which runs them all)."""
 
@@ -64,6 +64,12 @@ def _summary_row(name: str, result: dict) -> str:
             f"{phase.replace('_', ' ')}: P.C. {result['pc'][phase]['tick_us_median']:.0f} µs, HQP "
             f"{result['hqp'][phase]['tick_us_median']:.0f} µs ({result['ratio_hqp_over_pc'][phase]:.1f}×; without QP1 "
             f"{result['table1'][phase]['hqp_without_qp1_over_pc']:.1f}×)" for phase in ("four_stance", "one_swing"))
+    if name == "trot":
+        def v(r):
+            m = r["mean_velocity"]
+            return "fell" if r["fell"] else f"v=({m['vx_mps']:.2f}, {m['vy_mps']:.2f}, {m['yaw_rate_radps']:.2f})"
+        return "trot   " + "  ".join(f"{r['name']}: {v(r)}" for r in result["runs"]) + "  pushes: " + "  ".join(
+            f"{p['impulse_Ns']:g} N·s {p['direction']}: {'fell' if p['fell'] else 'held'}" for p in result["pushes"])
     return f"{name} done"
 
 
@@ -94,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "slope: walk up 30° and 20° (floor μ "
                    "--slope-floor-mu); friction-sweep: controller μ 0.5 … 0.08; timing: both controllers' tick "
                    "times on one recorded walk (Table 1; the only output that varies between runs); "
+                   "trot: trots of 20 s at the trot issue's commands (1 m/s forward, 0.5 back, 0.4 sideways, 1 rad/s in "
+                   "place, combined, a μ 0.5 floor, the HQP) and 15 N·s pushes; "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
@@ -150,11 +158,11 @@ def main(argv: list[str] | None = None) -> int:
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", str(args.policy), "--task", args.task,
                "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else [])
         return subprocess.call(cmd)
-    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, timing, walk
+    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, timing, trot, walk
     from quad_env.report import write_report
 
     modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice, "slope": slope,
-               "friction-sweep": friction_sweep, "timing": timing}
+               "friction-sweep": friction_sweep, "timing": timing, "trot": trot}
     supported = ROBOT_EXPERIMENTS.get(settings.robot, EXPERIMENTS)
     if args.experiment != "all" and args.experiment not in supported:
         print(f"quad-eval: error: --experiment {args.experiment} is calibrated for ANYmal B only (its gains, "

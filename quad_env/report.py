@@ -237,8 +237,47 @@ def _timing_rows(t: dict[str, Any]) -> list[str]:
     ]
 
 
+def _trot_rows(t: dict[str, Any]) -> list[str]:
+    """The trot issue's claims: speeds and turn, a slippery floor, pushes, the HQP (fallen runs read "fell")."""
+    runs = {r["name"]: r for r in t["runs"]}
+
+    def v(r: dict[str, Any]) -> str:
+        if r["fell"]:
+            return f"fell after {r['fall_time_s']:.1f} s"
+        m, e = r["mean_velocity"], r["velocity_error_rmse"]
+        return (f"mean ({m['vx_mps']:.2f}, {m['vy_mps']:.2f}, {m['yaw_rate_radps']:.2f}), error {e['xy_mps']:.2f} m/s, "
+                f"slip ≤ {r['max_stance_slip_speed_mps']:.3f} m/s")
+
+    def ok_xy(r: dict[str, Any]) -> bool:
+        return not r["fell"] and r["velocity_error_rmse"]["xy_mps"] < 0.15 and r["max_stance_slip_speed_mps"] < 0.1
+
+    f, turn = runs["forward_1.0"], runs["turn_1.0"]
+    rows = [_row("trot, forward 1.0 m/s", "20 s, no fall; mean forward speed ≥ 0.9 m/s, velocity error < 0.15 m/s",
+                 v(f), ok_xy(f) and f["mean_velocity"]["vx_mps"] >= 0.9, "trot.png")]
+    for name in ("backward_0.5", "lateral_0.4", "combined"):
+        r = runs[name]
+        c = r["command"]
+        rows.append(_row(f"trot, {name.replace('_', ' ')}", f"command ({c['vx_mps']}, {c['vy_mps']}, "
+                         f"{c['yaw_rate_radps']}): 20 s, no fall, velocity error < 0.15 m/s, slip < 0.1 m/s", v(r),
+                         ok_xy(r), "trot.png"))
+    rows.append(_row("trot, turn in place", "1.0 rad/s: 20 s, no fall, mean yaw rate within 10 %", v(turn),
+                     not turn["fell"] and abs(turn["mean_velocity"]["yaw_rate_radps"] - 1.0) <= 0.1, "trot.png"))
+    slippery, hqp = runs["forward_0.6_floor_mu_0.5"], runs["hqp_forward_0.5"]
+    rows.append(_row("trot, floor μ 0.5", "0.6 m/s with controller μ 0.4: no fall", v(slippery), not slippery["fell"],
+                     "trot.png"))
+    rows.append(_row("trot, HQP", "the HQP trots 20 s at 0.5 m/s without a fall", v(hqp), not hqp["fell"], "trot.png"))
+    pushes = t["pushes"]
+    rows.append(_row("trot, pushes", "15 N·s lateral and forward during a 0.5 m/s trot: no fall",
+                     "; ".join(f"{p['impulse_Ns']:g} N·s {p['direction']} ({p['applied_force_N']:.0f} N for "
+                               f"{p['duration_s']} s): {'fell' if p['fell'] else 'held'}, Kd·e "
+                               f"{p['estimated_force_N']:.0f} N" for p in pushes),
+                     all(not p["fell"] for p in pushes), "trot.png"))
+    return rows
+
+
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,
-        "slope": _slope_rows, "friction_sweep": _friction_sweep_rows, "timing": _timing_rows}
+        "slope": _slope_rows, "friction_sweep": _friction_sweep_rows, "timing": _timing_rows,
+        "trot": _trot_rows}
 """Each experiment's JSON name and the function that makes its table rows, in the report's order."""
 
 

@@ -259,3 +259,23 @@ def test_the_torque_env_exposes_mujocos_model_and_data_like_gymnasiums_mujoco_en
         assert isinstance(env.unwrapped.model, mujoco.MjModel) and isinstance(env.unwrapped.data, mujoco.MjData)
         assert env.unwrapped.data.qpos.shape == (env.unwrapped.model.nq,) == (19,)
         env.close()
+
+
+def test_the_trot_experiment_writes_every_key_the_trot_issue_names(tmp_path):
+    assert quad_eval(["--experiment", "trot", "--duration", "3", "--out", str(tmp_path), "--no-progress"]) == 2
+    assert quad_eval(["--experiment", "trot", "--duration", "6", "--out", str(tmp_path), "--no-progress",
+                      "--jobs", "2"]) == 0
+    result = json.loads((tmp_path / "trot.json").read_text())
+    names = {r["name"] for r in result["runs"]}
+    assert {"forward_1.0", "backward_0.5", "lateral_0.4", "turn_1.0", "combined", "forward_0.6_floor_mu_0.5",
+            "hqp_forward_0.5"} <= names
+    for r in result["runs"]:
+        for key in ("name", "controller", "floor_mu", "command", "duration_s", "fell", "fall_time_s", "mean_velocity",
+                    "velocity_error_rmse", "distance_m", "max_stance_slip_speed_mps", "qp_failures", "tick_us_median"):
+            assert key in r, (r["name"], key)
+        assert set(r["command"]) == set(r["mean_velocity"]) == {"vx_mps", "vy_mps", "yaw_rate_radps"}
+        assert set(r["velocity_error_rmse"]) == {"xy_mps", "yaw_radps"}
+    assert {r["controller"] for r in result["runs"]} == {"pc", "hqp"}
+    for p in result["pushes"]:
+        assert set(p) >= {"impulse_Ns", "direction", "duration_s", "fell", "max_base_speed_mps", "estimated_force_N"}
+    assert (tmp_path / "trot.png").exists() and "trot, turn in place" in (tmp_path / "report.md").read_text()

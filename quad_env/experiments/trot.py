@@ -1,0 +1,188 @@
+"""The trot (the paper's future work): commanded body velocities, a slippery floor, the HQP, pushes.
+
+Every run trots ``DEFAULT_DURATION_S`` from a stand (ANYmal B, ``controllers.trot.TrotGait``); the velocities are
+measured over whole gait periods after the command's ramp (``MEASURE_AFTER_S``), in the heading frame. Runs may
+command beyond the trot's measured envelope (``TrotConfig.beyond_envelope``): they are the envelope's measurement.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from controllers.trot import TROT_ENVELOPE, TrotConfig, TrotGait  # noqa: E402
+from quad_env.driver import run_controller  # noqa: E402
+from quad_env.experiments.common import (  # noqa: E402
+    Settings,
+    make_controller,
+    make_env,
+    robot,
+    savefig,
+    scenario_for,
+    write_json,
+)
+from quad_env.experiments.walk import run_jobs  # noqa: E402
+from quad_env.metrics import stance_slip_speeds  # noqa: E402
+from quad_env.scene import Push  # noqa: E402
+
+DEFAULT_DURATION_S = 20.0
+MEASURE_AFTER_S = 2.5
+"""Velocities and errors are measured after this time [s]: the stand (0.5 s) and the command's ramp (1 m/s²)."""
+PC_ONLY = "the trot experiment picks its own controllers (the P.C.'s runs and one HQP run)"
+"""Why ``all`` with ``--controller hqp`` skips it (named alone, it runs as always)."""
+
+RUNS = (  # name, controller, floor μ, controller μ, (vx, vy, yaw rate)
+    ("forward_1.0", "pc", 1.0, 0.5, (1.0, 0.0, 0.0)),
+    ("backward_0.5", "pc", 1.0, 0.5, (-0.5, 0.0, 0.0)),
+    ("lateral_0.4", "pc", 1.0, 0.5, (0.0, 0.4, 0.0)),
+    ("turn_1.0", "pc", 1.0, 0.5, (0.0, 0.0, 1.0)),
+    ("combined", "pc", 1.0, 0.5, (0.6, 0.2, 0.5)),
+    ("forward_0.6_floor_mu_0.5", "pc", 0.5, 0.4, (0.6, 0.0, 0.0)),
+    ("hqp_forward_0.5", "hqp", 1.0, 0.5, (0.5, 0.0, 0.0)),
+)
+PUSHES = (  # impulse [N·s], direction, duration [s], during a 0.5 m/s trot
+    (15.0, "lateral", 0.15),
+    (15.0, "forward", 0.15),
+)
+PUSH_START_S = 5.0
+
+
+@dataclass(frozen=True)
+class TrotJob:
+    """One trot rollout (picklable, for ``--jobs``): returns (log, metrics)."""
+
+    settings: Settings
+    name: str
+    floor_mu: float
+    command: tuple[float, float, float]
+    duration_s: float
+    push: tuple[float, str, float] | None = None
+
+    def __call__(self):
+        pushes = ()
+        if self.push is not None:
+            impulse, direction, dur = self.push
+            force = impulse / dur * (np.array([0.0, 1.0, 0.0]) if direction == "lateral" else np.array([1.0, 0.0, 0.0]))
+            pushes = (Push(start_s=PUSH_START_S, duration_s=dur, force_N=tuple(force)),)
+        scenario = scenario_for(self.settings, floor_mu=self.floor_mu, pushes=pushes)
+        vx, vy, w = self.command
+        gait = TrotGait(robot(scenario.robot), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=w, beyond_envelope=True),
+                        terrain=scenario.terrain)
+        log = run_controller(make_env(scenario), make_controller(self.settings), gait, self.duration_s,
+                             self.settings.seed, self.settings.progress, self.name)
+        return log, trot_metrics(log, self.command, gait.config.period_s, scenario.control_dt_s)
+
+
+def _heading_velocities(log, period_s: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, the body velocity in the heading frame (vx, vy) and the yaw rate, each averaged over one gait period
+    (a moving window) so that the strides' oscillation does not count as tracking error."""
+    q = log.q
+    yaw = np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
+    n = max(1, int(round(period_s / dt)))
+    if len(log.t) <= n:
+        return np.zeros(0), np.zeros((0, 2)), np.zeros(0)
+    dp = (log.base_pos[n:, :2] - log.base_pos[:-n, :2]) / (n * dt)
+    dyaw = (yaw[n:] - yaw[:-n]) / (n * dt)
+    mid = 0.5 * (yaw[n:] + yaw[:-n])
+    c, s = np.cos(mid), np.sin(mid)
+    v_h = np.c_[c * dp[:, 0] + s * dp[:, 1], -s * dp[:, 0] + c * dp[:, 1]]
+    return log.t[n:] - 0.5 * n * dt, v_h, dyaw
+
+
+def trot_metrics(log, command, period_s: float, dt: float) -> dict[str, Any]:
+    t, v_h, yaw_rate = _heading_velocities(log, period_s, dt)
+    steady = t >= MEASURE_AFTER_S
+    cmd = np.asarray(command, dtype=float)
+    if steady.any():
+        mean = {"vx_mps": float(v_h[steady, 0].mean()), "vy_mps": float(v_h[steady, 1].mean()),
+                "yaw_rate_radps": float(yaw_rate[steady].mean())}
+        err_xy = float(np.sqrt(np.mean(np.sum((v_h[steady] - cmd[:2]) ** 2, axis=1))))
+        err_yaw = float(np.sqrt(np.mean((yaw_rate[steady] - cmd[2]) ** 2)))
+    else:  # fell before the measuring window
+        mean = {"vx_mps": None, "vy_mps": None, "yaw_rate_radps": None}
+        err_xy = err_yaw = None
+    # Stance slip after the first 20 ms of each stance (touch-down impacts excluded), as the trot issue measures it.
+    st = log.stance.astype(bool)
+    settled = st.copy()
+    k = max(1, int(round(0.02 / dt)))
+    for j in range(1, k + 1):
+        settled[j:] &= st[:-j]
+    settled[:k] = False
+    speeds = stance_slip_speeds(log.foot_vel, settled, log.normals)
+    return {
+        "fell": bool(log.fell),
+        "fall_time_s": log.fall_time_s,
+        "duration_s": float(log.t[-1] + dt) if len(log.t) else 0.0,
+        "mean_velocity": mean,
+        "velocity_error_rmse": {"xy_mps": err_xy, "yaw_radps": err_yaw},
+        "distance_m": float(np.linalg.norm(log.base_pos[-1, :2] - log.base_pos[0, :2])) if len(log.t) else 0.0,
+        "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
+        "qp_failures": int(np.sum(log.qp_failed)),
+        "tick_us_median": float(np.median(log.tick_us)) if len(log.tick_us) else 0.0,
+        "_velocity_trace": (t, v_h, yaw_rate),
+    }
+
+
+def run(settings: Settings, out: Path) -> dict[str, Any]:
+    """The runs of :data:`RUNS` and the pushes of :data:`PUSHES`; write ``trot.json`` and ``trot.png``."""
+    duration = settings.duration_s or DEFAULT_DURATION_S
+    need = PUSH_START_S + 1.0
+    if duration < need:
+        raise ValueError(f"the trot experiment needs --duration ≥ {need:g} s (its pushes act from {PUSH_START_S:g} s, "
+                         f"its velocities are measured from {MEASURE_AFTER_S:g} s); got {duration:g} s")
+    jobs = [TrotJob(dataclasses.replace(settings, controller=kind, floor_mu=floor_mu, controller_mu=mu), name, floor_mu,
+                    command, duration) for name, kind, floor_mu, mu, command in RUNS]
+    jobs += [TrotJob(dataclasses.replace(settings, controller="pc"), f"push_{direction}_{impulse:g}Ns", 1.0,
+                     (0.5, 0.0, 0.0), min(duration, PUSH_START_S + 5.0), (impulse, direction, dur))
+             for impulse, direction, dur in PUSHES]
+    results = run_jobs(jobs, settings.jobs, "trot")
+    runs, pushes, traces = [], [], {}
+    for job, (log, m) in zip(jobs, results, strict=True):
+        traces[job.name] = (m.pop("_velocity_trace"), job.command)
+        if job.push is None:
+            runs.append({"name": job.name, "controller": job.settings.controller, "floor_mu": job.floor_mu,
+                         "controller_mu": job.settings.controller_mu,
+                         "command": dict(zip(("vx_mps", "vy_mps", "yaw_rate_radps"), job.command, strict=True)), **m})
+            continue
+        impulse, direction, dur = job.push
+        during = (log.t >= PUSH_START_S) & (log.t < PUSH_START_S + dur + 0.05)
+        speed = np.linalg.norm(np.diff(log.base_pos[:, :2], axis=0), axis=1) / settings_dt(log)
+        axis = 1 if direction == "lateral" else 0
+        window = (log.t >= PUSH_START_S) & (log.t < PUSH_START_S + dur)
+        pushes.append({"impulse_Ns": impulse, "direction": direction, "duration_s": dur, "fell": m["fell"],
+                       "max_base_speed_mps": float(speed[during[1:]].max()) if during[1:].any() else None,
+                       "estimated_force_N": float(np.mean(log.disturbance[window, axis])) if window.any() else None,
+                       "applied_force_N": impulse / dur})
+    result = {"runs": runs, "pushes": pushes, "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
+              "envelope": dataclasses.asdict(TROT_ENVELOPE), "measure_after_s": MEASURE_AFTER_S}
+    write_json(out, "trot", result)
+    fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    for name, ((t, v_h, yaw_rate), cmd) in traces.items():
+        line = ax[0].plot(t, v_h[:, 0], lw=0.9, label=name)[0]
+        ax[0].axhline(cmd[0], color=line.get_color(), ls="--", lw=0.6)
+        ax[1].plot(t, v_h[:, 1], lw=0.9, color=line.get_color())
+        ax[1].axhline(cmd[1], color=line.get_color(), ls="--", lw=0.6)
+        ax[2].plot(t, yaw_rate, lw=0.9, color=line.get_color())
+        ax[2].axhline(cmd[2], color=line.get_color(), ls="--", lw=0.6)
+    ax[0].set_ylabel("vx, heading [m/s]")
+    ax[1].set_ylabel("vy, heading [m/s]")
+    ax[2].set_ylabel("yaw rate [rad/s]")
+    ax[2].set_xlabel("time [s] (dashed: command)")
+    ax[0].legend(fontsize=7, ncol=3)
+    fig.suptitle("Trot: measured (one-period averages) against commanded body velocity")
+    savefig(fig, out, "trot")
+    return result
+
+
+def settings_dt(log) -> float:
+    """The log's control period [s]."""
+    return float(log.t[1] - log.t[0]) if len(log.t) > 1 else 1.0
