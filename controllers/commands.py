@@ -27,6 +27,19 @@ class CommandEnvelope:
         vx_max = self.vx_forward_mps if vx_mps >= 0 else self.vx_backward_mps
         return abs(vx_mps) / vx_max + abs(vy_mps) / self.vy_mps + abs(yaw_rate_radps) / self.yaw_rate_radps
 
+    def corners(self) -> list[tuple[float, float, float]]:
+        """The six single-axis limits (vx forward and backward, ±vy, ±yaw rate)."""
+        return [(self.vx_forward_mps, 0.0, 0.0), (-self.vx_backward_mps, 0.0, 0.0), (0.0, self.vy_mps, 0.0),
+                (0.0, -self.vy_mps, 0.0), (0.0, 0.0, self.yaw_rate_radps), (0.0, 0.0, -self.yaw_rate_radps)]
+
+    def edge_midpoints(self) -> list[tuple[float, float, float]]:
+        """The midpoints of the twelve edges joining corners of different axes."""
+        import itertools
+
+        return [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True))
+                for a, b in itertools.combinations(self.corners(), 2)
+                if not any(x != 0 and y != 0 for x, y in zip(a, b, strict=True))]
+
     def describe(self) -> str:
         return (f"|vx|/vx_max + |vy|/{self.vy_mps} m/s + |yaw rate|/{self.yaw_rate_radps} rad/s <= 1 with vx_max "
                 f"{self.vx_forward_mps} m/s forward, {self.vx_backward_mps} m/s backward")

@@ -317,16 +317,9 @@ def test_with_the_papers_own_regulariser_the_payload_slope_and_sweep_claims_hold
 
 def _envelope_points():
     """The six corners of the walk's command envelope (reset seeds 0-4) and the midpoints of its edges (seed 3)."""
-    import itertools
-
     from controllers.gait import WALK_ENVELOPE
 
-    e = WALK_ENVELOPE
-    corners = [(e.vx_forward_mps, 0.0, 0.0), (-e.vx_backward_mps, 0.0, 0.0), (0.0, e.vy_mps, 0.0),
-               (0.0, -e.vy_mps, 0.0), (0.0, 0.0, e.yaw_rate_radps), (0.0, 0.0, -e.yaw_rate_radps)]
-    mids = [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True)) for a, b in itertools.combinations(corners, 2)
-            if not any(x != 0 and y != 0 for x, y in zip(a, b, strict=True))]
-    return [(c, seed) for c in corners for seed in range(5)] + [(m, 3) for m in mids]
+    return [(c, seed) for c in WALK_ENVELOPE.corners() for seed in range(5)] + [(m, 3) for m in WALK_ENVELOPE.edge_midpoints()]
 
 
 @pytest.mark.slow

@@ -88,15 +88,9 @@ def test_a_duty_factor_without_a_four_foot_phase_for_the_ramps_is_refused(duty, 
 
 def _envelope_points():
     """The trot envelope's six corners (reset seeds 0-2) and the midpoints of its edges (seed 0)."""
-    import itertools
+    from controllers.trot import TROT_ENVELOPE
 
-    from controllers.trot import TROT_ENVELOPE as e
-
-    corners = [(e.vx_forward_mps, 0.0, 0.0), (-e.vx_backward_mps, 0.0, 0.0), (0.0, e.vy_mps, 0.0), (0.0, -e.vy_mps, 0.0),
-               (0.0, 0.0, e.yaw_rate_radps), (0.0, 0.0, -e.yaw_rate_radps)]
-    mids = [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True)) for a, b in itertools.combinations(corners, 2)
-            if not any(x != 0 and y != 0 for x, y in zip(a, b, strict=True))]
-    return [(c, seed) for c in corners for seed in range(3)] + [(m, 0) for m in mids]
+    return [(c, seed) for c in TROT_ENVELOPE.corners() for seed in range(3)] + [(m, 0) for m in TROT_ENVELOPE.edge_midpoints()]
 
 
 @pytest.mark.slow
