@@ -20,7 +20,6 @@ from controllers.terrain import Plane, TerrainGeom, plane
 from quad_env.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_mjspec
 
 PAYLOAD_BODY = "payload"
-FLOOR_GEOM = "floor"
 
 
 def _finite(name: str, value: float) -> float:

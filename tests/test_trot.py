@@ -98,6 +98,7 @@ def _envelope_points():
 def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_speed(command, seed):
     from quad_env.driver import run_controller
     from quad_env.experiments.common import Settings, make_controller, make_env, robot
+    from quad_env.experiments.trot import yaw_angles
 
     scenario = ScenarioConfig()
     gait = TrotGait(robot(), TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
@@ -105,8 +106,7 @@ def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_s
     log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 10.0, seed, False)
     assert not log.fell and int(np.sum(log.qp_failed)) == 0
     steady = log.t > 3.0
-    q = log.q[steady]
-    yaw = np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
+    yaw = yaw_angles(log.q[steady])
     yaw_rate = (yaw[-1] - yaw[0]) / (log.t[steady][-1] - log.t[steady][0])
     assert yaw_rate == pytest.approx(command[2], abs=0.1 * abs(command[2]) + 0.02)
     if command[2] == 0.0:  # straight lines: the mean velocity within 0.15 m/s of the command (the trot issue's bound)

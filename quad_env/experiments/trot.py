@@ -82,11 +82,16 @@ class TrotJob:
         return log, trot_metrics(log, self.command, gait.config.period_s, scenario.control_dt_s)
 
 
+def yaw_angles(q: np.ndarray) -> np.ndarray:
+    """The base's heading (yaw about world z) at each configuration of ``q`` (…×nq, Pinocchio's x, y, z, w
+    quaternion), unwrapped [rad]."""
+    return np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
+
+
 def _heading_velocities(log, period_s: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Times, the body velocity in the heading frame (vx, vy) and the yaw rate, each averaged over one gait period
     (a moving window) so that the strides' oscillation does not count as tracking error."""
-    q = log.q
-    yaw = np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
+    yaw = yaw_angles(log.q)
     n = max(1, int(round(period_s / dt)))
     if len(log.t) <= n:
         return np.zeros(0), np.zeros((0, 2)), np.zeros(0)
@@ -145,6 +150,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                      (0.5, 0.0, 0.0), min(duration, PUSH_START_S + 5.0), (impulse, direction, dur))
              for impulse, direction, dur in PUSHES]
     results = run_jobs(jobs, settings.jobs, "trot")
+    dt = scenario_for(settings).control_dt_s
     runs, pushes, traces = [], [], {}
     for job, (log, m) in zip(jobs, results, strict=True):
         traces[job.name] = (m.pop("_velocity_trace"), job.command)
@@ -155,7 +161,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
             continue
         impulse, direction, dur = job.push
         during = (log.t >= PUSH_START_S) & (log.t < PUSH_START_S + dur + 0.05)
-        speed = np.linalg.norm(np.diff(log.base_pos[:, :2], axis=0), axis=1) / settings_dt(log)
+        speed = np.linalg.norm(np.diff(log.base_pos[:, :2], axis=0), axis=1) / dt
         axis = 1 if direction == "lateral" else 0
         window = (log.t >= PUSH_START_S) & (log.t < PUSH_START_S + dur)
         pushes.append({"impulse_Ns": impulse, "direction": direction, "duration_s": dur, "fell": m["fell"],
@@ -182,7 +188,3 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     savefig(fig, out, "trot")
     return result
 
-
-def settings_dt(log) -> float:
-    """The log's control period [s]."""
-    return float(log.t[1] - log.t[0]) if len(log.t) > 1 else 1.0
