@@ -13,9 +13,13 @@ to zero, and a landed leg is loaded by ramping it up (the paper's normal-force b
   p = p_hip + v T_st / 2 + k (v − v_cmd) + (h / 2g) (v × ω_cmd), with p_hip the hip's nominal foot position at
   touchdown (the heading rotated by the yaw command over the rest of the swing), v the measured horizontal base
   velocity, k = ``feedback_gain_s`` and the offset from the hip clipped to ``max_step_m``.
-* Swing: from where the foot lifted off to the foothold, a quintic blend in the plane and a 64 s³(1 − s)³ bump
-  of ``apex_m`` along the normal: zero velocity and acceleration at lift-off and touchdown; the target ends
-  ``touchdown_depth_m`` below the ground.
+* Swing: from where the foot lifted off to the foothold, a quintic blend in the plane over the first
+  ``horizontal_share`` of the swing and a 64 s³(1 − s)³ bump of ``apex_m`` along the normal over all of it: zero
+  velocity and acceleration at lift-off and touchdown; the target ends ``touchdown_depth_m`` below the ground. In
+  the descending half a foot that is below its reference (it met the ground early: the bump's last 10 % are
+  within 5 mm of it) gets its own height as the reference, with no velocity or acceleration along the normal:
+  the swing impedance does not pull a landed foot back up (pulled up, it bounced and skidded at 0.2–0.8 m/s
+  in the first 40 ms of its stance, measured).
 
 Flat or inclined plane terrains (the :class:`~controllers.terrain.Terrain`'s tangent plane under the origin).
 """
@@ -60,13 +64,17 @@ class TrotConfig:
         height_m: base height above flat ground [m], None for the robot's standing height.
         start_s: standing time before the first lift-off [s].
         apex_m: swing apex along the normal [m].
+        horizontal_share: share of the swing in which the foot's motion along the ground reaches the foothold; it
+            then only descends (a foot that lands early lands without sliding).
         feedback_gain_s: k of the Raibert foothold's velocity feedback [s].
         max_step_m: the foothold's largest offset from the hip's nominal position, per axis [m].
         accel_mps2, yaw_accel_radps2: rate limits of the commanded velocity and yaw rate.
         max_position_lead_m: how far the torso's reference position may run ahead of the measured torso [m].
         unload_s: the normal-force ramp before lift-off and after touchdown [s] (inside the four-foot phase).
         touchdown_depth_m: the swing target ends this far below the ground [m].
-        f_min_N, f_max_N: the normal-force bounds of a loaded stance foot [N].
+        f_min_N, f_max_N: the normal-force bounds of a loaded stance foot [N]. A leading foot is unloaded by the
+            torso's acceleration towards it; 20 N keeps it from skidding (at 10 N: 0.28–0.84 m/s stance slip on
+            the trot experiment's runs, measured).
         beyond_envelope: accept commands outside :data:`TROT_ENVELOPE` (for the experiments that measure it).
     """
 
@@ -78,6 +86,7 @@ class TrotConfig:
     height_m: float | None = None
     start_s: float = 0.5
     apex_m: float = 0.1
+    horizontal_share: float = 0.85
     feedback_gain_s: float = 0.1
     max_step_m: float = 0.3
     accel_mps2: float = 1.0
@@ -85,7 +94,7 @@ class TrotConfig:
     max_position_lead_m: float = 0.05
     unload_s: float = 0.025
     touchdown_depth_m: float = 0.002
-    f_min_N: float = 10.0
+    f_min_N: float = 20.0
     f_max_N: float = 1000.0
     beyond_envelope: bool = False
 
@@ -101,6 +110,8 @@ class TrotConfig:
         if not (math.isfinite(self.duty) and 0.5 < self.duty < 0.8):
             raise ValueError(f"duty must be in (0.5, 0.8): above 0.5 so that a four-foot phase of (duty − 0.5)·period "
                              f"separates the pairs' swings, got {self.duty}")
+        if not (math.isfinite(self.horizontal_share) and 0.5 <= self.horizontal_share <= 1.0):
+            raise ValueError(f"horizontal_share must be in [0.5, 1], got {self.horizontal_share}")
         if not 0 < 2 * self.unload_s <= (self.duty - 0.5) * self.period_s + 1e-12:
             raise ValueError(f"unload_s {self.unload_s} s must fit twice into the four-foot phase of "
                              f"{(self.duty - 0.5) * self.period_s:.3f} s (duty − 0.5)·period")
@@ -222,6 +233,7 @@ class TrotGait:
         foot_acc = np.zeros((4, 3))
         f_max = np.empty(4)
         v_meas = v_w if state is None else _world_base_velocity(state)
+        feet_now = None  # the feet's contact points, computed when a descending swing foot needs them
         for leg in range(4):
             ts = self._leg_swing_s(t, leg)
             if ts is None:
@@ -241,7 +253,10 @@ class TrotGait:
             s = ts / c.swing_s
             goal = self._foothold(leg, Rh, v_meas, c.swing_s - ts)
             p0 = self._liftoff[leg]
-            b, db, ddb = quintic(s)
+            sh = min(1.0, s / c.horizontal_share)
+            b, db, ddb = quintic(sh)
+            db /= c.horizontal_share
+            ddb /= c.horizontal_share ** 2
             h, dh, ddh = bump(s)
             T = c.swing_s
             d = goal - p0
@@ -252,6 +267,15 @@ class TrotGait:
             foot_pos[leg] = p0 + b * d + z * self.normal
             foot_vel[leg] = db / T * d + dz * self.normal
             foot_acc[leg] = ddb / (T * T) * d + ddz * self.normal
+            if s > 0.5 and state is not None:  # descending: a foot below its reference (landed early) stays there
+                if feet_now is None:
+                    feet_now = foot_contact_points(self.robot, state.q, self.normal)
+                actual = self.normal @ (feet_now[leg] - self.ground_point)
+                zr = self.normal @ (foot_pos[leg] - self.ground_point)
+                if actual < zr:
+                    foot_pos[leg] += (actual - zr) * self.normal
+                    foot_vel[leg] -= (self.normal @ foot_vel[leg]) * self.normal
+                    foot_acc[leg] -= (self.normal @ foot_acc[leg]) * self.normal
         f_min = np.minimum(np.full(4, c.f_min_N), f_max)
         R_ref = Rh
         w_ref = Rh[:, 2] * self._vel_cmd[2]

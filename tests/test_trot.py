@@ -70,6 +70,35 @@ def test_swing_feet_move_smoothly_and_their_velocity_is_the_derivative_of_their_
             assert -c.touchdown_depth_m - 1e-3 <= apex <= c.apex_m + c.touchdown_depth_m + 1e-3
 
 
+def test_a_swing_foot_reaches_its_foothold_along_the_ground_before_it_descends_the_last_part(robot):
+    gait = _gait(robot, vx_mps=0.3)
+    c = gait.config
+    t = np.arange(c.start_s, c.start_s + c.swing_s - DT / 2, DT)
+    refs = [gait.reference(x) for x in t]
+    s = (t - c.start_s) / c.swing_s
+    along = np.array([np.linalg.norm(r.foot_vel[0][:2]) for r in refs])  # LF swings first
+    assert along[(s > 0.2) & (s < 0.6)].min() > 0.1
+    np.testing.assert_allclose(along[s > c.horizontal_share + 1e-9], 0.0, atol=1e-9)
+    assert refs[-1].foot_vel[0][2] < 0  # still descending
+
+
+def test_a_descending_swing_foot_that_met_the_ground_early_is_not_pulled_back_up(robot):
+    gait = _gait(robot)
+    c = gait.config
+    t_mid = c.start_s + 0.75 * c.swing_s  # LF and RH in the descending half of their swing
+    high = gait.reference(t_mid)
+    q = np.array(robot.nominal_q)
+    q[2] = robot.spec.standing_height_m - 0.03  # every foot 3 cm lower than standing: below the swing reference
+    from controllers.gait import foot_contact_points
+
+    feet = foot_contact_points(robot, q, np.array([0.0, 0.0, 1.0]))
+    low = gait.reference(t_mid + DT, RobotState(q=q, v=np.zeros(18), t=t_mid + DT))
+    for leg in (0, 3):
+        assert not low.stance[leg] and high.foot_pos[leg][2] > feet[leg][2] + 0.02
+        assert low.foot_pos[leg][2] == pytest.approx(feet[leg][2], abs=1e-12)
+        assert low.foot_vel[leg][2] == 0.0 and low.foot_acc[leg][2] == 0.0
+
+
 @pytest.mark.parametrize("command", [(0.9, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 1.5), (0.5, 0.2, 0.5),
                                      (math.nan, 0.0, 0.0)])
 def test_a_command_outside_the_measured_envelope_or_nan_is_refused(robot, command):

@@ -37,6 +37,9 @@ from quad_env.scene import Push  # noqa: E402
 DEFAULT_DURATION_S = 20.0
 MEASURE_AFTER_S = 2.5
 """Velocities and errors are measured after this time [s]: the stand (0.5 s) and the command's ramp (1 m/s²)."""
+SETTLE_S = 0.25
+"""Stance slip counts from this time [s]: the env's reset drops the standing robot onto the floor at t = 0 and its
+feet settle (the trot's first lift-off is at 0.5 s)."""
 PC_ONLY = "the trot experiment picks its own controllers (the P.C.'s runs and one HQP run)"
 """Why ``all`` with ``--controller hqp`` skips it (named alone, it runs as always)."""
 
@@ -122,6 +125,7 @@ def trot_metrics(log, command, period_s: float, dt: float) -> dict[str, Any]:
     for j in range(1, k + 1):
         settled[j:] &= st[:-j]
     settled[:k] = False
+    settled[log.t < SETTLE_S] = False
     speeds = stance_slip_speeds(log.foot_vel, settled, log.normals)
     return {
         "fell": bool(log.fell),
