@@ -26,6 +26,7 @@ Flat or inclined plane terrains (the :class:`~controllers.terrain.Terrain`'s tan
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -33,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from controllers.commands import CommandEnvelope
+from controllers.config import ControllerConfig
 from controllers.gait import foot_contact_points, ground_plane_of, height_along_normal, terrain_rotation
 from controllers.reference import Reference
 from controllers.robot import RobotModel
@@ -46,11 +48,28 @@ PAIRS = ((True, False, False, True), (False, True, True, False))
 
 GRAVITY = 9.81
 
-TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=0.8, vx_backward_mps=0.8, vy_mps=0.4, yaw_rate_radps=1.0,
-                                measured="ANYmal B, floor μ 1, 10 s, no fall and no QP failure on reset seeds 0-2")
-"""The commands this trot was measured to hold: its six corners (±0.8 m/s, ±0.4 m/s sideways, ±1 rad/s in place) on
-reset seeds 0–2 and the midpoints of its edges on seed 0 (30 runs; the slow tests trot them). Beyond it: 0.9 m/s
-falls after 5.9 s, 1.0 m/s after 2.5 s (measured)."""
+TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=1.0, vx_backward_mps=1.0, vy_mps=0.4, yaw_rate_radps=1.0,
+                                measured="ANYmal B, floor μ 1, 10 s, no fall, no QP failure and stance slip under "
+                                         "0.1 m/s on reset seeds 0-2, with trot_controller_config's gains")
+"""The commands this trot was measured to hold: its six corners (±1 m/s, ±0.4 m/s sideways, ±1 rad/s in place) on
+reset seeds 0–2 and the midpoints of its edges on seed 0 (30 runs; the slow tests trot them): no fall, no QP failure,
+stance slip ≤ 0.021 m/s, mean velocity within 0.1 m/s of the command (sideways 0.4 m/s gives 0.30)."""
+
+
+TROT_VERTICAL_STIFFNESS_SCALE = 3.0
+TROT_VERTICAL_DAMPING_SCALE = 1.8
+"""The trot's torso impedance along world z against the standing gains (ANYmal B: 3000 N/m and 450 N·s/m for 1000 and
+250). With the standing gains a 1 m/s trot bounced: the torso rose 1 → 11 cm above its reference within 0.6 s, all
+four feet left the floor and it fell at 2.2 s; at 1.5× it still fell, at 2× it held (mean 0.89 m/s), at 3× it holds
+at 0.91 m/s (measured, 20 s). Higher damping alone (400 N·s/m on every axis) did not hold."""
+
+
+def trot_controller_config(config: ControllerConfig) -> ControllerConfig:
+    """``config`` with the torso's vertical stiffness and damping scaled for trotting (the scales above)."""
+    t = config.torso
+    K = (*t.K_lin_N_per_m[:2], t.K_lin_N_per_m[2] * TROT_VERTICAL_STIFFNESS_SCALE)
+    D = (*t.D_lin_Ns_per_m[:2], t.D_lin_Ns_per_m[2] * TROT_VERTICAL_DAMPING_SCALE)
+    return dataclasses.replace(config, torso=dataclasses.replace(t, K_lin_N_per_m=K, D_lin_Ns_per_m=D))
 
 
 @dataclass(frozen=True)
@@ -87,7 +106,7 @@ class TrotConfig:
     start_s: float = 0.5
     apex_m: float = 0.1
     horizontal_share: float = 0.85
-    feedback_gain_s: float = 0.1
+    feedback_gain_s: float = 0.05
     max_step_m: float = 0.3
     accel_mps2: float = 1.0
     yaw_accel_radps2: float = 2.0

@@ -95,14 +95,14 @@ def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
     """States and references of a fixed rollout on a flat floor, for timing: the static walk at 0.1 m/s, or
     (``gait="trot"``) the trot at 0.5 m/s."""
     from controllers.trot import TrotConfig, TrotGait
-    from quad_env.experiments.common import Settings, make_controller, make_env, robot, walk_gait
+    from quad_env.experiments.common import Settings, make_controller, make_env, make_trot_controller, robot, walk_gait
     from quad_env.loop import ControlLoop
     from quad_env.scene import ScenarioConfig
 
     settings = Settings(progress=False)
     scenario = ScenarioConfig()
     env = make_env(scenario)
-    controller = make_controller(settings)
+    controller = make_trot_controller(settings) if gait == "trot" else make_controller(settings)
     if gait == "trot":
         gait = TrotGait(robot(), TrotConfig(vx_mps=0.5), terrain=scenario.terrain)
     else:

@@ -99,7 +99,7 @@ def test_a_descending_swing_foot_that_met_the_ground_early_is_not_pulled_back_up
         assert low.foot_vel[leg][2] == 0.0 and low.foot_acc[leg][2] == 0.0
 
 
-@pytest.mark.parametrize("command", [(0.9, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 1.5), (0.5, 0.2, 0.5),
+@pytest.mark.parametrize("command", [(1.1, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 1.5), (0.6, 0.2, 0.5),
                                      (math.nan, 0.0, 0.0)])
 def test_a_command_outside_the_measured_envelope_or_nan_is_refused(robot, command):
     with pytest.raises(ValueError, match="envelope|finite"):
@@ -126,14 +126,16 @@ def _envelope_points():
 @pytest.mark.parametrize("command,seed", _envelope_points())
 def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_speed(command, seed):
     from quad_env.driver import run_controller
-    from quad_env.experiments.common import Settings, make_controller, make_env, robot
-    from quad_env.experiments.trot import yaw_angles
+    from quad_env.experiments.common import Settings, make_env, make_trot_controller, robot
+    from quad_env.experiments.trot import trot_metrics, yaw_angles
 
     scenario = ScenarioConfig()
     gait = TrotGait(robot(), TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
                     terrain=scenario.terrain)
-    log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 10.0, seed, False)
+    log = run_controller(make_env(scenario), make_trot_controller(Settings(progress=False)), gait, 10.0, seed, False)
     assert not log.fell and int(np.sum(log.qp_failed)) == 0
+    slip = trot_metrics(log, command, gait.config.period_s, scenario.control_dt_s)["max_stance_slip_speed_mps"]
+    assert slip < 0.1, f"stance slip {slip:.3f} m/s after the first 20 ms of a stance (the trot issue's bound: 0.1)"
     steady = log.t > 3.0
     yaw = yaw_angles(log.q[steady])
     yaw_rate = (yaw[-1] - yaw[0]) / (log.t[steady][-1] - log.t[steady][0])

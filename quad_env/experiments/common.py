@@ -108,6 +108,16 @@ def default_controller_config(robot_name: str = DEFAULT_ROBOT) -> ControllerConf
     return ControllerConfig.for_robot(robot(robot_name))
 
 
+def make_trot_controller(settings: Settings):
+    """The controller of ``settings`` for trotting: the P.C. with :func:`controllers.trot.trot_controller_config`
+    (the torso's vertical gains raised), the HQP as :func:`make_controller` makes it."""
+    from controllers.trot import trot_controller_config
+
+    if settings.controller == "hqp":
+        return make_controller(settings)
+    return make_controller(settings, trot_controller_config(default_controller_config(settings.robot)))
+
+
 def make_env(scenario: ScenarioConfig, render: bool = False, reset_noise_scale: float | None = None):
     """``AnymalTorque-v0`` without a time limit (the experiment sets the duration); the env's default
     joint-angle noise at reset unless ``reset_noise_scale`` [rad] is given."""

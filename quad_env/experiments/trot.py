@@ -23,7 +23,7 @@ from controllers.trot import TROT_ENVELOPE, TrotConfig, TrotGait  # noqa: E402
 from quad_env.driver import run_controller  # noqa: E402
 from quad_env.experiments.common import (  # noqa: E402
     Settings,
-    make_controller,
+    make_trot_controller,
     make_env,
     robot,
     savefig,
@@ -80,7 +80,7 @@ class TrotJob:
         vx, vy, w = self.command
         gait = TrotGait(robot(scenario.robot), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=w, beyond_envelope=True),
                         terrain=scenario.terrain)
-        log = run_controller(make_env(scenario), make_controller(self.settings), gait, self.duration_s,
+        log = run_controller(make_env(scenario), make_trot_controller(self.settings), gait, self.duration_s,
                              self.settings.seed, self.settings.progress, self.name)
         return log, trot_metrics(log, self.command, gait.config.period_s, scenario.control_dt_s)
 
