@@ -13,11 +13,11 @@ QP1   dynamic feasibility         ``M_u q̈ + h_u − J_c,uᵀ λ = 0`` (6 float
                                   ``J_c q̈ = −J̇_c v`` as equalities; friction pyramids,
                                   unilateral bounds and torque limits as inequalities
 QP2   torso                       ``J_b q̈ = ẍ_d − K e − D ė − J̇_b v`` (6 rows)
-QP3   swing foot (if a leg swings) ``J_s q̈ = ẍ_s,d − K_s e_s − D_s ė_s − J̇_s v`` (3 rows)
+QP3   swing feet (if legs swing)  ``J_s q̈ = ẍ_s,d − K_s e_s − D_s ė_s − J̇_s v`` (3 rows each)
 last  torque minimisation         ``‖τ_a(y)‖² + w_λ ‖λ‖² + w_t ‖Tλ‖²``
 ====  ==========================  ==========================================================
 
-Three QPs in four stance, four with one swing leg. Level i solves
+Three QPs in four stance, four with swing legs; ``HQPConfig.swing_above_torso`` swaps QP2 and QP3 (the trot). Level i solves
 ``min ‖A_i Z_{i−1} u − (b_i − A_i y*_{i−1})‖² + ε‖u‖²`` subject to every inequality, evaluated at
 ``y*_{i−1} + Z_{i−1} u`` (the inequalities all belong to QP1, as in De Lasa), then
 ``Z_i = Z_{i−1} (I − (A_i Z_{i−1})⁺ (A_i Z_{i−1}))`` with the pseudo-inverse by SVD (no Escande
@@ -87,6 +87,12 @@ class HQPConfig:
         max_iter, eps_abs: solver settings.
         inequality_slack: widening of the inequality bounds in the levels below QP1 [N, N·m], on top
             of the frozen violation of the level above (see ``_level_qp``).
+        swing_above_torso: put the swing-foot level above the torso's (QP2 swing, QP3 torso) [ours; the
+            trot's choice]. With two stance feet the body's rotation about the line through them has no
+            contact force to act with; at strict priority the torso level takes it from the swing legs'
+            accelerations, so the swing feet struck the floor mid-swing and a 0.5 m/s trot fell after 1.9 s
+            (measured). With the swing feet first the torso keeps what the swing legs leave it (the P.C.'s
+            (24a) gives that part up in its kinetic-energy metric instead).
     """
 
     K_lin_per_s2: tuple[float, float, float] = (38.0, 38.0, 38.0)
@@ -106,6 +112,7 @@ class HQPConfig:
     max_iter: int = 200
     eps_abs: float = 1e-7
     inequality_slack: float = 1e-6
+    swing_above_torso: bool = False
 
     def __post_init__(self) -> None:
         for name in ("K_lin_per_s2", "D_lin_per_s", "K_ang_per_s2", "D_ang_per_s", "K_swing_per_s2", "D_swing_per_s"):
@@ -250,7 +257,7 @@ class HQPController:
                 A_sw[3 * j:3 * j + 3, :18] = J
                 b_sw[3 * j:3 * j + 3] = (reference.foot_acc[i] - self._Ks * (terms.foot_pos[i] - reference.foot_pos[i])
                                          - self._Ds * (J @ state.v - reference.foot_vel[i]) - terms.foot_pos_drift[i])
-            levels.append(("swing", A_sw, b_sw))
+            levels.insert(0 if cfg.swing_above_torso else 1, ("swing", A_sw, b_sw))
         # Last level: ‖τa(y)‖² + w_λ ‖λ‖² + w_t ‖T λ‖², as least-squares rows
         # [Ma, −Jc,aᵀ; 0, √w_λ I; 0, √w_t T] y ≈ [−ha; 0; 0].
         A_tau = np.zeros((12 + 2 * k, n))

@@ -110,11 +110,15 @@ def default_controller_config(robot_name: str = DEFAULT_ROBOT) -> ControllerConf
 
 def make_trot_controller(settings: Settings):
     """The controller of ``settings`` for trotting: the P.C. with :func:`controllers.trot.trot_controller_config`
-    (the torso's vertical gains raised), the HQP as :func:`make_controller` makes it."""
+    (the torso's vertical gains raised), the HQP with its swing level above the torso's
+    (``HQPConfig.swing_above_torso``)."""
     from controllers.trot import trot_controller_config
 
     if settings.controller == "hqp":
-        return make_controller(settings)
+        hqp = HQPConfig(swing_above_torso=True)
+        if settings.robot != DEFAULT_ROBOT:
+            hqp = dataclasses.replace(hqp, torque_limit_Nm=robot(settings.robot).spec.torque_limit_Nm)
+        return make_controller(settings, hqp)
     return make_controller(settings, trot_controller_config(default_controller_config(settings.robot)))
 
 
