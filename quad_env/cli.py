@@ -15,8 +15,10 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from controllers.gait import WALK_ENVELOPE
 from controllers.robots import DEFAULT_ROBOT, ROBOTS
-from quad_env.experiments.common import CONTROLLERS, PUSH_DIRECTIONS, REGULARISERS, Settings
+from controllers.trot import TROT_ENVELOPE
+from quad_env.experiments.common import CONTROLLERS, GAITS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
 EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing", "trot")
 ROBOT_EXPERIMENTS = {"anymal_c": ("stand", "push", "walk")}
@@ -101,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "--slope-floor-mu); friction-sweep: controller μ 0.5 … 0.08; timing: both controllers' tick "
                    "times on one recorded walk (Table 1; the only output that varies between runs); "
                    "trot: trots of 20 s at the trot issue's commands (1 m/s forward, 0.5 back, 0.4 sideways, 1 rad/s in "
-                   "place, combined, a μ 0.5 floor, the HQP) and 15 N·s pushes; "
+                   "place, combined, a μ 0.5 floor, the HQP) and pushes of 15–30 N·s; "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
@@ -118,7 +120,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ground incline [deg] for stand; for slope, climb only this angle instead of 30° and 20°")
     p.add_argument("--slope-floor-mu", type=float, default=0.8,
                    help="floor friction of the slope experiment (its controller μ is 0.1 lower, diamond pyramid)")
-    p.add_argument("--command-vx", type=float, default=0.1, help="forward walking speed [m/s]")
+    p.add_argument("--command-vx", type=float, default=0.1, help="forward walking speed, heading frame [m/s]")
+    p.add_argument("--command-vy", type=float, default=0.0, help="sideways walking speed, heading frame [m/s]")
+    p.add_argument("--yaw-rate", type=float, default=0.0, help="turning rate [rad/s]")
+    p.add_argument("--gait", default="walk", choices=GAITS,
+                   help=f"the walk experiment's gait: the static walk (commands: {WALK_ENVELOPE.describe()}) or the "
+                        f"trot ({TROT_ENVELOPE.describe()}); a command outside the gait's measured envelope is refused")
     p.add_argument("--controller", default="pc", choices=CONTROLLERS,
                    help="pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline "
                    "(stand, walk, ice and friction-sweep; push always runs both; payload and slope need pc)")
@@ -146,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
         settings = Settings(
             seed=args.seed, duration_s=args.duration, push_N=args.push_N, push_dir=args.push_dir,
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
-            slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx, controller=args.controller,
+            slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx,
+            command_vy_mps=args.command_vy, yaw_rate_radps=args.yaw_rate, gait=args.gait, controller=args.controller,
             regulariser=args.regulariser, progress=not args.no_progress, video=args.video, jobs=args.jobs,
             robot=args.robot,
         )
@@ -178,8 +186,8 @@ def main(argv: list[str] | None = None) -> int:
             tqdm.write(f"{name} skipped: {pc_only}")
             continue
         start = time.perf_counter()
-        try:
-            result = modules[name].run(settings, args.out)
+        try:  # --gait is the walk experiment's; the others walk as their claims are measured
+            result = modules[name].run(settings if name == "walk" else settings.replace(gait="walk"), args.out)
         except ValueError as exc:
             print(f"quad-eval: error in {name}: {exc}", file=sys.stderr)
             return 2

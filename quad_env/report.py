@@ -267,11 +267,16 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
                      "trot.png"))
     rows.append(_row("trot, HQP", "the HQP trots 20 s at 0.5 m/s without a fall", v(hqp), not hqp["fell"], "trot.png"))
     pushes = t["pushes"]
-    rows.append(_row("trot, pushes", "15 N·s lateral and forward during a 0.5 m/s trot: no fall",
+    base = [p for p in pushes if p["impulse_Ns"] == 15.0]
+    best = t.get("max_impulse_survived_Ns", {})
+    rows.append(_row("trot, pushes", "15 N·s lateral and forward during a 0.5 m/s trot: no fall (largest survived "
+                     "reported, up to 30 N·s)",
                      "; ".join(f"{p['impulse_Ns']:g} N·s {p['direction']} ({p['applied_force_N']:.0f} N for "
                                f"{p['duration_s']} s): {'fell' if p['fell'] else 'held'}, Kd·e "
-                               f"{p['estimated_force_N']:.0f} N" for p in pushes),
-                     all(not p["fell"] for p in pushes), "trot.png"))
+                               f"{p['estimated_force_N']:.0f} N" for p in pushes)
+                     + "; largest held: " + ", ".join(f"{d} {'none' if v is None else f'{v:g} N·s'}"
+                                                      for d, v in best.items()),
+                     bool(base) and all(not p["fell"] for p in base), "trot.png"))
     return rows
 
 

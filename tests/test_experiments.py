@@ -13,7 +13,7 @@ import pytest
 from quad_env.cli import main as quad_eval
 from quad_env.driver import run_controller
 from quad_env.experiments import push, stand, walk
-from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait, walk_gait
 from quad_env.scene import ScenarioConfig
 
 G = 9.81
@@ -91,7 +91,7 @@ def test_the_gait_never_calls_an_airborne_foot_a_stance_foot(seed):
     millimetres take tens of milliseconds."""
     settings = Settings(progress=False)
     scenario = ScenarioConfig(floor_mu=0.22)
-    gait = walk.walk_gait(settings, scenario)
+    gait = walk_gait(settings, scenario)
     log = run_controller(make_env(scenario), make_controller(settings), gait, 4.0, seed, False)
     stance = log.stance.astype(bool)
     fn = log.contact_measured[..., 2]

@@ -144,3 +144,22 @@ def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_s
         span = log.t[steady][-1] - log.t[steady][0]
         v = (log.base_pos[steady][-1, :2] - log.base_pos[steady][0, :2]) / span
         assert np.linalg.norm(v - np.array(command[:2])) < 0.15, f"mean velocity {v} for the command {command[:2]}"
+
+
+def test_quad_eval_walks_with_the_trot_and_refuses_a_command_outside_its_envelope(tmp_path, capsys):
+    import json
+
+    from quad_env.cli import main as quad_eval
+
+    args = ["--experiment", "walk", "--gait", "trot", "--no-progress", "--out", str(tmp_path)]
+    assert quad_eval([*args, "--command-vx", "0.9", "--command-vy", "0.3"]) == 2
+    err = capsys.readouterr().err
+    assert "outside the trot's measured envelope" in err and "0.4 m/s" in err
+    assert quad_eval([*args, "--command-vx", "0.5", "--command-vy", "0.1", "--yaw-rate", "0.2", "--duration", "2"]) == 0
+    result = json.loads((tmp_path / "walk.json").read_text())
+    assert result["gait"] == "trot" and not result["fell"] and result["qp_failures"] == 0
+    assert (result["command_vx_mps"], result["command_vy_mps"], result["yaw_rate_radps"]) == (0.5, 0.1, 0.2)
+    with pytest.raises(ValueError, match="gait must be one of"):
+        from quad_env.experiments.common import Settings
+
+        Settings(gait="gallop")

@@ -21,6 +21,8 @@ from controllers.robot import default_robot_model
 from controllers.robots import DEFAULT_ROBOT, robot_spec
 from quad_env.scene import ScenarioConfig
 
+GAITS = ("walk", "trot")
+"""The gaits ``quad-eval --gait`` names (the walk experiment's)."""
 CONTROLLERS = ("pc", "hqp")
 """pc: the proposed impedance + QP controller; hqp: the hierarchical-QP baseline."""
 REGULARISERS = {
@@ -53,6 +55,9 @@ class Settings:
     slope_deg: float = 0.0
     slope_floor_mu: float = 0.8
     command_vx_mps: float = 0.1
+    command_vy_mps: float = 0.0
+    yaw_rate_radps: float = 0.0
+    gait: str = "walk"
     controller: str = "pc"
     regulariser: str = "default"
     progress: bool = True
@@ -73,6 +78,8 @@ class Settings:
             raise ValueError(f"slope floor μ must be a finite number > 0.1, got {self.slope_floor_mu}")
         if not (isinstance(self.jobs, int) and self.jobs >= 1):
             raise ValueError(f"jobs must be an integer >= 1, got {self.jobs!r}")
+        if self.gait not in GAITS:
+            raise ValueError(f"gait must be one of {GAITS}, got {self.gait!r}")
         if self.controller not in CONTROLLERS:
             raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
         if self.regulariser not in REGULARISERS:
@@ -165,8 +172,20 @@ def stand_gait(scenario: ScenarioConfig) -> StandGait:
 def walk_gait(settings: Settings, scenario: ScenarioConfig, **changes: Any) -> StaticWalkGait:
     """The static walk at the settings' command, of the scenario's robot on its terrain; ``changes`` are
     further WalkConfig fields."""
-    return StaticWalkGait(robot(scenario.robot), WalkConfig(vx_mps=settings.command_vx_mps, **changes),
+    return StaticWalkGait(robot(scenario.robot), WalkConfig(vx_mps=settings.command_vx_mps, vy_mps=settings.command_vy_mps,
+                                                            yaw_rate_radps=settings.yaw_rate_radps, **changes),
                           terrain=scenario.terrain)
+
+
+def settings_gait(settings: Settings, scenario: ScenarioConfig):
+    """The gait ``settings.gait`` names at the settings' command (the walk: :func:`walk_gait`; the trot:
+    ``controllers.trot.TrotGait``), each refusing a command outside its measured envelope."""
+    if settings.gait == "walk":
+        return walk_gait(settings, scenario)
+    from controllers.trot import TrotConfig, TrotGait
+
+    return TrotGait(robot(scenario.robot), TrotConfig(vx_mps=settings.command_vx_mps, vy_mps=settings.command_vy_mps,
+                                                      yaw_rate_radps=settings.yaw_rate_radps), terrain=scenario.terrain)
 
 
 def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:

@@ -28,6 +28,7 @@ from quad_env.experiments.common import (  # noqa: E402
     robot,
     savefig,
     scenario_for,
+    video_path,
     write_json,
 )
 from quad_env.experiments.walk import run_jobs  # noqa: E402
@@ -52,10 +53,12 @@ RUNS = (  # name, controller, floor μ, controller μ, (vx, vy, yaw rate)
     ("forward_0.6_floor_mu_0.5", "pc", 0.5, 0.4, (0.6, 0.0, 0.0)),
     ("hqp_forward_0.5", "hqp", 1.0, 0.5, (0.5, 0.0, 0.0)),
 )
-PUSHES = (  # impulse [N·s], direction, duration [s], during a 0.5 m/s trot
-    (15.0, "lateral", 0.15),
-    (15.0, "forward", 0.15),
-)
+PUSH_IMPULSES_NS = (15.0, 20.0, 25.0, 30.0)
+"""Pushes of 0.15 s during a 0.5 m/s trot, each direction: the trot issue's 15 N·s and up to its 30 N·s anchor (what
+legged_gym's 1 m/s pushes are for ANYmal); ``max_impulse_survived_Ns`` is the largest without a fall."""
+PUSH_DURATION_S = 0.15
+PUSHES = tuple((impulse, direction, PUSH_DURATION_S) for direction in ("lateral", "forward") for impulse in PUSH_IMPULSES_NS)
+"""(impulse [N·s], direction, duration [s])."""
 PUSH_START_S = 5.0
 
 
@@ -69,6 +72,7 @@ class TrotJob:
     command: tuple[float, float, float]
     duration_s: float
     push: tuple[float, str, float] | None = None
+    out: Path | None = None  # where the run's video goes with --video
 
     def __call__(self):
         pushes = ()
@@ -80,8 +84,9 @@ class TrotJob:
         vx, vy, w = self.command
         gait = TrotGait(robot(scenario.robot), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=w, beyond_envelope=True),
                         terrain=scenario.terrain)
-        log = run_controller(make_env(scenario), make_trot_controller(self.settings), gait, self.duration_s,
-                             self.settings.seed, self.settings.progress, self.name)
+        video = video_path(self.settings, self.out, f"trot_{self.name}") if self.out is not None else None
+        log = run_controller(make_env(scenario, render=video is not None), make_trot_controller(self.settings), gait,
+                             self.duration_s, self.settings.seed, self.settings.progress, self.name, video)
         return log, trot_metrics(log, self.command, gait.config.period_s, scenario.control_dt_s)
 
 
@@ -149,7 +154,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         raise ValueError(f"the trot experiment needs --duration ≥ {need:g} s (its pushes act from {PUSH_START_S:g} s, "
                          f"its velocities are measured from {MEASURE_AFTER_S:g} s); got {duration:g} s")
     jobs = [TrotJob(dataclasses.replace(settings, controller=kind, floor_mu=floor_mu, controller_mu=mu), name, floor_mu,
-                    command, duration) for name, kind, floor_mu, mu, command in RUNS]
+                    command, duration, out=out) for name, kind, floor_mu, mu, command in RUNS]
     jobs += [TrotJob(dataclasses.replace(settings, controller="pc"), f"push_{direction}_{impulse:g}Ns", 1.0,
                      (0.5, 0.0, 0.0), min(duration, PUSH_START_S + 5.0), (impulse, direction, dur))
              for impulse, direction, dur in PUSHES]
@@ -172,7 +177,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                        "max_base_speed_mps": float(speed[during[1:]].max()) if during[1:].any() else None,
                        "estimated_force_N": float(np.mean(log.disturbance[window, axis])) if window.any() else None,
                        "applied_force_N": impulse / dur})
-    result = {"runs": runs, "pushes": pushes, "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
+    survived = {d: max((p["impulse_Ns"] for p in pushes if p["direction"] == d and not p["fell"]), default=None)
+                for d in ("lateral", "forward")}
+    result = {"runs": runs, "pushes": pushes, "max_impulse_survived_Ns": survived, "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
               "envelope": dataclasses.asdict(TROT_ENVELOPE), "measure_after_s": MEASURE_AFTER_S}
     write_json(out, "trot", result)
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
@@ -190,5 +197,64 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     ax[0].legend(fontsize=7, ncol=3)
     fig.suptitle("Trot: measured (one-period averages) against commanded body velocity")
     savefig(fig, out, "trot")
+    if settings.video:
+        frame_strip(out / "trot_forward_1.0.mp4", out)
+    plot_footholds({job.name: log for job, (log, _) in zip(jobs, results, strict=True) if job.name in FOOTHOLD_RUNS},
+                   out, settings.robot)
     return result
+
+
+def frame_strip(video: Path, out: Path, times_s=(3.0, 3.15, 3.3, 3.45), fps: float = 25.0) -> None:
+    """``trot_frames.png``: frames of ``video`` at ``times_s`` side by side (one trot cycle of 0.6 s)."""
+    import imageio.v2 as imageio
+
+    if not video.exists():
+        return
+    frames = imageio.mimread(str(video), memtest=False)
+    picked = [frames[min(len(frames) - 1, round(t * fps))] for t in times_s]
+    fig, axes = plt.subplots(1, len(picked), figsize=(4 * len(picked), 3.2))
+    for ax, frame, t in zip(axes, picked, times_s, strict=True):
+        ax.imshow(frame)
+        ax.set_title(f"t = {t:.2f} s", fontsize=9)
+        ax.axis("off")
+    fig.suptitle("Trot at 1 m/s (ANYmal B, the P.C.), a quarter cycle apart")
+    savefig(fig, out, "trot_frames")
+
+
+FOOTHOLD_RUNS = ("forward_1.0", "lateral_0.4", "turn_1.0", "combined")
+"""The runs whose footholds ``trot_footholds.png`` draws."""
+LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
+
+
+def touchdowns(log, robot_name: str) -> list[tuple[int, np.ndarray]]:
+    """(leg, where its foot stood [m, world]) at every touchdown of ``log``: a tick where the gait's stance flag turns on."""
+    from controllers.gait import foot_contact_points
+
+    st = log.stance.astype(bool)
+    model = robot(robot_name)
+    out = []
+    for i in np.flatnonzero(np.any(st[1:] & ~st[:-1], axis=1)) + 1:
+        feet = foot_contact_points(model, log.q[i], log.normals[i, 0])
+        out += [(leg, feet[leg]) for leg in range(4) if st[i, leg] and not st[i - 1, leg]]
+    return out
+
+
+def plot_footholds(logs: dict[str, Any], out: Path, robot_name: str) -> None:
+    """Top view of each run: the torso's path and every touchdown, coloured per leg (``trot_footholds.png``)."""
+    from controllers.legs import LEGS
+
+    fig, axes = plt.subplots(1, max(1, len(logs)), figsize=(4.2 * max(1, len(logs)), 4.4))
+    for ax, (name, log) in zip(np.atleast_1d(axes), logs.items(), strict=False):
+        ax.plot(log.base_pos[:, 0], log.base_pos[:, 1], color="0.4", lw=0.8, label="torso")
+        steps = touchdowns(log, robot_name)
+        for leg, label in enumerate(LEGS):
+            p = np.array([x for k, x in steps if k == leg]).reshape(-1, 3)
+            ax.plot(p[:, 0], p[:, 1], ".", ms=3, color=LEG_COLOURS[leg], label=label)
+        ax.set_title(name + (" (fell)" if log.fell else ""), fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x [m]")
+    np.atleast_1d(axes)[0].set_ylabel("y [m]")
+    np.atleast_1d(axes)[0].legend(fontsize=7, markerscale=3)
+    fig.suptitle("Trot footholds (touchdown points) and the torso's path, top view")
+    savefig(fig, out, "trot_footholds")
 

@@ -21,11 +21,12 @@ from quad_env.experiments.common import (  # noqa: E402
     Settings,
     make_controller,
     make_env,
+    make_trot_controller,
     robot,
     savefig,
     scenario_for,
+    settings_gait,
     video_path,
-    walk_gait,
     write_json,
 )
 from quad_env.metrics import (  # noqa: E402
@@ -143,7 +144,10 @@ def walk_metrics(log, settings: Settings, scenario: ScenarioConfig, start_s: flo
         "fell": log.fell,
         "robot": settings.robot,
         "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
+        "gait": settings.gait,
         "command_vx_mps": settings.command_vx_mps,
+        "command_vy_mps": settings.command_vy_mps,
+        "yaw_rate_radps": settings.yaw_rate_radps,
         "commanded_distance_m": settings.command_vx_mps * walked_s,
         "distance_m": float(log.base_pos[-1, 0] - log.base_pos[0, 0]),
         "tracking_rmse_m": {k: float(v) for k, v in zip("xyz", rmse(err[walking]), strict=True)},
@@ -172,8 +176,11 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
             reset_noise_scale: float | None = None):
     """Walk ``duration`` seconds in ``scenario``; returns (log, metrics). Writes ``out/<name>.mp4`` with --video."""
     env = make_env(scenario, render=settings.video and out is not None, reset_noise_scale=reset_noise_scale)
-    controller = make_controller(settings, config)
-    gait = walk_gait(settings, scenario)
+    if settings.gait == "trot" and config is None:
+        controller = make_trot_controller(settings)
+    else:
+        controller = make_controller(settings, config)
+    gait = settings_gait(settings, scenario)
     video = video_path(settings, out, re.sub(r"[^A-Za-z0-9_.-]+", "_", name)) if out is not None else None
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name, video)
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
@@ -241,7 +248,8 @@ def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, du
 
 
 def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
-    """Walk for ``duration_s`` (default 30 s) at ``command_vx_mps``; write ``<name>.json`` and ``.png``."""
+    """Walk (``settings.gait``: the static walk or the trot) for ``duration_s`` (default 30 s) at the settings'
+    command; write ``<name>.json`` and ``.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
     scenario = scenario_for(settings, floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
     log, result = rollout(settings, scenario, duration, name, out=out)
@@ -259,7 +267,9 @@ def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
     ax[2].set_ylabel("x [m]")
     ax[2].set_xlabel("time [s]")
     ax[2].legend()
-    fig.suptitle(f"Static walk ({settings.controller}) at {settings.command_vx_mps} m/s, floor μ = {settings.floor_mu}, "
+    label = "Static walk" if settings.gait == "walk" else "Trot"
+    fig.suptitle(f"{label} ({settings.controller}) at ({settings.command_vx_mps} m/s, {settings.command_vy_mps} m/s, "
+                 f"{settings.yaw_rate_radps} rad/s), floor μ = {settings.floor_mu}, "
                  f"controller μ = {settings.controller_mu}")
     savefig(fig, out, name)
     return result
