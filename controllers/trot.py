@@ -64,12 +64,19 @@ four feet left the floor and it fell at 2.2 s; at 1.5× it still fell, at 2× it
 at 0.91 m/s (measured, 20 s). Higher damping alone (400 N·s/m on every axis) did not hold."""
 
 
+TROT_QP_MAX_ITER = 1000
+"""The trot's QP iteration bound: a few two-stance QPs need more than the default 200 (4 fallbacks in the 40 s
+stand → walk → stand → trot → stand run at 200, 1 at 400, none at 1000; measured)."""
+
+
 def trot_controller_config(config: ControllerConfig) -> ControllerConfig:
-    """``config`` with the torso's vertical stiffness and damping scaled for trotting (the scales above)."""
+    """``config`` with the torso's vertical stiffness and damping scaled for trotting (the scales above) and the QP's
+    iteration bound raised to :data:`TROT_QP_MAX_ITER`."""
     t = config.torso
     K = (*t.K_lin_N_per_m[:2], t.K_lin_N_per_m[2] * TROT_VERTICAL_STIFFNESS_SCALE)
     D = (*t.D_lin_Ns_per_m[:2], t.D_lin_Ns_per_m[2] * TROT_VERTICAL_DAMPING_SCALE)
-    return dataclasses.replace(config, torso=dataclasses.replace(t, K_lin_N_per_m=K, D_lin_Ns_per_m=D))
+    return dataclasses.replace(config, torso=dataclasses.replace(t, K_lin_N_per_m=K, D_lin_Ns_per_m=D),
+                               qp=dataclasses.replace(config.qp, max_iter=max(config.qp.max_iter, TROT_QP_MAX_ITER)))
 
 
 @dataclass(frozen=True)
@@ -158,6 +165,8 @@ class TrotGait:
         self._height = height_along_normal(h, self.normal)
         self.command = np.array([self.config.vx_mps, self.config.vy_mps, self.config.yaw_rate_radps])
         self._ready = False
+        self._stop_requested = False
+        self._stopped_at: float | None = None
 
     # --- commands ------------------------------------------------------------------------------
     def set_command(self, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> None:
@@ -165,6 +174,23 @@ class TrotGait:
         TrotConfig(vx_mps=vx_mps, vy_mps=vy_mps, yaw_rate_radps=yaw_rate_radps,
                    beyond_envelope=self.config.beyond_envelope)  # validation
         self.command = np.array([vx_mps, vy_mps, yaw_rate_radps], dtype=float)
+
+    def stop(self) -> None:
+        """Stop back to a stand: the command goes to zero (at the rate limits), and at the first four-foot phase
+        after the commanded velocity has reached zero every foot stays down (:attr:`stopped` turns True; the
+        torso then holds its reference). A stopped trot does not start again: reset it, or use a new gait."""
+        self.command = np.zeros(3)
+        self._stop_requested = True
+
+    @property
+    def stopping(self) -> bool:
+        """Whether :meth:`stop` has been called."""
+        return self._stop_requested
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the trot has stopped back to a stand (see :meth:`stop`)."""
+        return self._stopped_at is not None
 
     # --- planning ------------------------------------------------------------------------------
     def reset(self, state: RobotState) -> None:
@@ -184,6 +210,8 @@ class TrotGait:
         self._feet = feet.copy()  # where each foot stands (world)
         self._liftoff = feet.copy()
         self._swinging = np.zeros(4, dtype=bool)
+        self._stop_requested = False
+        self._stopped_at: float | None = None
         self._ready = True
 
     def phase(self, t: float) -> float:
@@ -253,8 +281,15 @@ class TrotGait:
         f_max = np.empty(4)
         v_meas = v_w if state is None else _world_base_velocity(state)
         feet_now = None  # the feet's contact points, computed when a descending swing foot needs them
+        if (self._stop_requested and self._stopped_at is None and not np.any(self._vel_cmd)
+                and not any(self._swinging) and all(self._leg_swing_s(t, leg) is None for leg in range(4))):
+            self._stopped_at = t
+        stopped = self._stopped_at is not None
         for leg in range(4):
-            ts = self._leg_swing_s(t, leg)
+            ts = None if stopped else self._leg_swing_s(t, leg)
+            if ts is None and stopped:
+                f_max[leg] = c.f_max_N
+                continue
             if ts is None:
                 if self._swinging[leg]:  # touched down: it stands where it landed
                     self._swinging[leg] = False

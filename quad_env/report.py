@@ -277,6 +277,16 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
                      + "; largest held: " + ", ".join(f"{d} {'none' if v is None else f'{v:g} N·s'}"
                                                       for d, v in best.items()),
                      bool(base) and all(not p["fell"] for p in base), "trot.png"))
+    sw = t.get("switching")
+    if sw:
+        steps = ", ".join(f"{x['from']}→{x['to']} at {x['t_s']:.1f} s" for x in sw["switches"])
+        rows.append(_row("trot, gait switching", "stand → static walk → stand → trot → stand in one 40 s run: no fall, "
+                         "no QP failure at the switches",
+                         f"{'fell after ' + format(sw['fall_time_s'], '.1f') + ' s' if sw['fell'] else 'no fall'}; "
+                         f"{steps}; QP failures within {sw['switch_window_s']} s of a switch: "
+                         f"{sw['qp_failures_at_switches']} ({sw['qp_failures']} in the run)",
+                         not sw["fell"] and sw["qp_failures_at_switches"] == 0
+                         and len(sw["switches"]) == len(sw["phases"]) - 1, "trot.png"))
     return rows
 
 

@@ -163,3 +163,50 @@ def test_quad_eval_walks_with_the_trot_and_refuses_a_command_outside_its_envelop
         from quad_env.experiments.common import Settings
 
         Settings(gait="gallop")
+
+
+def test_a_gait_schedule_hands_over_only_where_every_foot_is_down(robot):
+    from controllers.schedule import GaitSchedule, Phase
+
+    phases = [Phase("stand", 0.5), Phase("trot", 2.5, vx_mps=0.4), Phase("walk", 1.0, vx_mps=0.1), Phase("stand", 1.0)]
+    schedule = GaitSchedule(robot, phases, terrain=ScenarioConfig().terrain)
+    q = np.array(robot.nominal_q)
+    q[2] = robot.spec.standing_height_m
+    schedule.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
+    previous = None
+    for k in range(int(6.0 / DT)):
+        t = k * DT
+        n_before = len(schedule.switches)
+        ref = schedule.reference(t, RobotState(q=q, v=np.zeros(18), t=t))
+        if len(schedule.switches) > n_before:
+            assert all(previous.stance) and all(ref.stance), f"a hand-over at {t:.4f} s with a foot in the air"
+        previous = ref
+    assert [(s.from_phase, s.to_phase) for s in schedule.switches] == [(0, 1), (1, 2), (2, 3)]
+    times = [s.t for s in schedule.switches]
+    assert times[0] == pytest.approx(0.5, abs=DT) and 3.0 <= times[1] < 3.6 and times[2] >= times[1] + 1.0
+    # the trot stopped (its command ramped to zero) before it handed over
+    assert schedule.phase_index == 3
+
+
+@pytest.mark.parametrize("phase, match", [(("gallop", 1.0), "gait must be one of"), (("stand", 0.0), "duration_s"),
+                                          (("trot", 1.0, 1.5), "envelope"), (("walk", 1.0, math.nan), "finite"),
+                                          (("stand", 1.0, 0.1), "no command")])
+def test_a_phase_with_a_bad_gait_duration_or_command_is_refused(phase, match):
+    from controllers.schedule import Phase
+
+    with pytest.raises(ValueError, match=match):
+        Phase(*phase)
+
+
+@pytest.mark.slow
+def test_stand_walk_stand_trot_stand_in_one_40_s_run_without_a_fall_or_a_qp_failure_at_a_switch():
+    from quad_env.experiments.common import Settings
+    from quad_env.experiments.trot import SWITCHING, TrotJob
+
+    duration = sum(d for _, d, _ in SWITCHING)
+    _, m = TrotJob(Settings(progress=False), "switching", 1.0, (0.0, 0.0, 0.0), duration)()
+    assert not m["fell"] and m["duration_s"] == pytest.approx(duration, abs=0.01)
+    assert [(s["from"], s["to"]) for s in m["switches"]] == [("stand", "walk"), ("walk", "stand"), ("stand", "trot"),
+                                                             ("trot", "stand")]
+    assert m["qp_failures_at_switches"] == 0
+    assert m["distance_m"] > 0.9 + 0.6 * 10  # the walk's 1 m and most of the trot's 15 s at 0.6 m/s

@@ -60,6 +60,15 @@ PUSH_DURATION_S = 0.15
 PUSHES = tuple((impulse, direction, PUSH_DURATION_S) for direction in ("lateral", "forward") for impulse in PUSH_IMPULSES_NS)
 """(impulse [N·s], direction, duration [s])."""
 PUSH_START_S = 5.0
+SWITCHING = (  # gait, duration [s], command (vx, vy, yaw rate): the trot issue's stand → walk → stand → trot → stand
+    ("stand", 3.0, (0.0, 0.0, 0.0)),
+    ("walk", 10.0, (0.1, 0.0, 0.0)),
+    ("stand", 3.0, (0.0, 0.0, 0.0)),
+    ("trot", 15.0, (0.6, 0.0, 0.0)),
+    ("stand", 9.0, (0.0, 0.0, 0.0)),
+)
+SWITCH_WINDOW_S = 0.1
+"""QP failures "at a switch" are those within this time of it [s]."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +84,8 @@ class TrotJob:
     out: Path | None = None  # where the run's video goes with --video
 
     def __call__(self):
+        if self.name == "switching":
+            return self._switching()
         pushes = ()
         if self.push is not None:
             impulse, direction, dur = self.push
@@ -88,6 +99,33 @@ class TrotJob:
         log = run_controller(make_env(scenario, render=video is not None), make_trot_controller(self.settings), gait,
                              self.duration_s, self.settings.seed, self.settings.progress, self.name, video)
         return log, trot_metrics(log, self.command, gait.config.period_s, scenario.control_dt_s)
+
+
+    def _switching(self):
+        """The 40 s run of :data:`SWITCHING` (the trot's controller gains throughout)."""
+        from controllers.schedule import GaitSchedule, Phase
+
+        scenario = scenario_for(self.settings)
+        phases = [Phase(g, d, *cmd) for g, d, cmd in SWITCHING]
+        schedule = GaitSchedule(robot(scenario.robot), phases, terrain=scenario.terrain)
+        video = video_path(self.settings, self.out, "trot_switching") if self.out is not None else None
+        log = run_controller(make_env(scenario, render=video is not None), make_trot_controller(self.settings), schedule,
+                             self.duration_s, self.settings.seed, self.settings.progress, self.name, video)
+        failed = np.asarray(log.qp_failed, dtype=bool)
+        near = np.zeros(len(log.t), dtype=bool)
+        for sw in schedule.switches:
+            near |= np.abs(log.t - sw.t) <= SWITCH_WINDOW_S
+        return log, {
+            "phases": [{"gait": g, "duration_s": d, "command": dict(zip(("vx_mps", "vy_mps", "yaw_rate_radps"), cmd,
+                                                                         strict=True))} for g, d, cmd in SWITCHING],
+            "switches": [{"t_s": sw.t, "from": SWITCHING[sw.from_phase][0], "to": SWITCHING[sw.to_phase][0]}
+                         for sw in schedule.switches],
+            "fell": bool(log.fell), "fall_time_s": log.fall_time_s,
+            "duration_s": float(log.t[-1] + scenario.control_dt_s) if len(log.t) else 0.0,
+            "distance_m": float(np.linalg.norm(log.base_pos[-1, :2] - log.base_pos[0, :2])) if len(log.t) else 0.0,
+            "qp_failures": int(failed.sum()), "qp_failures_at_switches": int((failed & near).sum()),
+            "switch_window_s": SWITCH_WINDOW_S,
+        }
 
 
 def yaw_angles(q: np.ndarray) -> np.ndarray:
@@ -158,10 +196,17 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     jobs += [TrotJob(dataclasses.replace(settings, controller="pc"), f"push_{direction}_{impulse:g}Ns", 1.0,
                      (0.5, 0.0, 0.0), min(duration, PUSH_START_S + 5.0), (impulse, direction, dur))
              for impulse, direction, dur in PUSHES]
+    switching_s = sum(d for _, d, _ in SWITCHING)
+    if duration >= DEFAULT_DURATION_S:  # the 40 s switching run belongs to the full-length experiment
+        jobs.append(TrotJob(dataclasses.replace(settings, controller="pc"), "switching", 1.0, (0.0, 0.0, 0.0), switching_s,
+                            out=out))
     results = run_jobs(jobs, settings.jobs, "trot")
     dt = scenario_for(settings).control_dt_s
-    runs, pushes, traces = [], [], {}
+    runs, pushes, traces, switching = [], [], {}, None
     for job, (log, m) in zip(jobs, results, strict=True):
+        if job.name == "switching":
+            switching = m
+            continue
         traces[job.name] = (m.pop("_velocity_trace"), job.command)
         if job.push is None:
             runs.append({"name": job.name, "controller": job.settings.controller, "floor_mu": job.floor_mu,
@@ -179,7 +224,8 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                        "applied_force_N": impulse / dur})
     survived = {d: max((p["impulse_Ns"] for p in pushes if p["direction"] == d and not p["fell"]), default=None)
                 for d in ("lateral", "forward")}
-    result = {"runs": runs, "pushes": pushes, "max_impulse_survived_Ns": survived, "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
+    result = {"runs": runs, "pushes": pushes, "max_impulse_survived_Ns": survived, "switching": switching,
+              "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
               "envelope": dataclasses.asdict(TROT_ENVELOPE), "measure_after_s": MEASURE_AFTER_S}
     write_json(out, "trot", result)
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
