@@ -159,6 +159,40 @@ def _feasibility_rows(M, h, Jc, drift, Cs, f_min, f_max, tau_limit):
 
 
 @njit(cache=True)
+def _task_rows(foot_pos_jac, foot_pos, foot_pos_drift, base_jac, base_drift, base_pos, base_rot, base_twist, M, h, Jc, Ts,
+               v, swing, torso_pos, torso_rot, torso_vel, torso_angvel, torso_acc, torso_angacc, foot_pos_ref,
+               foot_vel_ref, foot_acc_ref, K, D, Ks, Ds, force_weight, tangential_weight):
+    """The task levels' rows (compiled, as the proposed controller's kernel): the torso's (QP2)
+    ``Jb q̈ = ẍd − K e − D ė − J̇b v``, the swing feet's (QP3) ``Js q̈ = ẍs,d − Ks es − Ds ės − J̇s v`` for the legs in
+    ``swing``, and the last level's least-squares rows ``[Ma, −Jc,aᵀ; 0, √w_λ I; 0, √w_t T] y ≈ [−ha; 0; 0]``.
+    Returns (A_torso, b_torso, A_swing, b_swing, A_torque, b_torque, e, ė)."""
+    k = Jc.shape[0]
+    n = 18 + k
+    e, e_dot, acc = torso_errors(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel,
+                                 torso_acc, torso_angacc)
+    A_torso = np.zeros((6, n))
+    A_torso[:, :18] = base_jac
+    b_torso = acc - K * e - D * e_dot - base_drift
+    ns = swing.shape[0]
+    A_sw = np.zeros((3 * ns, n))
+    b_sw = np.empty(3 * ns)
+    for j in range(ns):
+        i = swing[j]
+        J = np.ascontiguousarray(foot_pos_jac[i])
+        A_sw[3 * j:3 * j + 3, :18] = J
+        b_sw[3 * j:3 * j + 3] = (foot_acc_ref[i] - Ks * (foot_pos[i] - foot_pos_ref[i]) - Ds * (J @ v - foot_vel_ref[i])
+                                 - foot_pos_drift[i])
+    A_tau = np.zeros((12 + 2 * k, n))
+    A_tau[:12, :18] = M[6:]
+    A_tau[:12, 18:] = -np.ascontiguousarray(Jc[:, 6:].T)
+    A_tau[12:12 + k, 18:] = np.sqrt(force_weight) * np.eye(k)
+    A_tau[12 + k:, 18:] = np.sqrt(tangential_weight) * Ts
+    b_tau = np.zeros(12 + 2 * k)
+    b_tau[:12] = -h[6:]
+    return A_torso, b_torso, A_sw, b_sw, A_tau, b_tau, e, e_dot
+
+
+@njit(cache=True)
 def _level_qp(A, b, Z, y, C, l, u, eps, slack):
     """Level QP in u (y = y* + Z u): H, g and the shifted inequalities.
 
@@ -240,32 +274,17 @@ class HQPController:
         t1 = time.perf_counter()
         A1, b1, C, l, u = _feasibility_rows(terms.M, terms.h, Jc, drift, Cs, reference.f_min_N[idx],
                                             reference.f_max_N[idx], cfg.torque_limit_Nm)
-        # Task rows.
-        e, e_dot, acc = torso_errors(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos,
-                                     reference.torso_rot, reference.torso_vel, reference.torso_angvel,
-                                     reference.torso_acc, reference.torso_angacc)
-        A_torso = np.zeros((6, n))
-        A_torso[:, :18] = terms.base_jac
-        b_torso = acc - self._K * e - self._D * e_dot - terms.base_drift
+        # Task rows, compiled in one call.
+        swing = np.array([i for i in range(len(stance)) if not stance[i]], dtype=np.int64)
+        A_torso, b_torso, A_sw, b_sw, A_tau, b_tau, e, e_dot = _task_rows(
+            terms.foot_pos_jac, terms.foot_pos, terms.foot_pos_drift, terms.base_jac, terms.base_drift, terms.base_pos,
+            terms.base_rot, terms.base_twist, terms.M, terms.h, Jc, Ts, np.asarray(state.v, dtype=float), swing,
+            reference.torso_pos, reference.torso_rot, reference.torso_vel, reference.torso_angvel, reference.torso_acc,
+            reference.torso_angacc, reference.foot_pos, reference.foot_vel, reference.foot_acc, self._K, self._D,
+            self._Ks, self._Ds, cfg.force_weight, cfg.tangential_weight)
         levels: list[tuple[str, np.ndarray, np.ndarray]] = [("torso", A_torso, b_torso)]
-        swing = [i for i in range(len(stance)) if not stance[i]]
-        if swing:
-            A_sw = np.zeros((3 * len(swing), n))
-            b_sw = np.empty(3 * len(swing))
-            for j, i in enumerate(swing):
-                J = terms.foot_pos_jac[i]
-                A_sw[3 * j:3 * j + 3, :18] = J
-                b_sw[3 * j:3 * j + 3] = (reference.foot_acc[i] - self._Ks * (terms.foot_pos[i] - reference.foot_pos[i])
-                                         - self._Ds * (J @ state.v - reference.foot_vel[i]) - terms.foot_pos_drift[i])
+        if len(swing):
             levels.insert(0 if cfg.swing_above_torso else 1, ("swing", A_sw, b_sw))
-        # Last level: ‖τa(y)‖² + w_λ ‖λ‖² + w_t ‖T λ‖², as least-squares rows
-        # [Ma, −Jc,aᵀ; 0, √w_λ I; 0, √w_t T] y ≈ [−ha; 0; 0].
-        A_tau = np.zeros((12 + 2 * k, n))
-        A_tau[:12, :18] = terms.M[6:]
-        A_tau[:12, 18:] = -Jc[:, 6:].T
-        A_tau[12:12 + k, 18:] = np.sqrt(cfg.force_weight) * np.eye(k)
-        A_tau[12 + k:, 18:] = np.sqrt(cfg.tangential_weight) * Ts
-        b_tau = np.concatenate((-terms.h[6:], np.zeros(2 * k)))
         levels.append(("torque", A_tau, b_tau))
         t2 = time.perf_counter()
 
@@ -290,8 +309,10 @@ class HQPController:
             Z = _null_space_update(np.eye(n), A1)
             proj_us += 1e6 * (time.perf_counter() - ts)
             for name, A, b in levels:
+                ts = time.perf_counter()
                 H, g, CZ, lz, uz, AZ = _level_qp(A, b, Z, y, C, l, u, cfg.epsilon if name != "torque" else cfg.epsilon_last,
                                                  cfg.inequality_slack)
+                proj_us += 1e6 * (time.perf_counter() - ts)  # A Z, C Z: the level's projection into the null space
                 p = QPProblem(H=H, g=g, A=None, b=None, C=CZ, l=lz, u=uz, lb=np.full(n, -INF), ub=np.full(n, INF))
                 ts = time.perf_counter()
                 r = self._solver(f"{name}-{n}", n).solve(p)
