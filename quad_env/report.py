@@ -273,7 +273,8 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
                      "reported, up to 30 N·s)",
                      "; ".join(f"{p['impulse_Ns']:g} N·s {p['direction']} ({p['applied_force_N']:.0f} N for "
                                f"{p['duration_s']} s): {'fell' if p['fell'] else 'held'}, Kd·e "
-                               f"{p['estimated_force_N']:.0f} N" for p in pushes)
+                               f"{p['estimated_force_N']:.0f} N (peak {p.get('estimated_force_peak_N', 0.0):.0f})"
+                               for p in pushes)
                      + "; largest held: " + ", ".join(f"{d} {'none' if v is None else f'{v:g} N·s'}"
                                                       for d, v in best.items()),
                      bool(base) and all(not p["fell"] for p in base), "trot.png"))

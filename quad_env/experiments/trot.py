@@ -60,6 +60,12 @@ PUSH_DURATION_S = 0.15
 PUSHES = tuple((impulse, direction, PUSH_DURATION_S) for direction in ("lateral", "forward") for impulse in PUSH_IMPULSES_NS)
 """(impulse [N·s], direction, duration [s])."""
 PUSH_START_S = 5.0
+ESTIMATE_AFTER_S = 0.2
+"""The P.C.'s estimate of a push, Kd·e along it less its mean over the 0.5 s before (the trot's steady lag), is
+reported as its mean during the push (``estimated_force_N``) and its peak up to this long after it
+(``estimated_force_peak_N``) [s]. Neither is a force measurement for a push this short: the body takes most of the
+impulse as momentum, and the trot keeps its torso reference within ``max_position_lead_m`` of the body, so Kd·e
+cannot exceed Kd × 5 cm = 50 N."""
 SWITCHING = (  # gait, duration [s], command (vx, vy, yaw rate): the trot issue's stand → walk → stand → trot → stand
     ("stand", 3.0, (0.0, 0.0, 0.0)),
     ("walk", 10.0, (0.1, 0.0, 0.0)),
@@ -218,9 +224,13 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         speed = np.linalg.norm(np.diff(log.base_pos[:, :2], axis=0), axis=1) / dt
         axis = 1 if direction == "lateral" else 0
         window = (log.t >= PUSH_START_S) & (log.t < PUSH_START_S + dur)
+        after = (log.t >= PUSH_START_S) & (log.t < PUSH_START_S + dur + ESTIMATE_AFTER_S)
+        before = (log.t >= PUSH_START_S - 0.5) & (log.t < PUSH_START_S)
+        bias = float(np.mean(log.disturbance[before, axis])) if before.any() else 0.0
         pushes.append({"impulse_Ns": impulse, "direction": direction, "duration_s": dur, "fell": m["fell"],
                        "max_base_speed_mps": float(speed[during[1:]].max()) if during[1:].any() else None,
-                       "estimated_force_N": float(np.mean(log.disturbance[window, axis])) if window.any() else None,
+                       "estimated_force_N": float(np.mean(log.disturbance[window, axis])) - bias if window.any() else None,
+                       "estimated_force_peak_N": float(np.max(log.disturbance[after, axis])) - bias if after.any() else None,
                        "applied_force_N": impulse / dur})
     survived = {d: max((p["impulse_Ns"] for p in pushes if p["direction"] == d and not p["fell"]), default=None)
                 for d in ("lateral", "forward")}
