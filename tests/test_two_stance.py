@@ -87,3 +87,23 @@ def test_two_stance_leaves_one_unactuated_motion_direction(robot):
     act = MotionSpaceActuation(pd.Z)
     assert act.A.shape == (12, 12) and actuation_rank(act.A) == 11
     assert np.isfinite(act.pinv).all() and np.abs(act.pinv).max() < 1e3
+
+
+def test_the_rank_one_pseudo_inverse_equals_the_eigendecomposition_and_refuses_a_larger_rank_loss():
+    """(24) with a diagonal pair: A = Zᵀ Sᵀ loses exactly one rank; the inverse-iteration shortcut must give the
+    eigendecomposition's A⁺ and null direction, and hand a matrix that lost two ranks back to it."""
+    from controllers.tick import _rank_deficient_pinv, _rank_one_deficient_pinv
+
+    rng = np.random.default_rng(3)
+    U, S, Vt = np.linalg.svd(rng.normal(size=(12, 12)))
+    S[-1] = 0.0
+    A = (U * S) @ Vt
+    ok, A_pinv, u = _rank_one_deficient_pinv(A, A @ A.T)
+    ref_pinv, ref_u = _rank_deficient_pinv(A, A @ A.T, 1e-9)
+    assert ok
+    np.testing.assert_allclose(A_pinv, ref_pinv, atol=1e-12)
+    np.testing.assert_allclose(A_pinv, np.linalg.pinv(A, rcond=1e-9), atol=1e-12)
+    assert abs(abs(float(u[:, 0] @ ref_u[:, 0])) - 1.0) < 1e-12
+    S[-2] = 0.0
+    A2 = (U * S) @ Vt
+    assert not _rank_one_deficient_pinv(A2, A2 @ A2.T)[0]
