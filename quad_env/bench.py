@@ -104,7 +104,7 @@ def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
     env = make_env(scenario)
     controller = make_trot_controller(settings) if gait == "trot" else make_controller(settings)
     if gait == "trot":
-        gait = TrotGait(robot(), TrotConfig(vx_mps=0.5), terrain=scenario.terrain)
+        gait = TrotGait(robot(), TrotConfig(vx_mps=0.5), terrain=scenario.ground)
     else:
         gait = walk_gait(settings, scenario)
     env.reset(seed=seed)

@@ -128,7 +128,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self.torque_env.reset(seed=inner_seed, options={"scenario": scenario} if changed else None)
         self.controller.set_adjustments()
         self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps),
-                                    terrain=self.torque_env.scenario.terrain)
+                                    terrain=self.torque_env.scenario.ground)
         self._loop = ControlLoop(self.torque_env, self.controller, self._gait)
         state = self._loop.reset()
         self._last_action = np.zeros(ACTION_SIZE)

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from controllers.robots import RobotSpec, robot_spec
-from controllers.terrain import Plane, TerrainGeom, plane
+from controllers.terrain import Terrain, TerrainGeom, describe, make_terrain, plane
 from quad_env.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_mjspec
 
 PAYLOAD_BODY = "payload"
@@ -90,6 +90,9 @@ class ScenarioConfig:
         control_hz: control rate [Hz]; ``1 / (control_hz * timestep_s)`` must be an integer.
         torque_limit_Nm: motor torque limit [N·m]; None (default) for the robot's (:attr:`motor_torque_limit_Nm`).
         robot: which robot (a name of ``controllers.robots.ROBOTS``: ``anymal_b``, the default, or ``anymal_c``).
+        terrain: the ground, when it is not the plane of ``slope_deg``: a ``controllers.terrain.Terrain`` or a dict
+            naming one (``{"kind": "stairs", "rise_m": 0.1, "n_steps": 6}``; kinds: plane, stairs, blocks,
+            heightfield). None (default): the floor, or the slope. :attr:`ground` is the terrain either way.
     """
 
     floor_mu: float = 1.0
@@ -103,6 +106,7 @@ class ScenarioConfig:
     control_hz: float = 400.0
     torque_limit_Nm: float | None = None
     robot: str = "anymal_b"
+    terrain: Any = None
 
     def __post_init__(self) -> None:
         if not _finite("floor_mu", self.floor_mu) > 0:
@@ -131,6 +135,11 @@ class ScenarioConfig:
         if self.torque_limit_Nm is not None and not _finite("torque_limit_Nm", self.torque_limit_Nm) > 0:
             raise ValueError(f"torque_limit_Nm must be > 0 N·m, got {self.torque_limit_Nm}")
         robot_spec(self.robot)  # a ValueError naming the accepted robots
+        if self.terrain is not None:
+            object.__setattr__(self, "terrain", make_terrain(self.terrain))
+            if self.slope_deg != 0.0:
+                raise ValueError(f"give either slope_deg ({self.slope_deg}) or terrain, not both (a slope is "
+                                 "terrain={'kind': 'plane', 'normal_w': ...})")
 
     @property
     def robot_spec(self) -> RobotSpec:
@@ -164,9 +173,11 @@ class ScenarioConfig:
         return np.zeros(3)
 
     @property
-    def terrain(self) -> Plane:
-        """The ground as a :class:`controllers.terrain.Terrain`: the plane through :attr:`ground_point` with
-        :attr:`ground_normal` (the floor, or the slope)."""
+    def ground(self) -> Terrain:
+        """The ground as a :class:`controllers.terrain.Terrain`: :attr:`terrain` when given, else the plane through
+        :attr:`ground_point` with :attr:`ground_normal` (the floor, or the slope)."""
+        if self.terrain is not None:
+            return self.terrain
         return plane(self.ground_point, self.ground_normal)
 
     @property
@@ -194,8 +205,10 @@ class ScenarioConfig:
         return w
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (JSON-serialisable)."""
-        return dataclasses.asdict(self)
+        """Plain-data form (JSON-serialisable; a terrain as the dict that builds it)."""
+        out = dataclasses.asdict(dataclasses.replace(self, terrain=None))
+        out["terrain"] = None if self.terrain is None else describe(self.terrain)
+        return out
 
 
 def make_scenario(base: ScenarioConfig | None = None, **overrides: Any) -> ScenarioConfig:
@@ -233,8 +246,8 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     spec.visual.global_.offheight = 480
 
     world = spec.worldbody
-    for geom in scenario.terrain.geoms():
-        add_terrain_geom(world, geom, scenario.floor_mu)
+    for geom in scenario.ground.geoms():
+        add_terrain_geom(spec, geom, scenario.floor_mu)
     world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
 
     payload = spec.body(scenario.robot_spec.base_link).add_body(name=PAYLOAD_BODY, pos=list(scenario.payload_offset_m))
@@ -254,16 +267,25 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     return spec.compile()
 
 
-_GEOM_TYPES = {"plane": mujoco.mjtGeom.mjGEOM_PLANE, "box": mujoco.mjtGeom.mjGEOM_BOX}
+_GEOM_TYPES = {"plane": mujoco.mjtGeom.mjGEOM_PLANE, "box": mujoco.mjtGeom.mjGEOM_BOX,
+               "hfield": mujoco.mjtGeom.mjGEOM_HFIELD}
 
 
-def add_terrain_geom(world, geom: TerrainGeom, floor_mu: float) -> None:
-    """Add one terrain geom to the world body: it collides with robot geoms only, and its friction ``floor_mu``
-    wins over the robot's (higher priority), so ``floor_mu`` is every contact's μ."""
+def add_terrain_geom(spec, geom: TerrainGeom, floor_mu: float) -> None:
+    """Add one terrain geom to the world body of ``spec`` (a height field's asset too): it collides with robot geoms
+    only, and its friction ``floor_mu`` wins over the robot's (higher priority), so ``floor_mu`` is every contact's μ."""
     if geom.kind not in _GEOM_TYPES:
         raise ValueError(f"terrain geom {geom.name!r} has kind {geom.kind!r}; the scene builds {sorted(_GEOM_TYPES)}")
-    g = world.add_geom(name=geom.name, type=_GEOM_TYPES[geom.kind], size=list(geom.size), pos=list(geom.pos),
-                       quat=list(geom.quat_wxyz), rgba=[0.55, 0.6, 0.65, 1.0])
+    extra: dict[str, Any] = {}
+    size = list(geom.size)
+    if geom.kind == "hfield":
+        nrow, ncol, base, samples = geom.hfield
+        hf = spec.add_hfield(name=geom.name, size=[*geom.size, base], nrow=nrow, ncol=ncol)
+        hf.userdata = np.asarray(samples, dtype=float).reshape(-1).tolist()
+        extra["hfieldname"] = geom.name
+        size = [0.0, 0.0, 0.0]
+    g = spec.worldbody.add_geom(name=geom.name, type=_GEOM_TYPES[geom.kind], size=size, pos=list(geom.pos),
+                                quat=list(geom.quat_wxyz), rgba=[0.55, 0.6, 0.65, 1.0], **extra)
     g.contype = WORLD_CONTYPE
     g.conaffinity = ROBOT_CONTYPE
     g.condim = 3

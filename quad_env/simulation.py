@@ -116,7 +116,7 @@ class Simulation:
         self.map = EngineMap.from_model(self.model, self.robot.joint_names)
         self.torso_id = self.model.body(self.robot.torso_body).id  # pushes act at its centre of mass
         self.payload_id = self.model.body(PAYLOAD_BODY).id
-        self.terrain = scenario.terrain
+        self.terrain = scenario.ground
         self._floor_ids = np.array([self.model.geom(g.name).id for g in self.terrain.geoms()])  # every terrain geom
         self.floor_id = int(self._floor_ids[0])
         self.foot_geom_ids = np.array([self.model.geom(f"{leg}_foot").id for leg in self.legs])

@@ -330,7 +330,7 @@ def test_the_static_walk_holds_every_corner_of_the_commands_it_accepts_for_20_s(
 
     scenario = ScenarioConfig()
     gait = StaticWalkGait(robot(), WalkConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
-                          terrain=scenario.terrain)
+                          terrain=scenario.ground)
     log = run_controller(make_env(scenario), make_controller(Settings(progress=False)), gait, 20.0, seed, False)
     assert not log.fell, f"command {command} fell at {log.fall_time_s} s on seed {seed}"
 

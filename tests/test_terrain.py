@@ -16,7 +16,7 @@ from quad_env.scene import ScenarioConfig, add_terrain_geom
 def _world_of(terrain) -> tuple[mujoco.MjModel, mujoco.MjData]:
     spec = mujoco.MjSpec()
     for geom in terrain.geoms():
-        add_terrain_geom(spec.worldbody, geom, 1.0)
+        add_terrain_geom(spec, geom, 1.0)
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -67,9 +67,9 @@ def test_plane_heights_and_normals_match_mujoco_ray_casts(terrain):
 def test_the_scenarios_terrain_is_the_plane_the_scene_builds():
     for slope in (0.0, 20.0, 30.0):
         sc = ScenarioConfig(slope_deg=slope)
-        assert isinstance(sc.terrain, Terrain)
-        np.testing.assert_array_equal(sc.terrain.normal(0.3, -0.2), sc.ground_normal)
-        assert sc.terrain.height(0.0, 0.0) == 0.0
+        assert isinstance(sc.ground, Terrain)
+        np.testing.assert_array_equal(sc.ground.normal(0.3, -0.2), sc.ground_normal)
+        assert sc.ground.height(0.0, 0.0) == 0.0
 
 
 def test_a_terrain_query_outside_its_extent_names_the_point_and_the_extent():
@@ -88,3 +88,118 @@ def test_a_terrain_query_outside_its_extent_names_the_point_and_the_extent():
 def test_a_malformed_plane_is_refused_naming_the_value(normal, message):
     with pytest.raises(ValueError, match=message):
         plane((0.0, 0.0, 0.0), normal)
+
+
+def _away_from_edges(terrain, xy: np.ndarray, margin: float = 1e-3) -> np.ndarray:
+    """The rows of ``xy`` at least ``margin`` from a step or block edge (where a ray's finite differences straddle)."""
+    if hasattr(terrain, "edge_distance"):
+        return xy[terrain.edge_distance(xy) > margin]
+    if hasattr(terrain, "grid_m"):  # a height field's creases: grid lines and each cell's diagonal
+        (x0, _), (y0, _) = terrain.extent_m
+        u = (xy[:, 0] - x0) / terrain.resolution_m
+        v = (xy[:, 1] - y0) / terrain.resolution_m
+        fu, fv = u - np.floor(u), v - np.floor(v)
+        tol = margin / terrain.resolution_m
+        keep = (np.minimum(fu, 1 - fu) > tol) & (np.minimum(fv, 1 - fv) > tol) & (np.abs(fu - fv) > tol)
+        return xy[keep]
+    return xy
+
+
+@pytest.mark.parametrize("terrain", [
+    pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).stairs(0.1, 0.3, 6, "up"), id="stairs up"),
+    pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).stairs(0.15, 0.3, 4, "down"), id="stairs down"),
+    pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).blocks(0.05, 0.3, 0.3, seed=2), id="blocks"),
+    pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).heightfield(0.03, 1.0, seed=1), id="heightfield"),
+    pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).heightfield(0.08, 0.4, seed=4,
+                                                                                      resolution_m=0.04), id="rough"),
+])
+def test_stairs_blocks_and_heightfields_match_mujoco_ray_casts(terrain):
+    """Heights and normals the controller reads equal what MuJoCo's geoms present to a ray from above, at 300
+    random points (stairs, blocks: away from their edges; a heightfield: anywhere, on MuJoCo's own triangles)."""
+    terrain = terrain()
+    assert isinstance(terrain, Terrain) and not terrain.constant_tangent_plane
+    model, data = _world_of(terrain)
+    rng = np.random.default_rng(0)
+    (x0, x1), (y0, y1) = terrain.extent_m
+    xy = rng.uniform((max(x0, -1.5) + 0.01, max(y0, -2.0) + 0.01), (min(x1, 4.0) - 0.01, min(y1, 2.0) - 0.01), (300, 2))
+    xy = _away_from_edges(terrain, xy)
+    assert len(xy) > 200
+    h, n = terrain.heights_and_normals(xy)
+    scale = max(1.0, float(np.ptp(h)))
+    for (x, y), hi, ni in zip(xy, h, n, strict=True):
+        z, normal = _ray_down(model, data, x, y)
+        assert z == pytest.approx(hi, abs=2e-6 * scale), f"height at ({x:.4f}, {y:.4f})"
+        np.testing.assert_allclose(ni, normal, atol=2e-3, err_msg=f"normal at ({x:.4f}, {y:.4f})")
+    points, normals = terrain.local_planes(xy)
+    np.testing.assert_allclose(points[:, 2], h)
+    np.testing.assert_allclose(terrain.height_above(points + [0.0, 0.0, 0.1]), 0.1 * normals[:, 2], atol=1e-12)
+
+
+def test_stairs_rise_by_their_riser_and_a_heightfield_is_flat_where_the_robot_stands():
+    from controllers.terrain import heightfield, stairs
+
+    up = stairs(0.12, 0.3, 5, "up", start_x_m=1.0)
+    x = np.array([0.0, 0.99, 1.0, 1.29, 1.3, 2.2, 5.0])
+    np.testing.assert_allclose(up.heights_and_normals(np.c_[x, np.zeros_like(x)])[0],
+                               [0, 0, 0.12, 0.12, 0.24, 0.6, 0.6], atol=1e-12)
+    down = stairs(0.12, 0.3, 5, "down", start_x_m=1.0)
+    np.testing.assert_allclose(down.heights_and_normals(np.c_[x, np.zeros_like(x)])[0],
+                               [0.6, 0.6, 0.48, 0.48, 0.36, 0.0, 0.0], atol=1e-12)
+    hf = heightfield(0.05, 1.0, seed=3)
+    r = np.linspace(0, hf.flat_radius_m, 20)
+    np.testing.assert_allclose(hf.heights_and_normals(np.c_[r, 0 * r])[0], 0.0, atol=1e-8)  # float32 samples
+    assert np.max(np.abs(hf.grid_m)) == pytest.approx(0.05, rel=1e-6)
+
+
+def test_a_terrain_given_as_a_dict_builds_the_same_terrain_and_gym_make_takes_it():
+    import gymnasium as gym
+
+    import quad_env  # noqa: F401
+    from controllers.terrain import stairs
+
+    sc = ScenarioConfig(terrain={"kind": "stairs", "rise_m": 0.1, "tread_m": 0.3, "n_steps": 6})
+    assert sc.ground == stairs(0.1, 0.3, 6) and sc.ground is sc.terrain
+    env = gym.make("quad_env/AnymalTorque-v0", scenario={"terrain": {"kind": "stairs", "rise_m": 0.1, "n_steps": 3,
+                                                                     "direction": "down"}})
+    obs, info = env.reset(seed=0)
+    base = env.unwrapped.sim.data.qpos[:3]
+    assert base[2] == pytest.approx(0.3 + 0.47, abs=0.05)  # stands on the 3 × 10 cm platform
+    assert obs[0] == pytest.approx(base[2] - 0.3, abs=1e-6)  # base height above the ground under it
+    env.close()
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"kind": "lava"}, "kind must be one of"),
+    ({"kind": "stairs", "riser": 0.1}, "unknown stairs terrain fields"),
+    ({"kind": "stairs", "rise_m": 0.5}, "rise_m must be in"),
+    ({"kind": "blocks", "density": 0.0}, "density must be in"),
+    ({"kind": "heightfield", "amplitude_m": -0.01}, "amplitude_m must be in"),
+    ("stairs", "must be a controllers.terrain.Terrain or a dict"),
+])
+def test_a_malformed_terrain_is_refused_naming_the_value(spec, message):
+    with pytest.raises(ValueError, match=message):
+        ScenarioConfig(terrain=spec)
+
+
+def test_a_slope_and_a_terrain_together_are_refused():
+    with pytest.raises(ValueError, match="either slope_deg"):
+        ScenarioConfig(slope_deg=10.0, terrain={"kind": "blocks"})
+
+
+@pytest.mark.parametrize("spec", [{"kind": "stairs", "direction": "down", "n_steps": 4},
+                                  {"kind": "heightfield", "amplitude_m": 0.05}, {"kind": "blocks", "density": 0.4}],
+                         ids=["on a platform", "heightfield", "blocks"])
+def test_the_robot_stands_where_the_reset_puts_it_on_every_terrain(spec):
+    """The reset stands the robot on the terrain under the origin; standing 3 s there, it keeps its height and the
+    feet carry its weight (Σ f_z = m g)."""
+    from quad_env.driver import run_controller
+    from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+
+    scenario = ScenarioConfig(terrain=spec)
+    env = make_env(scenario)
+    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario), 3.0, 0, False)
+    ground = scenario.ground.height(0.0, 0.0)
+    assert not log.fell
+    assert log.base_pos[-1, 2] - ground == pytest.approx(0.47, abs=0.02)
+    weight = 30.475 * 9.81
+    assert np.sum(log.contact_measured[-1][:, 2]) == pytest.approx(weight, rel=0.02)

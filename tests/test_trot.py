@@ -16,7 +16,7 @@ DT = 1.0 / 400.0
 
 
 def _gait(robot, **config):
-    gait = TrotGait(robot, TrotConfig(**config), terrain=ScenarioConfig().terrain)
+    gait = TrotGait(robot, TrotConfig(**config), terrain=ScenarioConfig().ground)
     q = np.array(robot.nominal_q)
     q[2] = robot.spec.standing_height_m
     gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
@@ -131,7 +131,7 @@ def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_s
 
     scenario = ScenarioConfig()
     gait = TrotGait(robot(), TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
-                    terrain=scenario.terrain)
+                    terrain=scenario.ground)
     log = run_controller(make_env(scenario), make_trot_controller(Settings(progress=False)), gait, 10.0, seed, False)
     assert not log.fell and int(np.sum(log.qp_failed)) == 0
     slip = trot_metrics(log, command, gait.config.period_s, scenario.control_dt_s)["max_stance_slip_speed_mps"]
@@ -169,7 +169,7 @@ def test_a_gait_schedule_hands_over_only_where_every_foot_is_down(robot):
     from controllers.schedule import GaitSchedule, Phase
 
     phases = [Phase("stand", 0.5), Phase("trot", 2.5, vx_mps=0.4), Phase("walk", 1.0, vx_mps=0.1), Phase("stand", 1.0)]
-    schedule = GaitSchedule(robot, phases, terrain=ScenarioConfig().terrain)
+    schedule = GaitSchedule(robot, phases, terrain=ScenarioConfig().ground)
     q = np.array(robot.nominal_q)
     q[2] = robot.spec.standing_height_m
     schedule.reset(RobotState(q=q, v=np.zeros(18), t=0.0))

@@ -1,11 +1,17 @@
 """Terrain: the ground's height and normal at any (x, y), and the geometry the simulation builds from it.
 
 One :class:`~controllers.terrain.base.Terrain` protocol is read by the scene (its geoms), the gaits (footholds
-on the surface, per-foot normals), the metrics and the fall check; :func:`plane` is the flat floor and the
-slope. Heightfields, stairs and blocks are further implementations of the same protocol.
+on the surface, per-foot normals), the metrics and the fall check: :func:`plane` (the flat floor and the slope),
+:func:`stairs`, :func:`blocks` (random boxes) and :func:`heightfield` (smooth random ground, a MuJoCo height
+field); :func:`make_terrain` builds any of them from a dict.
 """
 
 from controllers.terrain.base import Terrain, TerrainGeom, TerrainQueryError
+from controllers.terrain.blocks import Blocks, blocks
+from controllers.terrain.factory import KINDS, describe, make_terrain
+from controllers.terrain.heightfield import Heightfield, heightfield
 from controllers.terrain.plane import Plane, plane
+from controllers.terrain.stairs import Stairs, stairs
 
-__all__ = ["Plane", "Terrain", "TerrainGeom", "TerrainQueryError", "plane"]
+__all__ = ["KINDS", "Blocks", "Heightfield", "Plane", "Stairs", "Terrain", "TerrainGeom", "TerrainQueryError",
+           "blocks", "describe", "heightfield", "make_terrain", "plane", "stairs"]

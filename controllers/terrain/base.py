@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numba import njit
@@ -19,9 +19,12 @@ class TerrainGeom:
 
     Attributes:
         name: geom name.
-        kind: ``"plane"`` or ``"box"`` (heightfields come with their own kind).
-        pos: centre in world [m]; quat_wxyz: orientation (w, x, y, z).
-        size: MuJoCo's size triple (plane: half-extents for rendering, 0 = infinite; box: half-sizes) [m].
+        kind: ``"plane"``, ``"box"`` or ``"hfield"``.
+        pos: centre in world [m] (a height field's: its lowest sample's height); quat_wxyz: orientation (w, x, y, z).
+        size: MuJoCo's size triple (plane: half-extents for rendering, 0 = infinite; box: half-sizes; height field:
+            half-extents along x and y and the elevation range) [m].
+        hfield: for a height field, (nrow, ncol, base thickness [m], samples nrow×ncol normalised to [0, 1],
+            rows along y).
     """
 
     name: str
@@ -29,6 +32,7 @@ class TerrainGeom:
     pos: tuple[float, float, float]
     quat_wxyz: tuple[float, float, float, float]
     size: tuple[float, float, float]
+    hfield: Any = field(default=None, compare=False)
 
 
 @runtime_checkable

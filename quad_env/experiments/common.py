@@ -166,7 +166,7 @@ def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | N
 
 def stand_gait(scenario: ScenarioConfig) -> StandGait:
     """The stand of the scenario's robot on its terrain."""
-    return StandGait(robot(scenario.robot), terrain=scenario.terrain)
+    return StandGait(robot(scenario.robot), terrain=scenario.ground)
 
 
 def walk_gait(settings: Settings, scenario: ScenarioConfig, **changes: Any) -> StaticWalkGait:
@@ -174,7 +174,7 @@ def walk_gait(settings: Settings, scenario: ScenarioConfig, **changes: Any) -> S
     further WalkConfig fields."""
     return StaticWalkGait(robot(scenario.robot), WalkConfig(vx_mps=settings.command_vx_mps, vy_mps=settings.command_vy_mps,
                                                             yaw_rate_radps=settings.yaw_rate_radps, **changes),
-                          terrain=scenario.terrain)
+                          terrain=scenario.ground)
 
 
 def settings_gait(settings: Settings, scenario: ScenarioConfig):
@@ -185,7 +185,7 @@ def settings_gait(settings: Settings, scenario: ScenarioConfig):
     from controllers.trot import TrotConfig, TrotGait
 
     return TrotGait(robot(scenario.robot), TrotConfig(vx_mps=settings.command_vx_mps, vy_mps=settings.command_vy_mps,
-                                                      yaw_rate_radps=settings.yaw_rate_radps), terrain=scenario.terrain)
+                                                      yaw_rate_radps=settings.yaw_rate_radps), terrain=scenario.ground)
 
 
 def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:

@@ -100,7 +100,7 @@ class TrotJob:
         scenario = scenario_for(self.settings, floor_mu=self.floor_mu, pushes=pushes)
         vx, vy, w = self.command
         gait = TrotGait(robot(scenario.robot), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=w, beyond_envelope=True),
-                        terrain=scenario.terrain)
+                        terrain=scenario.ground)
         video = video_path(self.settings, self.out, f"trot_{self.name}") if self.out is not None else None
         log = run_controller(make_env(scenario, render=video is not None), make_trot_controller(self.settings), gait,
                              self.duration_s, self.settings.seed, self.settings.progress, self.name, video)
@@ -113,7 +113,7 @@ class TrotJob:
 
         scenario = scenario_for(self.settings)
         phases = [Phase(g, d, *cmd) for g, d, cmd in SWITCHING]
-        schedule = GaitSchedule(robot(scenario.robot), phases, terrain=scenario.terrain)
+        schedule = GaitSchedule(robot(scenario.robot), phases, terrain=scenario.ground)
         video = video_path(self.settings, self.out, "trot_switching") if self.out is not None else None
         log = run_controller(make_env(scenario, render=video is not None), make_trot_controller(self.settings), schedule,
                              self.duration_s, self.settings.seed, self.settings.progress, self.name, video)

@@ -1,0 +1,135 @@
+"""Smooth random ground as a MuJoCo height field, with the same height function on the controller's side.
+
+The elevation is a sum of ``N_WAVES`` plane waves of wavelength ``wavelength_m`` (±30 %), random directions and
+phases from ``seed``, scaled so that its largest |value| on the grid is ``amplitude_m``, and faded to zero within
+``flat_radius_m`` of the origin (the robot stands there at reset; a smoothstep over the next metre). It is sampled
+on a grid of ``resolution_m`` and MuJoCo triangulates each grid cell along the diagonal from its (x, y)-lowest to
+its highest corner (measured with ray casts); :meth:`Heightfield._heights_normals` interpolates on those same
+triangles, from the same float32 samples MuJoCo stores, so the simulation and the controller see one surface
+(``tests/test_terrain.py`` ray-casts MuJoCo against it). Outside the grid there is no ground: queries raise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers.terrain.base import TerrainGeom
+from controllers.terrain.graph import GraphTerrain
+
+N_WAVES = 16
+BASE_THICKNESS_M = 0.1
+"""MuJoCo's height-field base: the solid below the lowest sample [m]."""
+
+
+@dataclass(frozen=True)
+class Heightfield(GraphTerrain):
+    """See the module docstring.
+
+    Attributes:
+        amplitude_m: largest |elevation| [m], in (0, 0.3].
+        wavelength_m: the waves' wavelength [m], in [0.2, 10].
+        seed: the generator's seed (numpy's ``default_rng``).
+        region_m: ((x0, x1), (y0, y1)) the grid covers [m]; it must contain the origin.
+        resolution_m: grid spacing [m], in [0.01, 0.5] (and ≤ wavelength / 4).
+        flat_radius_m: flat within this distance of the origin [m].
+    """
+
+    amplitude_m: float = 0.03
+    wavelength_m: float = 1.0
+    seed: int = 0
+    region_m: tuple[tuple[float, float], tuple[float, float]] = ((-2.0, 14.0), (-3.0, 3.0))
+    resolution_m: float = 0.05
+    flat_radius_m: float = 0.5
+    _grid: np.ndarray = field(init=False, repr=False, compare=False)
+    _zmin: float = field(init=False, repr=False, compare=False)
+    _elev: float = field(init=False, repr=False, compare=False)
+    _norm32: np.ndarray = field(init=False, repr=False, compare=False)
+
+    name = "heightfield"
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.amplitude_m) and 0.0 < self.amplitude_m <= 0.3):
+            raise ValueError(f"heightfield amplitude_m must be in (0, 0.3] m, got {self.amplitude_m!r}")
+        if not (math.isfinite(self.wavelength_m) and 0.2 <= self.wavelength_m <= 10.0):
+            raise ValueError(f"heightfield wavelength_m must be in [0.2, 10] m, got {self.wavelength_m!r}")
+        if not (math.isfinite(self.resolution_m) and 0.01 <= self.resolution_m <= min(0.5, self.wavelength_m / 4)):
+            raise ValueError(f"heightfield resolution_m must be in [0.01, min(0.5, wavelength/4)] m, got "
+                             f"{self.resolution_m!r}")
+        (x0, x1), (y0, y1) = self.region_m
+        if not (x0 < -1.0 and x1 > 1.0 and y0 < -1.0 and y1 > 1.0):
+            raise ValueError(f"heightfield region_m must contain the origin with 1 m to spare, got {self.region_m!r}")
+        ncol = int(round((x1 - x0) / self.resolution_m)) + 1
+        nrow = int(round((y1 - y0) / self.resolution_m)) + 1
+        if nrow * ncol > 2_000_000:
+            raise ValueError(f"heightfield grid of {nrow}×{ncol} samples is too large (region / resolution)")
+        x = x0 + self.resolution_m * np.arange(ncol)
+        y = y0 + self.resolution_m * np.arange(nrow)
+        X, Y = np.meshgrid(x, y)  # rows: y, columns: x (MuJoCo's layout)
+        rng = np.random.default_rng(self.seed)
+        k = 2 * np.pi / (self.wavelength_m * rng.uniform(0.7, 1.3, N_WAVES))
+        angle = rng.uniform(0, 2 * np.pi, N_WAVES)
+        phase = rng.uniform(0, 2 * np.pi, N_WAVES)
+        Z = np.zeros_like(X)
+        for i in range(N_WAVES):
+            Z += np.sin(k[i] * (np.cos(angle[i]) * X + np.sin(angle[i]) * Y) + phase[i])
+        r = np.hypot(X, Y)
+        s = np.clip((r - self.flat_radius_m) / 1.0, 0.0, 1.0)
+        Z *= s * s * (3 - 2 * s)
+        Z *= self.amplitude_m / np.max(np.abs(Z))
+        zmin, zmax = float(Z.min()), float(Z.max())
+        elev = max(zmax - zmin, 1e-6)
+        norm32 = ((Z - zmin) / elev).astype(np.float32)  # what MuJoCo stores
+        grid = zmin + norm32.astype(float) * elev
+        grid.setflags(write=False)
+        norm32.setflags(write=False)
+        object.__setattr__(self, "_grid", grid)
+        object.__setattr__(self, "_zmin", zmin)
+        object.__setattr__(self, "_elev", elev)
+        object.__setattr__(self, "_norm32", norm32)
+
+    @property
+    def extent_m(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The grid's extent (``region_m``, its far edges rounded to the grid) [m]."""
+        (x0, _), (y0, _) = self.region_m
+        nrow, ncol = self._grid.shape
+        return ((x0, x0 + (ncol - 1) * self.resolution_m), (y0, y0 + (nrow - 1) * self.resolution_m))
+
+    @property
+    def grid_m(self) -> np.ndarray:
+        """The sampled heights (rows along y, columns along x) [m], read-only."""
+        return self._grid
+
+    def _heights_normals(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        (x0, _), (y0, _) = self.region_m
+        H = self._grid
+        nrow, ncol = H.shape
+        u = (xy[:, 0] - x0) / self.resolution_m
+        v = (xy[:, 1] - y0) / self.resolution_m
+        j = np.clip(np.floor(u).astype(int), 0, ncol - 2)
+        i = np.clip(np.floor(v).astype(int), 0, nrow - 2)
+        fu, fv = u - j, v - i
+        h00, h10, h01, h11 = H[i, j], H[i, j + 1], H[i + 1, j], H[i + 1, j + 1]
+        lower = fu >= fv  # the triangle (00, 10, 11) below the cell's diagonal, else (00, 01, 11)
+        hx = np.where(lower, h10 - h00, h11 - h01)
+        hy = np.where(lower, h11 - h10, h01 - h00)
+        h = h00 + fu * hx + fv * hy
+        n = np.column_stack((-hx / self.resolution_m, -hy / self.resolution_m, np.ones(len(h))))
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return h, n
+
+    def geoms(self) -> tuple[TerrainGeom, ...]:
+        (x0, x1), (y0, y1) = self.region_m
+        nrow, ncol = self._grid.shape
+        rx = 0.5 * (ncol - 1) * self.resolution_m
+        ry = 0.5 * (nrow - 1) * self.resolution_m
+        return (TerrainGeom(name="heightfield", kind="hfield", pos=(x0 + rx, y0 + ry, self._zmin),
+                            quat_wxyz=(1.0, 0.0, 0.0, 0.0), size=(rx, ry, self._elev),
+                            hfield=(nrow, ncol, BASE_THICKNESS_M, self._norm32)),)
+
+
+def heightfield(amplitude_m: float = 0.03, wavelength_m: float = 1.0, seed: int = 0, **more) -> Heightfield:
+    """Smooth random ground; see :class:`Heightfield` (``more``: its other fields)."""
+    return Heightfield(amplitude_m=amplitude_m, wavelength_m=wavelength_m, seed=seed, **more)
