@@ -40,8 +40,18 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.terrain import Terrain
-from controllers.trajectories import quintic
-from controllers.walk_reference import PACKED_FIELDS, rot_z, walk_parameters, walk_reference
+from controllers.trajectories import bump, quintic
+from controllers.terrain.edges import safe_foothold
+from controllers.walk_reference import (
+    PACKED_FIELDS,
+    Z_EARLY,
+    Z_LATE,
+    Z_LINEAR,
+    rot_z,
+    swing_profile,
+    walk_parameters,
+    walk_reference,
+)
 
 _FULL_STANCE = (True, True, True, True)
 _SWING_STANCE = tuple(tuple(i != leg for i in range(4)) for leg in range(4))  # stance flags while ``leg`` swings
@@ -64,6 +74,19 @@ class StandConfig:
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
 
+
+TERRAIN_EDGE_MARGIN_M = 0.04
+"""On terrain, a foot sphere's surface stays at least this far from a step's or block's edge [m]: its contact point
+lies this plus the sphere's radius from the edge."""
+TERRAIN_CLEARANCE_M = 0.05
+"""On terrain, the swing foot's contact point stays this far above the ground along its path [m]."""
+TERRAIN_MAX_APEX_M = 0.25
+TERRAIN_LEVEL_STEP_M = 0.02
+"""A foothold this much higher or lower than the lift-off [m] is a step up or down (its level changes early or late)."""
+TERRAIN_PITCH_SHARE = 1.0
+"""On terrain the torso pitches by this share of the footholds' slope (front pair against hind pair)."""
+TERRAIN_HORIZONTAL_WINDOW = (0.15, 0.8)
+"""On terrain the foot moves along the ground only in this part of its swing: it lifts first and descends last."""
 
 WALK_ENVELOPE = CommandEnvelope(vx_forward_mps=0.1, vx_backward_mps=0.05, vy_mps=0.05, yaw_rate_radps=0.15,
                                 measured="20 s, no fall, reset seeds 0-4")
@@ -294,6 +317,9 @@ class _Step:
     target: np.ndarray  # foothold (3), terrain coordinates
     anchored: bool = False  # start replaced by the measured foot position
     apex: float | None = None  # apex height latched at lift-off [m]
+    h_start: float = 0.0  # the swing profile (walk_reference.swing_profile): flat ground keeps (0, 1, Z_LINEAR)
+    h_end: float = 1.0
+    z_mode: int = Z_LINEAR
 
 
 class StaticWalkGait:
@@ -310,6 +336,10 @@ class StaticWalkGait:
         self.normal, self.ground_point = ground_plane_of(terrain, normal, ground_point)
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
+        self.terrain = terrain
+        self.terrain_aware = terrain is not None and not terrain.constant_tangent_plane
+        """Whether the walk plans on the terrain itself (stairs, blocks, height fields: see TERRAIN_* below) or on
+        its tangent plane under the start (a plane: the flat floor and the slopes, as always)."""
         # The fields the walk never changes (normals; torso_angacc zero); walk_reference packs the others.
         self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
                                               normals=self._normals)
@@ -359,9 +389,11 @@ class StaticWalkGait:
                                             float(self._base0[2]))
         self._planned = True
 
-    def _add_knot(self, t: float, p: np.ndarray) -> None:
+    def _add_knot(self, t: float, p: np.ndarray, level: float = 0.0, pitch: float = 0.0) -> None:
+        """A CoM knot at ``t``: terrain xy ``p`` and, on terrain, the torso's level above the start [m] and its
+        pitch [rad]."""
         self._knot_t.append(t)
-        self._knot_p.append(p)
+        self._knot_p.append(np.r_[p[:2], level, pitch] if self.terrain_aware else p)
 
     def _nominal_pose(self, t: float) -> tuple[np.ndarray, float]:
         """Nominal body centre (terrain xy, z = 0) and yaw at time t (walking starts at start_s)."""
@@ -407,14 +439,17 @@ class StaticWalkGait:
             target = centre + rot_z(yaw) @ self._offsets[leg] + ahead
             target[2] = 0.0
             step = _Step(leg=leg, t_lift=t_lift, t_touch=t_touch, start=self._feet[leg].copy(), target=target)
+            if self.terrain_aware:
+                self._place_on_terrain(step)
+                target = step.target
             # CoM waypoint at mid-swing: nominal path pulled into the shrunk support triangle.
             t_mid = 0.5 * (t_lift + t_touch)
             nominal, _ = self._nominal_pose(t_mid)
             support = np.array([self._feet[j][:2] for j in range(4) if j != leg])
             shift = self._gravity_shift()
             waypoint = project_into_triangle(nominal[:2] + shift, support, c.margin_m) - shift
-            self._add_knot(t_mid, waypoint)
             self._feet[leg] = target
+            self._add_knot(t_mid, waypoint, *self._footprint_level_and_pitch(yaw))
             self._steps.append(step)
             self._planned_until = k
 
@@ -452,16 +487,78 @@ class StaticWalkGait:
             step.start = Rt.T @ (foot - self._origin)
             step.anchored = True
         if step.apex is None and step.t_lift <= t:
-            step.apex = self.apex_m
+            step.apex = self._terrain_apex(step) if self.terrain_aware else self.apex_m
         prev = self._steps[k - 1] if k >= 1 else None
         segment = self._com_segment(t)
         buffer = walk_reference(
             t, self._walk_params, self._origin, Rt, self._com_offset_b, step.leg, step.t_lift, step.t_touch, step.start,
             step.target, 0.0 if step.apex is None else step.apex, -1 if prev is None else prev.leg,
-            0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment,
+            0.0 if prev is None else prev.t_touch, *self._knot_arrays, segment, step.h_start, step.h_end, step.z_mode,
         )
         stance = _SWING_STANCE[step.leg] if step.t_lift <= t < step.t_touch else _FULL_STANCE
-        return self._packed_base.with_packed(stance, buffer, PACKED_FIELDS)
+        base = self._terrain_base(k) if self.terrain_aware else self._packed_base
+        return base.with_packed(stance, buffer, PACKED_FIELDS)
+
+    # --- terrain -----------------------------------------------------------------------------------
+    def _world(self, p_t: np.ndarray) -> np.ndarray:
+        return self._origin + self.Rt @ p_t
+
+    def _place_on_terrain(self, step: _Step) -> None:
+        """Step ``step``'s foothold on the terrain: at least TERRAIN_EDGE_MARGIN_M from an edge, on the surface
+        (terrain coordinates), and its swing profile (lift, then move, then descend; the level changes before an
+        edge going up, after it going down)."""
+        p = self._world(step.target)
+        xy = safe_foothold(self.terrain, p[:2], TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
+        h = self.terrain.height(float(xy[0]), float(xy[1]))
+        step.target = self.Rt.T @ (np.array([xy[0], xy[1], h]) - self._origin)
+        rise = step.target[2] - step.start[2]
+        step.z_mode = Z_EARLY if rise > TERRAIN_LEVEL_STEP_M else Z_LATE if rise < -TERRAIN_LEVEL_STEP_M else Z_LINEAR
+        step.h_start, step.h_end = TERRAIN_HORIZONTAL_WINDOW
+
+    def _footprint_level_and_pitch(self, yaw: float) -> tuple[float, float]:
+        """The footholds' mean level [m] and the pitch of the line from the hind pair's mean to the front pair's
+        along the heading [rad] (nose up is negative about y): what the torso follows on terrain."""
+        level = float(np.mean(self._feet[:, 2]))
+        front = self._feet[[0, 2]].mean(axis=0)  # LF, RF
+        hind = self._feet[[1, 3]].mean(axis=0)  # LH, RH
+        d = rot_z(yaw).T @ (front - hind)
+        return level, -math.atan2(d[2], max(d[0], 1e-3)) * TERRAIN_PITCH_SHARE
+
+    def _terrain_apex(self, step: _Step) -> float:
+        """The swing apex [m] that keeps the foot TERRAIN_CLEARANCE_M above the ground along its path (sampled on
+        the profile the kernel follows), at least the walk's ``apex_m`` and at most TERRAIN_MAX_APEX_M."""
+        need = self.apex_m
+        for sw in np.linspace(0.05, 0.95, 37):
+            sh, _, _, sz, _, _ = swing_profile(sw, step.h_start, step.h_end, step.z_mode)
+            p = step.start + sh * (step.target - step.start)
+            if step.z_mode != Z_LINEAR:
+                p[2] = step.start[2] + sz * (step.target[2] - step.start[2])
+            w = self._world(p)
+            ground = self.terrain.height(float(w[0]), float(w[1])) - self._origin[2]
+            b = bump(sw)[0]
+            if ground > p[2] + 0.005 and b > 0.05:  # the ground pokes above the foot's level path: clear it
+                need = max(need, (ground + TERRAIN_CLEARANCE_M - p[2]) / b)
+        return min(need, TERRAIN_MAX_APEX_M)
+
+    def _terrain_base(self, k: int) -> Reference:
+        """The reference's fixed fields for step ``k`` with each foot's own ground normal (at its foothold)."""
+        cached = self._bases.get(k) if hasattr(self, "_bases") else None
+        if cached is not None:
+            return cached
+        if not hasattr(self, "_bases") or len(self._bases) > 16:
+            self._bases = {}
+        feet = self._feet_at_step(k)
+        normals = np.array([self.terrain.normal(*self._world(f)[:2]) for f in feet])
+        base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3), normals=normals)
+        self._bases[k] = base
+        return base
+
+    def _feet_at_step(self, k: int) -> np.ndarray:
+        """Where each foot stands (its latest foothold, terrain coordinates) once step ``k`` has landed."""
+        feet = self._feet0.copy()
+        for step in self._steps[:k + 1]:
+            feet[step.leg] = step.target
+        return feet
 
     def phase(self, t: float) -> float:
         """Gait-cycle phase in [0, 1) at time t (0 before walking starts)."""

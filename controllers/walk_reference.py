@@ -33,17 +33,46 @@ def rot_z(yaw):
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+Z_LINEAR, Z_EARLY, Z_LATE = 0, 1, 2
+"""How a swing foot's height moves from its lift-off to its foothold level: with the horizontal blend (a flat step),
+in the swing's first half (a step up: the foot is at the upper level before it crosses the edge), or in its second
+half (a step down: it stays at the upper level until past the edge)."""
+
+
+@njit(cache=True)
+def swing_profile(sw, h_start, h_end, z_mode):
+    """The swing's horizontal blend and its level blend at swing phase ``sw`` ∈ [0, 1], each (value, d/dsw,
+    d²/dsw²): the horizontal quintic runs over [h_start, h_end] of the swing (the foot lifts before it moves and
+    only descends after), the level's quintic as ``z_mode`` says (:data:`Z_LINEAR`: the horizontal blend itself).
+    With (0, 1, Z_LINEAR) both are ``quintic(sw)`` exactly (the flat walk)."""
+    if h_start == 0.0 and h_end == 1.0:
+        sh, dsh, ddsh = quintic(sw)
+    else:
+        w = h_end - h_start
+        q, dq, ddq = quintic((sw - h_start) / w)
+        sh, dsh, ddsh = q, dq / w, ddq / (w * w)
+    if z_mode == Z_EARLY:
+        q, dq, ddq = quintic(2.0 * sw)
+        return sh, dsh, ddsh, q, 2.0 * dq, 4.0 * ddq
+    if z_mode == Z_LATE:
+        q, dq, ddq = quintic(2.0 * sw - 1.0)
+        return sh, dsh, ddsh, q, 2.0 * dq, 4.0 * ddq
+    return sh, dsh, ddsh, sh, dsh, ddsh
+
+
 @njit(cache=True)
 def com_reference(t, knot_t, knot_p, i):
-    """CoM (terrain xy) position, velocity and acceleration on segment ``i`` of the knots [m, m/s, m/s²].
+    """CoM position, velocity and acceleration on segment ``i`` of the knots [m, m/s, m/s²] (terrain xy, and
+    the torso's height offset when the knots have a third column).
 
     ``i < 0``: before the first knot (at rest there). Knot velocities are Catmull-Rom,
     (p_{j+1} − p_{j−1}) / (t_{j+1} − t_{j−1}), except at the first two knots (at rest at the start and
     when walking begins); the caller has planned knot i + 2.
     """
+    d = knot_p.shape[1]
     if i < 0:
-        return knot_p[0].copy(), np.zeros(2), np.zeros(2)
-    v = np.zeros((2, 2))
+        return knot_p[0].copy(), np.zeros(d), np.zeros(d)
+    v = np.zeros((2, d))
     for m in range(2):
         j = i + m
         if j > 1:
@@ -60,7 +89,7 @@ def walk_parameters(t0: float, start_s: float, unload_s: float, load_s: float, s
 
 @njit(cache=True)
 def walk_reference(t, params, origin, Rt, com_offset_b, leg, t_lift, t_touch, start, target, apex, prev_leg,
-                   prev_t_touch, knot_t, knot_p, segment):
+                   prev_t_touch, knot_t, knot_p, segment, h_start=0.0, h_end=1.0, z_mode=0):
     """Torso position/velocity/acceleration, rotation and angular velocity, swing-foot position/velocity/
     acceleration (4×3 each) and normal-force bounds (4) at time ``t`` [s] (world frame, SI units), packed
     in one array as :data:`LAYOUT` says (``Reference.with_packed`` takes it with :data:`PACKED_FIELDS`).
@@ -70,7 +99,8 @@ def walk_reference(t, params, origin, Rt, com_offset_b, leg, t_lift, t_touch, st
     [rad/s], initial yaw [rad], height [m] and initial base height z0 [m] (terrain frame).
     ``leg``, ``t_lift``, ``t_touch``, ``start``, ``target`` (terrain coordinates) and ``apex`` describe the
     current step, ``prev_leg`` (−1 if none) and ``prev_t_touch`` the previous one; ``segment`` is the CoM
-    knot segment containing ``t`` (see :func:`com_reference`).
+    knot segment containing ``t`` (see :func:`com_reference`; knots with a third column lift the torso by it);
+    ``h_start``, ``h_end``, ``z_mode``: the step's :func:`swing_profile`.
     """
     t0, start_s, unload_s, load_s, swing_s = params[0], params[1], params[2], params[3], params[4]
     f_min_N, f_max_N, depth_m, yaw_rate, yaw0, height, z0 = (params[5], params[6], params[7], params[8], params[9],
@@ -91,14 +121,19 @@ def walk_reference(t, params, origin, Rt, com_offset_b, leg, t_lift, t_touch, st
         f_min[prev_leg] = f_min_N * s
     if t_lift <= t < t_touch:
         T = swing_s
-        s, ds, dds = quintic((t - t_lift) / T)
+        s, ds, dds, sz, dsz, ddsz = swing_profile((t - t_lift) / T, h_start, h_end, z_mode)
         b, db, ddb = bump((t - t_lift) / T)
         p = start + s * (target - start)
         v = ds * (target - start) / T
         a = dds * (target - start) / (T * T)
-        p[2] += apex * b - depth_m * s
-        v[2] += (apex * db - depth_m * ds) / T
-        a[2] += (apex * ddb - depth_m * dds) / (T * T)
+        if z_mode != Z_LINEAR:  # the level moves on its own blend
+            dz = target[2] - start[2]
+            p[2] = start[2] + sz * dz
+            v[2] = dsz * dz / T
+            a[2] = ddsz * dz / (T * T)
+        p[2] += apex * b - depth_m * sz
+        v[2] += (apex * db - depth_m * dsz) / T
+        a[2] += (apex * ddb - depth_m * ddsz) / (T * T)
         foot_pos[leg] = origin + Rt @ p
         foot_vel[leg] = Rt @ v
         foot_acc[leg] = Rt @ a
@@ -107,6 +142,11 @@ def walk_reference(t, params, origin, Rt, com_offset_b, leg, t_lift, t_touch, st
     started = t >= t0 + start_s
     yaw = yaw0 + yaw_rate * max(0.0, t - (t0 + start_s))
     R_des = Rt @ rot_z(yaw)
+    pitch_rate = 0.0
+    if com.shape[0] > 3:  # the torso pitches with the footholds' slope (stairs)
+        c, sn = np.cos(com[3]), np.sin(com[3])
+        R_des = R_des @ np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])
+        pitch_rate = com_v[3]
     offset_t = Rt.T @ (R_des @ com_offset_b)
     T0 = max(start_s, 1e-3)
     s, ds, dds = quintic((t - t0) / T0)
@@ -116,7 +156,13 @@ def walk_reference(t, params, origin, Rt, com_offset_b, leg, t_lift, t_touch, st
     base_t = np.array([com[0] - offset_t[0], com[1] - offset_t[1], z0 + s * (height - z0)])
     vel_t = np.array([com_v[0] + w * offset_t[1], com_v[1] - w * offset_t[0], ds / T0 * (height - z0)])
     acc_t = np.array([com_a[0] + w * w * offset_t[0], com_a[1] + w * w * offset_t[1], dds / T0 ** 2 * (height - z0)])
+    if com.shape[0] > 2:  # the torso follows the footholds' level
+        base_t[2] += com[2]
+        vel_t[2] += com_v[2]
+        acc_t[2] += com_a[2]
     omega = Rt @ np.array([0.0, 0.0, w])
+    if pitch_rate != 0.0:
+        omega = omega + Rt @ (rot_z(yaw) @ np.array([0.0, pitch_rate, 0.0]))
     # One flat buffer (boxing each returned array costs ~1 µs): see :data:`LAYOUT`.
     out = np.empty(LAYOUT_SIZE)
     out[0:3] = origin + Rt @ base_t
