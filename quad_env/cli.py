@@ -20,7 +20,7 @@ from controllers.robots import DEFAULT_ROBOT, ROBOTS
 from controllers.trot import TROT_ENVELOPE
 from quad_env.experiments.common import CONTROLLERS, GAITS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
-EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing", "trot")
+EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing", "trot", "terrain")
 ROBOT_EXPERIMENTS = {"anymal_c": ("stand", "push", "walk")}
 """The experiments of robots other than ANYmal B (which runs them all)."""
 
@@ -72,6 +72,11 @@ def _summary_row(name: str, result: dict) -> str:
             return "fell" if r["fell"] else f"v=({m['vx_mps']:.2f}, {m['vy_mps']:.2f}, {m['yaw_rate_radps']:.2f})"
         return "trot   " + "  ".join(f"{r['name']}: {v(r)}" for r in result["runs"]) + "  pushes: " + "  ".join(
             f"{p['impulse_Ns']:g} N·s {p['direction']}: {'fell' if p['fell'] else 'held'}" for p in result["pushes"])
+    if name == "terrain":
+        return "terrain " + "  ".join(
+            f"{r['name']}: {'fell at ' + format(r['fall_time_s'], '.1f') + ' s' if r['fell'] else 'ok'} "
+            f"({100 * (r['progress_ratio'] or 0):.0f} %)" for r in result["runs"]) + (
+            f"  max rise climbed: {result['max_rise_climbed_m']} m")
     return f"{name} done"
 
 
@@ -104,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "times on one recorded walk (Table 1; the only output that varies between runs); "
                    "trot: trots of 20 s at the trot issue's commands (1 m/s forward, 0.5 back, 0.4 sideways, 1 rad/s in "
                    "place, combined, a μ 0.5 floor, the HQP) and pushes of 15–30 N·s; "
+                   "terrain: the static walk up and down 6 stairs of 10 cm, up 11-15 cm (the largest rise climbed), "
+                   "over ±3 cm rough ground, and the trot over rough ground and 5 cm blocks; "
                    "all: every experiment, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
@@ -166,11 +173,11 @@ def main(argv: list[str] | None = None) -> int:
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", str(args.policy), "--task", args.task,
                "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else [])
         return subprocess.call(cmd)
-    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, timing, trot, walk
+    from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk
     from quad_env.report import write_report
 
     modules = {"stand": stand, "push": push, "walk": walk, "payload": payload, "ice": ice, "slope": slope,
-               "friction-sweep": friction_sweep, "timing": timing, "trot": trot}
+               "friction-sweep": friction_sweep, "timing": timing, "trot": trot, "terrain": terrain}
     supported = ROBOT_EXPERIMENTS.get(settings.robot, EXPERIMENTS)
     if args.experiment != "all" and args.experiment not in supported:
         print(f"quad-eval: error: --experiment {args.experiment} is calibrated for ANYmal B only (its gains, "

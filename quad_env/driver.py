@@ -39,6 +39,7 @@ class RolloutLog:
     foot_vel: Any = field(default_factory=list)
     tau: Any = field(default_factory=list)
     tick_us: Any = field(default_factory=list)
+    leg_contacts: Any = field(default_factory=list)  # T×4: any geom of the leg touches the terrain (leg_contacts=True)
     robot: str = "anymal_b"  # the scenario's robot (controllers.robots)
     fell: bool = False  # the env terminated: the robot fell (FallThresholds)
     fall_time_s: float | None = None
@@ -56,14 +57,14 @@ class RolloutLog:
 
 def run_controller(env, controller: Controller, gait: Gait, duration_s: float, seed: int | None = 0,
                    progress: bool = True, desc: str = "", video_path: Path | None = None,
-                   video_fps: float = 25.0) -> RolloutLog:
+                   video_fps: float = 25.0, leg_contacts: bool = False) -> RolloutLog:
     """Reset ``env`` (seeded), then run ``controller`` on ``gait`` for ``duration_s`` of simulated time.
 
     Stops early when the env terminates (a fall: ``fell``, ``fall_time_s``) or truncates: a physics
     divergence (``diverged``) or the env's own time limit (``time_limit_reached``; not a fall: make the env
     with ``max_episode_steps`` of at least ``duration_s`` to run the whole duration). With
     ``video_path`` (the env needs ``render_mode="rgb_array"``), frames at ``video_fps`` are written to
-    an MP4 file.
+    an MP4 file. ``leg_contacts``: also record, per tick, which legs touch the terrain with any of their geoms.
     """
     base = env.unwrapped
     env.reset(seed=seed)
@@ -98,6 +99,8 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         log.foot_vel.append(base.sim.foot_velocities())
         log.tau.append(out.tau)
         log.tick_us.append(out.timings_us.get("total", np.nan))
+        if leg_contacts:
+            log.leg_contacts.append(base.sim.leg_terrain_contacts())
         bar.update(1)
         if video_path is not None and tick % every == 0:
             frames.append(env.render())

@@ -291,9 +291,45 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
     return rows
 
 
+def _terrain_rows(t: dict[str, Any]) -> list[str]:
+    """The terrain issue's claims: 10 cm stairs up and down, 15 cm up (and the largest rise climbed), rough ground
+    and blocks trotted."""
+    runs = {r["name"]: r for r in t["runs"]}
+    margin = t["edge_margin_m"]
+
+    def v(r: dict[str, Any]) -> str:
+        edge = r["foothold_edge_distance_min_m"]
+        return (f"{'fell after ' + format(r['fall_time_s'], '.1f') + ' s' if r['fell'] else 'no fall'}, "
+                f"{r['distance_m']:.2f} m ({100 * (r['progress_ratio'] or 0):.0f} %), swing collisions "
+                f"{r['swing_collisions']}" + ("" if edge is None else f", footholds ≥ {edge:.3f} m from an edge")
+                + f", slip ≤ {r['max_stance_slip_speed_mps']:.2f} m/s, {r['qp_failures']} QP failures")
+
+    rows = []
+    for name in ("walk_stairs_up_10cm", "walk_stairs_down_10cm"):
+        r = runs[name]
+        ok = (not r["fell"] and (r["progress_ratio"] or 0) >= 0.9 and r["swing_collisions"] == 0
+              and r["foothold_edge_distance_min_m"] is not None and r["foothold_edge_distance_min_m"] >= margin - 1e-3)
+        rows.append(_row(f"terrain, {name.replace('_', ' ')}", f"6 stairs of 10 × 30 cm, static walk 0.1 m/s, 30 s: no "
+                         f"fall, progress ≥ 90 %, no swing collision, footholds (contact points at touchdown) ≥ {margin:.2f} m from an "
+                         f"edge (planned ≥ {t.get('planned_edge_margin_m', margin):.3f} m)", v(r), ok,
+                         "terrain.png"))
+    r = runs["walk_stairs_up_15cm"]
+    rows.append(_row("terrain, walk stairs up 15cm", "6 stairs of 15 cm up: no fall (largest rise climbed reported, "
+                     "1 cm steps)", v(r) + f"; largest rise climbed: {t['max_rise_climbed_m']} m (scan "
+                     f"{', '.join(format(x, 'g') for x in t['rise_scan_m'])} m)", not r["fell"], "terrain.png"))
+    for name, claim in (("walk_heightfield_3cm", "static walk 0.1 m/s over ±3 cm rough ground, 30 s: no fall, "
+                         "progress ≥ 80 %"),
+                        ("trot_heightfield_3cm", "trot 0.5 m/s over ±3 cm rough ground, 20 s: no fall, progress ≥ 80 %"),
+                        ("trot_blocks_5cm", "trot 0.4 m/s over 5 cm blocks, 20 s: no fall, progress ≥ 80 %")):
+        r = runs[name]
+        rows.append(_row(f"terrain, {name.replace('_', ' ')}", claim, v(r),
+                         not r["fell"] and (r["progress_ratio"] or 0) >= 0.8, "terrain.png"))
+    return rows
+
+
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,
         "slope": _slope_rows, "friction_sweep": _friction_sweep_rows, "timing": _timing_rows,
-        "trot": _trot_rows}
+        "trot": _trot_rows, "terrain": _terrain_rows}
 """Each experiment's JSON name and the function that makes its table rows, in the report's order."""
 
 

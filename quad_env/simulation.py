@@ -134,6 +134,9 @@ class Simulation:
         self._active_pushes: tuple[int, ...] = ()
         self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
         self._foot_root_ids = self.model.body_rootid[self._foot_body_ids].copy()
+        self._geom_leg = self._legs_of_geoms()
+        self._is_terrain_geom = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_terrain_geom[self._floor_ids] = True
         self._nominal_qpos = self._nominal_standing_qpos()
         self._changes = self._change_intervals(scenario)
         self._substeps = scenario.substeps
@@ -299,6 +302,35 @@ class Simulation:
         d = self.data
         con = d.contact
         return _contact_forces_on(geom_ids, con.geom, con.efc_address, con.dim, con.frame, d.efc_force)
+
+    def _legs_of_geoms(self) -> np.ndarray:
+        """The leg (index in the robot's leg order) each geom belongs to, −1 for the base and the world: a geom is a
+        leg's when its body lies on the chain from that leg's first body below the base to its foot."""
+        m = self.model
+        def chain_top(body: int) -> int:
+            while m.body_parentid[body] != 0 and m.body_parentid[m.body_parentid[body]] != 0:
+                body = m.body_parentid[body]
+            return body  # the body just below the floating base (or the body itself)
+        tops = {chain_top(int(b)): leg for leg, b in enumerate(self._foot_body_ids)}
+        legs = np.full(m.ngeom, -1, dtype=int)
+        for g in range(m.ngeom):
+            b = int(m.geom_bodyid[g])
+            if b != 0:
+                legs[g] = tops.get(chain_top(b), -1)
+        return legs
+
+    def leg_terrain_contacts(self) -> np.ndarray:
+        """Per leg (the robot's order): whether any of its geoms (foot, shank, thigh) touches the terrain (bool, 4)."""
+        d = self.data
+        out = np.zeros(len(self.legs), dtype=bool)
+        if d.ncon == 0:
+            return out
+        g1 = d.contact.geom1[: d.ncon]
+        g2 = d.contact.geom2[: d.ncon]
+        for a, b in ((g1, g2), (g2, g1)):
+            hit = self._is_terrain_geom[a] & (self._geom_leg[b] >= 0)
+            out[self._geom_leg[b][hit]] = True
+        return out
 
     def contact_forces(self) -> np.ndarray:
         """Ground reaction force on each foot in world [N], shape (legs, 3), rows in the robot's leg order."""

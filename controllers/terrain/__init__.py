@@ -8,10 +8,11 @@ field); :func:`make_terrain` builds any of them from a dict.
 
 from controllers.terrain.base import Terrain, TerrainGeom, TerrainQueryError
 from controllers.terrain.blocks import Blocks, blocks
+from controllers.terrain.edges import safe_foothold as safe_foothold_of
 from controllers.terrain.factory import KINDS, describe, make_terrain
 from controllers.terrain.heightfield import Heightfield, heightfield
 from controllers.terrain.plane import Plane, plane
 from controllers.terrain.stairs import Stairs, stairs
 
 __all__ = ["KINDS", "Blocks", "Heightfield", "Plane", "Stairs", "Terrain", "TerrainGeom", "TerrainQueryError",
-           "blocks", "describe", "heightfield", "make_terrain", "plane", "stairs"]
+           "blocks", "describe", "safe_foothold_of", "heightfield", "make_terrain", "plane", "stairs"]

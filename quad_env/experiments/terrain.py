@@ -1,0 +1,203 @@
+"""Terrain: stairs, random blocks and rough ground, walked and trotted (ANYmal B, the proposed controller).
+
+The static walk plans on the terrain itself (``StaticWalkGait.terrain_aware``: footholds on the surface away from
+edges, swings that clear the ground, the torso following the footholds' level and pitch); the trot still plans on
+the tangent plane under its start (it is told the terrain's geometry only through the simulation), so its runs
+measure how far a blind trot gets. Every run starts at rest at the origin; ``progress_ratio`` is the distance
+walked along x over the commanded distance (command × the time after the gait's start).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from controllers.gait import TERRAIN_EDGE_MARGIN_M, StaticWalkGait, WalkConfig, foot_contact_points  # noqa: E402
+from controllers.terrain import describe  # noqa: E402
+from controllers.trot import TrotConfig, TrotGait  # noqa: E402
+from quad_env.driver import run_controller  # noqa: E402
+from quad_env.experiments.common import (  # noqa: E402
+    Settings,
+    make_controller,
+    make_env,
+    make_trot_controller,
+    robot,
+    savefig,
+    scenario_for,
+    video_path,
+    write_json,
+)
+from quad_env.experiments.walk import run_jobs  # noqa: E402
+from quad_env.metrics import stance_slip_speeds  # noqa: E402
+
+WALK_S = 30.0
+TROT_S = 20.0
+STAIRS = {"kind": "stairs", "tread_m": 0.3, "n_steps": 6}
+RUNS = (  # name, terrain, gait, command vx [m/s], duration [s]
+    ("walk_stairs_up_10cm", {**STAIRS, "rise_m": 0.10, "direction": "up"}, "walk", 0.1, WALK_S),
+    ("walk_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "walk", 0.1, WALK_S),
+    ("walk_stairs_up_15cm", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk", 0.1, WALK_S),
+    ("walk_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "walk", 0.1, WALK_S),
+    ("trot_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "trot", 0.5, TROT_S),
+    ("trot_blocks_5cm", {"kind": "blocks", "height_m": 0.05}, "trot", 0.4, TROT_S),
+)
+RISE_SCAN_M = (0.11, 0.12, 0.13, 0.14)
+"""Rises [m] walked up (6 steps, 30 s) besides the runs' 10 and 15 cm: ``max_rise_climbed_m`` is the largest rise of
+the scan, in 1 cm steps from 10 cm, below which every rise was climbed without a fall."""
+SWING_WINDOW = (0.1, 0.9)
+"""A leg touching the terrain between these shares of its swing counts as a swing collision (before them it is
+still lifting off, after them landing)."""
+PC_ONLY = "the terrain experiment runs the proposed controller"
+
+
+@dataclass(frozen=True)
+class TerrainJob:
+    """One rollout on a terrain (picklable, for ``--jobs``): returns (log, metrics)."""
+
+    settings: Settings
+    name: str
+    terrain: dict
+    gait: str
+    vx_mps: float
+    duration_s: float
+    out: Path | None = None
+
+    def __call__(self):
+        scenario = scenario_for(self.settings, terrain=self.terrain)
+        model = robot(scenario.robot)
+        if self.gait == "walk":
+            gait = StaticWalkGait(model, WalkConfig(vx_mps=self.vx_mps), terrain=scenario.ground)
+            controller = make_controller(self.settings)
+        else:
+            gait = TrotGait(model, TrotConfig(vx_mps=self.vx_mps), terrain=scenario.ground)
+            controller = make_trot_controller(self.settings)
+        video = video_path(self.settings, self.out, f"terrain_{self.name}") if self.out is not None else None
+        log = run_controller(make_env(scenario, render=video is not None), controller, gait, self.duration_s,
+                             self.settings.seed, self.settings.progress, self.name, video, leg_contacts=True)
+        return log, terrain_metrics(log, scenario, gait.config.start_s, self.vx_mps)
+
+
+def swing_collisions(stance: np.ndarray, leg_contacts: np.ndarray, window=SWING_WINDOW) -> int:
+    """Swings (a leg's runs of ticks out of stance) in which the leg touched the terrain between ``window``'s shares
+    of the swing; a swing cut by the end of the record is judged on the part recorded."""
+    st = np.asarray(stance, dtype=bool)
+    touch = np.asarray(leg_contacts, dtype=bool)
+    count = 0
+    for leg in range(st.shape[1]):
+        swinging = ~st[:, leg]
+        edges = np.flatnonzero(np.diff(np.r_[0, swinging.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            n = b - a
+            lo, hi = a + int(np.ceil(window[0] * n)), a + int(np.floor(window[1] * n))
+            if hi > lo and touch[lo:hi, leg].any():
+                count += 1
+    return count
+
+
+def footholds(log, robot_name: str) -> list[tuple[int, np.ndarray]]:
+    """(leg, contact point [m]) at every touchdown: a tick at which the gait's stance flag of the leg turns on."""
+    st = log.stance.astype(bool)
+    model = robot(robot_name)
+    out = []
+    for i in np.flatnonzero(np.any(st[1:] & ~st[:-1], axis=1)) + 1:
+        feet = foot_contact_points(model, log.q[i], np.array([0.0, 0.0, 1.0]))
+        out += [(leg, feet[leg]) for leg in range(4) if st[i, leg] and not st[i - 1, leg]]
+    return out
+
+
+def terrain_metrics(log, scenario, start_s: float, vx_mps: float) -> dict[str, Any]:
+    dt = scenario.control_dt_s
+    walked_s = max(0.0, float(log.t[-1] + dt) - start_s) if len(log.t) else 0.0
+    distance = float(log.base_pos[-1, 0] - log.base_pos[0, 0]) if len(log.t) else 0.0
+    commanded = vx_mps * walked_s
+    st = log.stance.astype(bool)
+    settled = st.copy()
+    k = max(1, int(round(0.02 / dt)))
+    for j in range(1, k + 1):
+        settled[j:] &= st[:-j]
+    settled[:k] = False
+    settled[log.t < 0.25] = False
+    speeds = stance_slip_speeds(log.foot_vel, settled, log.normals)
+    edge = getattr(scenario.ground, "edge_distance", None)
+    steps = footholds(log, log.robot)
+    edge_min = None
+    if edge is not None and steps:
+        edge_min = float(np.min(edge(np.array([p[:2] for _, p in steps]))))
+    return {
+        "fell": bool(log.fell),
+        "fall_time_s": log.fall_time_s,
+        "duration_s": float(log.t[-1] + dt) if len(log.t) else 0.0,
+        "distance_m": distance,
+        "commanded_distance_m": commanded,
+        "progress_ratio": distance / commanded if commanded > 0 else None,
+        "max_stance_slip_speed_mps": float(speeds.max()) if speeds.size else 0.0,
+        "foothold_edge_distance_min_m": edge_min,
+        "swing_collisions": swing_collisions(log.stance, log.leg_contacts),
+        "qp_failures": int(np.sum(log.qp_failed)),
+        "_steps": steps,
+    }
+
+
+def run(settings: Settings, out: Path) -> dict[str, Any]:
+    """The runs of :data:`RUNS` and the rise scan; write ``terrain.json`` and ``terrain.png``."""
+    pc = dataclasses.replace(settings, controller="pc")
+    cap = settings.duration_s or np.inf  # --duration shortens every run (a smoke test), it lengthens none
+    jobs = [TerrainJob(pc, name, terrain, gait, vx, min(dur, cap), out) for name, terrain, gait, vx, dur in RUNS]
+    jobs += [TerrainJob(pc, f"walk_stairs_up_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": "up"}, "walk",
+                        0.1, min(WALK_S, cap)) for r in RISE_SCAN_M]
+    results = run_jobs(jobs, settings.jobs, "terrain")
+    runs, logs = [], {}
+    for job, (log, m) in zip(jobs, results, strict=True):
+        steps = m.pop("_steps")
+        row = {"name": job.name, "terrain": describe(scenario_for(pc, terrain=job.terrain).ground), "gait": job.gait,
+               "command_vx_mps": job.vx_mps, **m}
+        runs.append(row)
+        logs[job.name] = (log, steps, job)
+    by_rise = {}
+    for row in runs:
+        t = row["terrain"]
+        if row["gait"] == "walk" and t["kind"] == "stairs" and t["direction"] == "up":
+            by_rise[round(t["rise_m"], 3)] = not row["fell"]
+    climbed = None
+    for rise in sorted(by_rise):
+        if not by_rise[rise]:
+            break
+        climbed = rise
+    result = {"runs": runs, "max_rise_climbed_m": climbed, "rise_scan_m": sorted(by_rise),
+              "edge_margin_m": TERRAIN_EDGE_MARGIN_M,
+              "planned_edge_margin_m": TERRAIN_EDGE_MARGIN_M + robot(settings.robot).foot_radius,
+              "swing_window": list(SWING_WINDOW), "seed": settings.seed, "robot": settings.robot}
+    write_json(out, "terrain", result)
+    _plot(logs, out)
+    return result
+
+
+def _plot(logs: dict, out: Path) -> None:
+    """Side views: the terrain under the torso's path, the torso and the footholds (x, z)."""
+    names = [name for name, _, _, _, _ in RUNS]
+    fig, axes = plt.subplots(len(names), 1, figsize=(10, 2.2 * len(names)))
+    for ax, name in zip(axes, names, strict=True):
+        log, steps, job = logs[name]
+        terrain = scenario_for(job.settings, terrain=job.terrain).ground
+        x = np.linspace(-0.5, max(3.2, float(log.base_pos[:, 0].max()) + 0.6), 600)
+        h = terrain.heights_and_normals(np.c_[x, np.zeros_like(x)])[0]
+        ax.fill_between(x, h, h.min() - 0.05, color="0.85", step="post" if job.terrain["kind"] != "heightfield" else None)
+        ax.plot(log.base_pos[:, 0], log.base_pos[:, 2], lw=1.0, color="k", label="torso")
+        for leg, colour in enumerate(("tab:blue", "tab:orange", "tab:green", "tab:red")):
+            p = np.array([s for k, s in steps if k == leg]).reshape(-1, 3)
+            ax.plot(p[:, 0], p[:, 2], ".", ms=4, color=colour)
+        ax.set_title(f"{name}{' (fell)' if log.fell else ''}", fontsize=9)
+        ax.set_ylabel("z [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+    axes[-1].set_xlabel("x [m] (dots: footholds, LF/LH/RF/RH)")
+    fig.suptitle("Terrain: side view of the torso and the footholds over the terrain (y = 0 profile)")
+    fig.tight_layout()
+    savefig(fig, out, "terrain")

@@ -1,0 +1,108 @@
+"""Walking on terrain: footholds on the surface and away from edges, swings that clear the ground, the torso that
+follows the footholds, the terrain experiment's metrics; slow: the terrain issue's stairs and rough ground."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from controllers.gait import TERRAIN_EDGE_MARGIN_M, StaticWalkGait, WalkConfig
+from controllers.state import RobotState
+from controllers.terrain import blocks, safe_foothold_of, stairs
+from quad_env.experiments.terrain import STAIRS, TerrainJob, swing_collisions
+
+
+def _walk(robot, terrain, vx=0.1):
+    gait = StaticWalkGait(robot, WalkConfig(vx_mps=vx), terrain=terrain)
+    q = np.array(robot.nominal_q)
+    q[2] = robot.spec.standing_height_m + terrain.height(0.0, 0.0)
+    gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
+    return gait
+
+
+def test_on_stairs_every_planned_foothold_is_on_a_tread_away_from_the_risers_and_the_torso_climbs(robot):
+    terrain = stairs(0.1, 0.3, 6, "up")
+    gait = _walk(robot, terrain)
+    assert gait.terrain_aware
+    refs = [gait.reference(t) for t in np.arange(0.0, 30.0, 0.05)]
+    for step in gait._steps:
+        p = gait._world(step.target)
+        assert p[2] == pytest.approx(terrain.height(p[0], p[1]) - 0.0, abs=1e-9)  # on the surface
+        assert terrain.edge_distance(p[None, :2])[0] >= TERRAIN_EDGE_MARGIN_M + robot.foot_radius - 1e-9
+    z = np.array([r.torso_pos[2] for r in refs])
+    assert z[-1] == pytest.approx(0.6 + robot.spec.standing_height_m, abs=0.02)  # on the top landing
+    pitch = [np.arctan2(-r.torso_rot[2, 0], r.torso_rot[0, 0]) for r in refs]
+    assert min(pitch) < -0.15  # nose up on the flight (18° slope), level before and after
+    assert abs(pitch[0]) < 1e-9 and abs(pitch[-1]) < 0.01
+
+
+def test_a_swing_over_a_riser_keeps_its_foot_above_the_step(robot):
+    terrain = stairs(0.1, 0.3, 6, "up")
+    gait = _walk(robot, terrain)
+    for t in np.arange(0.0, 30.0, 0.0025):
+        ref = gait.reference(t)
+        for leg in range(4):
+            if not ref.stance[leg]:
+                p = ref.foot_pos[leg]
+                assert p[2] >= terrain.height(p[0], p[1]) - 0.002 - 1e-9, f"foot {leg} below the ground at {t:.4f} s"
+
+
+def test_a_foothold_near_an_edge_moves_to_the_nearest_safe_spot_on_its_own_level():
+    terrain = stairs(0.1, 0.3, 6, "up", start_x_m=1.0)
+    moved = safe_foothold_of(terrain, np.array([0.98, 0.1]), 0.05)
+    assert moved[0] == pytest.approx(0.95, abs=0.006) and moved[1] == pytest.approx(0.1, abs=1e-9)  # back, same tread
+    assert np.array_equal(safe_foothold_of(terrain, np.array([0.8, 0.1]), 0.05), [0.8, 0.1])
+    b = blocks(0.05, 0.3, 0.3, seed=1)
+    c = b.centres_m[0]
+    p = safe_foothold_of(b, c + [0.14, 0.0], 0.05)
+    assert b.edge_distance(p[None, :])[0] >= 0.05 - 1e-9 and b.height(*p) == pytest.approx(0.05)
+
+
+def test_swing_collisions_count_contacts_in_the_middle_of_a_swing_only():
+    stance = np.ones((100, 4), dtype=bool)
+    stance[10:30, 0] = False  # one swing of 20 ticks of leg 0
+    contacts = np.zeros((100, 4), dtype=bool)
+    contacts[10, 0] = contacts[29, 0] = True  # lifting off, landing: not collisions
+    assert swing_collisions(stance, contacts) == 0
+    contacts[18, 0] = True
+    assert swing_collisions(stance, contacts) == 1
+    contacts[50, 1] = True  # a stance leg's contact is no swing collision
+    assert swing_collisions(stance, contacts) == 1
+
+
+def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
+    from quad_env.cli import main as quad_eval
+
+    assert quad_eval(["--experiment", "terrain", "--duration", "1.5", "--jobs", "2", "--no-progress",
+                      "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "terrain.json").read_text())
+    keys = {"name", "terrain", "gait", "command_vx_mps", "duration_s", "fell", "fall_time_s", "distance_m",
+            "progress_ratio", "max_stance_slip_speed_mps", "foothold_edge_distance_min_m", "swing_collisions",
+            "qp_failures"}
+    assert len(result["runs"]) == 10 and all(keys <= set(r) for r in result["runs"])
+    assert "max_rise_climbed_m" in result and (tmp_path / "terrain.png").exists()
+    assert "terrain, walk stairs up 10cm" in (tmp_path / "report.md").read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", ["up", "down"])
+def test_the_static_walk_climbs_and_descends_six_10_cm_stairs_without_a_fall_or_a_swing_collision(direction):
+    from quad_env.experiments.common import Settings
+
+    _, m = TerrainJob(Settings(progress=False), direction, {**STAIRS, "rise_m": 0.1, "direction": direction}, "walk",
+                      0.1, 30.0)()
+    assert not m["fell"] and m["progress_ratio"] >= 0.9
+    assert m["swing_collisions"] == 0 and m["foothold_edge_distance_min_m"] >= TERRAIN_EDGE_MARGIN_M
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("terrain, gait, vx, duration", [({"kind": "heightfield", "amplitude_m": 0.03}, "walk", 0.1, 30.0),
+                                                         ({"kind": "heightfield", "amplitude_m": 0.03}, "trot", 0.5, 20.0),
+                                                         ({"kind": "blocks", "height_m": 0.05}, "trot", 0.4, 20.0)])
+def test_rough_ground_and_blocks_are_crossed_without_a_fall(terrain, gait, vx, duration):
+    from quad_env.experiments.common import Settings
+
+    _, m = TerrainJob(Settings(progress=False), "rough", terrain, gait, vx, duration)()
+    assert not m["fell"] and m["progress_ratio"] >= 0.8
