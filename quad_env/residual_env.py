@@ -89,14 +89,15 @@ def _rpy(roll: float, pitch: float) -> np.ndarray:
 class AnymalResidualEnv(gym.Env, EzPickle):
     """Residual RL over the analytic controller; see the module docstring."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(self, task: str = "flat", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
-                 render_mode: str | None = None, robot: str = DEFAULT_ROBOT) -> None:
-        EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot)
+                 render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track") -> None:
+        EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera)
         self.task_name = task
         self.task = task_by_name(task)
-        self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot)
+        self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
+                                          camera=camera)
         self.robot = default_robot_model(robot)
         ticks = self.torque_env.scenario.control_hz / policy_hz
         if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):

@@ -232,7 +232,7 @@ def scenario_from(value: ScenarioConfig | Mapping[str, Any] | None) -> ScenarioC
 
 
 def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
-    """Compile the MuJoCo world of ``scenario``: robot, ground plane, payload body, light, camera."""
+    """Compile the MuJoCo world of ``scenario``: robot, terrain, payload body, sky, light, the :data:`CAMERAS`."""
     spec = robot_mjspec(scenario.robot, scenario.motor_torque_limit_Nm)
     spec.option.timestep = scenario.timestep_s
     # Elliptic cone with a high impedance ratio: no friction creep of stance feet (docs/equations.md §9, trap 3).
@@ -244,11 +244,16 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.visual.global_.offwidth = 640
     spec.visual.global_.offheight = 480
+    # Keep the scene's textures and materials (discarding visuals would drop them; the robot's only "visual" geoms
+    # are its four leg adapters, which never collide and carry no mass).
+    spec.compiler.discardvisual = False
 
     world = spec.worldbody
+    _add_looks(spec)
     for geom in scenario.ground.geoms():
         add_terrain_geom(spec, geom, scenario.floor_mu)
-    world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    world.add_light(pos=[0.0, 0.0, 4.0], dir=[0.3, 0.2, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                    diffuse=[0.8, 0.8, 0.8], castshadow=True)
 
     payload = spec.body(scenario.robot_spec.base_link).add_body(name=PAYLOAD_BODY, pos=list(scenario.payload_offset_m))
     m0 = max(scenario.payload_mass_at(0.0), 0.0)
@@ -263,8 +268,41 @@ def build_model(scenario: ScenarioConfig) -> mujoco.MjModel:
     box.conaffinity = 0
     box.mass = 0.0
     box.density = 0.0
-    spec.body(scenario.robot_spec.base_link).add_camera(name="track", pos=[0.0, -2.2, 0.6], xyaxes=[1, 0, 0, 0, 0.3, 1])
+    base = spec.body(scenario.robot_spec.base_link)
+    for name, offset in CAMERAS.items():  # each follows the robot's centre of mass, its orientation fixed in world
+        base.add_camera(name=name, pos=list(offset), xyaxes=_look_at(np.asarray(offset, dtype=float)),
+                        mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM)
     return spec.compile()
+
+
+CAMERAS = {"track": (1.6, -2.2, 0.9), "side": (0.0, -2.8, 0.25), "top": (0.0, -0.01, 3.2)}
+"""The scene's cameras, by name: their offset from the robot's centre of mass [m] (``track``: a three-quarter side
+view from ahead and to the right; ``side``: from the right; ``top``: from above). The envs' ``camera=`` names one."""
+
+
+def _look_at(offset: np.ndarray) -> list[float]:
+    """MuJoCo ``xyaxes`` of a camera at ``offset`` from its target looking at it, image up towards world up."""
+    z = offset / np.linalg.norm(offset)  # the camera's z axis points from the target to the camera
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    y = np.cross(z, x)
+    return [*x.tolist(), *y.tolist()]
+
+
+def _add_looks(spec) -> None:
+    """A gradient sky, a checker floor and a lighter checker for raised terrain (materials ``floor``, ``terrain``)."""
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.05, 0.08, 0.12], width=256, height=256)
+    spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.32, 0.36, 0.42], rgb2=[0.22, 0.25, 0.3], width=256, height=256,
+                     mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.5, 0.55, 0.6])
+    spec.add_texture(name="checker_light", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.72, 0.62, 0.48], rgb2=[0.62, 0.52, 0.4],
+                     width=128, height=128)
+    floor = spec.add_material(name="floor", texrepeat=[2.0, 2.0], texuniform=True, reflectance=0.1)
+    floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
+    raised = spec.add_material(name="terrain", texrepeat=[4.0, 4.0], texuniform=True)
+    raised.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker_light"
 
 
 _GEOM_TYPES = {"plane": mujoco.mjtGeom.mjGEOM_PLANE, "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -284,8 +322,13 @@ def add_terrain_geom(spec, geom: TerrainGeom, floor_mu: float) -> None:
         hf.userdata = np.asarray(samples, dtype=float).reshape(-1).tolist()
         extra["hfieldname"] = geom.name
         size = [0.0, 0.0, 0.0]
+    look = "floor" if geom.kind == "plane" else "terrain"
+    textured = any(m.name == look for m in spec.materials)  # the scene's looks (a bare spec: plain grey)
     g = spec.worldbody.add_geom(name=geom.name, type=_GEOM_TYPES[geom.kind], size=size, pos=list(geom.pos),
-                                quat=list(geom.quat_wxyz), rgba=[0.55, 0.6, 0.65, 1.0], **extra)
+                                quat=list(geom.quat_wxyz), rgba=[1.0, 1.0, 1.0, 1.0] if textured else [0.55, 0.6, 0.65, 1.0],
+                                **extra)
+    if textured:
+        g.material = look
     g.contype = WORLD_CONTYPE
     g.conaffinity = ROBOT_CONTYPE
     g.condim = 3

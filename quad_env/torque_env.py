@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -15,7 +16,7 @@ from numba import njit
 from controllers.checks import all_finite
 from controllers.state import RobotState
 from quad_env.observations import TORQUE_OBSERVATION_BLOCKS, gravity_in_base, observation_structure
-from quad_env.scene import ScenarioConfig, make_scenario, scenario_from
+from quad_env.scene import CAMERAS, ScenarioConfig, make_scenario, scenario_from
 from quad_env.simulation import FallThresholds, Simulation
 
 
@@ -94,7 +95,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
     rebuilds the world with changed scenario fields.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(
         self,
@@ -106,12 +107,20 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         width: int = 640,
         height: int = 480,
         robot: str | None = None,
+        camera: str = "track",
     ) -> None:
         EzPickle.__init__(
-            self, scenario, reset_noise_scale, fall_height_m, fall_tilt_rad, render_mode, width, height, robot
+            self, scenario, reset_noise_scale, fall_height_m, fall_tilt_rad, render_mode, width, height, robot, camera
         )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if camera not in CAMERAS:
+            raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
+        if render_mode == "human" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise RuntimeError("render_mode='human' opens MuJoCo's interactive viewer and needs a display (neither "
+                               "DISPLAY nor WAYLAND_DISPLAY is set); use render_mode='rgb_array' for frames")
+        self.camera = camera
+        self._viewer = None
         if not (math.isfinite(reset_noise_scale) and reset_noise_scale >= 0):
             raise ValueError(f"reset_noise_scale must be a finite number >= 0 rad, got {reset_noise_scale}")
         self.scenario = scenario_from(scenario)
@@ -180,11 +189,20 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         return self._observation(forces), reward, terminated, truncated, info
 
     def render(self):
+        """``rgb_array``: a frame (height × width × 3, uint8) from the camera ``camera`` (track, side, top: they
+        follow the robot); ``human``: MuJoCo's interactive viewer, synchronised with the simulation."""
+        if self.render_mode == "human":
+            if self._viewer is None:
+                from mujoco import viewer
+
+                self._viewer = viewer.launch_passive(self.sim.model, self.sim.data)
+            self._viewer.sync()
+            return None
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.sim.model, height=self.height, width=self.width)
-        self._renderer.update_scene(self.sim.data, camera="track")
+        self._renderer.update_scene(self.sim.data, camera=self.camera)
         return self._renderer.render()
 
     def close(self) -> None:
@@ -194,6 +212,9 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if getattr(self, "_viewer", None) is not None:
+            self._viewer.close()
+            self._viewer = None
 
     # --- full state ----------------------------------------------------------------------------
     @property

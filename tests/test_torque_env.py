@@ -105,6 +105,49 @@ def test_rgb_array_rendering_returns_an_image():
     env.close()
 
 
+def test_the_cameras_follow_the_robot_and_see_it_from_where_they_say():
+    """Each camera keeps the robot in the middle of its frame wherever the robot is: the pixels that change when the
+    robot is hidden (its geoms made transparent) lie around the image centre, at the start and 2 m further on."""
+    env = gym.make(ENV_ID, render_mode="rgb_array", width=160, height=120, camera="track")
+    env.reset(seed=0)
+    try:
+        env.render()
+    except Exception as exc:  # pragma: no cover - depends on the machine's GL stack
+        pytest.skip(f"offscreen OpenGL unavailable: {exc}")
+    env.close()
+    from quad_env.scene import CAMERAS
+
+    for camera in CAMERAS:
+        env = gym.make(ENV_ID, render_mode="rgb_array", width=160, height=120, camera=camera)
+        env.reset(seed=0)
+        u = env.unwrapped
+        for shift in (0.0, 2.0):
+            u.sim.data.qpos[0] += shift
+            import mujoco
+
+            mujoco.mj_forward(u.sim.model, u.sim.data)
+            with_robot = env.render().astype(int)
+            robot_geoms = u.sim._geom_leg >= 0
+            robot_geoms[u.sim.model.geom_bodyid > 0] = True
+            rgba = u.sim.model.geom_rgba.copy()
+            u.sim.model.geom_rgba[robot_geoms, 3] = 0.0
+            without = env.render().astype(int)
+            u.sim.model.geom_rgba[:] = rgba
+            rows, cols = np.nonzero(np.abs(with_robot - without).sum(axis=2) > 30)
+            assert len(rows) > 50, f"{camera}: the robot is not in view"
+            assert abs(cols.mean() - 80) < 30 and abs(rows.mean() - 60) < 35, f"{camera}: the robot is off-centre"
+        env.close()
+
+
+def test_an_unknown_camera_and_a_human_viewer_without_a_display_are_refused(monkeypatch):
+    with pytest.raises(ValueError, match="camera must be one of"):
+        gym.make(ENV_ID, camera="drone")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(RuntimeError, match="needs a display"):
+        gym.make(ENV_ID, render_mode="human")
+
+
 def test_foot_slip_velocity_is_mujocos_own_object_velocity_at_the_contact_point():
     import mujoco
 
