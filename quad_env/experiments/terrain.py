@@ -177,6 +177,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
               "swing_window": list(SWING_WINDOW), "seed": settings.seed, "robot": settings.robot}
     write_json(out, "terrain", result)
     _plot(logs, out)
+    if settings.video:
+        from quad_env.experiments.trot import frame_strip
+
+        frame_strip(out / "terrain_walk_stairs_up_10cm.mp4", out, (6.0, 12.0, 18.0, 24.0), name="terrain_frames",
+                    title="The static walk up six 10 cm stairs (ANYmal B, the P.C., 0.1 m/s)")
     return result
 
 

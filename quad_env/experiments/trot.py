@@ -260,8 +260,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     return result
 
 
-def frame_strip(video: Path, out: Path, times_s=(3.0, 3.15, 3.3, 3.45), fps: float = 25.0) -> None:
-    """``trot_frames.png``: frames of ``video`` at ``times_s`` side by side (one trot cycle of 0.6 s)."""
+def frame_strip(video: Path, out: Path, times_s=(3.0, 3.15, 3.3, 3.45), fps: float = 25.0, name: str = "trot_frames",
+                title: str = "Trot at 1 m/s (ANYmal B, the P.C.), a quarter cycle apart") -> None:
+    """``<name>.png``: frames of ``video`` at ``times_s`` side by side (default: one trot cycle of 0.6 s)."""
     import imageio.v2 as imageio
 
     if not video.exists():
@@ -273,8 +274,8 @@ def frame_strip(video: Path, out: Path, times_s=(3.0, 3.15, 3.3, 3.45), fps: flo
         ax.imshow(frame)
         ax.set_title(f"t = {t:.2f} s", fontsize=9)
         ax.axis("off")
-    fig.suptitle("Trot at 1 m/s (ANYmal B, the P.C.), a quarter cycle apart")
-    savefig(fig, out, "trot_frames")
+    fig.suptitle(title)
+    savefig(fig, out, name)
 
 
 FOOTHOLD_RUNS = ("forward_1.0", "lateral_0.4", "turn_1.0", "combined")
