@@ -23,6 +23,9 @@ class Task:
     pushes_per_episode: int = 0
     slope_deg: tuple[float, float] = (0.0, 0.0)
     episode_s: float = 10.0
+    terrain_kinds: tuple[str, ...] = ()
+    stairs_rise_m: tuple[float, float] = (0.01, 0.12)
+    heightfield_amplitude_m: tuple[float, float] = (0.005, 0.03)
 
 
 TASKS: dict[str, Task] = {
@@ -34,6 +37,9 @@ TASKS: dict[str, Task] = {
     "hard": Task(payload_kg=(5.0, 15.0), floor_mu=(0.15, 0.3), push_force_N=(20.0, 50.0), pushes_per_episode=2),
     # Inclines walked uphill; the controller is told the slope normal, not the floor's friction.
     "slope": Task(slope_deg=(0.0, 20.0), floor_mu=(0.6, 1.0)),
+    # Stairs (up or down, 1-12 cm risers from 0.6 m ahead) or rough ground (±0.5-3 cm), walked by the terrain-aware
+    # static walk; the controller is told the terrain, not the friction.
+    "terrain": Task(terrain_kinds=("stairs", "heightfield")),
     "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.1),
                   push_force_N=(0.0, 50.0), pushes_per_episode=1, slope_deg=(0.0, 10.0)),
 }
@@ -59,4 +65,13 @@ def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]
                            force_N=(force * math.cos(angle), force * math.sin(angle), 0.0)))
     scenario = {"payload_kg": u(task.payload_kg), "floor_mu": u(task.floor_mu), "pushes": tuple(pushes),
                 "slope_deg": u(task.slope_deg)}
-    return scenario, u(task.command_vx_mps)
+    command = u(task.command_vx_mps)
+    if task.terrain_kinds:  # drawn after everything else: the other tasks' draws are as they were
+        kind = task.terrain_kinds[int(rng.integers(len(task.terrain_kinds)))]
+        if kind == "stairs":
+            scenario["terrain"] = {"kind": "stairs", "rise_m": u(task.stairs_rise_m), "tread_m": 0.3, "n_steps": 6,
+                                   "direction": "up" if rng.uniform() < 0.5 else "down", "start_x_m": 0.6}
+        else:
+            scenario["terrain"] = {"kind": "heightfield", "amplitude_m": u(task.heightfield_amplitude_m),
+                                   "wavelength_m": 1.0, "seed": int(rng.integers(2**31))}
+    return scenario, command

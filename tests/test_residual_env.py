@@ -142,3 +142,24 @@ def test_the_compiled_step_summary_equals_the_numpy_metrics(per_foot):
             int(np.count_nonzero(stance & (ft >= 0.99 * mu * np.maximum(fn, 1e-9)))), vt.max(), vt.sum())
     assert got[1:4] == want[1:4] and want[3] > 0
     np.testing.assert_allclose([got[0], got[4], got[5]], [want[0], want[4], want[5]], rtol=1e-12)
+
+
+def test_the_terrain_task_draws_stairs_or_rough_ground_from_the_envs_generator_and_walks_on_them():
+    env = gym.make("quad_env/AnymalResidual-v0", task="terrain")
+    kinds = set()
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        terrain = info["scenario"].terrain
+        kinds.add(type(terrain).__name__)
+        if type(terrain).__name__ == "Stairs":
+            assert 0.01 <= terrain.rise_m <= 0.12 and terrain.direction in ("up", "down")
+        else:
+            assert 0.005 <= terrain.amplitude_m <= 0.03
+        again = env.reset(seed=seed)[1]["scenario"].terrain
+        assert again == terrain  # the same seed, the same terrain
+    assert kinds == {"Stairs", "Heightfield"}
+    env.reset(seed=1)
+    for _ in range(25):  # half a second of zero action: the analytic terrain-aware walk
+        _, reward, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+        assert np.isfinite(reward) and not terminated and not truncated
+    env.close()
