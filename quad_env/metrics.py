@@ -91,6 +91,21 @@ def stance_slip_speeds(foot_vel: np.ndarray, stance: np.ndarray, normals: np.nda
     return tangential_speeds(foot_vel, normals)[_held_stance(stance)]
 
 
+def settled_stance_slip_speeds(t: np.ndarray, foot_vel: np.ndarray, stance: np.ndarray, normals: np.ndarray,
+                               dt: float, after_s: float = 0.02, from_s: float = 0.25) -> np.ndarray:
+    """Tangential speeds of stance feet [m/s] at the ticks that lie more than ``after_s`` into a foot's stance (the
+    touchdown impact excluded, as the trot and terrain issues measure slip) and from ``from_s`` on (the reset's
+    settling excluded)."""
+    st = np.asarray(stance, dtype=bool)
+    settled = st.copy()
+    k = max(1, int(round(after_s / dt)))
+    for j in range(1, k + 1):
+        settled[j:] &= st[:-j]
+    settled[:k] = False
+    settled[np.asarray(t) < from_s] = False
+    return stance_slip_speeds(foot_vel, settled, normals)
+
+
 def stance_slip_distances(foot_vel: np.ndarray, stance: np.ndarray, dt: float, normals: np.ndarray,
                           where: np.ndarray | None = None) -> np.ndarray:
     """Integrated tangential speed of each foot (4) while in stance [m], counting only the ticks where

@@ -106,3 +106,19 @@ def test_rough_ground_and_blocks_are_crossed_without_a_fall(terrain, gait, vx, d
 
     _, m = TerrainJob(Settings(progress=False), "rough", terrain, gait, vx, duration)()
     assert not m["fell"] and m["progress_ratio"] >= 0.8
+
+
+def test_stance_slip_counts_from_20_ms_into_a_stance_and_after_the_resets_settling():
+    from quad_env.metrics import settled_stance_slip_speeds
+
+    dt = 0.0025
+    t = np.arange(400) * dt
+    stance = np.ones((400, 4), dtype=bool)
+    stance[200:240, 0] = False  # leg 0 swings, lands at tick 240
+    vel = np.zeros((400, 4, 3))
+    vel[:100, 1, 0] = 5.0  # before 0.25 s: the reset's settling
+    vel[240:247, 0, 0] = 3.0  # the first 17.5 ms of leg 0's new stance: the touchdown
+    normals = np.tile([0.0, 0.0, 1.0], (400, 4, 1))
+    assert settled_stance_slip_speeds(t, vel, stance, normals, dt).max() == 0.0
+    vel[260, 0, 1] = 0.2  # 50 ms into the stance: slip
+    assert settled_stance_slip_speeds(t, vel, stance, normals, dt).max() == pytest.approx(0.2)

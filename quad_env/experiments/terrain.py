@@ -36,7 +36,7 @@ from quad_env.experiments.common import (  # noqa: E402
     write_json,
 )
 from quad_env.experiments.walk import run_jobs  # noqa: E402
-from quad_env.metrics import stance_slip_speeds  # noqa: E402
+from quad_env.metrics import settled_stance_slip_speeds  # noqa: E402
 
 WALK_S = 30.0
 TROT_S = 20.0
@@ -118,14 +118,7 @@ def terrain_metrics(log, scenario, start_s: float, vx_mps: float) -> dict[str, A
     walked_s = max(0.0, float(log.t[-1] + dt) - start_s) if len(log.t) else 0.0
     distance = float(log.base_pos[-1, 0] - log.base_pos[0, 0]) if len(log.t) else 0.0
     commanded = vx_mps * walked_s
-    st = log.stance.astype(bool)
-    settled = st.copy()
-    k = max(1, int(round(0.02 / dt)))
-    for j in range(1, k + 1):
-        settled[j:] &= st[:-j]
-    settled[:k] = False
-    settled[log.t < 0.25] = False
-    speeds = stance_slip_speeds(log.foot_vel, settled, log.normals)
+    speeds = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt)
     edge = getattr(scenario.ground, "edge_distance", None)
     steps = footholds(log, log.robot)
     edge_min = None

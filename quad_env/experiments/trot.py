@@ -32,7 +32,7 @@ from quad_env.experiments.common import (  # noqa: E402
     write_json,
 )
 from quad_env.experiments.walk import run_jobs  # noqa: E402
-from quad_env.metrics import stance_slip_speeds  # noqa: E402
+from quad_env.metrics import settled_stance_slip_speeds  # noqa: E402
 from quad_env.scene import Push  # noqa: E402
 
 DEFAULT_DURATION_S = 20.0
@@ -168,14 +168,7 @@ def trot_metrics(log, command, period_s: float, dt: float) -> dict[str, Any]:
         mean = {"vx_mps": None, "vy_mps": None, "yaw_rate_radps": None}
         err_xy = err_yaw = None
     # Stance slip after the first 20 ms of each stance (touch-down impacts excluded), as the trot issue measures it.
-    st = log.stance.astype(bool)
-    settled = st.copy()
-    k = max(1, int(round(0.02 / dt)))
-    for j in range(1, k + 1):
-        settled[j:] &= st[:-j]
-    settled[:k] = False
-    settled[log.t < SETTLE_S] = False
-    speeds = stance_slip_speeds(log.foot_vel, settled, log.normals)
+    speeds = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt, from_s=SETTLE_S)
     return {
         "fell": bool(log.fell),
         "fall_time_s": log.fall_time_s,
