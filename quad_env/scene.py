@@ -292,13 +292,13 @@ def _look_at(offset: np.ndarray) -> list[float]:
 def _add_looks(spec) -> None:
     """A gradient sky, a checker floor and a lighter checker for raised terrain (materials ``floor``, ``terrain``)."""
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.05, 0.08, 0.12], width=256, height=256)
+                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.05, 0.08, 0.12], width=64, height=64)
     spec.add_texture(name="checker", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.32, 0.36, 0.42], rgb2=[0.22, 0.25, 0.3], width=256, height=256,
+                     rgb1=[0.32, 0.36, 0.42], rgb2=[0.22, 0.25, 0.3], width=128, height=128,
                      mark=mujoco.mjtMark.mjMARK_EDGE, markrgb=[0.5, 0.55, 0.6])
     spec.add_texture(name="checker_light", type=mujoco.mjtTexture.mjTEXTURE_2D,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, rgb1=[0.72, 0.62, 0.48], rgb2=[0.62, 0.52, 0.4],
-                     width=128, height=128)
+                     width=64, height=64)
     floor = spec.add_material(name="floor", texrepeat=[2.0, 2.0], texuniform=True, reflectance=0.1)
     floor.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "checker"
     raised = spec.add_material(name="terrain", texrepeat=[4.0, 4.0], texuniform=True)
