@@ -86,7 +86,7 @@ def test_bad_render_mode_is_rejected():
     from quad_env.torque_env import AnymalTorqueEnv
 
     with pytest.raises(ValueError, match="render_mode must be None or one of"):
-        AnymalTorqueEnv(render_mode="human")
+        AnymalTorqueEnv(render_mode="ascii")
 
 
 @pytest.mark.parametrize("bad", [(0.0, 0.0), (0.0, np.nan, 0.0), "floor"])
