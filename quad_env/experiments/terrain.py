@@ -4,7 +4,7 @@ The static walk plans on the terrain itself (``StaticWalkGait.terrain_aware``: f
 edges, swings that clear the ground, the torso following the footholds' level and pitch); the trot still plans on
 the tangent plane under its start (it is told the terrain's geometry only through the simulation), so its runs
 measure how far a blind trot gets. Every run starts at rest at the origin; ``progress_ratio`` is the distance
-walked along x over the commanded distance (command × the time after the gait's start).
+walked along x over the commanded distance (command × the run's duration after the gait's start, a fall included).
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ class TerrainJob:
         video = video_path(self.settings, self.out, f"terrain_{self.name}") if self.out is not None else None
         log = run_controller(make_env(scenario, render=video is not None), controller, gait, self.duration_s,
                              self.settings.seed, self.settings.progress, self.name, video, leg_contacts=True)
-        return log, terrain_metrics(log, scenario, gait.config.start_s, self.vx_mps)
+        return log, terrain_metrics(log, scenario, gait.config.start_s, self.vx_mps, self.duration_s)
 
 
 def swing_collisions(stance: np.ndarray, leg_contacts: np.ndarray, window=SWING_WINDOW) -> int:
@@ -113,9 +113,11 @@ def footholds(log, robot_name: str) -> list[tuple[int, np.ndarray]]:
     return out
 
 
-def terrain_metrics(log, scenario, start_s: float, vx_mps: float) -> dict[str, Any]:
+def terrain_metrics(log, scenario, start_s: float, vx_mps: float, duration_s: float) -> dict[str, Any]:
+    """The terrain issue's figures of one run of ``duration_s`` [s]; progress is measured against the whole run's
+    commanded distance, so a fall counts as the distance it stopped short."""
     dt = scenario.control_dt_s
-    walked_s = max(0.0, float(log.t[-1] + dt) - start_s) if len(log.t) else 0.0
+    walked_s = max(0.0, duration_s - start_s)
     distance = float(log.base_pos[-1, 0] - log.base_pos[0, 0]) if len(log.t) else 0.0
     commanded = vx_mps * walked_s
     speeds = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt)
