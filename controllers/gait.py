@@ -383,6 +383,7 @@ class StaticWalkGait:
         self._add_knot(self._t0, self._com0[:2].copy())
         self._add_knot(self._t0 + c.start_s, centroid - self._gravity_shift())
         self._planned_until = -1
+        self._bases: dict[int, Reference] = {}  # per step: the reference's fixed fields with each foot's normal
         self._plan(4)
         self._walk_params = walk_parameters(self._t0, c.start_s, c.unload_s, c.load_s, c.swing_s, c.f_min_N, c.f_max_N,
                                             c.touchdown_depth_m, c.yaw_rate_radps, self._yaw0, self._height,
@@ -542,11 +543,11 @@ class StaticWalkGait:
 
     def _terrain_base(self, k: int) -> Reference:
         """The reference's fixed fields for step ``k`` with each foot's own ground normal (at its foothold)."""
-        cached = self._bases.get(k) if hasattr(self, "_bases") else None
+        cached = self._bases.get(k)
         if cached is not None:
             return cached
-        if not hasattr(self, "_bases") or len(self._bases) > 16:
-            self._bases = {}
+        if len(self._bases) > 16:
+            self._bases.clear()
         feet = self._feet_at_step(k)
         normals = np.array([self.terrain.normal(*self._world(f)[:2]) for f in feet])
         base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3), normals=normals)

@@ -40,8 +40,8 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.terrain import Terrain
-from controllers.trajectories import bump, quintic
-from controllers.walk_reference import rot_z
+from controllers.trajectories import bump
+from controllers.walk_reference import Z_LINEAR, rot_z, swing_profile
 
 PAIRS = ((True, False, False, True), (False, True, True, False))
 """Which legs (LF, LH, RF, RH) swing in the first and the second half of a cycle: LF + RH, then LH + RF."""
@@ -307,10 +307,7 @@ class TrotGait:
             s = ts / c.swing_s
             goal = self._foothold(leg, Rh, v_meas, c.swing_s - ts)
             p0 = self._liftoff[leg]
-            sh = min(1.0, s / c.horizontal_share)
-            b, db, ddb = quintic(sh)
-            db /= c.horizontal_share
-            ddb /= c.horizontal_share ** 2
+            b, db, ddb = swing_profile(s, 0.0, c.horizontal_share, Z_LINEAR)[:3]
             h, dh, ddh = bump(s)
             T = c.swing_s
             d = goal - p0

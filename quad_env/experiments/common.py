@@ -15,7 +15,7 @@ import numpy as np
 import quad_env  # noqa: F401  (registers the envs)
 from controllers.config import ControllerConfig
 from controllers.controller import ImpedanceQPController
-from controllers.gait import StandGait, StaticWalkGait, WalkConfig
+from controllers.gait import StandGait, StaticWalkGait, WalkConfig, foot_contact_points
 from controllers.hqp import HQPConfig, HQPController
 from controllers.robot import default_robot_model
 from controllers.robots import DEFAULT_ROBOT, robot_spec
@@ -115,6 +115,13 @@ def default_controller_config(robot_name: str = DEFAULT_ROBOT) -> ControllerConf
     return ControllerConfig.for_robot(robot(robot_name))
 
 
+def default_hqp_config(robot_name: str = DEFAULT_ROBOT) -> HQPConfig:
+    """The HQP baseline's configuration for a robot: the defaults with the robot's torque limit."""
+    if robot_name == DEFAULT_ROBOT:
+        return HQPConfig()
+    return HQPConfig(torque_limit_Nm=robot(robot_name).spec.torque_limit_Nm)
+
+
 def make_trot_controller(settings: Settings):
     """The controller of ``settings`` for trotting: the P.C. with :func:`controllers.trot.trot_controller_config`
     (the torso's vertical gains raised), the HQP with its swing level above the torso's
@@ -122,11 +129,19 @@ def make_trot_controller(settings: Settings):
     from controllers.trot import trot_controller_config
 
     if settings.controller == "hqp":
-        hqp = HQPConfig(swing_above_torso=True)
-        if settings.robot != DEFAULT_ROBOT:
-            hqp = dataclasses.replace(hqp, torque_limit_Nm=robot(settings.robot).spec.torque_limit_Nm)
-        return make_controller(settings, hqp)
+        return make_controller(settings, dataclasses.replace(default_hqp_config(settings.robot), swing_above_torso=True))
     return make_controller(settings, trot_controller_config(default_controller_config(settings.robot)))
+
+
+def touchdowns(log, robot_name: str) -> list[tuple[int, np.ndarray]]:
+    """(leg, where its foot stood [m, world]) at every touchdown of ``log``: a tick where the gait's stance flag turns on."""
+    st = log.stance.astype(bool)
+    model = robot(robot_name)
+    out = []
+    for i in np.flatnonzero(np.any(st[1:] & ~st[:-1], axis=1)) + 1:
+        feet = foot_contact_points(model, log.q[i], log.normals[i, 0])
+        out += [(leg, feet[leg]) for leg in range(4) if st[i, leg] and not st[i - 1, leg]]
+    return out
 
 
 def make_env(scenario: ScenarioConfig, render: bool = False, reset_noise_scale: float | None = None):
@@ -153,9 +168,7 @@ def make_controller(settings: Settings, config: ControllerConfig | HQPConfig | N
     if config is not None and not isinstance(config, expected):
         raise ValueError(f"controller {kind!r} needs a {expected.__name__}, got {type(config).__name__}")
     if kind == "hqp":
-        hqp = config or HQPConfig()
-        if config is None and settings.robot != DEFAULT_ROBOT:
-            hqp = dataclasses.replace(hqp, torque_limit_Nm=robot(settings.robot).spec.torque_limit_Nm)
+        hqp = config or default_hqp_config(settings.robot)
         return HQPController(dataclasses.replace(hqp, mu=settings.controller_mu), robot(settings.robot))
     cfg = config or default_controller_config(settings.robot)
     qp = dataclasses.replace(cfg.qp, mu=settings.controller_mu)

@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from controllers.gait import TERRAIN_EDGE_MARGIN_M, StaticWalkGait, WalkConfig, foot_contact_points  # noqa: E402
+from controllers.gait import TERRAIN_EDGE_MARGIN_M, StaticWalkGait, WalkConfig  # noqa: E402
 from controllers.terrain import describe  # noqa: E402
 from controllers.trot import TrotConfig, TrotGait  # noqa: E402
 from quad_env.driver import run_controller  # noqa: E402
@@ -32,6 +32,7 @@ from quad_env.experiments.common import (  # noqa: E402
     robot,
     savefig,
     scenario_for,
+    touchdowns,
     video_path,
     write_json,
 )
@@ -102,17 +103,6 @@ def swing_collisions(stance: np.ndarray, leg_contacts: np.ndarray, window=SWING_
     return count
 
 
-def footholds(log, robot_name: str) -> list[tuple[int, np.ndarray]]:
-    """(leg, contact point [m]) at every touchdown: a tick at which the gait's stance flag of the leg turns on."""
-    st = log.stance.astype(bool)
-    model = robot(robot_name)
-    out = []
-    for i in np.flatnonzero(np.any(st[1:] & ~st[:-1], axis=1)) + 1:
-        feet = foot_contact_points(model, log.q[i], np.array([0.0, 0.0, 1.0]))
-        out += [(leg, feet[leg]) for leg in range(4) if st[i, leg] and not st[i - 1, leg]]
-    return out
-
-
 def terrain_metrics(log, scenario, start_s: float, vx_mps: float, duration_s: float) -> dict[str, Any]:
     """The terrain issue's figures of one run of ``duration_s`` [s]; progress is measured against the whole run's
     commanded distance, so a fall counts as the distance it stopped short."""
@@ -122,7 +112,7 @@ def terrain_metrics(log, scenario, start_s: float, vx_mps: float, duration_s: fl
     commanded = vx_mps * walked_s
     speeds = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt)
     edge = getattr(scenario.ground, "edge_distance", None)
-    steps = footholds(log, log.robot)
+    steps = touchdowns(log, log.robot)
     edge_min = None
     if edge is not None and steps:
         edge_min = float(np.min(edge(np.array([p[:2] for _, p in steps]))))

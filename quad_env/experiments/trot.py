@@ -28,6 +28,7 @@ from quad_env.experiments.common import (  # noqa: E402
     robot,
     savefig,
     scenario_for,
+    touchdowns,
     video_path,
     write_json,
 )
@@ -274,19 +275,6 @@ def frame_strip(video: Path, out: Path, times_s=(3.0, 3.15, 3.3, 3.45), fps: flo
 FOOTHOLD_RUNS = ("forward_1.0", "lateral_0.4", "turn_1.0", "combined")
 """The runs whose footholds ``trot_footholds.png`` draws."""
 LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
-
-
-def touchdowns(log, robot_name: str) -> list[tuple[int, np.ndarray]]:
-    """(leg, where its foot stood [m, world]) at every touchdown of ``log``: a tick where the gait's stance flag turns on."""
-    from controllers.gait import foot_contact_points
-
-    st = log.stance.astype(bool)
-    model = robot(robot_name)
-    out = []
-    for i in np.flatnonzero(np.any(st[1:] & ~st[:-1], axis=1)) + 1:
-        feet = foot_contact_points(model, log.q[i], log.normals[i, 0])
-        out += [(leg, feet[leg]) for leg in range(4) if st[i, leg] and not st[i - 1, leg]]
-    return out
 
 
 def plot_footholds(logs: dict[str, Any], out: Path, robot_name: str) -> None:
