@@ -46,15 +46,22 @@ def _zero_action_stepper(env):
     return step
 
 
-def bench_env(seconds: float = 3.0) -> dict[str, float]:
-    """``AnymalTorque-v0`` and ``AnymalResidual-v0`` steps per second (zero action, flat floor) and, as
-    the baseline, raw ``mj_step`` per second from states of that walk (feet in contact, as in the envs)."""
+BENCH_TERRAIN = {"kind": "heightfield", "amplitude_m": 0.03, "wavelength_m": 1.0, "seed": 0}
+"""The rough scene of ``terrain_torque_env_steps_per_s``: the terrain experiment's ±3 cm height field."""
+
+
+def bench_env(seconds: float = 3.0) -> dict[str, Any]:
+    """``AnymalTorque-v0`` and ``AnymalResidual-v0`` steps per second (zero action, flat floor), the torque env
+    on the ±3 cm height field of :data:`BENCH_TERRAIN` and, as the baseline, raw ``mj_step`` per second from
+    states of the walk (feet in contact, as in the envs)."""
     import gymnasium as gym
 
     import quad_env  # noqa: F401
 
     env = gym.make("quad_env/AnymalTorque-v0")
     torque_rate = _rate(_zero_action_stepper(env), seconds, 50)
+    rough = gym.make("quad_env/AnymalTorque-v0", scenario={"terrain": dict(BENCH_TERRAIN)})
+    terrain_rate = _rate(_zero_action_stepper(rough), seconds, 50)
     residual = gym.make("quad_env/AnymalResidual-v0", task="flat")
     step = _zero_action_stepper(residual)
     residual_rate = _rate(step, seconds, 5)
@@ -80,6 +87,9 @@ def bench_env(seconds: float = 3.0) -> dict[str, float]:
     ticks = residual.unwrapped.ticks_per_step
     return {
         "torque_env_steps_per_s": torque_rate,
+        "terrain_torque_env_steps_per_s": terrain_rate,
+        "terrain_over_flat_step_time": torque_rate / terrain_rate,
+        "terrain": dict(BENCH_TERRAIN),
         "mj_step_per_s": mj_rate,
         "residual_env_steps_per_s": residual_rate,
         "substeps_per_env_step": substeps,
@@ -370,6 +380,8 @@ def main(argv: list[str] | None = None) -> int:
         env = bench_env(args.seconds)
         path = write_section(args.out, "env", env)
         print(f"env.torque_env_steps_per_s = {env['torque_env_steps_per_s']:10.1f}   (one 400 Hz tick each)")
+        print(f"env.terrain_torque_env_steps_per_s = {env['terrain_torque_env_steps_per_s']:.1f}   (the same on a ±3 cm "
+              f"height field: its step takes {env['terrain_over_flat_step_time']:.2f}× the flat one's)")
         step_ms = 1e3 * env["physics_timestep_s"]
         print(f"env.mj_step_per_s          = {env['mj_step_per_s']:10.1f}   ({step_ms:g} ms physics steps from walking "
               "states, same model)")

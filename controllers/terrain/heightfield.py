@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from numba import njit
+
 from controllers.terrain.base import TerrainGeom
 from controllers.terrain.graph import GraphTerrain
 
@@ -104,21 +106,7 @@ class Heightfield(GraphTerrain):
 
     def _heights_normals(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         (x0, _), (y0, _) = self.region_m
-        H = self._grid
-        nrow, ncol = H.shape
-        u = (xy[:, 0] - x0) / self.resolution_m
-        v = (xy[:, 1] - y0) / self.resolution_m
-        j = np.clip(np.floor(u).astype(int), 0, ncol - 2)
-        i = np.clip(np.floor(v).astype(int), 0, nrow - 2)
-        fu, fv = u - j, v - i
-        h00, h10, h01, h11 = H[i, j], H[i, j + 1], H[i + 1, j], H[i + 1, j + 1]
-        lower = fu >= fv  # the triangle (00, 10, 11) below the cell's diagonal, else (00, 01, 11)
-        hx = np.where(lower, h10 - h00, h11 - h01)
-        hy = np.where(lower, h11 - h10, h01 - h00)
-        h = h00 + fu * hx + fv * hy
-        n = np.column_stack((-hx / self.resolution_m, -hy / self.resolution_m, np.ones(len(h))))
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        return h, n
+        return _interpolate(self._grid, x0, y0, self.resolution_m, xy)
 
     def geoms(self) -> tuple[TerrainGeom, ...]:
         (x0, x1), (y0, y1) = self.region_m
@@ -128,6 +116,33 @@ class Heightfield(GraphTerrain):
         return (TerrainGeom(name="heightfield", kind="hfield", pos=(x0 + rx, y0 + ry, self._zmin),
                             quat_wxyz=(1.0, 0.0, 0.0, 0.0), size=(rx, ry, self._elev),
                             hfield=(nrow, ncol, BASE_THICKNESS_M, self._norm32)),)
+
+
+@njit(cache=True)
+def _interpolate(H: np.ndarray, x0: float, y0: float, step: float, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heights (N) [m] and unit normals (N×3) at the rows of ``xy`` on MuJoCo's triangles of the grid ``H`` (rows
+    along y from ``y0``, columns along x from ``x0``, spacing ``step`` [m]): in the cell (i, j), the triangle
+    (00, 10, 11) below the diagonal from its (x, y)-lowest to its highest corner (fu ≥ fv), else (00, 01, 11)."""
+    n = xy.shape[0]
+    nrow, ncol = H.shape
+    h = np.empty(n)
+    normals = np.empty((n, 3))
+    for k in range(n):
+        u = (xy[k, 0] - x0) / step
+        v = (xy[k, 1] - y0) / step
+        j = min(max(int(np.floor(u)), 0), ncol - 2)
+        i = min(max(int(np.floor(v)), 0), nrow - 2)
+        fu, fv = u - j, v - i
+        h00, h10, h01, h11 = H[i, j], H[i, j + 1], H[i + 1, j], H[i + 1, j + 1]
+        if fu >= fv:
+            hx, hy = h10 - h00, h11 - h10
+        else:
+            hx, hy = h11 - h01, h01 - h00
+        h[k] = h00 + fu * hx + fv * hy
+        gx, gy = -hx / step, -hy / step
+        norm = np.sqrt(gx * gx + gy * gy + 1.0)
+        normals[k, 0], normals[k, 1], normals[k, 2] = gx / norm, gy / norm, 1.0 / norm
+    return h, normals
 
 
 def heightfield(amplitude_m: float = 0.03, wavelength_m: float = 1.0, seed: int = 0, **more) -> Heightfield:
