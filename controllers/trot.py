@@ -21,7 +21,14 @@ to zero, and a landed leg is loaded by ramping it up (the paper's normal-force b
   the swing impedance does not pull a landed foot back up (pulled up, it bounced and skidded at 0.2–0.8 m/s
   in the first 40 ms of its stance, measured).
 
-Flat or inclined plane terrains (the :class:`~controllers.terrain.Terrain`'s tangent plane under the origin).
+On a plane (the flat floor, a slope) the trot plans on it. On any other terrain (stairs, blocks, height fields,
+composites: ``terrain_aware``) it plans on the terrain itself (:mod:`controllers.trot_terrain`): each foothold is
+moved to the nearest point ``TERRAIN_EDGE_MARGIN_M`` + the foot radius from an edge and put on the surface (and
+frozen from ``TERRAIN_FREEZE_SHARE`` of the swing, so the foot descends onto one spot), the swing reaches the new
+level early going up and late going down, its apex is raised to clear the ground under its path, the early-touchdown
+rule holds a foot only where it touches the ground, the torso's height and pitch follow the support (the stance feet
+and the swing footholds) through a first-order filter of ``TERRAIN_LEVEL_TAU_S``, and each foot gets the terrain's
+normal at its foothold.
 """
 
 from __future__ import annotations
@@ -35,12 +42,19 @@ import pinocchio as pin
 
 from controllers.commands import CommandEnvelope
 from controllers.config import ControllerConfig
-from controllers.gait import foot_contact_points, ground_plane_of, height_along_normal, terrain_rotation
+from controllers.gait import (
+    TERRAIN_EDGE_MARGIN_M,
+    foot_contact_points,
+    ground_plane_of,
+    height_along_normal,
+    terrain_rotation,
+)
 from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.terrain import Terrain
 from controllers.trajectories import bump
+from controllers.trot_terrain import clearing_apex, foothold_on, level_mode, rot_y, support_level_and_pitch
 from controllers.walk_reference import Z_LINEAR, rot_z, swing_profile
 
 PAIRS = ((True, False, False, True), (False, True, True, False))
@@ -62,6 +76,15 @@ TROT_VERTICAL_DAMPING_SCALE = 1.8
 250). With the standing gains a 1 m/s trot bounced: the torso rose 1 → 11 cm above its reference within 0.6 s, all
 four feet left the floor and it fell at 2.2 s; at 1.5× it still fell, at 2× it held (mean 0.89 m/s), at 3× it holds
 at 0.91 m/s (measured, 20 s). Higher damping alone (400 N·s/m on every axis) did not hold."""
+
+
+TERRAIN_FREEZE_SHARE = 0.6
+"""On terrain a swing's foothold is replanned until this share of the swing, then held (the foot descends onto it)."""
+TERRAIN_LEVEL_TAU_S = 0.15
+"""On terrain the torso's height and pitch references follow the support's through a first-order filter of this
+time constant [s]."""
+TERRAIN_TOUCH_M = 0.01
+"""On terrain the early-touchdown rule holds a descending foot only within this height of the ground under it [m]."""
 
 
 TROT_QP_MAX_ITER = 1000
@@ -157,6 +180,9 @@ class TrotGait:
     def __init__(self, robot: RobotModel, config: TrotConfig | None = None, terrain: Terrain | None = None) -> None:
         self.robot = robot
         self.config = config or TrotConfig()
+        self.terrain = terrain
+        self.terrain_aware = terrain is not None and not terrain.constant_tangent_plane
+        """Whether the trot plans on the terrain itself (see the module docstring) or on its tangent plane."""
         self.normal, ground_point = ground_plane_of(terrain, (0.0, 0.0, 1.0), None)
         self.ground_point = np.zeros(3) if ground_point is None else ground_point
         self.Rt = terrain_rotation(self.normal)
@@ -210,6 +236,11 @@ class TrotGait:
         self._feet = feet.copy()  # where each foot stands (world)
         self._liftoff = feet.copy()
         self._swinging = np.zeros(4, dtype=bool)
+        if self.terrain_aware:
+            self._goal = feet.copy()  # each swing's foothold (world), held once frozen
+            self._apex = np.full(4, self.config.apex_m)
+            self._level, self._pitch = support_level_and_pitch(feet, self._yaw)
+            self._pitch = 0.0
         self._stop_requested = False
         self._stopped_at: float | None = None
         self._ready = True
@@ -273,7 +304,19 @@ class TrotGait:
             n = np.linalg.norm(lead)
             if n > c.max_position_lead_m:
                 self._pos = self._pos - lead * (1.0 - c.max_position_lead_m / n)
-        self._pos = self._pos - self.normal * (self.normal @ (self._pos - self.ground_point) - self._height)
+        level_rate = pitch_rate = 0.0
+        if self.terrain_aware:  # height and pitch follow the support (stance feet, swing footholds)
+            support = np.where(self._swinging[:, None], self._goal, self._feet)
+            level, pitch = support_level_and_pitch(support, self._yaw)
+            gain = min(1.0, dt / TERRAIN_LEVEL_TAU_S)
+            level_rate = (level - self._level) / TERRAIN_LEVEL_TAU_S
+            pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
+            self._level += gain * (level - self._level)
+            self._pitch += gain * (pitch - self._pitch)
+            self._pos[2] = self._level + self._height
+            v_w = v_w + np.array([0.0, 0.0, level_rate])
+        else:
+            self._pos = self._pos - self.normal * (self.normal @ (self._pos - self.ground_point) - self._height)
         stance = [True, True, True, True]
         foot_pos = np.zeros((4, 3))
         foot_vel = np.zeros((4, 3))
@@ -293,7 +336,7 @@ class TrotGait:
             if ts is None:
                 if self._swinging[leg]:  # touched down: it stands where it landed
                     self._swinging[leg] = False
-                    self._feet[leg] = self._foothold(leg, Rh, v_meas, 0.0)
+                    self._feet[leg] = self._goal[leg] if self.terrain_aware else self._foothold(leg, Rh, v_meas, 0.0)
                 f_max[leg] = self._force_bound(t, leg)
                 continue
             if not self._swinging[leg]:  # lift-off: the swing starts where the foot is
@@ -302,37 +345,67 @@ class TrotGait:
                     self._liftoff[leg] = foot_contact_points(self.robot, state.q, self.normal)[leg]
                 else:
                     self._liftoff[leg] = self._feet[leg]
+                if self.terrain_aware:
+                    self._apex[leg] = c.apex_m
             stance[leg] = False
             f_max[leg] = 0.0
             s = ts / c.swing_s
-            goal = self._foothold(leg, Rh, v_meas, c.swing_s - ts)
             p0 = self._liftoff[leg]
-            b, db, ddb = swing_profile(s, 0.0, c.horizontal_share, Z_LINEAR)[:3]
-            h, dh, ddh = bump(s)
             T = c.swing_s
-            d = goal - p0
-            d -= self.normal * (self.normal @ d)  # in the ground plane
-            z = (c.apex_m + c.touchdown_depth_m) * h - c.touchdown_depth_m * b
-            dz = ((c.apex_m + c.touchdown_depth_m) * dh - c.touchdown_depth_m * db) / T
-            ddz = ((c.apex_m + c.touchdown_depth_m) * ddh - c.touchdown_depth_m * ddb) / (T * T)
+            if self.terrain_aware:
+                if s < TERRAIN_FREEZE_SHARE:
+                    xy = self._foothold(leg, Rh, v_meas, c.swing_s - ts)[:2]
+                    self._goal[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
+                goal = self._goal[leg]
+                rise = goal[2] - p0[2]
+                mode = level_mode(rise)
+                self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
+                                                                     c.apex_m, self.robot.foot_radius))
+                apex = self._apex[leg]
+                b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
+                d = goal - p0
+                d[2] = 0.0
+                up = np.array([0.0, 0.0, rise])
+            else:
+                goal = self._foothold(leg, Rh, v_meas, c.swing_s - ts)
+                apex = c.apex_m
+                b, db, ddb = swing_profile(s, 0.0, c.horizontal_share, Z_LINEAR)[:3]
+                d = goal - p0
+                d -= self.normal * (self.normal @ d)  # in the ground plane
+            h, dh, ddh = bump(s)
+            z = (apex + c.touchdown_depth_m) * h - c.touchdown_depth_m * b
+            dz = ((apex + c.touchdown_depth_m) * dh - c.touchdown_depth_m * db) / T
+            ddz = ((apex + c.touchdown_depth_m) * ddh - c.touchdown_depth_m * ddb) / (T * T)
             foot_pos[leg] = p0 + b * d + z * self.normal
             foot_vel[leg] = db / T * d + dz * self.normal
             foot_acc[leg] = ddb / (T * T) * d + ddz * self.normal
+            if self.terrain_aware:  # the level change from lift-off to foothold
+                foot_pos[leg] += bz * up
+                foot_vel[leg] += dbz / T * up
+                foot_acc[leg] += ddbz / (T * T) * up
             if s > 0.5 and state is not None:  # descending: a foot below its reference (landed early) stays there
                 if feet_now is None:
                     feet_now = foot_contact_points(self.robot, state.q, self.normal)
                 actual = self.normal @ (feet_now[leg] - self.ground_point)
                 zr = self.normal @ (foot_pos[leg] - self.ground_point)
-                if actual < zr:
+                touching = (not self.terrain_aware
+                            or self.terrain.height_above(feet_now[leg][None, :])[0] < TERRAIN_TOUCH_M)
+                if actual < zr and touching:
                     foot_pos[leg] += (actual - zr) * self.normal
                     foot_vel[leg] -= (self.normal @ foot_vel[leg]) * self.normal
                     foot_acc[leg] -= (self.normal @ foot_acc[leg]) * self.normal
         f_min = np.minimum(np.full(4, c.f_min_N), f_max)
         R_ref = Rh
         w_ref = Rh[:, 2] * self._vel_cmd[2]
+        normals = self._normals
+        if self.terrain_aware:
+            R_ref = Rh @ rot_y(self._pitch)
+            w_ref = w_ref + Rh[:, 1] * pitch_rate
+            support = np.where(self._swinging[:, None], self._goal, self._feet)
+            normals = self.terrain.heights_and_normals(support[:, :2])[1]
         return Reference.trusted(tuple(stance), torso_pos=self._pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,
                                  torso_acc=a_w, torso_angvel=w_ref, foot_pos=foot_pos, foot_vel=foot_vel,
-                                 foot_acc=foot_acc, normals=self._normals, f_min_N=f_min, f_max_N=f_max)
+                                 foot_acc=foot_acc, normals=normals, f_min_N=f_min, f_max_N=f_max)
 
     def _foothold(self, leg: int, Rh: np.ndarray, v_meas: np.ndarray, time_to_touchdown: float) -> np.ndarray:
         """The Raibert foothold of ``leg`` (world, on the ground plane) for a touchdown ``time_to_touchdown`` from

@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 
 import mujoco
+import json
+
 import numpy as np
 import pytest
 
@@ -92,6 +94,15 @@ def test_a_malformed_plane_is_refused_naming_the_value(normal, message):
 
 def _away_from_edges(terrain, xy: np.ndarray, margin: float = 1e-3) -> np.ndarray:
     """The rows of ``xy`` at least ``margin`` from a step or block edge (where a ray's finite differences straddle)."""
+    if hasattr(terrain, "parts"):  # a composite: away from its edges and from its height fields' creases
+        xy = xy[terrain.edge_distance(xy) > margin]
+        for part in terrain.parts:
+            if hasattr(part.terrain, "grid_m"):
+                (x0, x1), (y0, y1) = part.region_m
+                inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
+                kept = _away_from_edges(part.terrain, xy[inside], margin)
+                xy = np.vstack((xy[~inside], kept))
+        return xy
     if hasattr(terrain, "edge_distance"):
         return xy[terrain.edge_distance(xy) > margin]
     if hasattr(terrain, "grid_m"):  # a height field's creases: grid lines and each cell's diagonal
@@ -112,6 +123,7 @@ def _away_from_edges(terrain, xy: np.ndarray, margin: float = 1e-3) -> np.ndarra
     pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).heightfield(0.03, 1.0, seed=1), id="heightfield"),
     pytest.param(lambda: __import__("controllers.terrain", fromlist=["x"]).heightfield(0.08, 0.4, seed=4,
                                                                                       resolution_m=0.04), id="rough"),
+    pytest.param(lambda: _course(), id="composite"),
 ])
 def test_stairs_blocks_and_heightfields_match_mujoco_ray_casts(terrain):
     """Heights and normals the controller reads equal what MuJoCo's geoms present to a ray from above, at 300
@@ -133,6 +145,58 @@ def test_stairs_blocks_and_heightfields_match_mujoco_ray_casts(terrain):
     points, normals = terrain.local_planes(xy)
     np.testing.assert_allclose(points[:, 2], h)
     np.testing.assert_allclose(terrain.height_above(points + [0.0, 0.0, 0.1]), 0.1 * normals[:, 2], atol=1e-12)
+
+
+def _course():
+    """A composite: three 10 cm stairs up to a 30 cm platform, a height field laid on the floor beyond, and blocks
+    beside the start."""
+    from controllers.terrain import blocks, composite, heightfield, plane, stairs
+
+    return composite(
+        (stairs(0.1, 0.3, 3, "up", start_x_m=1.0), ((0.8, 1.9), (-1.0, 1.0))),
+        (plane(point=(0.0, 0.0, 0.3)), ((1.9, 2.5), (-1.0, 1.0))),
+        (heightfield(0.04, 0.8, seed=2, region_m=((2.5, 4.5), (-2.0, 2.0)), offset_m=0.04), None),
+        (blocks(0.08, 0.25, 0.4, seed=1, region_m=((-1.5, 0.6), (1.0, 2.0))), ((-1.5, 0.6), (1.0, 2.0))))
+
+
+def test_a_composite_is_each_part_inside_its_region_and_the_floor_outside():
+    from controllers.terrain import describe, make_terrain
+
+    course = _course()
+    xy = np.array([[0.0, 0.0], [1.05, 0.0], [1.65, 0.5], [2.0, -0.9], [1.5, 1.2], [3.0, 0.0], [-1.0, -1.5]])
+    h, n = course.heights_and_normals(xy)
+    hf = course.parts[2].terrain
+    np.testing.assert_allclose(h, [0.0, 0.1, 0.3, 0.3, 0.0, hf.height(3.0, 0.0), 0.0], atol=1e-12)
+    assert hf.grid_m.min() >= 0.0 and hf.height(3.0, 0.0) != 0.0
+    np.testing.assert_allclose(n[[0, 1, 2, 3, 4, 6]], np.tile([0.0, 0.0, 1.0], (6, 1)))
+    # a region's side is an edge where the ground steps (the stairs' side at y = −1 m) and none where it goes on
+    # level (x = 1.9 m: the stairs' top tread, then the platform at the same height); a riser inside is one
+    np.testing.assert_allclose(course.edge_distance(np.array([[1.88, 0.0], [1.31, 0.0], [1.5, -0.97]])),
+                               [0.28, 0.01, 0.03], atol=1e-9)
+    names = [g.name for g in course.geoms()]
+    assert names.count("floor") == 1 and "part2_heightfield" in names
+    boxes = {g.name: g for g in course.geoms() if g.kind == "box"}
+    top = boxes["part0_stairs_3"]  # the stairs' top landing, clipped at the region's end x = 1.9 m
+    assert top.pos[0] + top.size[0] == pytest.approx(1.9) and top.size[1] == pytest.approx(1.0)
+    again = make_terrain(json.loads(json.dumps(describe(course))))
+    assert again == course
+    np.testing.assert_array_equal(again.heights_and_normals(xy)[0], h)
+
+
+@pytest.mark.parametrize("parts, message", [
+    ([{"terrain": {"kind": "stairs"}}], "needs a region_m"),
+    ([{"terrain": {"kind": "heightfield", "region_m": [[2, 4], [-1, 1]]}}], "dips to .* below the floor"),
+    ([{"terrain": {"kind": "plane", "normal_w": [0.1, 0, 1]}, "region_m": [[1, 2], [-1, 1]]}], "must be level"),
+    ([{"terrain": {"kind": "blocks"}, "region_m": [[2, 1], [-1, 1]]}], "non-empty box"),
+    ([{"terrain": {"kind": "stairs"}, "region_m": [[1, 80], [-1, 1]]}], "beyond the composite"),
+    ([{"terrain": {"kind": "heightfield", "offset_m": 0.03, "region_m": [[2, 4], [-1, 1]]},
+       "region_m": [[2, 3], [-1, 1]]}], "must be its grid"),
+    ([{"ground": {"kind": "stairs"}}], "composite part 0 must be"),
+    ([], "non-empty list"),
+])
+def test_a_malformed_composite_is_refused_naming_the_part(parts, message):
+    with pytest.raises(ValueError, match=message):
+        ScenarioConfig(terrain={"kind": "composite", "parts": parts})
 
 
 def test_stairs_rise_by_their_riser_and_a_heightfield_is_flat_where_the_robot_stands():

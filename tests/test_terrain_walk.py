@@ -49,6 +49,57 @@ def test_a_swing_over_a_riser_keeps_its_foot_above_the_step(robot):
                 assert p[2] >= terrain.height(p[0], p[1]) - 0.002 - 1e-9, f"foot {leg} below the ground at {t:.4f} s"
 
 
+def _trot(robot, terrain, vx):
+    from controllers.trot import TrotConfig, TrotGait
+
+    gait = TrotGait(robot, TrotConfig(vx_mps=vx), terrain=terrain)
+    q = np.array(robot.nominal_q)
+    q[2] = robot.spec.standing_height_m + terrain.height(0.0, 0.0)
+    gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
+    return gait
+
+
+def test_the_trot_on_blocks_lands_on_the_surface_away_from_edges_and_its_swings_clear_the_blocks(robot):
+    terrain = blocks(0.05, 0.3, 0.2, seed=0)
+    gait = _trot(robot, terrain, 0.4)
+    assert gait.terrain_aware
+    margin = TERRAIN_EDGE_MARGIN_M + robot.foot_radius
+    raised = 0
+    for t in np.arange(0.0, 12.0, 0.0025):
+        ref = gait.reference(t)
+        for leg in range(4):
+            if ref.stance[leg]:
+                continue
+            p = ref.foot_pos[leg]
+            ground = terrain.heights_and_normals(p[None, :2] + robot.foot_radius * np.array(
+                [[0.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]]))[0].max()
+            sw = gait._leg_swing_s(t, leg) / gait.config.swing_s
+            if 0.1 < sw < 0.9:  # lifting off and landing aside, the foot is above everything under it
+                assert p[2] > ground, f"foot {leg} at {t:.4f} s is {ground - p[2]:.3f} m inside the ground"
+            goal = gait._goal[leg]
+            assert goal[2] == pytest.approx(terrain.height(goal[0], goal[1]), abs=1e-12)
+            assert terrain.edge_distance(goal[None, :2])[0] >= margin - 1e-9
+            raised += gait._apex[leg] > gait.config.apex_m
+    assert raised > 0  # some swings had to lift above the 0.1 m apex to clear a block
+    assert gait.reference(12.0).foot_pos.shape == (4, 3)
+
+
+def test_the_trot_on_stairs_raises_and_pitches_its_torso_with_the_footholds_and_plans_on_a_plane_otherwise(robot):
+    from controllers.terrain import plane
+
+    terrain = stairs(0.1, 0.3, 6, "up", start_x_m=1.0)
+    gait = _trot(robot, terrain, 0.3)
+    refs = [gait.reference(t) for t in np.arange(0.0, 9.0, 0.0025)]
+    z = np.array([r.torso_pos[2] for r in refs])
+    x = np.array([r.torso_pos[0] for r in refs])
+    assert z[0] == pytest.approx(robot.spec.standing_height_m, abs=1e-3)
+    on_flight = (x > 1.6) & (x < 2.2)
+    assert np.all(z[on_flight] > robot.spec.standing_height_m + 0.05)  # the torso climbs with the treads
+    pitch = np.array([np.arctan2(-r.torso_rot[2, 0], r.torso_rot[0, 0]) for r in refs])
+    assert pitch[on_flight].mean() < -0.1  # nose up on the flight
+    assert not _trot(robot, plane(), 0.3).terrain_aware
+
+
 def test_a_foothold_near_an_edge_moves_to_the_nearest_safe_spot_on_its_own_level():
     terrain = stairs(0.1, 0.3, 6, "up", start_x_m=1.0)
     moved = safe_foothold_of(terrain, np.array([0.98, 0.1]), 0.05)
@@ -81,7 +132,7 @@ def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
     keys = {"name", "terrain", "gait", "command_vx_mps", "duration_s", "fell", "fall_time_s", "distance_m",
             "progress_ratio", "max_stance_slip_speed_mps", "foothold_edge_distance_min_m", "swing_collisions",
             "qp_failures"}
-    assert len(result["runs"]) == 10 and all(keys <= set(r) for r in result["runs"])
+    assert len(result["runs"]) == 11 and all(keys <= set(r) for r in result["runs"])
     assert "max_rise_climbed_m" in result and (tmp_path / "terrain.png").exists()
     assert "terrain, walk stairs up 10cm" in (tmp_path / "report.md").read_text()
 
@@ -106,6 +157,17 @@ def test_rough_ground_and_blocks_are_crossed_without_a_fall(terrain, gait, vx, d
 
     _, m = TerrainJob(Settings(progress=False), "rough", terrain, gait, vx, duration)()
     assert not m["fell"] and m["progress_ratio"] >= 0.8
+    assert m["swing_collisions"] <= 5  # the blind trot's were 55 and 104; the terrain-aware trot's 0 and 2 (measured)
+
+
+@pytest.mark.slow
+def test_the_static_walk_goes_up_over_a_platform_and_down_a_composite_course():
+    from quad_env.experiments.common import Settings
+    from quad_env.experiments.terrain import COURSE
+
+    _, m = TerrainJob(Settings(progress=False), "course", COURSE, "walk", 0.1, 40.0)()
+    assert not m["fell"] and m["progress_ratio"] >= 0.9
+    assert m["swing_collisions"] == 0 and m["foothold_edge_distance_min_m"] >= TERRAIN_EDGE_MARGIN_M
 
 
 def test_stance_slip_counts_from_20_ms_into_a_stance_and_after_the_resets_settling():

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from controllers.terrain.base import TerrainGeom
 from controllers.terrain.graph import GraphTerrain, up_normals
@@ -78,9 +79,7 @@ class Blocks(GraphTerrain):
         return self._boxes
 
     def _on_block(self, xy: np.ndarray) -> np.ndarray:
-        half = 0.5 * self.size_m
-        d = np.abs(xy[:, None, :] - self._boxes[None, :, :])
-        return np.any(np.all(d <= half, axis=2), axis=1)
+        return _on_blocks(self._boxes, 0.5 * self.size_m, xy)
 
     def _heights_normals(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return np.where(self._on_block(xy), self.height_m, 0.0), up_normals(len(xy))
@@ -96,12 +95,37 @@ class Blocks(GraphTerrain):
 
     def edge_distance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from each point to the nearest block edge (inside or outside a block) [m]."""
-        xy = self._checked(xy)
-        half = 0.5 * self.size_m
-        d = np.abs(xy[:, None, :] - self._boxes[None, :, :]) - half  # per axis: <0 inside the footprint's slab
-        outside = np.linalg.norm(np.maximum(d, 0.0), axis=2)
-        inside = -np.max(d, axis=2)  # distance to the nearest side from within
-        return np.min(np.where(np.all(d <= 0, axis=2), inside, outside), axis=1)
+        return _edge_distances(self._boxes, 0.5 * self.size_m, self._checked(xy))
+
+
+@njit(cache=True)
+def _on_blocks(centres: np.ndarray, half: float, xy: np.ndarray) -> np.ndarray:
+    """Whether each row of ``xy`` lies on a block's footprint (closed squares of half-side ``half``)."""
+    on = np.zeros(xy.shape[0], dtype=np.bool_)
+    for k in range(xy.shape[0]):
+        for b in range(centres.shape[0]):
+            if abs(xy[k, 0] - centres[b, 0]) <= half and abs(xy[k, 1] - centres[b, 1]) <= half:
+                on[k] = True
+                break
+    return on
+
+
+@njit(cache=True)
+def _edge_distances(centres: np.ndarray, half: float, xy: np.ndarray) -> np.ndarray:
+    """Distance from each row of ``xy`` to the nearest side of any block footprint, from inside or outside [m]."""
+    out = np.empty(xy.shape[0])
+    for k in range(xy.shape[0]):
+        best = np.inf
+        for b in range(centres.shape[0]):
+            dx = abs(xy[k, 0] - centres[b, 0]) - half  # < 0 inside the footprint's slab
+            dy = abs(xy[k, 1] - centres[b, 1]) - half
+            if dx <= 0.0 and dy <= 0.0:
+                d = -max(dx, dy)
+            else:
+                d = np.sqrt(max(dx, 0.0) ** 2 + max(dy, 0.0) ** 2)
+            best = min(best, d)
+        out[k] = best
+    return out
 
 
 def blocks(height_m: float = 0.05, size_m: float = 0.3, density: float = 0.2, seed: int = 0, **more) -> Blocks:

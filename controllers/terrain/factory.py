@@ -8,11 +8,12 @@ from typing import Any
 
 from controllers.terrain.base import Terrain
 from controllers.terrain.blocks import Blocks
+from controllers.terrain.composite import Composite
 from controllers.terrain.heightfield import Heightfield
 from controllers.terrain.plane import Plane
 from controllers.terrain.stairs import Stairs
 
-KINDS = {"plane": Plane, "stairs": Stairs, "blocks": Blocks, "heightfield": Heightfield}
+KINDS = {"plane": Plane, "stairs": Stairs, "blocks": Blocks, "heightfield": Heightfield, "composite": Composite}
 """The terrain kinds a dict may name, and the class its other keys configure."""
 
 
@@ -34,7 +35,9 @@ def make_terrain(spec: Any) -> Terrain:
     if unknown:
         raise ValueError(f"unknown {kind} terrain fields {unknown}; {kind} takes {allowed}")
     for key, value in fields.items():
-        if isinstance(value, list):
+        if kind == "composite" and key == "parts":
+            fields[key] = tuple(value) if isinstance(value, list) else value
+        elif isinstance(value, list):
             fields[key] = tuple(tuple(v) if isinstance(v, list) else v for v in value)
     return cls(**fields)
 
@@ -43,4 +46,7 @@ def describe(terrain: Terrain) -> dict[str, Any]:
     """The terrain as the dict :func:`make_terrain` takes (for JSON outputs)."""
     kind = next((k for k, c in KINDS.items() if isinstance(terrain, c)), type(terrain).__name__)
     fields = getattr(terrain, "__dataclass_fields__", {})
-    return {"kind": kind, **{f: getattr(terrain, f) for f in fields if not f.startswith("_")}}
+    described = {"kind": kind, **{f: getattr(terrain, f) for f in fields if not f.startswith("_")}}
+    if isinstance(terrain, Composite):
+        described["parts"] = terrain.describe_parts()
+    return described

@@ -34,9 +34,12 @@ class Heightfield(GraphTerrain):
         amplitude_m: largest |elevation| [m], in (0, 0.3].
         wavelength_m: the waves' wavelength [m], in [0.2, 10].
         seed: the generator's seed (numpy's ``default_rng``).
-        region_m: ((x0, x1), (y0, y1)) the grid covers [m]; it must contain the origin.
+        region_m: ((x0, x1), (y0, y1)) the grid covers [m], at least 1 m each way (alone, the robot's start at the
+            origin must lie on it; as a part of a composite, anywhere).
         resolution_m: grid spacing [m], in [0.01, 0.5] (and ≤ wavelength / 4).
         flat_radius_m: flat within this distance of the origin [m].
+        offset_m: added to every height [m] (e.g. ``amplitude_m``, to lay the ground on a floor at z = 0 as a
+            part of a :class:`~controllers.terrain.composite.Composite`).
     """
 
     amplitude_m: float = 0.03
@@ -45,6 +48,7 @@ class Heightfield(GraphTerrain):
     region_m: tuple[tuple[float, float], tuple[float, float]] = ((-2.0, 14.0), (-3.0, 3.0))
     resolution_m: float = 0.05
     flat_radius_m: float = 0.5
+    offset_m: float = 0.0
     _grid: np.ndarray = field(init=False, repr=False, compare=False)
     _zmin: float = field(init=False, repr=False, compare=False)
     _elev: float = field(init=False, repr=False, compare=False)
@@ -60,9 +64,12 @@ class Heightfield(GraphTerrain):
         if not (math.isfinite(self.resolution_m) and 0.01 <= self.resolution_m <= min(0.5, self.wavelength_m / 4)):
             raise ValueError(f"heightfield resolution_m must be in [0.01, min(0.5, wavelength/4)] m, got "
                              f"{self.resolution_m!r}")
+        if not (math.isfinite(self.offset_m) and abs(self.offset_m) <= 1.0):
+            raise ValueError(f"heightfield offset_m must be a finite number in [-1, 1] m, got {self.offset_m!r}")
         (x0, x1), (y0, y1) = self.region_m
-        if not (x0 < -1.0 and x1 > 1.0 and y0 < -1.0 and y1 > 1.0):
-            raise ValueError(f"heightfield region_m must contain the origin with 1 m to spare, got {self.region_m!r}")
+        if not (x1 - x0 >= 1.0 and y1 - y0 >= 1.0 and max(map(abs, (x0, x1, y0, y1))) < 100.0):
+            raise ValueError(f"heightfield region_m must span at least 1 m along x and y within 100 m of the origin, "
+                             f"got {self.region_m!r}")
         ncol = int(round((x1 - x0) / self.resolution_m)) + 1
         nrow = int(round((y1 - y0) / self.resolution_m)) + 1
         if nrow * ncol > 2_000_000:
@@ -84,6 +91,7 @@ class Heightfield(GraphTerrain):
         zmin, zmax = float(Z.min()), float(Z.max())
         elev = max(zmax - zmin, 1e-6)
         norm32 = ((Z - zmin) / elev).astype(np.float32)  # what MuJoCo stores
+        zmin += self.offset_m
         grid = zmin + norm32.astype(float) * elev
         grid.setflags(write=False)
         norm32.setflags(write=False)

@@ -1,9 +1,8 @@
 """Terrain: stairs, random blocks and rough ground, walked and trotted (ANYmal B, the proposed controller).
 
-The static walk plans on the terrain itself (``StaticWalkGait.terrain_aware``: footholds on the surface away from
-edges, swings that clear the ground, the torso following the footholds' level and pitch); the trot still plans on
-the tangent plane under its start (it is told the terrain's geometry only through the simulation), so its runs
-measure how far a blind trot gets. Every run starts at rest at the origin; ``progress_ratio`` is the distance
+Both gaits plan on the terrain itself (``StaticWalkGait.terrain_aware``, ``TrotGait.terrain_aware``: footholds on
+the surface away from edges, swings that clear the ground, the torso following the footholds' level and pitch, each
+foot's normal); the controller is told the terrain, not the friction. Every run starts at rest at the origin; ``progress_ratio`` is the distance
 walked along x over the commanded distance (command × the run's duration after the gait's start, a fall included).
 """
 
@@ -42,6 +41,15 @@ from quad_env.metrics import settled_stance_slip_speeds  # noqa: E402
 WALK_S = 30.0
 TROT_S = 20.0
 STAIRS = {"kind": "stairs", "tread_m": 0.3, "n_steps": 6}
+COURSE = {"kind": "composite", "parts": [  # up 3 × 10 cm, a 0.6 m platform, down 3 × 10 cm, then ±3 cm rough ground
+    {"terrain": {"kind": "stairs", "rise_m": 0.1, "tread_m": 0.3, "n_steps": 3, "direction": "up", "start_x_m": 1.0},
+     "region_m": [[0.7, 1.9], [-1.5, 1.5]]},
+    {"terrain": {"kind": "plane", "point": [0.0, 0.0, 0.3]}, "region_m": [[1.9, 2.5], [-1.5, 1.5]]},
+    {"terrain": {"kind": "stairs", "rise_m": 0.1, "tread_m": 0.3, "n_steps": 3, "direction": "down", "start_x_m": 2.5},
+     "region_m": [[2.5, 3.4], [-1.5, 1.5]]},
+    {"terrain": {"kind": "heightfield", "amplitude_m": 0.03, "offset_m": 0.03, "region_m": [[4.0, 9.0], [-2.0, 2.0]]}},
+]}
+"""A composite course: each region one terrain, the floor between."""
 RUNS = (  # name, terrain, gait, command vx [m/s], duration [s]
     ("walk_stairs_up_10cm", {**STAIRS, "rise_m": 0.10, "direction": "up"}, "walk", 0.1, WALK_S),
     ("walk_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "walk", 0.1, WALK_S),
@@ -49,6 +57,7 @@ RUNS = (  # name, terrain, gait, command vx [m/s], duration [s]
     ("walk_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "walk", 0.1, WALK_S),
     ("trot_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "trot", 0.5, TROT_S),
     ("trot_blocks_5cm", {"kind": "blocks", "height_m": 0.05}, "trot", 0.4, TROT_S),
+    ("walk_course", COURSE, "walk", 0.1, 40.0),
 )
 RISE_SCAN_M = (0.11, 0.12, 0.13, 0.14)
 """Rises [m] walked up (6 steps, 30 s) besides the runs' 10 and 15 cm: ``max_rise_climbed_m`` is the largest rise of
