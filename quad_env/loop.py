@@ -15,6 +15,7 @@ from controllers.contracts import Controller, Gait
 from controllers.controller import ControlOutput
 from controllers.reference import Reference
 from controllers.state import RobotState
+from controllers.terrain.friction import check_friction_holds
 
 
 class StateSource(Protocol):
@@ -50,9 +51,21 @@ class ControlLoop:
         self.controller = controller
         self.gait = gait
         self.adjust = adjust
+        self.check_friction()
+
+    def check_friction(self) -> None:
+        """Refuse a height field steeper than the controller's μ can hold (``ValueError`` naming its amplitude; see
+        :mod:`controllers.terrain.friction`). Called at construction and at every reset (a task may draw a new
+        terrain)."""
+        scenario = getattr(self.source, "scenario", None)
+        config = getattr(self.controller, "config", None)
+        mu = getattr(getattr(config, "qp", config), "mu", None)
+        if scenario is not None and mu is not None:
+            check_friction_holds(scenario.ground, mu)
 
     def reset(self) -> RobotState:
         """Reset the controller and plan the gait from the current state (after the env's reset)."""
+        self.check_friction()
         self.controller.reset()
         state = self.source.robot_state()
         self.gait.reset(state)

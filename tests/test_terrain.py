@@ -238,11 +238,28 @@ def test_a_terrain_given_as_a_dict_builds_the_same_terrain_and_gym_make_takes_it
     ({"kind": "stairs", "rise_m": 0.5}, "rise_m must be in"),
     ({"kind": "blocks", "density": 0.0}, "density must be in"),
     ({"kind": "heightfield", "amplitude_m": -0.01}, "amplitude_m must be in"),
+    ({"kind": "stairs", "rise_m": -0.1}, "rise_m must be in"),
+    ({"kind": "stairs", "tread_m": 0.05}, "tread_m must be in"),
+    ({"kind": "heightfield", "seed": 1.5}, "seed must be an integer"),
+    ({"kind": "blocks", "seed": "7"}, "seed must be an integer"),
     ("stairs", "must be a controllers.terrain.Terrain or a dict"),
 ])
 def test_a_malformed_terrain_is_refused_naming_the_value(spec, message):
     with pytest.raises(ValueError, match=message):
         ScenarioConfig(terrain=spec)
+
+
+def test_a_height_field_steeper_than_the_controllers_friction_is_refused_before_a_run():
+    from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+    from quad_env.loop import ControlLoop
+
+    steep = ScenarioConfig(terrain={"kind": "heightfield", "amplitude_m": 0.08, "wavelength_m": 0.4})
+    assert steep.ground.max_gradient > 0.5  # 43° at its steepest
+    env = make_env(steep)
+    with pytest.raises(ValueError, match=r"amplitude_m 0.08 m .* steeper than the controller's friction μ 0.5"):
+        ControlLoop(env.unwrapped, make_controller(Settings(progress=False, controller_mu=0.5)), stand_gait(steep))
+    gentle = ScenarioConfig(terrain={"kind": "heightfield", "amplitude_m": 0.03})
+    ControlLoop(make_env(gentle).unwrapped, make_controller(Settings(progress=False)), stand_gait(gentle))
 
 
 def test_a_slope_and_a_terrain_together_are_refused():

@@ -50,6 +50,8 @@ class Blocks(GraphTerrain):
             raise ValueError(f"blocks size_m must be in [0.05, 2] m, got {self.size_m!r}")
         if not (math.isfinite(self.density) and 0.0 < self.density <= 0.6):
             raise ValueError(f"blocks density must be in (0, 0.6], got {self.density!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"blocks seed must be an integer >= 0, got {self.seed!r}")
         (x0, x1), (y0, y1) = self.region_m
         if not (x1 > x0 and y1 > y0 and max(map(abs, (x0, x1, y0, y1))) < self.half_extent_m):
             raise ValueError(f"blocks region_m must be a non-empty box inside the extent, got {self.region_m!r}")

@@ -64,6 +64,8 @@ class Heightfield(GraphTerrain):
         if not (math.isfinite(self.resolution_m) and 0.01 <= self.resolution_m <= min(0.5, self.wavelength_m / 4)):
             raise ValueError(f"heightfield resolution_m must be in [0.01, min(0.5, wavelength/4)] m, got "
                              f"{self.resolution_m!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ValueError(f"heightfield seed must be an integer >= 0, got {self.seed!r}")
         if not (math.isfinite(self.offset_m) and abs(self.offset_m) <= 1.0):
             raise ValueError(f"heightfield offset_m must be a finite number in [-1, 1] m, got {self.offset_m!r}")
         (x0, x1), (y0, y1) = self.region_m
@@ -106,6 +108,18 @@ class Heightfield(GraphTerrain):
         (x0, _), (y0, _) = self.region_m
         nrow, ncol = self._grid.shape
         return ((x0, x0 + (ncol - 1) * self.resolution_m), (y0, y0 + (nrow - 1) * self.resolution_m))
+
+    @property
+    def max_gradient(self) -> float:
+        """The steepest triangle's gradient |∇h| (tan of its inclination) [-]."""
+        H, r = self._grid, self.resolution_m
+        d00_10 = H[:-1, 1:] - H[:-1, :-1]  # the cells' edges: along x at the low row, …
+        d10_11 = H[1:, 1:] - H[:-1, 1:]  # along y at the high column (the lower triangle: 00, 10, 11)
+        d01_11 = H[1:, 1:] - H[1:, :-1]  # along x at the high row, …
+        d00_01 = H[1:, :-1] - H[:-1, :-1]  # along y at the low column (the upper triangle: 00, 01, 11)
+        lower = np.hypot(d00_10, d10_11)
+        upper = np.hypot(d01_11, d00_01)
+        return float(max(lower.max(), upper.max()) / r)
 
     @property
     def grid_m(self) -> np.ndarray:
