@@ -197,7 +197,8 @@ def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
 
     assert main(["--env", "--controller", "--repeats", "1", "--seconds", "0.2", "--out", str(tmp_path)]) == 0
     bench = json.loads((tmp_path / "bench.json").read_text())
-    for key in ("torque_env_steps_per_s", "terrain_torque_env_steps_per_s", "mj_step_per_s", "residual_env_steps_per_s", "residual_step_over_physics"):
+    for key in ("torque_env_steps_per_s", "terrain_torque_env_steps_per_s", "mj_step_per_s", "residual_env_steps_per_s",
+                "residual_step_over_physics"):
         assert bench["env"][key] > 0, key
     for kind in ("pc", "hqp"):
         for phase, qps in (("four_stance", 3), ("one_swing", 4), ("two_stance", 4)):

@@ -3,11 +3,10 @@ protocol against MuJoCo ray casts on the geoms it builds; bad queries name the v
 
 from __future__ import annotations
 
+import json
 import math
 
 import mujoco
-import json
-
 import numpy as np
 import pytest
 

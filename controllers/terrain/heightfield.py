@@ -15,7 +15,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from numba import njit
 
 from controllers.terrain.base import TerrainGeom

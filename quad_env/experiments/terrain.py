@@ -2,8 +2,9 @@
 
 Both gaits plan on the terrain itself (``StaticWalkGait.terrain_aware``, ``TrotGait.terrain_aware``: footholds on
 the surface away from edges, swings that clear the ground, the torso following the footholds' level and pitch, each
-foot's normal); the controller is told the terrain, not the friction. Every run starts at rest at the origin; ``progress_ratio`` is the distance
-walked along x over the commanded distance (command × the run's duration after the gait's start, a fall included).
+foot's normal); the controller is told the terrain, not the friction. Every run starts at rest at the origin;
+``progress_ratio`` is the distance walked along x over the commanded distance (command × the run's duration after
+the gait's start, a fall included).
 """
 
 from __future__ import annotations

@@ -23,8 +23,8 @@ from controllers.trot import TROT_ENVELOPE, TrotConfig, TrotGait  # noqa: E402
 from quad_env.driver import run_controller  # noqa: E402
 from quad_env.experiments.common import (  # noqa: E402
     Settings,
-    make_trot_controller,
     make_env,
+    make_trot_controller,
     robot,
     savefig,
     scenario_for,
