@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 OUT    ?= results/eval
 export MUJOCO_GL ?= egl
 
-.PHONY: setup eval eval-paper test test-slow bench lint clean
+.PHONY: setup eval eval-paper envelope test test-slow bench lint clean
 
 # constraints.txt pins every package to the version the results were measured with (pyproject.toml keeps ranges).
 $(STAMP): pyproject.toml constraints.txt
@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install -q --upgrade pip
 	# CPU torch first, so that the `train` extra does not pull a CUDA build.
 	$(BIN)/python -m pip install -q -c constraints.txt torch==2.13.0
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[train,dev]"
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[train,dev,distributed]"
 	@# Offscreen rendering needs EGL; install Debian's package when it is missing (root only).
 	@ldconfig -p 2>/dev/null | grep -q libEGL.so.1 || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
 	  apt-get update -qq && apt-get install -y -qq libegl1 libgl1 libgles2 >/dev/null; } || \
@@ -30,6 +30,12 @@ eval: setup
 # The same evaluation with the paper's own QP regulariser (minimum torque alone) in every experiment.
 eval-paper: setup
 	$(BIN)/quad-eval --experiment all --jobs 2 --regulariser paper --out results/eval_paper
+
+# The robustness envelope of the P.C. and HQP rows (not part of eval; ~1 h on 2 cores). RESUME=1 continues a
+# killed sweep from its cache; BACKEND=ray runs every rollout as a Ray task.
+BACKEND ?= local
+envelope: setup
+	$(BIN)/quad-eval --experiment envelope --backend $(BACKEND) $(if $(RESUME),--resume) --out results/envelope
 
 test: setup
 	$(BIN)/python -m pytest

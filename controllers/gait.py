@@ -116,6 +116,8 @@ class WalkConfig:
             touches at the end of the swing [m].
         order: swing order.
         f_min_N, f_max_N: normal-force bounds of a loaded stance foot [N].
+        beyond_envelope: accept commands outside :data:`WALK_ENVELOPE` (finite ones; for the sweeps that measure
+            how far the walk goes).
     """
 
     vx_mps: float = 0.1
@@ -133,9 +135,15 @@ class WalkConfig:
     order: tuple[str, ...] = ("LH", "LF", "RH", "RF")
     f_min_N: float = 10.0
     f_max_N: float = 1000.0
+    beyond_envelope: bool = False
 
     def __post_init__(self) -> None:
-        WALK_ENVELOPE.check("static walk", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
+        if self.beyond_envelope:
+            for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
+                if not math.isfinite(getattr(self, name)):
+                    raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        else:
+            WALK_ENVELOPE.check("static walk", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
         if not (self.shift_s > self.load_s + self.unload_s and self.swing_s > 0 and self.load_s >= 0 and self.unload_s > 0):
             raise ValueError(
                 f"need shift_s > load_s + unload_s, swing_s > 0, unload_s > 0; got shift_s={self.shift_s}, "
@@ -180,7 +188,7 @@ def terrain_rotation(normal: np.ndarray) -> np.ndarray:
 
 def foot_contact_points(robot: RobotModel, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Contact point (sphere bottom along ``normal``) of each foot at configuration q (4×3) [m]."""
-    data = robot.create_data()
+    data = robot.scratch_data
     pin.framesForwardKinematics(robot.model, data, q)
     return np.array([data.oMf[robot.foot_center_frame_ids[leg]].translation - robot.foot_radius * normal for leg in LEGS])
 

@@ -60,6 +60,11 @@ class RobotModel:
         """The kinematic tree and the task frames as arrays for the compiled terms (computed once)."""
         return tree_parameters(self.model, self.task_frame_ids)
 
+    @functools.cached_property
+    def scratch_data(self) -> pin.Data:
+        """One ``pin.Data`` for quick kinematics queries (the gaits' foot positions), reused: not thread-safe."""
+        return self.model.createData()
+
     def create_data(self) -> pin.Data:
         """A fresh ``pin.Data`` for :attr:`model`."""
         return self.model.createData()

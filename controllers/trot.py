@@ -295,7 +295,7 @@ class TrotGait:
         self._yaw += self._vel_cmd[2] * dt
         Rh = self.Rt @ rot_z(self._yaw)  # heading frame in world (z along the normal)
         v_w = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
-        a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + np.cross(Rh[:, 2] * self._vel_cmd[2], v_w)
+        a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + cross3(Rh[:, 2] * self._vel_cmd[2], v_w)
         self._pos = self._pos + v_w * dt
         base = None if state is None else np.array(state.q[:3])
         if base is not None:  # the reference never runs more than max_position_lead_m ahead of the torso
@@ -417,10 +417,15 @@ class TrotGait:
         hip = self._pos + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
         v = v_meas - self.normal * (self.normal @ v_meas)
         w = Rh[:, 2] * self._vel_cmd[2]
-        offset = v * c.stance_s / 2 + c.feedback_gain_s * (v - v_cmd) + (self._height / (2 * GRAVITY)) * np.cross(v, w)
+        offset = v * c.stance_s / 2 + c.feedback_gain_s * (v - v_cmd) + (self._height / (2 * GRAVITY)) * cross3(v, w)
         offset = np.clip(offset, -c.max_step_m, c.max_step_m)
         p = hip + offset
         return p - self.normal * (self.normal @ (p - self.ground_point))
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors: ``np.cross``'s arithmetic, bit for bit, without its axis handling (5 µs → 1 µs)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 def _world_base_velocity(state: RobotState) -> np.ndarray:

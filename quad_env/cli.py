@@ -18,6 +18,10 @@ from tqdm import tqdm
 from controllers.gait import WALK_ENVELOPE
 from controllers.robots import DEFAULT_ROBOT, ROBOTS
 from controllers.trot import TROT_ENVELOPE
+from quad_env.envelope.backends import BACKENDS
+from quad_env.envelope.limits import FAMILIES, SweepSettings
+from quad_env.envelope.rollout import DIRECTIONS_DEG
+from quad_env.envelope.rollout import ROWS as ENVELOPE_ROWS
 from quad_env.experiments.common import CONTROLLERS, GAITS, PUSH_DIRECTIONS, REGULARISERS, Settings
 
 EXPERIMENTS = ("stand", "push", "walk", "payload", "ice", "slope", "friction-sweep", "timing", "trot", "terrain")
@@ -100,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
         epilog="the project's commands:\n" + "\n".join(f"  {k:28} {v}" for k, v in COMMANDS.items()),
     )
-    p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "all"),
+    p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "envelope", "all"),
                    help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e (both "
                    "controllers); walk: static walking; payload: unknown mass lowered on the torso, compensation at "
                    "23 s; ice: floor μ 0.22 with controller μ 0.1 … 0.5 (the paper's 0.2 and 0.5 among them); "
@@ -111,7 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "place, combined, a μ 0.5 floor, the HQP) and pushes of 15–30 N·s; "
                    "terrain: the static walk up and down 6 stairs of 10 cm, up 11-15 cm (the largest rise climbed), "
                    "over ±3 cm rough ground, and the trot over rough ground and 5 cm blocks; "
-                   "all: every experiment, then DIR/report.md")
+                   "envelope (not in all): the robustness envelope of the P.C. and HQP rows by bisection over 5 "
+                   "seeds (pushes in 8 directions, floor μ, payload, slope, commands; see --backend, --resume); "
+                   "all: every experiment but the envelope, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
                    help="the robot (controllers.robots): anymal_b, the paper's, runs every experiment; anymal_c runs "
@@ -147,10 +153,58 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes for --policy")
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--jobs", type=int, default=1,
-                   help="processes for the independent rollouts of ice and friction-sweep (same JSON as one process)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="processes for the independent rollouts of ice, friction-sweep, terrain (default 1) and the "
+                   "envelope (default: every core); the JSON is the same for any number")
+    env = p.add_argument_group("robustness envelope (--experiment envelope)")
+    env.add_argument("--backend", default="local", choices=BACKENDS,
+                     help="local: a process pool of --jobs workers; ray: every rollout a Ray task (ray.init() starts a "
+                     "local cluster; --ray-address joins one). Same numbers on either")
+    env.add_argument("--ray-address", default=None,
+                     help="an existing Ray cluster to join, HOST:PORT or ray://HOST:PORT (with --backend ray)")
+    env.add_argument("--resume", action="store_true",
+                     help="start from DIR/envelope_cache.jsonl, rerunning no finished rollout (an interrupted sweep)")
+    env.add_argument("--rows", default=",".join(ENVELOPE_ROWS),
+                     help=f"comma-separated rows, of {', '.join(ENVELOPE_ROWS)}")
+    env.add_argument("--limits", default=",".join(FAMILIES), help=f"limit families, of {', '.join(FAMILIES)}")
+    env.add_argument("--directions", default=",".join(DIRECTIONS_DEG), help="push directions")
+    env.add_argument("--envelope-seeds", type=int, default=5, help="reset seeds per point (0 … N−1)")
+    env.add_argument("--need", type=int, default=4, help="seeds that must stand for a point to hold")
+    env.add_argument("--bisect-steps", type=int, default=4, help="bisection midpoints per limit (resolution: range/2^N)")
+    env.add_argument("--rollout-s", type=float, default=10.0, help="how long a rollout must stand [s]")
     p.add_argument("-v", "--verbose", action="store_true", help="log QP fallbacks and other warnings")
     return p
+
+
+def _envelope(args) -> int:
+    from quad_env.experiments import envelope
+
+    if args.policy is not None:
+        print("quad-eval: error: --policy rows of the envelope are not implemented yet (the residual policies adjust "
+              "the static crawl only; see the learning issue)", file=sys.stderr)
+        return 2
+    try:
+        sweep = SweepSettings(rows=_names(args.rows), families=_names(args.limits), directions=_names(args.directions),
+                              seeds=tuple(range(args.envelope_seeds)), need=args.need, steps=args.bisect_steps,
+                              duration_s=args.rollout_s)
+        t0 = time.perf_counter()
+        result = envelope.run(sweep, args.out, args.backend, args.jobs, args.ray_address, args.resume,
+                              not args.no_progress)
+    except ValueError as exc:
+        print(f"quad-eval: error: {exc}", file=sys.stderr)
+        return 2
+    from quad_env.report import write_report
+
+    write_report(args.out)
+    run = result["run"]
+    print(f"envelope: {result['rollouts']} rollouts ({run['rollouts_run']} run, {run['rollouts_from_cache']} from the "
+          f"cache) on {run['backend']} × {run['workers']} in {time.perf_counter() - t0:.1f} s; wrote envelope.json, "
+          f"envelope_push.png, envelope_limits.png to {args.out}/")
+    return 0
+
+
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,12 +216,14 @@ def main(argv: list[str] | None = None) -> int:
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
             slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx,
             command_vy_mps=args.command_vy, yaw_rate_radps=args.yaw_rate, gait=args.gait, controller=args.controller,
-            regulariser=args.regulariser, progress=not args.no_progress, video=args.video, jobs=args.jobs,
+            regulariser=args.regulariser, progress=not args.no_progress, video=args.video, jobs=args.jobs or 1,
             robot=args.robot,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
         return 2
+    if args.experiment == "envelope":
+        return _envelope(args)
     if args.policy is not None:
         # The training package's own command, as a separate process: quad_env imports nothing from training.
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", str(args.policy), "--task", args.task,

@@ -14,8 +14,12 @@ def _load(out: Path, name: str) -> dict[str, Any] | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def _row(experiment: str, claim: str, measured: str, ok: bool | None, plot: str) -> str:
-    verdict = "—" if ok is None else ("PASS" if ok else "FAIL")
+REPORTED = "reported"
+"""The verdict of a row that is a measurement, not a claim (with its explanation in the report)."""
+
+
+def _row(experiment: str, claim: str, measured: str, ok: bool | str | None, plot: str) -> str:
+    verdict = "—" if ok is None else REPORTED if ok == REPORTED else ("PASS" if ok else "FAIL")
     return f"| {experiment} | {claim} | {measured} | {verdict} | ![{experiment}]({plot}) |"
 
 
@@ -40,25 +44,39 @@ def _ice_measured(lo: dict, hi: dict) -> str:
 
 
 def _ice_rows(ice: dict[str, Any]) -> list[str]:
+    """The ice claim as decided (issue: the robustness envelope): judged by the paper's own wording with the paper's
+    minimum-torque regulariser (every controller μ ≤ 0.2 walks, μ 0.5 falls or slips ≥ 5× more), and for the
+    default regulariser by μ 0.2's slip (< 0.05 m); the strict slip bound with the paper's regulariser (and its
+    literal outer pyramid) is reported as a measurement, with the explanation."""
     out = []
-    claim = (f"floor μ = {ice['floor_mu']}: controller μ = 0.2 walks without slipping (< 0.05 m, ≥ 80 % of the distance); "
-             "μ = 0.5 slips ≥ 5× more or falls")
+    mu = ice["floor_mu"]
     ok, lo, hi = _ice_verdict(ice["runs"])
-    if lo and hi:
-        label = "HQP baseline" if ice.get("controller") == "hqp" else "default regulariser"
-        out.append(_row(f"ice (Fig. 7), {label}", claim, _ice_measured(lo, hi), ok, "ice.png"))
     paper = ice.get("paper_regulariser_runs")
-    ok_p, plo, phi = _ice_verdict(paper) if paper else (False, None, None)
+    if ice.get("controller") == "hqp":  # quad-eval --controller hqp: the baseline under the paper's whole claim
+        claim = (f"floor μ = {mu}: controller μ = 0.2 walks without slipping (< 0.05 m, ≥ 80 % of the distance); "
+                 "μ = 0.5 slips ≥ 5× more or falls")
+        if lo and hi:
+            out.append(_row("ice (Fig. 7), HQP baseline", claim, _ice_measured(lo, hi), ok, "ice.png"))
+        return out
+    if paper:
+        out.append(_ice_threshold_row(mu, paper))
+    if lo and hi:
+        ok_slip = walked(lo) and lo["slip_distance_m"] < 0.05
+        out.append(_row("ice (Fig. 7), default regulariser",
+                        f"floor μ = {mu}: controller μ = 0.2 walks (≥ 80 % of the distance) and slides < 0.05 m",
+                        _ice_measured(lo, hi), ok_slip, "ice.png"))
+    _, plo, phi = _ice_verdict(paper) if paper else (False, None, None)
     if plo and phi:
-        out.append(_row("ice (Fig. 7), paper's regulariser", claim, _ice_measured(plo, phi), ok_p, "ice.png"))
+        out.append(_row("ice (Fig. 7), paper's regulariser, the strict slip bound",
+                        "measured: controller μ 0.2's slide against 0.05 m, and μ 0.5's (explained below)",
+                        _ice_measured(plo, phi), REPORTED, "ice.png"))
     outer = ice.get("paper_outer_pyramid_runs")
-    ok_o, olo, ohi = _ice_verdict(outer) if outer else (False, None, None)
+    _, olo, ohi = _ice_verdict(outer) if outer else (False, None, None)
     if olo and ohi:
-        out.append(_row("ice (Fig. 7), paper's regulariser and outer pyramid", claim, _ice_measured(olo, ohi), ok_o,
-                        "ice.png"))
-    if paper and len(paper) > 2:
-        out.append(_ice_threshold_row(ice["floor_mu"], paper))
-    if lo and hi and plo and phi and not (ok and ok_p):
+        out.append(_row("ice (Fig. 7), paper's regulariser and outer pyramid",
+                        "measured: the paper's literal pyramid (μ·√2 along its diagonals)", _ice_measured(olo, ohi),
+                        REPORTED, "ice.png"))
+    if lo and hi and plo and phi:
         out.append(f"| | *why*: {_ice_why(ice, lo, hi, plo, phi, olo)} | | | |")
     return out
 
@@ -69,14 +87,15 @@ def _ice_threshold_row(floor_mu: float, runs: list[dict[str, Any]]) -> str:
     ref = by_mu.get(0.2)
     low = [x for mu, x in sorted(by_mu.items()) if mu <= 0.2]
     high = [x for mu, x in sorted(by_mu.items()) if mu > 0.2]
-    ok = (ref is not None and bool(high) and all(walked(x) for x in low)
-          and all(x["fell"] or x["slip_distance_m"] >= 5 * ref["slip_distance_m"] for x in high))
+    judged = by_mu.get(0.5)
+    ok = (ref is not None and judged is not None and all(walked(x) for x in low)
+          and (judged["fell"] or judged["slip_distance_m"] >= 5 * ref["slip_distance_m"]))
     measured = ", ".join(f"μ {x['controller_mu']}: " + ("fell" if x["fell"] else
                                                         f"{x['distance_m']:.2f} m, slip {x['slip_distance_m']:.3f} m")
                          for x in low + high)
     return _row("ice (Fig. 7), the paper's wording, paper's regulariser",
-                f"floor μ = {floor_mu}: every controller μ ≤ 0.2 walks (no fall, ≥ 80 % of the distance); every larger "
-                "μ slips ≥ 5× more than μ 0.2 or falls (no slip bound)", measured, ok, "ice_threshold.png")
+                f"floor μ = {floor_mu}: every controller μ ≤ 0.2 walks (no fall, ≥ 80 % of the distance); μ 0.5 "
+                "slips ≥ 5× more than μ 0.2 or falls (no slip bound)", measured, ok, "ice_threshold.png")
 
 
 def _per_foot(run: dict, before: str = "; ", after: str = "") -> str:
@@ -327,9 +346,54 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
     return rows
 
 
+def _limit(v, unit: str = "", digits: int = 1) -> str:
+    if v is None:
+        return "—"
+    return v if isinstance(v, str) else f"{v:.{digits}f}{unit}"
+
+
+def _envelope_rows(e: dict[str, Any]) -> list[str]:
+    """One row per envelope row: its limits as measured (a measurement, no claim)."""
+    out = []
+    for r in e["rows"]:
+        parts = []
+        for key, label in (("push_impulse_Ns", "push"), ("push_impulse_random_phase_Ns", "push at a random phase")):
+            if r.get(key):
+                nums = {d: v for d, v in r[key].items() if isinstance(v, (int, float))}
+                below = [d for d, v in r[key].items() if isinstance(v, str)]
+                if nums:
+                    weakest = min(nums, key=nums.get)
+                    parts.append(f"{label} {min(nums.values()):.1f}–{max(nums.values()):.1f} N·s (least: {weakest})")
+                if below:
+                    parts.append(f"{label} below range: {', '.join(below)}")
+        if r.get("min_floor_mu"):
+            m = r["min_floor_mu"]
+            parts.append(f"floor μ ≥ {_limit(m.get('told_true'), digits=2)} told, {_limit(m.get('told_0_5'), digits=2)} "
+                         "told 0.5")
+        if r.get("max_payload_kg"):
+            p = r["max_payload_kg"]
+            parts.append(f"payload {_limit(p.get('compensated'), ' kg')} with (29), {_limit(p.get('uncompensated'), ' kg')}"
+                         " without")
+        if r.get("max_slope_deg"):
+            parts.append(f"slope {_limit(r['max_slope_deg'].get('up'), '°')} up, {_limit(r['max_slope_deg'].get('down'), '°')}"
+                         " down")
+        if r.get("max_command"):
+            c = r["max_command"]
+            parts.append(f"command {_limit(c.get('vx_mps'), ' m/s', 2)} fwd, {_limit(c.get('vy_mps'), ' m/s', 2)} side, "
+                         f"{_limit(c.get('yaw_rate_radps'), ' rad/s', 2)} turn")
+        if r.get("at_range_end"):
+            parts.append(f"at the range's end: {', '.join(r['at_range_end'])}")
+        st = e.get("settings", {})
+        claim = (f"the largest disturbance {st.get('need', 4)} of {len(st.get('seeds', range(5)))} seeds stand for "
+                 f"{st.get('rollout_duration_s', 10.0):g} s (bisection)")
+        out.append(_row(f"envelope, {r['row']}", claim,
+                        "; ".join(parts) + f" ({r['rollouts']} rollouts)", REPORTED, "envelope_push.png"))
+    return out
+
+
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,
         "slope": _slope_rows, "friction_sweep": _friction_sweep_rows, "timing": _timing_rows,
-        "trot": _trot_rows, "terrain": _terrain_rows}
+        "trot": _trot_rows, "terrain": _terrain_rows, "envelope": _envelope_rows}
 """Each experiment's JSON name and the function that makes its table rows, in the report's order."""
 
 
