@@ -14,12 +14,16 @@ from controllers.terrain import blocks, safe_foothold_of, stairs
 from quad_env.experiments.terrain import STAIRS, TerrainJob, swing_collisions
 
 
-def _walk(robot, terrain, vx=0.1):
-    gait = StaticWalkGait(robot, WalkConfig(vx_mps=vx), terrain=terrain)
+def _standing(robot, terrain, gait):
+    """``gait`` reset with the robot standing in its nominal posture on the terrain at the origin."""
     q = np.array(robot.nominal_q)
     q[2] = robot.spec.standing_height_m + terrain.height(0.0, 0.0)
     gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
     return gait
+
+
+def _walk(robot, terrain, vx=0.1):
+    return _standing(robot, terrain, StaticWalkGait(robot, WalkConfig(vx_mps=vx), terrain=terrain))
 
 
 def test_on_stairs_every_planned_foothold_is_on_a_tread_away_from_the_risers_and_the_torso_climbs(robot):
@@ -52,11 +56,7 @@ def test_a_swing_over_a_riser_keeps_its_foot_above_the_step(robot):
 def _trot(robot, terrain, vx):
     from controllers.trot import TrotConfig, TrotGait
 
-    gait = TrotGait(robot, TrotConfig(vx_mps=vx), terrain=terrain)
-    q = np.array(robot.nominal_q)
-    q[2] = robot.spec.standing_height_m + terrain.height(0.0, 0.0)
-    gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
-    return gait
+    return _standing(robot, terrain, TrotGait(robot, TrotConfig(vx_mps=vx), terrain=terrain))
 
 
 def test_the_trot_on_blocks_lands_on_the_surface_away_from_edges_and_its_swings_clear_the_blocks(robot):
