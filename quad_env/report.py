@@ -388,7 +388,29 @@ def _envelope_rows(e: dict[str, Any]) -> list[str]:
                  f"{st.get('rollout_duration_s', 10.0):g} s (bisection)")
         out.append(_row(f"envelope, {r['row']}", claim,
                         "; ".join(parts) + f" ({r['rollouts']} rollouts)", REPORTED, "envelope_push.png"))
+    by_row = {r["row"]: r for r in e["rows"]}
+    if "pc_trot" in by_row and "pc_walk" in by_row:
+        out.append(_trot_over_walk_row(by_row["pc_trot"], by_row["pc_walk"]))
     return out
+
+
+def _trot_over_walk_row(trot: dict[str, Any], walk: dict[str, Any]) -> str:
+    """Where the P.C. trot survives more push impulse than the static walk, and where not."""
+    parts, ok = [], True
+    for key, label in (("push_impulse_Ns", "fixed phase"), ("push_impulse_random_phase_Ns", "random phase")):
+        if not (trot.get(key) and walk.get(key)):
+            continue
+        pairs = {d: (trot[key][d], walk[key][d]) for d in trot[key]
+                 if isinstance(trot[key][d], float) and isinstance(walk[key][d], float)}
+        not_more = {d: p for d, p in pairs.items() if not p[0] > p[1]}
+        ok &= not not_more
+        parts.append(f"{label}: more in {len(pairs) - len(not_more)} of {len(pairs)} directions"
+                     + (" (not: " + ", ".join(f"{d} {a:.1f} vs {b:.1f}" for d, (a, b) in not_more.items()) + ")"
+                        if not_more else ""))
+    why = ("" if ok else "; where not: the fixed-phase push (3.0 s) meets the trot on its LH–RF diagonal with LF and "
+           "RH in the air until 3.14 s, and a push at right angles to that support line tips it before they land")
+    return _row("envelope, P.C. trot against the static walk", "the trot survives more push impulse in every direction",
+                "; ".join(parts) + why, ok, "envelope_push.png")
 
 
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,

@@ -144,7 +144,8 @@ def _plot_push(rows: list[dict], out: Path) -> None:
             ax.plot(angles, v + v[:1], style, color=colour, marker="o", ms=3,
                     label=f"{r['row']}{' (random phase)' if style == '--' else ''}")
     ax.set_theta_zero_location("N")  # forward up
-    ax.set_title("Largest push impulse survived [N·s] (0.2 s, 4 of 5 seeds; forward up, left to the left)", fontsize=9)
+    ax.set_title("Largest push impulse survived [N·s]\n(0.2 s pushes, 4 of 5 seeds stand; forward up, left to the left)",
+                 fontsize=9)
     ax.legend(loc="upper right", bbox_to_anchor=(1.35, 1.12), fontsize=7)
     savefig(fig, out, "envelope_push")
 
