@@ -40,8 +40,8 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.terrain import Terrain
-from controllers.trajectories import bump, quintic
 from controllers.terrain.edges import safe_foothold
+from controllers.trajectories import bump, quintic
 from controllers.walk_reference import (
     PACKED_FIELDS,
     Z_EARLY,
