@@ -239,7 +239,7 @@ class TrotGait:
         if self.terrain_aware:
             self._goal = feet.copy()  # each swing's foothold (world), held once frozen
             self._apex = np.full(4, self.config.apex_m)
-            self._level, self._pitch = support_level_and_pitch(feet, self._yaw)
+            self._level = support_level_and_pitch(feet, self._yaw)[0]  # the torso starts level
             self._pitch = 0.0
         self._stop_requested = False
         self._stopped_at: float | None = None

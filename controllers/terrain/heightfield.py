@@ -11,6 +11,7 @@ triangles, from the same float32 samples MuJoCo stores, so the simulation and th
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -108,9 +109,10 @@ class Heightfield(GraphTerrain):
         nrow, ncol = self._grid.shape
         return ((x0, x0 + (ncol - 1) * self.resolution_m), (y0, y0 + (nrow - 1) * self.resolution_m))
 
-    @property
+    @functools.cached_property
     def max_gradient(self) -> float:
-        """The steepest triangle's gradient |∇h| (tan of its inclination) [-]."""
+        """The steepest triangle's gradient |∇h| (tan of its inclination) [-], computed once (every control loop's
+        reset checks it)."""
         H, r = self._grid, self.resolution_m
         d00_10 = H[:-1, 1:] - H[:-1, :-1]  # the cells' edges: along x at the low row, …
         d10_11 = H[1:, 1:] - H[:-1, 1:]  # along y at the high column (the lower triangle: 00, 10, 11)

@@ -133,19 +133,21 @@ def _scenario(spec: RolloutSpec):
 
 def _controller_and_gait(spec: RolloutSpec, scenario):
     from controllers.config import EstimationConfig
-    from controllers.gait import StaticWalkGait, WalkConfig
-    from controllers.trot import TrotConfig, TrotGait, trot_controller_config
+    from controllers.trot import trot_controller_config
     from quad_env.experiments.common import (
         Settings,
         default_controller_config,
         make_controller,
         make_trot_controller,
-        robot,
+        settings_gait,
         stand_gait,
     )
 
     kind, gait_name = ROWS[spec.row]
-    settings = Settings(controller=kind, controller_mu=spec.controller_mu, progress=False)
+    vx, vy, wz = spec.command or NOMINAL_COMMAND[gait_name]
+    settings = Settings(controller=kind, controller_mu=spec.controller_mu, progress=False,
+                        gait="walk" if gait_name == "stand" else gait_name, command_vx_mps=vx, command_vy_mps=vy,
+                        yaw_rate_radps=wz)
     if spec.compensated and kind == "pc":
         base = default_controller_config()
         if gait_name == "trot":
@@ -156,16 +158,7 @@ def _controller_and_gait(spec: RolloutSpec, scenario):
         controller = make_trot_controller(settings)
     else:
         controller = make_controller(settings)
-    vx, vy, wz = spec.command or NOMINAL_COMMAND[gait_name]
-    model = robot(scenario.robot)
-    if gait_name == "stand":
-        gait = stand_gait(scenario)
-    elif gait_name == "walk":
-        gait = StaticWalkGait(model, WalkConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=wz, beyond_envelope=True),
-                              terrain=scenario.ground)
-    else:
-        gait = TrotGait(model, TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=wz, beyond_envelope=True),
-                        terrain=scenario.ground)
+    gait = stand_gait(scenario) if gait_name == "stand" else settings_gait(settings, scenario, beyond_envelope=True)
     return controller, gait
 
 
@@ -191,10 +184,13 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
     yaw = yaw_prev = 0.0
     fell_at, diverged, error, lost = None, False, None, False
     consecutive = longest = 0
+
+    def apply(tau):
+        return env.step((tau / limit).astype(np.float32))
+
     for k in range(n):
         try:
-            state, _, out, (_, _, terminated, truncated, info) = loop.tick(
-                lambda tau: env.step((tau / limit).astype(np.float32)))
+            state, _, out, (_, _, terminated, truncated, info) = loop.tick(apply)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # the controller gave up: a fall
             fell_at, error = float(env.sim.time), f"{type(exc).__name__}: {exc}"
             break

@@ -190,15 +190,17 @@ def walk_gait(settings: Settings, scenario: ScenarioConfig, **changes: Any) -> S
                           terrain=scenario.ground)
 
 
-def settings_gait(settings: Settings, scenario: ScenarioConfig):
+def settings_gait(settings: Settings, scenario: ScenarioConfig, beyond_envelope: bool = False):
     """The gait ``settings.gait`` names at the settings' command (the walk: :func:`walk_gait`; the trot:
-    ``controllers.trot.TrotGait``), each refusing a command outside its measured envelope."""
+    ``controllers.trot.TrotGait``), each refusing a command outside its measured envelope unless
+    ``beyond_envelope`` (the sweeps that measure how far a gait goes)."""
     if settings.gait == "walk":
-        return walk_gait(settings, scenario)
+        return walk_gait(settings, scenario, beyond_envelope=beyond_envelope)
     from controllers.trot import TrotConfig, TrotGait
 
     return TrotGait(robot(scenario.robot), TrotConfig(vx_mps=settings.command_vx_mps, vy_mps=settings.command_vy_mps,
-                                                      yaw_rate_radps=settings.yaw_rate_radps), terrain=scenario.ground)
+                                                      yaw_rate_radps=settings.yaw_rate_radps,
+                                                      beyond_envelope=beyond_envelope), terrain=scenario.ground)
 
 
 def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:
