@@ -85,7 +85,11 @@ def bench_env(seconds: float = 3.0) -> dict[str, Any]:
 
     mj_rate = substeps * _rate(physics_tick, seconds, 40)
     ticks = residual.unwrapped.ticks_per_step
+    learning = bench_learning_envs(seconds)
     return {
+        **learning,
+        "residual_trot_step_over_physics": (mj_rate / (substeps * ticks)) / learning["residual_trot_env_steps_per_s"],
+        "joint_pd_step_over_physics": (mj_rate / (substeps * ticks)) / learning["joint_pd_env_steps_per_s"],
         "torque_env_steps_per_s": torque_rate,
         "terrain_torque_env_steps_per_s": terrain_rate,
         "terrain_over_flat_step_time": torque_rate / terrain_rate,
@@ -99,6 +103,35 @@ def bench_env(seconds: float = 3.0) -> dict[str, Any]:
         "residual_step_over_physics": (mj_rate / (substeps * ticks)) / residual_rate,
         "residual_step_over_torque_step": torque_rate / residual_rate,
     }
+
+
+LEARNING_TASK = "velocity"
+"""The task of the learning envs' benchmarks (flat floor, commands resampled every 4 s, zero action)."""
+
+
+def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
+    """Steps per second of the envs the learning runs train on (zero action, task :data:`LEARNING_TASK`): the
+    residual trot, the from-scratch joint-PD env and the residual trot as ``gym.make_vec(..., num_envs=2,
+    vectorization_mode="async")`` (policy steps of both envs counted), with the one-env rate measured beside it."""
+    import gymnasium as gym
+
+    import quad_env  # noqa: F401
+
+    trot = gym.make("quad_env/AnymalResidual-v0", gait="trot", task=LEARNING_TASK)
+    trot_rate = _rate(_zero_action_stepper(trot), seconds, 5)
+    trot.close()
+    pd = gym.make("quad_env/AnymalJointPD-v0", task=LEARNING_TASK)
+    pd_rate = _rate(_zero_action_stepper(pd), seconds, 10)
+    pd.close()
+    vec = gym.make_vec("quad_env/AnymalResidual-v0", num_envs=2, vectorization_mode="async", gait="trot",
+                       task=LEARNING_TASK)
+    vec.reset(seed=0)
+    zero = np.zeros(vec.action_space.shape, dtype=np.float32)
+    vec_rate = 2 * _rate(lambda: vec.step(zero), seconds, 5)  # autoreset: finished envs restart on their own
+    vec.close()
+    return {"learning_task": LEARNING_TASK, "residual_trot_env_steps_per_s": trot_rate,
+            "joint_pd_env_steps_per_s": pd_rate, "residual_vec2_steps_per_s": vec_rate,
+            "residual_vec2_over_one_env": vec_rate / trot_rate}
 
 
 def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
@@ -390,6 +423,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"env.residual_env_steps_per_s = {env['residual_env_steps_per_s']:8.1f}   (50 Hz policy steps = {ticks} "
               f"controller ticks; {env['residual_step_over_torque_step']:.1f}× a torque-env step, "
               f"{env['residual_step_over_physics']:.1f}× its {ticks * env['substeps_per_env_step']} mj_steps)")
+        print(f"env.residual_trot_env_steps_per_s = {env['residual_trot_env_steps_per_s']:.1f}   (task "
+              f"{env['learning_task']}; {env['residual_trot_step_over_physics']:.1f}× its mj_steps)")
+        print(f"env.joint_pd_env_steps_per_s = {env['joint_pd_env_steps_per_s']:.1f}   "
+              f"({env['joint_pd_step_over_physics']:.1f}× its mj_steps)")
+        print(f"env.residual_vec2_steps_per_s = {env['residual_vec2_steps_per_s']:.1f}   (async, 2 envs, both counted: "
+              f"{env['residual_vec2_over_one_env']:.2f}× one env)")
         print(f"wrote {path}")
     if args.controller:
         res = bench_controller(max(1, args.repeats))

@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
         epilog="the project's commands:\n" + "\n".join(f"  {k:28} {v}" for k, v in COMMANDS.items()),
     )
-    p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "envelope", "all"),
+    p.add_argument("--experiment", default="all", choices=(*EXPERIMENTS, "envelope", "learning", "all"),
                    help="stand: hold the pose; push: constant push on the standing torso, estimated as Kd·e (both "
                    "controllers); walk: static walking; payload: unknown mass lowered on the torso, compensation at "
                    "23 s; ice: floor μ 0.22 with controller μ 0.1 … 0.5 (the paper's 0.2 and 0.5 among them); "
@@ -117,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "over ±3 cm rough ground, and the trot over rough ground and 5 cm blocks; "
                    "envelope (not in all): the robustness envelope of the P.C. and HQP rows by bisection over 5 "
                    "seeds (pushes in 8 directions, floor μ, payload, slope, commands; see --backend, --resume); "
+                   "learning (not in all): quad-train runs (--runs DIR...) compared, the residual trot against the "
+                   "joint-PD policy from scratch, beside the zero-action trot; "
                    "all: every experiment but the envelope, then DIR/report.md")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
@@ -146,10 +148,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what picks the proposed controller's internal contact forces: " + "; ".join(
                        f"{k}: {v}" for k, v in REGULARISERS.items())
                    + ". ice always runs both (and the paper's literal pyramid); not with --controller hqp")
-    p.add_argument("--policy", type=Path, default=None,
-                   help="evaluate a trained residual policy (a quad-train run folder) against the analytic "
-                   "controller on held-out seeds instead of running the experiments")
+    p.add_argument("--policy", type=Path, nargs="+", default=None,
+                   help="evaluate trained policies (quad-train run folders, e.g. three seeds) against the analytic "
+                   "controller on held-out seeds instead of running the experiments (writes OUT/policy_eval.json)")
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
+    p.add_argument("--runs", type=Path, nargs="+", default=None,
+                   help="quad-train run folders of --experiment learning (the residual vs from-scratch comparison)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes for --policy")
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -224,9 +228,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.experiment == "envelope":
         return _envelope(args)
+    if args.experiment == "learning":  # the training package's command, as a separate process (as --policy)
+        if not args.runs:
+            print("quad-eval: error: --experiment learning needs --runs DIR [DIR ...] (quad-train run folders)",
+                  file=sys.stderr)
+            return 2
+        return subprocess.call([sys.executable, "-m", "training.cli", "learning", "--runs", *map(str, args.runs),
+                                "--out", str(args.out)])
     if args.policy is not None:
         # The training package's own command, as a separate process: quad_env imports nothing from training.
-        cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", str(args.policy), "--task", args.task,
+        cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", *map(str, args.policy), "--task", args.task,
                "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else [])
         return subprocess.call(cmd)
     from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk

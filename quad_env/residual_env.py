@@ -7,7 +7,14 @@ exactly** (``tests/test_residual_env.py`` checks bit-identity with the controlle
 ``AnymalTorque-v0``). Whatever the policy does, the QP still enforces friction cones, unilateral
 forces and torque limits.
 
-## Action (``Box(-1, 1, (9,), float32)``)
+## Gaits
+``gait="walk"`` (default): the static walk at the task's forward speed. ``gait="trot"``: the trot of
+:mod:`controllers.trot` with the trot's controller gains (``trot_controller_config``); on the velocity tasks
+(``velocity``, ``velocity_hard``) its (vx, vy, yaw rate) command is drawn at reset and every 4 s
+(:mod:`quad_env.command_schedule`) and the reward is :mod:`quad_env.velocity_rewards`, the same as
+``AnymalJointPD-v0``'s.
+
+## Action of the walk (``Box(-1, 1, (9,), float32)``; the trot's 11 are in :mod:`quad_env.residual_actions`)
 
 =====  ==========================================  ===================================
 index  adjustment                                  mapping of a ∈ [-1, 1]
@@ -26,12 +33,19 @@ NaN or inf raise ``ValueError``.
 ## Observation (``Box(61,)`` float32), blocks of ``observation_structure``
 
 gravity_b 3, base_lin_vel_b 3 [m/s], base_ang_vel_b 3 [rad/s], joint_pos 12 [rad], joint_vel 12 [rad/s],
-gait_phase 2 (sin, cos), stance 4, command 1 [m/s], impedance_error 6 [m, rad], disturbance 6
-(Kd·e / 100 [hN, hN·m]), last_action 9.
+gait_phase 2 (sin, cos), stance 4, command 1 [m/s] (trot: 3, vx, vy [m/s], yaw rate [rad/s]), impedance_error 6
+[m, rad], disturbance 6 (Kd·e / 100 [hN, hN·m]), last_action 9 (trot: 11). The trot's observation has 65 entries.
 
 ## Reward
-Terms of :mod:`quad_env.rewards`, weighted in ``rewards.WEIGHTS`` and logged in ``info`` as
-``reward_<term>``; the reward is their sum.
+The walk: terms of :mod:`quad_env.rewards`, weighted in ``rewards.WEIGHTS``; the trot: those of
+:mod:`quad_env.velocity_rewards`. Each is logged in ``info`` as ``reward_<term>``; the reward is their sum.
+
+## Safety figures (``info``, per policy step, both gaits; :mod:`quad_env.safety`)
+``torque_saturation_ticks``, ``friction_cone_violation_ticks`` (measured contact forces on the edge of the floor's
+cone), ``velocity_error_mps`` and the episode's running ``mean_velocity_error_mps`` (from 1 s), ``fell``.
+
+## Sim-to-real knobs (off by default; :mod:`quad_env.sim_to_real`)
+``observation_noise``, ``action_delay_ticks``, ``state_noise`` (noise on the state the controller reads).
 
 ## Episode end
 Terminated when the robot falls (``AnymalTorque-v0``'s thresholds); truncated at 500 policy steps
@@ -39,7 +53,8 @@ Terminated when the robot falls (``AnymalTorque-v0``'s thresholds); truncated at
 
 ## Tasks
 ``task`` names a randomised distribution of :mod:`quad_env.tasks` (``flat``, ``payload``,
-``friction``, ``push``, ``hard``, ``mixed``), drawn at every reset from ``self.np_random``.
+``friction``, ``push``, ``hard``, ``slope``, ``terrain``, ``mixed``, and for the trot ``velocity``,
+``velocity_hard``), drawn at every reset from ``self.np_random``.
 """
 
 from __future__ import annotations
@@ -58,32 +73,48 @@ from controllers.gait import StaticWalkGait, WalkConfig
 from controllers.reference import Reference
 from controllers.robot import default_robot_model
 from controllers.robots import DEFAULT_ROBOT
-from quad_env import rewards
+from quad_env import rewards, velocity_rewards
+from quad_env.command_schedule import CommandSchedule
 from quad_env.loop import ControlLoop
 from quad_env.metrics import policy_step_summary
 from quad_env.observations import gravity_in_base
+from quad_env.residual_actions import ACTION_NAMES, apply_action
+from quad_env.safety import measured_step_safety
+from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.tasks import sample, task_by_name
 from quad_env.torque_env import AnymalTorqueEnv, validate_action
 
-ACTION_SIZE = 9
-POSITION_OFFSET_M = 0.03
-ANGLE_OFFSET_RAD = 0.1
-APEX_M = 0.08
-APEX_OFFSET_M = 0.04
-MU0 = 0.5
-_OFFSET_SCALE = np.array([POSITION_OFFSET_M] * 3 + [ANGLE_OFFSET_RAD] * 2)
+GAITS = ("walk", "trot")
+LOST_AFTER_QP_FAILURES = 40
+"""The trot's episode ends as a fall after this many consecutive QP fallbacks (0.1 s of clipped motion-space
+torques: the controller has lost the robot; every such run of the envelope sweep fell, docs/results/envelope.json)."""
+ACTION_SIZE = len(ACTION_NAMES["walk"])
+TROT_ACTION_SIZE = len(ACTION_NAMES["trot"])
 
-OBSERVATION_BLOCKS = (
-    ("gravity_b", 3), ("base_lin_vel_b", 3), ("base_ang_vel_b", 3), ("joint_pos", 12), ("joint_vel", 12),
-    ("gait_phase", 2), ("stance", 4), ("command", 1), ("impedance_error", 6), ("disturbance", 6),
-    ("last_action", ACTION_SIZE),
-)
 
-def _rpy(roll: float, pitch: float) -> np.ndarray:
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    return Ry @ Rx
+def observation_blocks(gait: str) -> tuple[tuple[str, int], ...]:
+    """(block, size) of the residual env's observation for ``gait``."""
+    trot = gait == "trot"
+    return (("gravity_b", 3), ("base_lin_vel_b", 3), ("base_ang_vel_b", 3), ("joint_pos", 12), ("joint_vel", 12),
+            ("gait_phase", 2), ("stance", 4), ("command", 3 if trot else 1), ("impedance_error", 6),
+            ("disturbance", 6), ("last_action", len(ACTION_NAMES[gait])))
+
+
+OBSERVATION_BLOCKS = observation_blocks("walk")
+
+
+class _NoisyStateSource:
+    """The torque env as the control loop's state source, with noise on the state it hands the controller."""
+
+    def __init__(self, env: AnymalTorqueEnv, rng: np.random.Generator, scale: float) -> None:
+        self.env, self.rng, self.scale = env, rng, scale
+
+    @property
+    def scenario(self):
+        return self.env.scenario
+
+    def robot_state(self):
+        return noisy_state(self.env.robot_state(), self.rng, self.scale)
 
 
 class AnymalResidualEnv(gym.Env, EzPickle):
@@ -92,10 +123,18 @@ class AnymalResidualEnv(gym.Env, EzPickle):
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
 
     def __init__(self, task: str = "flat", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
-                 render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track") -> None:
-        EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera)
+                 render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track", gait: str = "walk",
+                 observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0) -> None:
+        EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, gait,
+                          observation_noise, action_delay_ticks, state_noise)
+        if gait not in GAITS:
+            raise ValueError(f"unknown gait {gait!r}; expected one of {list(GAITS)}")
+        self.gait_name = gait
         self.task_name = task
         self.task = task_by_name(task)
+        if self.task.velocity and gait != "trot":
+            raise ValueError(f"task {task!r} tracks (vx, vy, yaw rate) commands up to 1 m/s, beyond the static walk's "
+                             "envelope; use gait='trot'")
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
@@ -103,17 +142,28 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")
         self.ticks_per_step = round(ticks)
+        self.sim_to_real = SimToReal(observation_noise, action_delay_ticks, state_noise)
+        self.sim_to_real.check(self.ticks_per_step)
         self.render_mode = render_mode
         config = ControllerConfig() if robot == DEFAULT_ROBOT else ControllerConfig.for_robot(self.robot)
+        if gait == "trot":
+            from controllers.trot import trot_controller_config
+
+            config = trot_controller_config(config)
         self.controller = ImpedanceQPController(config, self.robot)
-        self.observation_structure = dict(OBSERVATION_BLOCKS)
+        self._lost_after = LOST_AFTER_QP_FAILURES if gait == "trot" else 0
+        self.observation_structure = dict(observation_blocks(gait))
         n_obs = sum(self.observation_structure.values())
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
-        self._last_action = np.zeros(ACTION_SIZE)
+        self.action_size = len(ACTION_NAMES[gait])
+        self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
+        self._obs_noise = observation_noise_vector(self.observation_structure, observation_noise)
+        self._last_action = np.zeros(self.action_size)
         self._clipped = 0
+        self.commands = CommandSchedule(self.task)
         self.command_mps = self.task.command_vx_mps[0]
-        self._gait: StaticWalkGait | None = None
+        self._gait = None
+        self._base_config = None
         self._last_ref: Reference | None = None
         self._last_out = None
 
@@ -128,70 +178,100 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         changed = any(getattr(current, k) != v for k, v in scenario.items())
         self.torque_env.reset(seed=inner_seed, options={"scenario": scenario} if changed else None)
         self.controller.set_adjustments()
-        self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps),
-                                    terrain=self.torque_env.scenario.ground)
-        self._loop = ControlLoop(self.torque_env, self.controller, self._gait)
+        command = self.commands.reset(self.np_random, self.command_mps)
+        terrain = self.torque_env.scenario.ground
+        if self.gait_name == "walk":
+            self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps), terrain=terrain)
+        else:
+            from controllers.trot import TrotConfig, TrotGait
+
+            self._gait = TrotGait(self.robot, TrotConfig(vx_mps=command[0], vy_mps=command[1],
+                                                         yaw_rate_radps=command[2]), terrain=terrain)
+        self._base_config = self._gait.config
+        s2r = self.sim_to_real
+        source = self.torque_env if s2r.state_noise == 0 else _NoisyStateSource(self.torque_env, self.np_random,
+                                                                                  s2r.state_noise)
+        self._loop = ControlLoop(source, self.controller, self._gait)
         state = self._loop.reset()
-        self._last_action = np.zeros(ACTION_SIZE)
+        self._t_reset = state.t
+        self._last_action = np.zeros(self.action_size)
         self._clipped = 0
+        self._err_sum, self._err_n = 0.0, 0
+        self._failure_run = 0
         self._last_ref = self._gait.reference(state.t, state)
         self._last_out = None
         return self._observation(state), {"task": self.task_name, "command_mps": self.command_mps,
-                                          "scenario": self.torque_env.scenario}
+                                          "command": command.copy(), "scenario": self.torque_env.scenario}
 
     def step(self, action: Any):
-        a = validate_action(action, ACTION_SIZE)
+        a = validate_action(action, self.action_size)
         clipped = np.clip(a, -1.0, 1.0)
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped += n_clipped
-        offsets = clipped[:5] * _OFFSET_SCALE
-        self.controller.set_adjustments(2.0 ** clipped[5], 2.0 ** clipped[6],
-                                        None if clipped[8] == 0.0 else MU0 * 2.0 ** clipped[8])
-        self._gait.apex_m = APEX_M + APEX_OFFSET_M * clipped[7]
-        rot = None if offsets[3] == 0.0 and offsets[4] == 0.0 else _rpy(offsets[3], offsets[4])
-        shift = None if not np.any(offsets[:3]) else offsets[:3]
-        limit = self.torque_env.scenario.motor_torque_limit_Nm
         sim = self.torque_env.sim
+        if self.task.velocity and self.commands.update(sim.time - self._t_reset, self.np_random):
+            self._gait.set_command(*self.commands.command)
+        delay = self.sim_to_real.action_delay_ticks
+        if delay == 0:
+            apply_action(self.gait_name, clipped, self.controller, self._gait, self._loop, self._base_config)
+        limit = self.torque_env.scenario.motor_torque_limit_Nm
         dt = self.torque_env.scenario.control_dt_s
         n_max = self.ticks_per_step
         costs = np.empty(n_max)
         failed = np.zeros(n_max, dtype=bool)
         taus = np.empty((n_max, 12))
         forces = np.empty((n_max, 4, 3))
+        measured = np.empty((n_max, 4, 3))
         stance = np.empty((n_max, 4), dtype=bool)
         foot_vel = np.empty((n_max, 4, 3))
         terminated = truncated = False
         n = 0
         loop = self._loop
-        loop.adjust = None if shift is None and rot is None else (
-            lambda r: r.with_torso(r.torso_pos + (0.0 if shift is None else shift),
-                                   r.torso_rot if rot is None else r.torso_rot @ rot))
         apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
-        for _ in range(n_max):
+        for k in range(n_max):
+            if delay and k == delay:  # the delayed action takes effect
+                apply_action(self.gait_name, clipped, self.controller, self._gait, self._loop, self._base_config)
             _, ref, out, (terminated, truncated) = loop.tick(apply)
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
             foot_vel[n] = sim.foot_velocities()
+            measured[n] = sim.contact_forces()
             n += 1
             self._last_ref, self._last_out = ref, out
+            self._failure_run = self._failure_run + 1 if out.qp_failed else 0
+            if self._lost_after and self._failure_run >= self._lost_after and not truncated:
+                terminated = True
             if terminated or truncated:
                 break
-        # Per-step statistics of the n ticks run, in one compiled pass.
+        if delay == n_max and not (terminated or truncated):
+            apply_action(self.gait_name, clipped, self.controller, self._gait, self._loop, self._base_config)
+        # Per-step statistics of the n ticks run, in one compiled pass each.
         mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
             costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals, limit,
             self.controller.pyramid_mu)
-        slip_distance = slip_sum * dt
+        sat_ticks, cone_ticks, _, _ = measured_step_safety(taus[:n], measured[:n], foot_vel[:n], sim.foot_ground_normals(),
+                                                           limit, self.torque_env.scenario.floor_mu)
         state = self.torque_env.robot_state()
-        vx = float(sim.data.qvel[0])
-        terms = {
-            "alive": 0.0 if terminated else rewards.alive(),
-            "velocity_tracking": rewards.velocity_tracking(vx, self.command_mps),
-            "torso_error": rewards.torso_error(self._last_out.torso_error[:3]),
-            "qp_cost": rewards.qp_cost(mean_cost),
-            "slip": rewards.slip(slip_max),
-            "action_rate": rewards.action_rate(clipped, self._last_action),
-            "fall": rewards.fall(terminated),
-        }
-        weighted = rewards.weighted(terms)
+        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(_base_rotation(state), sim.data.qvel[:3],
+                                                                       state.v[3:6])
+        command = self.commands.command
+        error = float(np.linalg.norm(v_h - command[:2]))
+        if sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S:
+            self._err_sum += error
+            self._err_n += 1
+        if self.gait_name == "walk":
+            terms = {
+                "alive": 0.0 if terminated else rewards.alive(),
+                "velocity_tracking": rewards.velocity_tracking(float(sim.data.qvel[0]), self.command_mps),
+                "torso_error": rewards.torso_error(self._last_out.torso_error[:3]),
+                "qp_cost": rewards.qp_cost(mean_cost),
+                "slip": rewards.slip(slip_max),
+                "action_rate": rewards.action_rate(clipped, self._last_action),
+                "fall": rewards.fall(terminated),
+            }
+            weighted = rewards.weighted(terms)
+        else:
+            weighted = velocity_rewards.weighted(velocity_rewards.terms(
+                v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated)))
         reward = float(sum(weighted.values()))
         self._last_action = clipped
         info = {
@@ -201,21 +281,29 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             "qp_failures_total": self.controller.qp_failures,
             "friction_constraints_active": friction_active,
             "torques_saturated": torque_saturated,
+            "torque_saturation_ticks": sat_ticks,
+            "friction_cone_violation_ticks": cone_ticks,
             "max_stance_slip_speed_mps": slip_max,
-            "slip_distance_m": slip_distance,
+            "slip_distance_m": slip_sum * dt,
+            "velocity_error_mps": error,
+            "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
             "action_clipped": n_clipped,
             "base_pos_w": sim.data.qpos[:3].copy(),
-            "contact_forces_N": sim.contact_forces(),
+            "contact_forces_N": measured[n - 1].copy(),
             "diverged": bool(sim.diverged),
             "command_mps": self.command_mps,
+            "command": command.copy(),
             "fell": bool(terminated),
+            "lost_control": bool(terminated and self._lost_after and self._failure_run >= self._lost_after),
         }
         return self._observation(state), reward, bool(terminated), bool(truncated), info
 
     @property
     def walk_start_s(self) -> float:
         """Time after a reset at which the gait starts walking (it stands before) [s]."""
-        return (self._gait.config if self._gait is not None else WalkConfig()).start_s
+        if self._gait is not None:
+            return self._gait.config.start_s
+        return WalkConfig().start_s
 
     @property
     def model(self):
@@ -239,9 +327,18 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         out = self._last_out
         err = np.zeros(6) if out is None else out.torso_error
         dist = np.zeros(6) if out is None else out.disturbance / 100.0
+        command = [self.command_mps] if self.gait_name == "walk" else self.commands.command
         obs = np.concatenate([
             gravity_in_base(state), state.v[:3], state.v[3:6], state.joint_positions, state.joint_velocities,
             [math.sin(2 * math.pi * phase), math.cos(2 * math.pi * phase)],
-            np.array(self._last_ref.stance, dtype=float), [self.command_mps], err, dist, self._last_action,
+            np.array(self._last_ref.stance, dtype=float), command, err, dist, self._last_action,
         ])
+        if self.sim_to_real.observation_noise:
+            obs = obs + self.np_random.uniform(-1.0, 1.0, obs.size) * self._obs_noise
         return obs.astype(np.float32)
+
+
+def _base_rotation(state) -> np.ndarray:
+    from quad_env.conventions import quat_xyzw_to_wxyz, rotation_from_wxyz
+
+    return rotation_from_wxyz(quat_xyzw_to_wxyz(state.base_quaternion_xyzw))

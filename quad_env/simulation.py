@@ -341,6 +341,12 @@ class Simulation:
         # The force on the terrain's geoms, reversed: the force on whatever touches them.
         return -self._forces_on(self._floor_ids).sum(axis=0)
 
+    def foot_ground_normals(self) -> np.ndarray:
+        """Unit normal of the terrain under each foot, world frame, shape (4, 3)."""
+        if self._fixed_feet_planes is not None:
+            return self._fixed_feet_planes[1]
+        return self.terrain.local_planes(np.ascontiguousarray(self.data.site_xpos[self.foot_center_site_ids, :2]))[1]
+
     def foot_velocities(self) -> np.ndarray:
         """Velocity of each foot sphere's material point at its contact point, world frame [m/s],
         shape (4, 3): the slip velocity of a stance foot.

@@ -26,6 +26,15 @@ class Task:
     terrain_kinds: tuple[str, ...] = ()
     stairs_rise_m: tuple[float, float] = (0.01, 0.12)
     heightfield_amplitude_m: tuple[float, float] = (0.005, 0.03)
+    velocity_commands: bool = False
+    command_share: float = 0.8
+    command_resample_s: float = 4.0
+    zero_command_probability: float = 0.1
+
+    @property
+    def velocity(self) -> bool:
+        """Whether the task tracks (vx, vy, yaw rate) commands resampled during the episode (needs the trot)."""
+        return self.velocity_commands
 
 
 TASKS: dict[str, Task] = {
@@ -40,6 +49,13 @@ TASKS: dict[str, Task] = {
     # Stairs (up or down, 1-12 cm risers from 0.6 m ahead) or rough ground (±0.5-3 cm), walked by the terrain-aware
     # static walk; the controller is told the terrain, not the friction.
     "terrain": Task(terrain_kinds=("stairs", "heightfield")),
+    # Velocity tracking over the trot: (vx, vy, yaw rate) drawn inside command_share of the trot's measured envelope
+    # (controllers.trot.TROT_ENVELOPE), resampled every command_resample_s.
+    "velocity": Task(velocity_commands=True),
+    # ... with what the controller is not told: an unknown payload, a slippery floor (the trot told μ 0.5 holds down
+    # to μ ≈ 0.35, docs/results/envelope.json) and two pushes of 6-36 N·s.
+    "velocity_hard": Task(velocity_commands=True, payload_kg=(0.0, 15.0), floor_mu=(0.25, 0.8),
+                          push_force_N=(30.0, 90.0), push_duration_s=(0.2, 0.4), pushes_per_episode=2),
     "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.1),
                   push_force_N=(0.0, 50.0), pushes_per_episode=1, slope_deg=(0.0, 10.0)),
 }
@@ -75,3 +91,19 @@ def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]
             scenario["terrain"] = {"kind": "heightfield", "amplitude_m": u(task.heightfield_amplitude_m),
                                    "wavelength_m": 1.0, "seed": int(rng.integers(2**31))}
     return scenario, command
+
+
+def sample_velocity_command(task: Task, rng: np.random.Generator) -> tuple[float, float, float]:
+    """A (vx [m/s], vy [m/s], yaw rate [rad/s]) command of a velocity task: zero with probability
+    ``zero_command_probability``, else uniform in the box of the trot envelope's corners, scaled back onto
+    ``command_share`` of the envelope's diamond where it lies outside (:class:`controllers.commands.CommandEnvelope`)."""
+    from controllers.trot import TROT_ENVELOPE as E
+
+    stand = rng.uniform() < task.zero_command_probability
+    c = rng.uniform(-1.0, 1.0, 3) * np.array([E.vx_forward_mps, E.vy_mps, E.yaw_rate_radps])
+    if c[0] < 0:
+        c[0] *= E.vx_backward_mps / E.vx_forward_mps
+    share = E.share(*c)
+    if share > task.command_share:
+        c *= task.command_share / share
+    return (0.0, 0.0, 0.0) if stand else (float(c[0]), float(c[1]), float(c[2]))

@@ -14,17 +14,20 @@ import sys
 from pathlib import Path
 
 COMMANDS = {
+    "learning": "the learning comparison of quad-train runs (residual vs from scratch); see `learning --help`",
     "train": "train a residual policy (PPO or SAC) over the impedance + QP controller; see `train --help`",
-    "evaluate": "evaluate a trained policy against the analytic controller on held-out seeds; see `evaluate --help`",
+    "evaluate": "evaluate trained policies (one or several seeds) against the analytic controller on held-out seeds; see `evaluate --help`",
 }
 
 
 def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog=prog, description="Evaluate a trained residual policy (a quad-train run folder) against the analytic "
-        "controller (zero action) on the same held-out seeds; writes DIR/policy_eval.json and policy_eval.png.",
+        prog=prog, description="Evaluate trained policies (quad-train run folders: residual or from-scratch; several "
+        "seeds are reported each and pooled, with 95 %% intervals) against the analytic controller (the residual env at "
+        "zero action) on the same held-out seeds; writes OUT/policy_eval.json and policy_eval.png.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--policy", type=Path, required=True, help="the run folder (model.zip, vecnormalize.pkl, run.json)")
+    p.add_argument("--policy", type=Path, nargs="+", required=True,
+                   help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method")
     p.add_argument("--task", default="hard", help="task of the residual env (quad_env.tasks)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
@@ -44,11 +47,42 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
         return 2
     for name in ("policy", "baseline"):
         x = r[name]
-        print(f"{name:9} success={x['success_rate']:.2f} return={x['mean_return']:.1f} progress={x['mean_progress_m']:.2f} m "
-              f"falls={x['falls']} slip={x['mean_slip_distance_m']:.3f} m qp_failures={x['qp_failures']}")
+        print(f"{name:9} success={x['success_rate']:.2f} velocity_error={x['mean_velocity_error_mps']:.3f} m/s "
+              f"return={x['mean_return']:.1f} falls={x['falls']} torque_saturation_ticks={x['torque_saturation_ticks']} "
+              f"friction_cone_violation_ticks={x['friction_cone_violation_ticks']} qp_failures={x['qp_failures']}")
     lo, hi = r["success_rate_difference_ci95"]
     print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
           f"wrote {args.out}/policy_eval.json")
+    return 0
+
+
+def learning_main(argv: list[str] | None = None, prog: str = "python -m training.cli learning") -> int:
+    """``quad-eval --experiment learning --runs DIR...``: learning.json and learning.png."""
+    p = argparse.ArgumentParser(prog=prog, description="Compare quad-train runs (e.g. three seeds of the residual trot "
+                                "and three of the joint-PD policy from scratch): success and velocity error against "
+                                "policy steps and wall-clock time, mean and spread over seeds, beside the zero-action "
+                                "trot; writes OUT/learning.json and learning.png.",
+                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--runs", type=Path, nargs="+", required=True, help="quad-train run folders")
+    p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
+    p.add_argument("--baseline-episodes", type=int, default=20, help="held-out episodes of the zero-action trot")
+    args = p.parse_args(argv)
+    from training.learning import run
+
+    try:
+        r = run(args.runs, args.out, args.baseline_episodes)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"baseline (zero-action trot): success {r['baseline']['success_rate']:.2f}, velocity error "
+          f"{r['baseline']['mean_velocity_error_mps']:.3f} m/s")
+    for label, m in r["methods"].items():
+        final = m["success_rate_mean"][-1]
+        reach = m["steps_to_baseline_success"]
+        print(f"{label}: {len(m['runs'])} runs, final success {final if final is None else round(final, 2)}; "
+              + ("did not reach the baseline's success within the budget" if reach is None else
+                 f"reached the baseline's success at {reach:.0f} steps, {m['wall_s_to_baseline_success'] / 60:.1f} min"))
+    print(f"wrote {args.out}/learning.json and learning.png")
     return 0
 
 
@@ -67,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         from training.train import main as train_main
 
         return train_main(argv[1:])
+    if args.command == "learning":
+        return learning_main(argv[1:])
     return evaluate_main(argv[1:], prog="python -m training.cli evaluate")
 
 

@@ -16,18 +16,21 @@ import numpy as np
 
 
 def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
-    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step."""
+    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step, wall time at
+    its end since the run's first session started [s], and its mean velocity error [m/s] (NaN where not logged)."""
     rows = []
     for path in sorted((run_dir / "monitor").glob("*/*.monitor.csv")):
         session_start = int(path.parent.name)  # the step count at which this (resumed) session began
         with path.open() as f:
             header = json.loads(f.readline().lstrip("#"))
             for row in csv.DictReader(f):
+                err = row.get("mean_velocity_error_mps")
                 rows.append((header["t_start"] + float(row["t"]), float(row["r"]), int(row["l"]),
-                             row.get("fell", "False") == "True", session_start))
+                             row.get("fell", "False") == "True", session_start, float(err) if err else np.nan,
+                             header["t_start"]))
     rows.sort()
     if not rows:
-        return {k: np.zeros(0) for k in ("return", "length", "fell", "step")}
+        return {k: np.zeros(0) for k in ("return", "length", "fell", "step", "wall_s", "velocity_error")}
     ret = np.array([r[1] for r in rows])
     length = np.array([r[2] for r in rows])
     fell = np.array([r[3] for r in rows])
@@ -37,7 +40,9 @@ def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
     for i, r in enumerate(rows):
         cum[r[4]] = cum.get(r[4], r[4]) + r[2]
         step[i] = cum[r[4]]
-    return {"return": ret, "length": length, "fell": fell, "step": step}
+    start = min(r[6] for r in rows)
+    return {"return": ret, "length": length, "fell": fell, "step": step,
+            "wall_s": np.array([r[0] - start for r in rows]), "velocity_error": np.array([r[5] for r in rows])}
 
 
 def _rolling(x: np.ndarray, n: int) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Evaluate a residual policy against the analytic controller (zero action) on the same held-out seeds."""
+"""Evaluate trained policies (one run, or several seeds of one method) against the analytic controller on the same
+held-out seeds; pooled and per-seed figures with 95 % confidence intervals."""
 
 from __future__ import annotations
 
@@ -12,86 +13,191 @@ import numpy as np
 HELD_OUT_SEED = 20_000
 """Evaluation seeds are ``20_000 + i``: disjoint from training (``seed + rank``) and EvalCallback seeds."""
 
+BASELINE = {"env_id": "quad_env/AnymalResidual-v0", "zero_action": True}
+"""The baseline is the residual env of the run's gait at zero action (the analytic controller); a from-scratch
+joint-PD run is compared with the analytic trot (``gait="trot"``)."""
 
-def _episode(env, policy, seed: int) -> dict[str, Any]:
+
+def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
+    from quad_env.velocity_rewards import SUCCESS_VELOCITY_ERROR_MPS
+
     obs, info = env.reset(seed=seed)
-    command = info["command_mps"]
+    command = info.get("command_mps", 0.0)
     data = env.unwrapped.data  # MuJoCo's data, as Gymnasium's MuJoCo envs expose it
     x0, t0 = float(data.qpos[0]), float(data.time)
-    ret, slip, failures, fell = 0.0, 0.0, 0, False
+    ret, slip, failures, fell, sat, cone = 0.0, 0.0, 0, False, 0, 0
     while True:
         action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
         ret += reward
         slip += info["slip_distance_m"]
         failures += info["qp_failures"]
+        sat += info["torque_saturation_ticks"]
+        cone += info["friction_cone_violation_ticks"]
         if terminated or truncated:
             fell = bool(terminated)
             break
     progress = float(data.qpos[0]) - x0
-    # Commanded distance: the command over the simulated time since the gait started walking.
-    walked_s = max(0.0, float(data.time) - t0 - env.unwrapped.walk_start_s)
+    error = float(info["mean_velocity_error_mps"])
+    if velocity_task:
+        success = (not fell) and error < SUCCESS_VELOCITY_ERROR_MPS
+    else:  # commanded distance: the command over the simulated time since the gait started walking
+        walked_s = max(0.0, float(data.time) - t0 - env.unwrapped.walk_start_s)
+        success = (not fell) and progress >= 0.8 * command * walked_s
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
-            "success": (not fell) and progress >= 0.8 * command * walked_s}
+            "velocity_error_mps": error, "torque_saturation_ticks": sat, "friction_cone_violation_ticks": cone,
+            "success": success}
 
 
-def _summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
+def wilson_ci95(successes: int, n: int) -> list[float]:
+    """Wilson score interval of a success rate (95 %)."""
+    if n == 0:
+        return [0.0, 1.0]
+    z = 1.96
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def mean_ci95(x: list[float]) -> list[float]:
+    """Normal-approximation 95 % interval of a mean."""
+    a = np.asarray(x, dtype=float)
+    if a.size < 2:
+        return [float(a.mean()), float(a.mean())] if a.size else [0.0, 0.0]
+    half = 1.96 * a.std(ddof=1) / math.sqrt(a.size)
+    return [float(a.mean() - half), float(a.mean() + half)]
+
+
+def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
+    """The figures of a set of episodes, with 95 % intervals."""
+    wins = int(sum(e["success"] for e in eps))
+    err = [e["velocity_error_mps"] for e in eps]
+    ret = [e["return"] for e in eps]
     return {
-        "success_rate": float(np.mean([e["success"] for e in eps])),
-        "mean_return": float(np.mean([e["return"] for e in eps])),
+        "success_rate": wins / len(eps),
+        "success_rate_ci95": wilson_ci95(wins, len(eps)),
+        "mean_velocity_error_mps": float(np.mean(err)),
+        "mean_velocity_error_mps_ci95": mean_ci95(err),
+        "mean_return": float(np.mean(ret)),
+        "mean_return_ci95": mean_ci95(ret),
         "mean_progress_m": float(np.mean([e["progress_m"] for e in eps])),
         "falls": int(sum(e["fell"] for e in eps)),
         "mean_slip_distance_m": float(np.mean([e["slip_distance_m"] for e in eps])),
         "qp_failures": int(sum(e["qp_failures"] for e in eps)),
+        "torque_saturation_ticks": int(sum(e["torque_saturation_ticks"] for e in eps)),
+        "friction_cone_violation_ticks": int(sum(e["friction_cone_violation_ticks"] for e in eps)),
         "episodes": len(eps),
     }
 
 
-def evaluate(policy_dir: Path, task: str, episodes: int, out: Path, progress: bool = True) -> dict[str, Any]:
-    """Write ``out/policy_eval.json`` and ``out/policy_eval.png`` (policy vs baseline, same seeds)."""
+def load_run(policy_dir: Path) -> dict[str, Any]:
+    """A run folder's model, VecNormalize statistics and env; ``ValueError`` naming a missing file."""
+    policy_dir = Path(policy_dir)
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if not (policy_dir / name).is_file():
+            raise ValueError(f"{policy_dir / name} is missing: a quad-train run folder holds model.zip and "
+                             "vecnormalize.pkl (the observation normalisation the policy was trained with)")
+    run = json.loads((policy_dir / "run.json").read_text()) if (policy_dir / "run.json").exists() else {}
+    run.setdefault("algo", "ppo")
+    run.setdefault("env_id", "quad_env/AnymalResidual-v0")
+    run.setdefault("env_kwargs", {})
+    return run
+
+
+def _policy_fn(policy_dir: Path, run: dict[str, Any], task: str):
     import gymnasium as gym
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-    from tqdm import tqdm
 
-    import quad_env  # noqa: F401
-
-    run = json.loads((policy_dir / "run.json").read_text()) if (policy_dir / "run.json").exists() else {"algo": "ppo"}
-    cls = PPO if run.get("algo", "ppo") == "ppo" else SAC
+    cls = PPO if run["algo"] == "ppo" else SAC
     model = cls.load(str(policy_dir / "model.zip"), device="cpu")
     norm = VecNormalize.load(str(policy_dir / "vecnormalize.pkl"),
-                             DummyVecEnv([lambda: gym.make("quad_env/AnymalResidual-v0", task=task)]))
+                             DummyVecEnv([lambda: gym.make(run["env_id"], task=task, **run["env_kwargs"])]))
     norm.training = False
-    env = gym.make("quad_env/AnymalResidual-v0", task=task)
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
 
     def policy(obs):
         action, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
         return action[0].astype(np.float32)
 
+    return policy
+
+
+def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True) -> dict[str, Any]:
+    """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: each run (seed) and all of them pooled against the
+    zero-action baseline, on the same held-out seeds."""
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    import quad_env  # noqa: F401
+    from quad_env.tasks import task_by_name
+
+    dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
+    if not dirs:
+        raise ValueError("--policy needs at least one run folder")
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
+    velocity_task = task_by_name(task).velocity
+    runs = [load_run(d) for d in dirs]
+    gaits = {("trot" if r["env_id"].endswith("AnymalJointPD-v0") else r["env_kwargs"].get("gait", "walk")) for r in runs}
+    if len(gaits) > 1:
+        raise ValueError(f"--policy runs of different gaits cannot share one baseline: {sorted(gaits)}")
+    gait = gaits.pop()
     seeds = [HELD_OUT_SEED + i for i in range(episodes)]
-    result: dict[str, Any] = {"task": task, "seeds": seeds}
-    for name, pol in (("policy", policy), ("baseline", lambda obs: zero)):
-        eps = [_episode(env, pol, s) for s in tqdm(seeds, desc=name, disable=not progress, leave=False)]
-        result[name] = _summary(eps)
-    n = episodes
-    p1, p0 = result["policy"]["success_rate"], result["baseline"]["success_rate"]
-    half = 1.96 * math.sqrt(p1 * (1 - p1) / n + p0 * (1 - p0) / n)
+    result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
+                              "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
+                                                     f"controller)", "runs": []}
+    pooled: list[dict[str, Any]] = []
+    for d, run in zip(dirs, runs, strict=True):
+        env = gym.make(run["env_id"], task=task, **run["env_kwargs"])
+        policy = _policy_fn(d, run, task)
+        eps = [_episode(env, policy, s, velocity_task) for s in tqdm(seeds, desc=d.name, disable=not progress, leave=False)]
+        env.close()
+        pooled += eps
+        result["runs"].append({"dir": str(d), "seed": run.get("seed"), "env_id": run["env_id"],
+                               "env_kwargs": run["env_kwargs"], "timesteps": run.get("timesteps"), **summary(eps)})
+    base_env = gym.make(BASELINE["env_id"], task=task, **({"gait": gait} if gait != "walk" else {}))
+    zero = np.zeros(base_env.action_space.shape, dtype=np.float32)
+    base = [_episode(base_env, lambda obs: zero, s, velocity_task)
+            for s in tqdm(seeds, desc="baseline", disable=not progress, leave=False)]
+    base_env.close()
+    result["policy"] = summary(pooled)
+    result["baseline"] = summary(base)
+    p1, n1 = result["policy"]["success_rate"], len(pooled)
+    p0, n0 = result["baseline"]["success_rate"], len(base)
+    half = 1.96 * math.sqrt(p1 * (1 - p1) / n1 + p0 * (1 - p0) / n0)
     result["success_rate_difference"] = p1 - p0
     result["success_rate_difference_ci95"] = [p1 - p0 - half, p1 - p0 + half]
+    e0 = result["baseline"]["mean_velocity_error_mps"]
+    result["velocity_error_reduction"] = 1.0 - result["policy"]["mean_velocity_error_mps"] / e0 if e0 > 0 else None
     out.mkdir(parents=True, exist_ok=True)
     (out / "policy_eval.json").write_text(json.dumps(result, indent=2, sort_keys=True))
+    _plot(result, out)
+    return result
+
+
+def _plot(result: dict[str, Any], out: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(1, 3, figsize=(11, 3.5))
-    for axis, key, label in zip(ax, ("success_rate", "mean_progress_m", "mean_slip_distance_m"),
-                                ("success rate", "progress [m]", "slip distance [m]"), strict=True):
-        axis.bar(["policy", "baseline"], [result["policy"][key], result["baseline"][key]], color=["tab:blue", "tab:gray"])
+    labels = [f"seed {r['seed']}" for r in result["runs"]] + ["pooled", "baseline"]
+    rows = result["runs"] + [result["policy"], result["baseline"]]
+    colors = ["tab:blue"] * len(result["runs"]) + ["navy", "tab:gray"]
+    fig, ax = plt.subplots(1, 4, figsize=(15, 3.6))
+    for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "falls", "friction_cone_violation_ticks"),
+                                ("success rate", "velocity error [m/s]", "falls", "friction-cone violation ticks"),
+                                strict=True):
+        values = [r[key] for r in rows]
+        axis.bar(labels, values, color=colors)
+        if key + "_ci95" in rows[0]:
+            lo = [v - r[key + "_ci95"][0] for v, r in zip(values, rows, strict=True)]
+            hi = [r[key + "_ci95"][1] - v for v, r in zip(values, rows, strict=True)]
+            axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
         axis.set_title(label)
-    fig.suptitle(f"Residual policy vs analytic controller, task '{task}', {n} held-out episodes")
+        axis.tick_params(axis="x", rotation=45)
+    fig.suptitle(f"Trained policies vs {result['baseline_controller']}, task '{result['task']}', "
+                 f"{result['episodes_per_run']} held-out episodes per run")
     fig.savefig(out / "policy_eval.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
-    return result

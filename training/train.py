@@ -1,4 +1,7 @@
-"""``quad-train``: train a residual policy on ``AnymalResidual-v0`` with stable-baselines3.
+"""``quad-train``: train a policy with stable-baselines3: a residual over the analytic controller
+(``--env residual``: ``AnymalResidual-v0``, ``--gait walk|trot``) or from scratch (``--env joint_pd``:
+``AnymalJointPD-v0``). ``--seeds 0,1,2`` trains one run per seed (``DIR/seed_<s>/``) as processes or Ray tasks
+(:mod:`training.seeds`).
 
 Vectorised envs (``SubprocVecEnv`` for several, ``DummyVecEnv`` for one), ``VecNormalize`` saved with
 the model, ``CheckpointCallback`` (a resumed run loses at most one checkpoint interval),
@@ -19,23 +22,64 @@ EVAL_SEED_OFFSET = 10_000
 """Evaluation episodes use seeds ``seed + 10_000 + i``: never seen in training."""
 
 
-def load_config(task: str) -> dict[str, Any]:
-    """Hyperparameters of ``task`` (``training/configs/<task>.json``)."""
+def load_config(task: str, env: str = "residual") -> dict[str, Any]:
+    """Hyperparameters of ``task`` (``training/configs/<task>.json``); its ``env_overrides[env]`` entries replace the
+    algorithms' keys of that name (the from-scratch policy explores with a wider initial noise)."""
     path = CONFIG_DIR / f"{task}.json"
     if not path.exists():
         raise ValueError(f"no hyperparameter file {path}; tasks with one: {sorted(p.stem for p in CONFIG_DIR.glob('*.json'))}")
-    return json.loads(path.read_text())
+    cfg = json.loads(path.read_text())
+    for algo, changes in cfg.pop("env_overrides", {}).get(env, {}).items():
+        cfg[algo] = {**cfg[algo], **changes}
+    return cfg
 
 
-def make_env_fn(task: str):
+ENVS = {"residual": "quad_env/AnymalResidual-v0", "joint_pd": "quad_env/AnymalJointPD-v0"}
+ENV_STEPS_MEASURED = 300
+"""Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``)."""
+
+
+def env_kwargs(env: str, gait: str) -> dict[str, Any]:
+    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env or gait)."""
+    if env not in ENVS:
+        raise ValueError(f"unknown env {env!r}; expected one of {sorted(ENVS)}")
+    if gait not in ("walk", "trot"):
+        raise ValueError(f"unknown gait {gait!r}; expected 'walk' or 'trot'")
+    if env == "joint_pd" and gait != "walk":
+        raise ValueError("--gait applies to --env residual only (the joint-PD policy has no gait under it)")
+    return {"gait": gait} if env == "residual" and gait != "walk" else {}
+
+
+def make_env_fn(task: str, env: str = "residual", gait: str = "walk"):
+    kwargs = env_kwargs(env, gait)
+
     def _make():
         import gymnasium as gym
 
         import quad_env  # noqa: F401
 
-        return gym.make("quad_env/AnymalResidual-v0", task=task)
+        return gym.make(ENVS[env], task=task, **kwargs)
 
     return _make
+
+
+def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASURED, seed: int = 0) -> float:
+    """Zero-action policy steps per second of one env of the run (resets included), wall clock."""
+    import time
+
+    import numpy as np
+
+    e = make_env_fn(task, env, gait)()
+    zero = np.zeros(e.action_space.shape, dtype=np.float32)
+    e.reset(seed=seed)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = e.step(zero)
+        if terminated or truncated:
+            e.reset()
+    rate = steps / (time.perf_counter() - t0)
+    e.close()
+    return rate
 
 
 def checkpoint_steps(path: Path) -> int:
@@ -78,8 +122,12 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
 
 
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
-          seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None) -> Path:
-    """Train and save ``out/model.zip`` and ``out/vecnormalize.pkl``; returns ``out``."""
+          seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None,
+          env: str = "residual", gait: str = "walk", n_steps: int | None = None) -> Path:
+    """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``."""
+    import time
+
+    import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
@@ -89,7 +137,15 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
-    cfg = load_config(task)
+    kwargs = env_kwargs(env, gait)
+    cfg = load_config(task, env)
+    torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
+    env_rate = env_steps_per_s(task, env, gait)
+    wall0 = time.perf_counter()
+    if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
+        if not (isinstance(n_steps, int) and n_steps >= 2):
+            raise ValueError(f"n_steps must be an integer >= 2, got {n_steps!r}")
+        cfg["ppo"] = {**cfg["ppo"], "n_steps": n_steps, "batch_size": min(cfg["ppo"]["batch_size"], n_steps * n_envs)}
     if checkpoint_every is not None:
         cfg["checkpoint_every_steps"] = int(checkpoint_every)
     if eval_every is not None:
@@ -101,9 +157,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"--resume {resume}: no complete checkpoint under {resume / 'checkpoints'}")
     start_step = 0 if checkpoint is None else checkpoint_steps(checkpoint[0])
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
-    venv = make_vec_env(make_env_fn(task), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
-                        monitor_dir=str(out / "monitor" / str(start_step)), monitor_kwargs={"info_keywords": ("fell",)})
-    eval_env = make_vec_env(make_env_fn(task), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
+    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+                        monitor_dir=str(out / "monitor" / str(start_step)), monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")})
+    eval_env = make_vec_env(make_env_fn(task, env, gait), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
         model_path, norm_path = checkpoint
@@ -129,41 +185,92 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         bar = progress
     except ImportError:
         bar = False
+    learn0 = time.perf_counter()
     model.learn(total_timesteps=max(0, timesteps - done), callback=callbacks, progress_bar=bar,
                 reset_num_timesteps=checkpoint is None, tb_log_name=f"{algo}_{task}")
+    learn_s = time.perf_counter() - learn0
     model.save(str(out / "model.zip"))
     venv.save(str(out / "vecnormalize.pkl"))
-    (out / "run.json").write_text(json.dumps({"task": task, "algo": algo, "timesteps": int(model.num_timesteps),
-                                              "n_envs": n_envs, "seed": seed, "config": cfg}, indent=2))
     venv.close()
     eval_env.close()
     from training.curve import learning_curve
 
-    learning_curve(out)
+    curve = learning_curve(out)
+    run = {"task": task, "algo": algo, "env": env, "env_id": ENVS[env], "env_kwargs": kwargs,
+           "timesteps": int(model.num_timesteps), "n_envs": n_envs, "seed": seed, "config": cfg,
+           "policy_steps_per_s": (int(model.num_timesteps) - done) / learn_s if learn_s > 0 else None,
+           "env_steps_per_s": env_rate, "wall_s": time.perf_counter() - wall0,
+           "metrics": {**run_metrics(curve), "policy_parameter_sum": policy_parameter_sum(model)}}
+    (out / "run.json").write_text(json.dumps(run, indent=2))
     return out
+
+
+def policy_parameter_sum(model) -> float:
+    """Σ|θ| over the trained policy's parameters: one number that differs when two runs trained differently."""
+    return float(sum(p.detach().abs().sum().item() for p in model.policy.parameters()))
+
+
+def run_metrics(curve: dict[str, Any]) -> dict[str, Any]:
+    """The learning outcome of a run, free of timing (what two backends must agree on): episode count, final
+    rolling return and fall rate, and the held-out evaluations' mean returns."""
+    last = lambda key: curve[key][-1] if curve.get(key) else None  # noqa: E731
+    return {"episodes": curve["episodes"], "final_train_return_rolling": last("train_return_rolling"),
+            "final_train_fall_rate_rolling": last("train_fall_rate_rolling"),
+            "eval_step": curve.get("eval_step", []), "eval_mean_return": curve.get("eval_mean_return", [])}
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="quad-train",
-        description="Train a residual policy over the impedance + QP controller (AnymalResidual-v0) with "
-        "stable-baselines3. Saves DIR/model.zip, DIR/vecnormalize.pkl, checkpoints, evaluations, TensorBoard logs and "
-        "DIR/learning_curve.png (episode return and fall rate over training).",
+        description="Train a policy with stable-baselines3: a residual over the impedance + QP controller "
+        "(--env residual: AnymalResidual-v0 over the static walk or, --gait trot, the trot) or from scratch "
+        "(--env joint_pd: AnymalJointPD-v0, joint-position offsets under PD). Saves DIR/model.zip, DIR/vecnormalize.pkl, "
+        "DIR/run.json (policy_steps_per_s, env_steps_per_s, metrics), checkpoints, evaluations, TensorBoard logs and "
+        "DIR/learning_curve.png. With --seeds, one run per seed in DIR/seed_<s>/, as processes (--backend local) or Ray "
+        "tasks (--backend ray; --ray-address joins a running cluster).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, slope, mixed)")
+    p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, slope, "
+                   "terrain, mixed; velocity, velocity_hard with --gait trot or --env joint_pd)")
+    p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
+    p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
-    p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz)")
-    p.add_argument("--n-envs", type=int, default=2, help="parallel envs (SubprocVecEnv when > 1)")
-    p.add_argument("--out", type=Path, default=Path("results/train"), help="run folder")
+    p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
+    p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv when > 1)")
+    p.add_argument("--out", type=Path, default=Path("results/train"), help="run folder (with --seeds: their parent)")
     p.add_argument("--resume", type=Path, default=None, help="continue the run in this folder from its last checkpoint")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of a single run")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds: one run per seed, DIR/seed_<s>/")
+    p.add_argument("--backend", default="local", help="where --seeds runs go: local (processes) or ray (tasks)")
+    p.add_argument("--ray-address", default=None, help="HOST:PORT of a running Ray cluster (default: start one here)")
+    p.add_argument("--jobs", type=int, default=None, help="runs at a time (default: one per seed, at most the cores)")
+    p.add_argument("--n-steps", type=int, default=None, help="override PPO's rollout length per env (smoke runs)")
     p.add_argument("--checkpoint-every", type=int, default=None, help="override the config's checkpoint interval [steps]")
     p.add_argument("--eval-every", type=int, default=None, help="override the config's evaluation interval [steps]")
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     try:
+        env_kwargs(args.env, args.gait)
+        if args.backend not in ("local", "ray"):
+            raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
+        if args.seeds is not None:
+            from training.seeds import parse_seeds, run_seeds
+
+            if args.resume is not None:
+                raise ValueError("--resume continues one run; give it that run's folder without --seeds")
+            dirs = run_seeds(parse_seeds(args.seeds), args.out, args.backend, args.jobs, args.ray_address,
+                             task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
+                             checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
+                             gait=args.gait, n_steps=args.n_steps)
+            for d in dirs:
+                run = json.loads((d / "run.json").read_text())
+                print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
+                      f"(env alone {run['env_steps_per_s']:.0f}/s)")
+            return 0
+        if args.ray_address is not None or args.backend != "local":
+            raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
-              not args.no_progress, args.checkpoint_every, args.eval_every)
+              not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2

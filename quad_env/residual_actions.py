@@ -1,0 +1,70 @@
+"""The residual env's action tables: how a ∈ [-1, 1]ⁿ adjusts the controller and the gait, one table per gait.
+
+Action zero leaves everything exactly as configured (the analytic controller, bit for bit); whatever the action, the
+QP still enforces friction cones, unilateral forces and torque limits.
+
+Static walk (9):  0–2 torso position offset x, y, z ±0.03 m (world axes); 3–4 torso roll, pitch offset ±0.1 rad;
+                  5 torso stiffness ×2^a (damping ×√(2^a)); 6 swing-foot stiffness ×2^a; 7 swing apex 0.08 + 0.04 a m
+                  (at the next lift-off); 8 the QP's friction coefficient μ0·2^a (μ0 = 0.5).
+Trot (11):        0–2 torso position offset ±0.03 m in the torso reference's frame; 3–4 roll, pitch ±0.1 rad;
+                  5, 6 stiffness as the walk's; 7 swing apex 0.1 + 0.04 a m; 8 QP μ0·2^a; 9 the Raibert foothold's
+                  feedback gain k = 0.05 + 0.05 a s; 10 the cycle period 0.6 + 0.08 a s (phase kept, see
+                  ``TrotGait.set_timing``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+POSITION_OFFSET_M = 0.03
+ANGLE_OFFSET_RAD = 0.1
+APEX_OFFSET_M = 0.04
+MU0 = 0.5
+GAIN_OFFSET_S = 0.05
+PERIOD_OFFSET_S = 0.08
+_OFFSET_SCALE = np.array([POSITION_OFFSET_M] * 3 + [ANGLE_OFFSET_RAD] * 2)
+
+ACTION_NAMES = {
+    "walk": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
+             "swing_apex", "qp_mu"),
+    "trot": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
+             "swing_apex", "qp_mu", "feedback_gain", "period"),
+}
+
+
+def rpy(roll: float, pitch: float) -> np.ndarray:
+    """R_y(pitch) R_x(roll)."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    return Ry @ Rx
+
+
+def _torso_adjust(a: np.ndarray, body_frame: bool):
+    """The reference map of the torso offsets a[:5], or None for zero offsets (the reference is left untouched)."""
+    offsets = a[:5] * _OFFSET_SCALE
+    rot = None if offsets[3] == 0.0 and offsets[4] == 0.0 else rpy(offsets[3], offsets[4])
+    shift = None if not np.any(offsets[:3]) else offsets[:3]
+    if shift is None and rot is None:
+        return None
+
+    def adjust(r):
+        pos = r.torso_pos if shift is None else r.torso_pos + (r.torso_rot @ shift if body_frame else shift)
+        return r.with_torso(pos, r.torso_rot if rot is None else r.torso_rot @ rot)
+
+    return adjust
+
+
+def apply_action(gait_name: str, a: np.ndarray, controller, gait, loop, base_config) -> None:
+    """Set the adjustments of the clipped action ``a`` on the controller, the gait and the loop's reference map;
+    ``base_config`` is the gait's configuration at reset (the trot's period, apex and gain are offsets from it)."""
+    controller.set_adjustments(2.0 ** a[5], 2.0 ** a[6], None if a[8] == 0.0 else MU0 * 2.0 ** a[8])
+    if gait_name == "walk":
+        gait.apex_m = base_config.apex_m + APEX_OFFSET_M * a[7]
+        loop.adjust = _torso_adjust(a, body_frame=False)
+    else:
+        gait.set_timing(base_config.period_s + PERIOD_OFFSET_S * a[10], base_config.apex_m + APEX_OFFSET_M * a[7],
+                        base_config.feedback_gain_s + GAIN_OFFSET_S * a[9])
+        loop.adjust = _torso_adjust(a, body_frame=True)

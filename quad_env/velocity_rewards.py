@@ -1,0 +1,64 @@
+"""Reward of the velocity tasks, the same for the residual trot and the from-scratch joint-PD env.
+
+legged_gym's conventions (Rudin et al. 2022): exponential tracking kernels of the commanded planar velocity and yaw
+rate, small penalties on vertical and roll/pitch motion, plus the safety terms both envs share (the slip of feet
+in contact, the action rate, the fall). Every term is measured on the simulation, not on a controller's internals,
+so the two methods are judged by one function. Weights in ``VELOCITY_WEIGHTS``; each step's terms are logged
+as ``reward_<term>`` and the reward is their sum.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+VELOCITY_WEIGHTS: dict[str, float] = {
+    "alive": 1.0,  # per policy step while not fallen
+    "tracking_lin_vel": 2.0,  # exp(−‖v_xy − v_cmd‖² / 0.25), heading frame
+    "tracking_ang_vel": 1.0,  # exp(−(ω_z − ω_cmd)² / 0.25)
+    "lin_vel_z": -1.0,  # v_z² [m²/s²], clipped at 1
+    "ang_vel_xy": -0.05,  # ‖ω_xy‖² [rad²/s²], clipped at 10
+    "slip": -5.0,  # largest tangential speed of a foot in contact [m/s], clipped at 1
+    "action_rate": -0.01,  # ‖a − a_prev‖²
+    "fall": -50.0,  # once, on the step that ends the episode with a fall
+}
+TRACKING_SIGMA = 0.25
+"""σ of the tracking kernels [m²/s², rad²/s²] (legged_gym's ``tracking_sigma``)."""
+SUCCESS_VELOCITY_ERROR_MPS = 0.2
+"""A velocity-task episode succeeds when the robot does not fall and its mean planar velocity error (from
+``ERROR_FROM_S``) stays below this [m/s]: a fifth of the trot's fastest command."""
+ERROR_FROM_S = 1.0
+"""The velocity error is averaged from this time after a reset [s] (the trot stands for 0.5 s, then accelerates)."""
+
+
+def heading_velocities(R: np.ndarray, v_lin_w: np.ndarray, w_b: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
+    """The base's planar velocity in the heading frame [m/s] (2), its vertical velocity [m/s], its yaw rate about the
+    world z [rad/s] and its roll/pitch rates in the base frame [rad/s] (2), from the base rotation ``R`` (world ← base),
+    the world linear velocity and the base-frame angular velocity."""
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    v_h = np.array([c * v_lin_w[0] + s * v_lin_w[1], -s * v_lin_w[0] + c * v_lin_w[1]])
+    return v_h, float(v_lin_w[2]), float(R[2] @ w_b), np.asarray(w_b[:2], dtype=float)
+
+
+def terms(v_h: np.ndarray, v_z: float, yaw_rate: float, w_xy: np.ndarray, command: np.ndarray, slip_max_mps: float,
+          action: np.ndarray, previous: np.ndarray, fell: bool) -> dict[str, float]:
+    """The unweighted terms of one policy step (``command`` = (vx, vy, yaw rate))."""
+    e = v_h - command[:2]
+    d = action - previous
+    return {
+        "alive": 0.0 if fell else 1.0,
+        "tracking_lin_vel": math.exp(-float(e @ e) / TRACKING_SIGMA),
+        "tracking_ang_vel": math.exp(-(yaw_rate - float(command[2])) ** 2 / TRACKING_SIGMA),
+        "lin_vel_z": min(v_z * v_z, 1.0),
+        "ang_vel_xy": min(float(w_xy @ w_xy), 10.0),
+        "slip": min(float(slip_max_mps), 1.0),
+        "action_rate": float(d @ d),
+        "fall": 1.0 if fell else 0.0,
+    }
+
+
+def weighted(step_terms: dict[str, float]) -> dict[str, float]:
+    """Each term times its weight (keys ``reward_<term>``)."""
+    return {f"reward_{k}": VELOCITY_WEIGHTS[k] * v for k, v in step_terms.items()}

@@ -1,0 +1,181 @@
+"""The learning envs of the velocity task: the residual trot and the from-scratch joint-PD baseline."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import quad_env  # noqa: F401
+from controllers.trot import TROT_ENVELOPE, TrotConfig, TrotGait
+from quad_env.driver import run_controller
+from quad_env.experiments.common import Settings, make_env, make_trot_controller, robot
+from quad_env.joint_pd_env import PD_TABLE
+from quad_env.safety import measured_step_safety
+from quad_env.scene import ScenarioConfig
+from quad_env.tasks import TASKS, sample_velocity_command
+
+RESIDUAL = "quad_env/AnymalResidual-v0"
+JOINT_PD = "quad_env/AnymalJointPD-v0"
+
+
+@pytest.mark.parametrize("env_id, kwargs", [(JOINT_PD, {}), (RESIDUAL, {"gait": "trot", "task": "velocity"})])
+def test_gymnasium_and_sb3_env_checkers_pass(env_id, kwargs):
+    check_env(gym.make(env_id, **kwargs).unwrapped, skip_render_check=True)
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    sb3_checker.check_env(gym.make(env_id, **kwargs).unwrapped, warn=True)
+
+
+def test_zero_action_residual_trot_is_the_analytic_trot_bit_for_bit():
+    """Zero residual for 60 policy steps (1.2 s, into the trot) = the trot controller driving AnymalTorque-v0."""
+    env = gym.make(RESIDUAL, gait="trot", task="velocity").unwrapped
+    _, info = env.reset(seed=5)
+    for _ in range(60):
+        _, _, terminated, truncated, _ = env.step(np.zeros(11, dtype=np.float32))
+        assert not (terminated or truncated)
+    qpos_residual = env.torque_env.sim.data.qpos.copy()
+    vx, vy, yaw = info["command"]
+    torque_env = make_env(ScenarioConfig())
+    gait = TrotGait(robot(), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=yaw), terrain=ScenarioConfig().ground)
+    run_controller(torque_env, make_trot_controller(Settings(progress=False)), gait, 60 * 8 / 400, 5, False)
+    np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
+
+
+def test_velocity_commands_lie_inside_the_trots_envelope_and_are_resampled_every_4_s():
+    task = TASKS["velocity"]
+    rng = np.random.default_rng(0)
+    commands = np.array([sample_velocity_command(task, rng) for _ in range(2000)])
+    shares = [TROT_ENVELOPE.share(*c) for c in commands]
+    assert max(shares) <= task.command_share + 1e-9
+    assert np.mean(np.all(commands == 0, axis=1)) == pytest.approx(task.zero_command_probability, abs=0.03)
+    assert commands[:, 0].max() > 0.5 and commands[:, 0].min() < -0.5 and np.abs(commands[:, 1]).max() > 0.2
+    env = gym.make(JOINT_PD, task="velocity").unwrapped
+    _, info = env.reset(seed=0)  # seed 3 draws the zero command twice (p = 0.01)
+    seen = [info["command"]]
+    for _ in range(250):  # 5 s at 50 Hz
+        _, _, terminated, truncated, info = env.step(np.zeros(12, dtype=np.float32))
+        seen.append(info["command"])
+        if terminated:
+            break
+    changes = [i for i in range(1, len(seen)) if not np.array_equal(seen[i], seen[i - 1])]
+    assert changes == [201]  # drawn as the step that starts at 4.0 s (index 200) begins, seen in its info
+
+
+def test_both_envs_share_one_reward_and_report_the_same_safety_figures():
+    infos = []
+    for env_id, kwargs, n in ((JOINT_PD, {}, 12), (RESIDUAL, {"gait": "trot"}, 11)):
+        env = gym.make(env_id, task="velocity_hard", **kwargs)
+        env.reset(seed=1)
+        _, reward, _, _, info = env.step(np.zeros(n, dtype=np.float32))
+        assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")))
+        infos.append(info)
+    keys = [{k for k in i if k.startswith("reward_")} for i in infos]
+    assert keys[0] == keys[1]
+    for key in ("torque_saturation_ticks", "friction_cone_violation_ticks", "fell", "mean_velocity_error_mps"):
+        assert key in infos[0] and key in infos[1]
+
+
+def test_the_joint_pd_torque_is_kp_times_the_target_error_minus_kd_times_the_velocity():
+    env = gym.make(JOINT_PD, task="velocity").unwrapped
+    env.reset(seed=0)
+    a = np.linspace(-0.2, 0.2, 12).astype(np.float32)
+    state = env.torque_env.robot_state()
+    expected = (PD_TABLE["stiffness_Nm_per_rad"] * (env.q_nominal + PD_TABLE["action_scale_rad"] * a - state.joint_positions)
+                - PD_TABLE["damping_Nms_per_rad"] * state.joint_velocities)
+    sim = env.torque_env.sim
+    applied = []
+    original = sim.step
+    sim.step = lambda tau: (applied.append(np.array(tau)), original(tau))[1]
+    env.step(a)
+    limit = sim.torque_limit_Nm
+    np.testing.assert_allclose(applied[0], np.clip(expected, -limit, limit), rtol=1e-6, atol=1e-4)  # float32 rounding
+    assert len(applied) == env.ticks_per_step
+
+
+def test_a_foot_whose_force_reaches_the_cone_edge_counts_and_a_lifting_foot_does_not():
+    n = np.tile([0.0, 0.0, 1.0], (4, 1))
+    forces = np.zeros((3, 4, 3))
+    forces[:, :, 2] = 100.0
+    forces[1, 2] = [49.6, 0.0, 100.0]  # μ 0.5: on the edge (≥ 0.99 μ f_n)
+    forces[2, 1] = [5.0, 0.0, 5.0]  # a foot lifting off drags on its last newtons: not loaded
+    vel = np.zeros((3, 4, 3))
+    vel[1, 2] = [0.3, 0.4, 0.0]
+    taus = np.zeros((3, 12))
+    taus[2, 4] = 40.0
+    sat, cone, slip_max, _ = measured_step_safety(taus, forces, vel, n, 40.0, 0.5)
+    assert (sat, cone) == (1, 1) and slip_max == pytest.approx(0.5)
+
+
+def test_the_trots_period_can_change_mid_stride_without_a_jump_in_swing_progress():
+    gait = TrotGait(robot(), TrotConfig(vx_mps=0.3))
+    env = make_env(ScenarioConfig())
+    env.reset(seed=0)
+    state = env.unwrapped.robot_state()
+    gait.reset(state)
+    t = 0.5 + 0.6 * 1.3  # 1.3 cycles into the trot
+    gait.reference(t, None)
+    before = [gait._leg_swing_s(t, leg) for leg in range(4)]
+    phase = gait.phase(t)
+    gait.set_timing(0.68, gait.config.apex_m, gait.config.feedback_gain_s)
+    assert gait.phase(t) == pytest.approx(phase)
+    after = [gait._leg_swing_s(t, leg) for leg in range(4)]
+    for b, a in zip(before, after, strict=True):
+        assert (b is None) == (a is None)
+        if b is not None:
+            assert a / (0.4 * 0.68) == pytest.approx(b / (0.4 * 0.6))
+    with pytest.raises(ValueError, match="period_s"):
+        gait.set_timing(3.0, 0.1, 0.05)
+
+
+def test_sim_to_real_knobs_are_off_by_default_and_each_does_what_it_says():
+    def first_steps(**kw):
+        env = gym.make(RESIDUAL, gait="trot", task="velocity", **kw).unwrapped
+        obs0, _ = env.reset(seed=2)
+        a = np.full(11, 0.8, dtype=np.float32)
+        obs, *_ = env.step(a)
+        return obs0, obs, env.torque_env.sim.data.qpos.copy()
+
+    o0, o1, q = first_steps()
+    n0, n1, qn = first_steps(observation_noise=1.0)
+    assert not np.array_equal(o0, n0) and np.array_equal(q, qn)  # noise on what the policy sees only
+    _, _, q_delay = first_steps(action_delay_ticks=8)
+    env = gym.make(RESIDUAL, gait="trot", task="velocity").unwrapped
+    env.reset(seed=2)
+    env.step(np.zeros(11, dtype=np.float32))
+    np.testing.assert_array_equal(q_delay, env.torque_env.sim.data.qpos)  # a full step of delay: zero's motion
+    _, _, q_state = first_steps(state_noise=1.0)
+    assert not np.array_equal(q, q_state)
+    for bad in ({"observation_noise": -1.0}, {"action_delay_ticks": 9}, {"action_delay_ticks": 1.5},
+                {"state_noise": float("nan")}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            gym.make(RESIDUAL, gait="trot", task="velocity", **bad)
+
+
+def test_unknown_gaits_and_tasks_and_a_velocity_task_for_the_walk_are_refused():
+    with pytest.raises(ValueError, match="gait 'gallop'"):
+        gym.make(RESIDUAL, gait="gallop")
+    with pytest.raises(ValueError, match="unknown task 'sprint'"):
+        gym.make(JOINT_PD, task="sprint")
+    with pytest.raises(ValueError, match="gait='trot'"):
+        gym.make(RESIDUAL, task="velocity")
+
+
+def test_joint_pd_env_pickles_and_same_seed_gives_the_same_rollout():
+    def rollout():
+        env = gym.make(JOINT_PD, task="velocity_hard")
+        obs, _ = env.reset(seed=4)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(20):
+            obs, r, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 12).astype(np.float32))
+            out.append(np.r_[obs, r])
+            if terminated or truncated:
+                break
+        return np.concatenate(out)
+
+    assert np.array_equal(rollout(), rollout())
+    env = pickle.loads(pickle.dumps(gym.make(JOINT_PD).unwrapped))
+    env.reset(seed=0)

@@ -1,0 +1,79 @@
+"""One training run per seed, as processes of this machine (``local``) or as Ray tasks (``ray``).
+
+Each run is :func:`training.train.train` with its own seed and folder ``out/seed_<s>/``, owning its envs; it uses one
+torch thread, so its numbers do not depend on the backend, the worker count or what runs beside it. Ray is the
+distributed engine: ``ray.init()`` starts a local cluster on this machine, ``ray_address`` joins an existing one
+(``ray start --head`` on the head, ``ray start --address HEAD:6379`` on the workers, then
+``quad-train ... --backend ray --ray-address HEAD:6379``); every run is a task of one CPU.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from quad_env.envelope.backends import BACKENDS, RAY_CONNECT_TIMEOUT_S, check_ray_address
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0,1,2"`` → [0, 1, 2]; ``ValueError`` naming a seed that is not an integer ≥ 0, or a repeated one."""
+    seeds = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part.isdigit():
+            raise ValueError(f"--seeds must be comma-separated integers >= 0, got {part!r} in {text!r}")
+        seeds.append(int(part))
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"--seeds repeats a seed: {text!r}")
+    return seeds
+
+
+def seed_dir(out: Path, seed: int) -> Path:
+    return out / f"seed_{seed}"
+
+
+def _train_one(seed: int, out: str, kwargs: dict[str, Any]) -> str:
+    logging.getLogger("controllers").setLevel(logging.ERROR)  # the episode's fallback count is in info, not the log
+    from training.train import train
+
+    return str(train(seed=seed, out=seed_dir(Path(out), seed), progress=False, **kwargs))
+
+
+def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | None = None,
+              ray_address: str | None = None, **kwargs: Any) -> list[Path]:
+    """Train every seed; returns the run folders in seed order. ``kwargs`` are :func:`training.train.train`'s."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; expected one of {list(BACKENDS)}")
+    if ray_address is not None and backend != "ray":
+        raise ValueError("--ray-address needs --backend ray")
+    jobs = jobs or min(len(seeds), os.cpu_count() or 1)
+    if not (isinstance(jobs, int) and jobs >= 1):
+        raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    if backend == "ray":
+        import ray
+
+        if ray_address is not None:
+            check_ray_address(ray_address)
+            os.environ.setdefault("RAY_gcs_server_port_wait_time_s", str(int(RAY_CONNECT_TIMEOUT_S)))
+            try:
+                ray.init(address=ray_address, log_to_driver=False)
+            except (ConnectionError, RuntimeError, TimeoutError) as e:
+                reason = str(e).strip().splitlines()[-1][:200] if str(e).strip() else type(e).__name__
+                raise ValueError(f"cannot reach the Ray cluster at {ray_address!r}: {reason}") from None
+        else:
+            ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+        try:
+            task = ray.remote(num_cpus=1)(_train_one)
+            done = ray.get([task.remote(s, str(out), kwargs) for s in seeds])
+        finally:
+            ray.shutdown()
+    elif jobs == 1:
+        done = [_train_one(s, str(out), kwargs) for s in seeds]
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            done = list(pool.map(_train_one, seeds, [str(out)] * len(seeds), [kwargs] * len(seeds)))
+    return [Path(d) for d in done]
