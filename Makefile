@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 OUT    ?= results/eval
 export MUJOCO_GL ?= egl
 
-.PHONY: setup eval eval-paper envelope test test-slow bench lint clean
+.PHONY: setup eval eval-paper envelope learning test test-slow bench lint clean
 
 # constraints.txt pins every package to the version the results were measured with (pyproject.toml keeps ranges).
 $(STAMP): pyproject.toml constraints.txt
@@ -36,6 +36,20 @@ eval-paper: setup
 BACKEND ?= local
 envelope: setup
 	$(BIN)/quad-eval --experiment envelope --backend $(BACKEND) $(if $(RESUME),--resume) --out results/envelope
+
+# The learning comparison (not part of eval): the residual trot and the joint-PD policy from scratch on velocity_hard,
+# STEPS policy steps per seed, seeds 0-2, two runs at a time on this machine (BACKEND=ray: Ray tasks), then
+# their evaluation on 20 held-out episodes each and the comparison. STEPS=150000 took ~1 h 10 min on 2 cores.
+STEPS ?= 150000
+LEARN := results/learning
+learning: setup
+	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
+	  --timesteps $(STEPS) --n-envs 1 --out $(LEARN)/residual_trot
+	$(BIN)/quad-train --env joint_pd --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
+	  --timesteps $(STEPS) --n-envs 1 --out $(LEARN)/joint_pd
+	$(BIN)/quad-eval --policy $(LEARN)/residual_trot/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/residual_trot
+	$(BIN)/quad-eval --policy $(LEARN)/joint_pd/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/joint_pd
+	$(BIN)/quad-eval --experiment learning --runs $(LEARN)/residual_trot/seed_* $(LEARN)/joint_pd/seed_* --out $(LEARN)
 
 test: setup
 	$(BIN)/python -m pytest

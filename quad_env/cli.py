@@ -87,8 +87,9 @@ def _summary_row(name: str, result: dict) -> str:
 COMMANDS = {
     "quad-eval (python -m quad_env.cli)": "this command: the paper's experiments, standalone (no learning)",
     "quad-bench (python -m quad_env.bench)": "throughput of the envs and tick times of both controllers (bench.json)",
-    "quad-train": "train a residual policy over the controller (python -m training.cli train)",
-    "quad-policy-eval": "a trained policy against the analytic controller (python -m training.cli evaluate)",
+    "quad-train": "train a policy: a residual over the controller or from scratch, one run per seed on local or Ray "
+                  "(python -m training.cli train)",
+    "quad-policy-eval": "trained policies against the analytic controller (python -m training.cli evaluate)",
 }
 
 

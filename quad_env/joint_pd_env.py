@@ -31,8 +31,7 @@ from controllers.robot import default_robot_model
 from controllers.robots import DEFAULT_ROBOT
 from quad_env import velocity_rewards
 from quad_env.command_schedule import CommandSchedule
-from quad_env.observations import gravity_in_base
-from quad_env.residual_env import _base_rotation
+from quad_env.observations import base_rotation, gravity_in_base
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, observation_noise_vector
 from quad_env.tasks import sample, task_by_name
@@ -133,7 +132,7 @@ class AnymalJointPDEnv(gym.Env, EzPickle):
         sat_ticks, cone_ticks, slip_max, slip_sum = measured_step_safety(
             taus[:n], measured[:n], foot_vel[:n], sim.foot_ground_normals(), limit, self.torque_env.scenario.floor_mu)
         state = self.torque_env.robot_state()
-        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(_base_rotation(state), sim.data.qvel[:3],
+        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(base_rotation(state), sim.data.qvel[:3],
                                                                        state.v[3:6])
         command = self.commands.command
         error = float(np.linalg.norm(v_h - command[:2]))

@@ -28,3 +28,8 @@ def gravity_in_base(state: RobotState) -> np.ndarray:
     """Unit gravity direction expressed in the base frame."""
     R = rotation_from_wxyz(quat_xyzw_to_wxyz(state.base_quaternion_xyzw))
     return -R[2]  # Rᵀ (0, 0, −1)
+
+
+def base_rotation(state: RobotState) -> np.ndarray:
+    """The base's rotation (world ← base), 3×3."""
+    return rotation_from_wxyz(quat_xyzw_to_wxyz(state.base_quaternion_xyzw))

@@ -77,7 +77,7 @@ from quad_env import rewards, velocity_rewards
 from quad_env.command_schedule import CommandSchedule
 from quad_env.loop import ControlLoop
 from quad_env.metrics import policy_step_summary
-from quad_env.observations import gravity_in_base
+from quad_env.observations import base_rotation, gravity_in_base
 from quad_env.residual_actions import ACTION_NAMES, apply_action
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vector
@@ -251,7 +251,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         sat_ticks, cone_ticks, _, _ = measured_step_safety(taus[:n], measured[:n], foot_vel[:n], sim.foot_ground_normals(),
                                                            limit, self.torque_env.scenario.floor_mu)
         state = self.torque_env.robot_state()
-        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(_base_rotation(state), sim.data.qvel[:3],
+        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(base_rotation(state), sim.data.qvel[:3],
                                                                        state.v[3:6])
         command = self.commands.command
         error = float(np.linalg.norm(v_h - command[:2]))
@@ -336,9 +336,3 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         if self.sim_to_real.observation_noise:
             obs = obs + self.np_random.uniform(-1.0, 1.0, obs.size) * self._obs_noise
         return obs.astype(np.float32)
-
-
-def _base_rotation(state) -> np.ndarray:
-    from quad_env.conventions import quat_xyzw_to_wxyz, rotation_from_wxyz
-
-    return rotation_from_wxyz(quat_xyzw_to_wxyz(state.base_quaternion_xyzw))

@@ -158,7 +158,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     start_step = 0 if checkpoint is None else checkpoint_steps(checkpoint[0])
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
     venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
-                        monitor_dir=str(out / "monitor" / str(start_step)), monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")})
+                        monitor_dir=str(out / "monitor" / str(start_step)),
+                        monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")})
     eval_env = make_vec_env(make_env_fn(task, env, gait), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:

@@ -1,0 +1,92 @@
+"""quad-train --seeds on local and Ray, the multi-run policy evaluation, the learning comparison, the shipped runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from training.train import main as quad_train  # noqa: E402
+
+SHIPPED = Path(__file__).resolve().parents[1] / "docs" / "results"
+TINY = ["--env", "joint_pd", "--task", "velocity", "--seeds", "0,1", "--timesteps", "256", "--n-steps", "128",
+        "--n-envs", "1", "--eval-every", "1000000", "--checkpoint-every", "1000000", "--no-progress"]
+
+
+def _metrics(out: Path) -> list[dict]:
+    return [json.loads((out / f"seed_{s}" / "run.json").read_text())["metrics"] for s in (0, 1)]
+
+
+@pytest.mark.slow
+def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
+    assert quad_train([*TINY, "--out", str(tmp_path / "local"), "--backend", "local"]) == 0
+    assert quad_train([*TINY, "--out", str(tmp_path / "ray"), "--backend", "ray"]) == 0
+    local, ray = _metrics(tmp_path / "local"), _metrics(tmp_path / "ray")
+    assert local == ray
+    assert local[0]["policy_parameter_sum"] != local[1]["policy_parameter_sum"]  # the seeds differ
+    run = json.loads((tmp_path / "ray" / "seed_0" / "run.json").read_text())
+    assert run["policy_steps_per_s"] > 0 and run["env_steps_per_s"] > 0 and run["timesteps"] == 256
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--env", "quadruped"], "unknown env 'quadruped'"),
+    (["--gait", "pronk"], "unknown gait 'pronk'"),
+    (["--seeds", "0,1", "--backend", "slurm"], "unknown backend 'slurm'"),
+    (["--seeds", "0,x"], "'x'"),
+    (["--seeds", "0,0"], "repeats"),
+    (["--ray-address", "127.0.0.1:6379"], "apply to --seeds"),
+])
+def test_bad_training_arguments_exit_2_naming_the_value(argv, message, capsys, tmp_path):
+    assert quad_train([*argv, "--out", str(tmp_path)]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_an_unreachable_ray_address_fails_clearly_within_30_s(tmp_path, capsys):
+    t0 = time.perf_counter()
+    code = quad_train([*TINY, "--backend", "ray", "--ray-address", "10.255.255.1:6379", "--out", str(tmp_path)])
+    assert code == 2 and time.perf_counter() - t0 < 30
+    assert "10.255.255.1:6379" in capsys.readouterr().err
+
+
+def _shipped_runs(kind: str) -> list[Path]:
+    return sorted(p for p in (SHIPPED / kind).glob("seed_*") if (p / "model.zip").exists())
+
+
+def test_a_policy_folder_without_its_vecnormalize_file_is_refused_naming_the_file(tmp_path):
+    from training.evaluate import evaluate
+
+    run = tmp_path / "run"
+    shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+    (run / "vecnormalize.pkl").unlink()
+    with pytest.raises(ValueError, match="vecnormalize.pkl is missing"):
+        evaluate([run], "velocity_hard", 1, tmp_path / "eval", progress=False)
+
+
+def test_the_shipped_residual_trot_runs_evaluate_on_a_fresh_clone_without_training(tmp_path):
+    from training.evaluate import evaluate
+
+    runs = _shipped_runs("learning_residual_trot")
+    assert len(runs) == 3
+    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False)
+    for key in ("success_rate", "success_rate_ci95", "mean_velocity_error_mps", "mean_return", "falls",
+                "torque_saturation_ticks", "friction_cone_violation_ticks"):
+        assert key in r["policy"] and key in r["baseline"] and key in r["runs"][0]
+    assert r["baseline_controller"].startswith("AnymalResidual-v0(gait='trot')")
+    assert (tmp_path / "policy_eval.json").exists() and (tmp_path / "policy_eval.png").exists()
+
+
+def test_the_learning_comparison_reads_the_shipped_runs_and_says_when_each_method_reached_the_baseline(tmp_path):
+    from training.learning import run
+
+    runs = _shipped_runs("learning_residual_trot") + _shipped_runs("learning_joint_pd")
+    result = run(runs, tmp_path, baseline_episodes=1)
+    assert set(result["methods"]) == {"residual trot", "joint PD, from scratch"}
+    for m in result["methods"].values():
+        assert len(m["runs"]) == 3 and len(m["success_rate_mean"]) == len(result["grid_steps"])
+        assert "steps_to_baseline_success" in m and "wall_s_to_baseline_success" in m
+    assert (tmp_path / "learning.png").exists()
