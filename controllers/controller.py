@@ -88,6 +88,9 @@ class ImpedanceQPController:
         self.solver = TorqueQPSolver(self.config.qp.max_iter, self.config.qp.eps_abs)
         self.compensation = Compensation(self.config.estimation.compensation_on_s, self.config.estimation.bias_N)
         self.qp_failures = 0
+        self.report_fallbacks = True
+        """Log the first QP fallback (and every 1000th) as a WARNING; False: DEBUG only (the residual env reports an
+        episode's count once, at its end)."""
         self.ticks = 0
         # Diagonal gains as vectors.
         self._K = np.diag(self.config.torso.K).copy()
@@ -206,7 +209,7 @@ class ImpedanceQPController:
             tau_a = np.clip(pinv @ b_full, -cfg.torque_limit_Nm, cfg.torque_limit_Nm) - tau_s
             status = f"FALLBACK:{result.status}"
             # WARNING for the first fallback and every 1000th (a randomised policy can cause many), DEBUG otherwise.
-            level = logging.WARNING if self.qp_failures % 1000 == 1 else logging.DEBUG
+            level = logging.WARNING if self.report_fallbacks and self.qp_failures % 1000 == 1 else logging.DEBUG
             log.log(level, "QP failed at t=%.4f s (%s); applying the clipped motion-space torque (%d fallbacks so far)",
                     state.t, result.status, self.qp_failures)
         tau, qp_cost, forces, self._fn_prev = finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, mask, reference.normals)

@@ -315,7 +315,7 @@ def _rss_mb() -> float:
 
 
 def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]:
-    """Random residual actions across every task for ``minutes`` of wall time.
+    """Random residual actions across every task (the velocity tasks over the trot) for ``minutes`` of wall time.
 
     Counts steps, episodes, falls, QP fallbacks, non-finite observations or rewards, uncaught exceptions
     and divergences, and the resident-memory growth after a warm-up (the first 10 % of the time).
@@ -327,7 +327,8 @@ def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]
     from quad_env.tasks import TASKS
 
     rng = np.random.default_rng(seed)
-    envs = {name: gym.make("quad_env/AnymalResidual-v0", task=name) for name in TASKS}
+    envs = {name: gym.make("quad_env/AnymalResidual-v0", task=name, **({"gait": "trot"} if task.velocity else {}))
+            for name, task in TASKS.items()}  # the velocity tasks over the trot
     names = sorted(envs)
     counts = {"steps": 0, "episodes": 0, "resets": 0, "falls": 0, "truncations": 0, "qp_fallbacks": 0, "nans": 0,
               "exceptions": 0, "diverged": 0}
@@ -344,7 +345,8 @@ def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]
             obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
             counts["resets"] += 1
             for _ in range(500):
-                obs, reward, terminated, truncated, info = env.step(rng.uniform(-1, 1, 9).astype(np.float32))
+                obs, reward, terminated, truncated, info = env.step(
+                    rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
                 counts["steps"] += 1
                 counts["qp_fallbacks"] += int(info["qp_failures"])
                 counts["diverged"] += int(info["diverged"])

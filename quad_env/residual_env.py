@@ -59,6 +59,7 @@ Terminated when the robot falls (``AnymalTorque-v0``'s thresholds); truncated at
 
 from __future__ import annotations
 
+import logging
 import math
 from typing import Any
 
@@ -84,6 +85,7 @@ from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vecto
 from quad_env.tasks import sample, task_by_name
 from quad_env.torque_env import AnymalTorqueEnv, validate_action
 
+log = logging.getLogger(__name__)
 GAITS = ("walk", "trot")
 LOST_AFTER_QP_FAILURES = 40
 """The trot's episode ends as a fall after this many consecutive QP fallbacks (0.1 s of clipped motion-space
@@ -151,6 +153,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
 
             config = trot_controller_config(config)
         self.controller = ImpedanceQPController(config, self.robot)
+        self.controller.report_fallbacks = False  # one line per episode with its count (step), not one per controller
         self._lost_after = LOST_AFTER_QP_FAILURES if gait == "trot" else 0
         self.observation_structure = dict(observation_blocks(gait))
         n_obs = sum(self.observation_structure.values())
@@ -198,6 +201,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self._clipped = 0
         self._err_sum, self._err_n = 0.0, 0
         self._failure_run = 0
+        self._failures_at_reset = self.controller.qp_failures
         self._last_ref = self._gait.reference(state.t, state)
         self._last_out = None
         return self._observation(state), {"task": self.task_name, "command_mps": self.command_mps,
@@ -274,11 +278,16 @@ class AnymalResidualEnv(gym.Env, EzPickle):
                 v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated)))
         reward = float(sum(weighted.values()))
         self._last_action = clipped
+        episode_failures = self.controller.qp_failures - self._failures_at_reset
+        if (terminated or truncated) and episode_failures:
+            log.warning("episode ended at t=%.2f s (%s) after %d QP fallbacks (the clipped motion-space torque (24))",
+                        sim.time, "fall" if terminated else "truncated", episode_failures)
         info = {
             **weighted,
             "qp_cost": mean_cost,
             "qp_failures": failures,
             "qp_failures_total": self.controller.qp_failures,
+            "qp_failures_episode": episode_failures,
             "friction_constraints_active": friction_active,
             "torques_saturated": torque_saturated,
             "torque_saturation_ticks": sat_ticks,

@@ -48,8 +48,9 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
     for name in ("policy", "baseline"):
         x = r[name]
         print(f"{name:9} success={x['success_rate']:.2f} velocity_error={x['mean_velocity_error_mps']:.3f} m/s "
-              f"return={x['mean_return']:.1f} falls={x['falls']} torque_saturation_ticks={x['torque_saturation_ticks']} "
-              f"friction_cone_violation_ticks={x['friction_cone_violation_ticks']} qp_failures={x['qp_failures']}")
+              f"return={x['mean_return']:.1f} falls={x['falls']}/{x['episodes']} per episode: torque saturation "
+              f"{x['torque_saturation_ticks_per_episode']:.0f} ticks, friction-cone edge "
+              f"{x['friction_cone_violation_ticks_per_episode']:.0f} ticks; qp_failures={x['qp_failures']}")
     lo, hi = r["success_rate_difference_ci95"]
     print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
           f"wrote {args.out}/policy_eval.json")

@@ -83,10 +83,13 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_return_ci95": mean_ci95(ret),
         "mean_progress_m": float(np.mean([e["progress_m"] for e in eps])),
         "falls": int(sum(e["fell"] for e in eps)),
+        "fall_rate": float(np.mean([e["fell"] for e in eps])),
         "mean_slip_distance_m": float(np.mean([e["slip_distance_m"] for e in eps])),
         "qp_failures": int(sum(e["qp_failures"] for e in eps)),
         "torque_saturation_ticks": int(sum(e["torque_saturation_ticks"] for e in eps)),
         "friction_cone_violation_ticks": int(sum(e["friction_cone_violation_ticks"] for e in eps)),
+        "torque_saturation_ticks_per_episode": float(np.mean([e["torque_saturation_ticks"] for e in eps])),
+        "friction_cone_violation_ticks_per_episode": float(np.mean([e["friction_cone_violation_ticks"] for e in eps])),
         "episodes": len(eps),
     }
 
@@ -186,8 +189,9 @@ def _plot(result: dict[str, Any], out: Path) -> None:
     rows = result["runs"] + [result["policy"], result["baseline"]]
     colors = ["tab:blue"] * len(result["runs"]) + ["navy", "tab:gray"]
     fig, ax = plt.subplots(1, 4, figsize=(15, 3.6))
-    for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "falls", "friction_cone_violation_ticks"),
-                                ("success rate", "velocity error [m/s]", "falls", "friction-cone violation ticks"),
+    for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "fall_rate",
+                                      "friction_cone_violation_ticks_per_episode"),
+                                ("success rate", "velocity error [m/s]", "fall rate", "friction-cone violation ticks / episode"),
                                 strict=True):
         values = [r[key] for r in rows]
         axis.bar(labels, values, color=colors)

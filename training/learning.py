@@ -121,8 +121,8 @@ def _eval_row(path: Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     e = json.loads(path.read_text())
-    keys = ("success_rate", "mean_velocity_error_mps", "falls", "friction_cone_violation_ticks",
-            "torque_saturation_ticks")
+    keys = ("success_rate", "mean_velocity_error_mps", "falls", "episodes", "friction_cone_violation_ticks_per_episode",
+            "torque_saturation_ticks_per_episode")
     return {"policy": {k: e["policy"][k] for k in keys}, "baseline": {k: e["baseline"][k] for k in keys}}
 
 

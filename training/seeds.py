@@ -36,16 +36,17 @@ def seed_dir(out: Path, seed: int) -> Path:
     return out / f"seed_{seed}"
 
 
-def _train_one(seed: int, out: str, kwargs: dict[str, Any]) -> str:
-    logging.getLogger("controllers").setLevel(logging.ERROR)  # the episode's fallback count is in info, not the log
+def _train_one(seed: int, out: str, kwargs: dict[str, Any], progress: bool = False) -> str:
+    logging.getLogger("quad_env").setLevel(logging.ERROR)  # parallel runs: the fallback counts are in info and Monitor
     from training.train import train
 
-    return str(train(seed=seed, out=seed_dir(Path(out), seed), progress=False, **kwargs))
+    return str(train(seed=seed, out=seed_dir(Path(out), seed), progress=progress, **kwargs))
 
 
 def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | None = None,
-              ray_address: str | None = None, **kwargs: Any) -> list[Path]:
-    """Train every seed; returns the run folders in seed order. ``kwargs`` are :func:`training.train.train`'s."""
+              ray_address: str | None = None, progress: bool = True, **kwargs: Any) -> list[Path]:
+    """Train every seed; returns the run folders in seed order. ``kwargs`` are :func:`training.train.train`'s. Runs one
+    at a time in this process show SB3's progress bar (steps/s); parallel runs do not."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {list(BACKENDS)}")
     if ray_address is not None and backend != "ray":
@@ -72,7 +73,7 @@ def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | N
         finally:
             ray.shutdown()
     elif jobs == 1:
-        done = [_train_one(s, str(out), kwargs) for s in seeds]
+        done = [_train_one(s, str(out), kwargs, progress) for s in seeds]
     else:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             done = list(pool.map(_train_one, seeds, [str(out)] * len(seeds), [kwargs] * len(seeds)))

@@ -260,7 +260,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.resume is not None:
                 raise ValueError("--resume continues one run; give it that run's folder without --seeds")
             dirs = run_seeds(parse_seeds(args.seeds), args.out, args.backend, args.jobs, args.ray_address,
-                             task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
+                             progress=not args.no_progress, task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
                              gait=args.gait, n_steps=args.n_steps)
             for d in dirs:
