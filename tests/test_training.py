@@ -32,6 +32,17 @@ def test_train_checkpoint_resume_and_evaluate(tmp_path):
     curve = json.loads((run / "learning_curve.json").read_text())
     assert curve["episodes"] >= 1 and (run / "learning_curve.png").exists()
     assert curve["train_step"] == sorted(curve["train_step"]) and 0 < curve["train_step"][-1] <= 1024
+    assert [(x["start_step"], x["end_step"]) for x in meta["sessions"]] == [(0, 512), (512, 1024)]
+    assert meta["wall_s"] == pytest.approx(sum(x["wall_s"] for x in meta["sessions"]))
+    # A shipped run has no checkpoints: it continues from its final model, keeping its sessions' record.
+    import shutil
+
+    shutil.rmtree(run / "checkpoints")
+    train("flat", "ppo", 1536, 1, run, resume=run, seed=0, progress=False, checkpoint_every=10_000, eval_every=100_000)
+    meta = json.loads((run / "run.json").read_text())
+    assert meta["timesteps"] == 1536
+    assert [(x["start_step"], x["end_step"]) for x in meta["sessions"]] == [(0, 512), (512, 1024), (1024, 1536)]
+    assert sorted(p.name for p in (run / "monitor").iterdir()) == ["0", "1024", "512"]
     r = evaluate(run, "flat", 1, tmp_path / "eval", progress=False)
     for key in ("success_rate", "mean_return", "mean_progress_m", "falls", "mean_slip_distance_m", "qp_failures"):
         assert key in r["policy"] and key in r["baseline"]

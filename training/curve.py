@@ -69,11 +69,20 @@ def learning_curve(run_dir: Path, window: int = 50) -> dict[str, Any]:
         "train_return_rolling": _rolling(ep["return"], window).tolist(),
         "train_fall_rate_rolling": _rolling(ep["fell"], window).tolist(),
     }
+    steps, means = [], []
+    for earlier in sorted((run_dir / "eval").glob("earlier_*.json")):  # evaluations of the sessions before a resume
+        e = json.loads(earlier.read_text())
+        steps += e["eval_step"]
+        means += e["eval_mean_return"]
     evals = run_dir / "eval" / "evaluations.npz"
     if evals.exists():
         d = np.load(evals)
-        result["eval_step"] = d["timesteps"].tolist()
-        result["eval_mean_return"] = d["results"].mean(axis=1).tolist()
+        steps += d["timesteps"].tolist()
+        means += d["results"].mean(axis=1).tolist()
+    if steps:
+        order = sorted(dict(zip(steps, means, strict=True)).items())
+        result["eval_step"] = [s for s, _ in order]
+        result["eval_mean_return"] = [m for _, m in order]
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
     ax[0].plot(ep["step"], ep["return"], ".", alpha=0.2, ms=3, label="episode")
     ax[0].plot(ep["step"], result["train_return_rolling"], label=f"mean of {window}")

@@ -40,6 +40,8 @@ def _train_one(seed: int, out: str, kwargs: dict[str, Any], progress: bool = Fal
     logging.getLogger("quad_env").setLevel(logging.ERROR)  # parallel runs: the fallback counts are in info and Monitor
     from training.train import train
 
+    if kwargs.get("resume") is not None:  # --resume PARENT with --seeds: each seed continues PARENT/seed_<s>
+        kwargs = {**kwargs, "resume": seed_dir(Path(kwargs["resume"]), seed)}
     return str(train(seed=seed, out=seed_dir(Path(out), seed), progress=progress, **kwargs))
 
 

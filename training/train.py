@@ -106,19 +106,47 @@ def _complete(model: Path, norm: Path) -> bool:
     return True
 
 
-def latest_checkpoint(run_dir: Path) -> tuple[Path, Path] | None:
-    """(model zip, VecNormalize pickle) of the newest complete checkpoint in ``run_dir/checkpoints``.
+def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
+    """(model zip, VecNormalize pickle, policy steps) of the newest complete checkpoint of ``run_dir``: the finished
+    run's own ``model.zip`` + ``vecnormalize.pkl`` (its ``run.json`` gives the steps) or the newest one in
+    ``run_dir/checkpoints``, whichever is further. A shipped run (no checkpoints folder) continues from its final model.
 
     An incomplete newer one (the run was killed while saving it) is skipped with a warning.
     """
+    found: list[tuple[Path, Path, int]] = []
+    final, final_norm, run_json = run_dir / "model.zip", run_dir / "vecnormalize.pkl", run_dir / "run.json"
+    if run_json.is_file() and _complete(final, final_norm):
+        found.append((final, final_norm, int(json.loads(run_json.read_text())["timesteps"]) - 0.5))  # ties: checkpoint
     ckpts = sorted((run_dir / "checkpoints").glob("model_*_steps.zip"), key=checkpoint_steps)
     for model in reversed(ckpts):
         norm = run_dir / "checkpoints" / f"model_vecnormalize_{checkpoint_steps(model)}_steps.pkl"
         if _complete(model, norm):
-            return model, norm
+            found.append((model, norm, checkpoint_steps(model)))
+            break
         print(f"quad-train: skipping the incomplete checkpoint {model.name} (its VecNormalize statistics are "
               "missing or a file is cut short)", file=sys.stderr)
-    return None
+    if not found:
+        return None
+    model, norm, steps = max(found, key=lambda f: f[2])
+    return model, norm, int(round(steps + 0.25))
+
+
+def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any]], dict[str, list]]:
+    """What a resumed run keeps of its earlier sessions: their timing (``run.json`` ``sessions``, or the finished
+    run's own numbers) and the held-out evaluations before ``start_step`` (SB3's EvalCallback rewrites its log)."""
+    sessions: list[dict[str, Any]] = []
+    evals: dict[str, list] = {"eval_step": [], "eval_mean_return": []}
+    run_json = run_dir / "run.json"
+    if run_json.is_file():
+        run = json.loads(run_json.read_text())
+        sessions = run.get("sessions") or [{
+            "start_step": 0, "end_step": run["timesteps"], "wall_s": run["wall_s"],
+            "learn_s": run["timesteps"] / run["policy_steps_per_s"] if run.get("policy_steps_per_s") else None}]
+        sessions = [s for s in sessions if s["end_step"] <= start_step]
+        steps, returns = run["metrics"].get("eval_step", []), run["metrics"].get("eval_mean_return", [])
+        kept = [(s, r) for s, r in zip(steps, returns, strict=True) if s <= start_step]
+        evals = {"eval_step": [s for s, _ in kept], "eval_mean_return": [r for _, r in kept]}
+    return sessions, evals
 
 
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
@@ -155,7 +183,11 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     checkpoint = latest_checkpoint(resume) if resume is not None else None
     if resume is not None and checkpoint is None:
         raise ValueError(f"--resume {resume}: no complete checkpoint under {resume / 'checkpoints'}")
-    start_step = 0 if checkpoint is None else checkpoint_steps(checkpoint[0])
+    start_step = 0 if checkpoint is None else checkpoint[2]
+    sessions, prior_evals = earlier_sessions(resume, start_step) if checkpoint is not None else ([], {})
+    if prior_evals.get("eval_step"):
+        (out / "eval").mkdir(parents=True, exist_ok=True)
+        (out / "eval" / f"earlier_{start_step}.json").write_text(json.dumps(prior_evals))
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
     venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
                         monitor_dir=str(out / "monitor" / str(start_step)),
@@ -163,7 +195,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     eval_env = make_vec_env(make_env_fn(task, env, gait), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
-        model_path, norm_path = checkpoint
+        model_path, norm_path, _ = checkpoint
         venv = VecNormalize.load(str(norm_path), venv)
         model = cls.load(str(model_path), env=venv, tensorboard_log=str(out / "tb"))
         done = model.num_timesteps
@@ -197,11 +229,17 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from training.curve import learning_curve
 
     curve = learning_curve(out)
+    sessions = [*sessions, {"start_step": done, "end_step": int(model.num_timesteps),
+                            "wall_s": time.perf_counter() - wall0, "learn_s": learn_s}]
+    learn_total = sum(s["learn_s"] for s in sessions) if all(s["learn_s"] for s in sessions) else None
     run = {"task": task, "algo": algo, "env": env, "env_id": ENVS[env], "env_kwargs": kwargs,
            "timesteps": int(model.num_timesteps), "n_envs": n_envs, "seed": seed, "config": cfg,
-           "policy_steps_per_s": (int(model.num_timesteps) - done) / learn_s if learn_s > 0 else None,
-           "env_steps_per_s": env_rate, "wall_s": time.perf_counter() - wall0,
+           # Whole run (every session): policy steps over the time spent in model.learn.
+           "policy_steps_per_s": int(model.num_timesteps) / learn_total if learn_total else None,
+           "env_steps_per_s": env_rate, "wall_s": sum(s["wall_s"] for s in sessions),
            "metrics": {**run_metrics(curve), "policy_parameter_sum": policy_parameter_sum(model)}}
+    if len(sessions) > 1:  # a resumed run: each session's steps and times
+        run["sessions"] = sessions
     (out / "run.json").write_text(json.dumps(run, indent=2))
     return out
 
@@ -239,7 +277,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv when > 1)")
     p.add_argument("--out", type=Path, default=Path("results/train"), help="run folder (with --seeds: their parent)")
-    p.add_argument("--resume", type=Path, default=None, help="continue the run in this folder from its last checkpoint")
+    p.add_argument("--resume", type=Path, default=None, help="continue the run in this folder from its last checkpoint "
+                   "or its final model (a finished or shipped run) up to --timesteps; with --seeds, the folder holding "
+                   "seed_<s>/")
     p.add_argument("--seed", type=int, default=0, help="seed of a single run")
     p.add_argument("--seeds", default=None, help="comma-separated seeds: one run per seed, DIR/seed_<s>/")
     p.add_argument("--backend", default="local", help="where --seeds runs go: local (processes) or ray (tasks)")
@@ -255,14 +295,18 @@ def main(argv: list[str] | None = None) -> int:
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
         if args.seeds is not None:
-            from training.seeds import parse_seeds, run_seeds
+            from training.seeds import parse_seeds, run_seeds, seed_dir
 
+            seeds = parse_seeds(args.seeds)
             if args.resume is not None:
-                raise ValueError("--resume continues one run; give it that run's folder without --seeds")
-            dirs = run_seeds(parse_seeds(args.seeds), args.out, args.backend, args.jobs, args.ray_address,
+                missing = [str(seed_dir(args.resume, s)) for s in seeds if not seed_dir(args.resume, s).is_dir()]
+                if missing:
+                    raise ValueError(f"--resume {args.resume} with --seeds continues each seed's folder; missing: "
+                                     f"{', '.join(missing)}")
+            dirs = run_seeds(seeds, args.out, args.backend, args.jobs, args.ray_address,
                              progress=not args.no_progress, task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
-                             gait=args.gait, n_steps=args.n_steps)
+                             gait=args.gait, n_steps=args.n_steps, resume=args.resume)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
