@@ -151,7 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
                    + ". ice always runs both (and the paper's literal pyramid); not with --controller hqp")
     p.add_argument("--policy", type=Path, nargs="+", default=None,
                    help="evaluate trained policies (quad-train run folders, e.g. three seeds) against the analytic "
-                   "controller on held-out seeds instead of running the experiments (writes OUT/policy_eval.json)")
+                   "controller on held-out seeds instead of running the experiments (writes OUT/policy_eval.json); "
+                   "with --experiment envelope, one envelope row per policy")
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
     p.add_argument("--runs", type=Path, nargs="+", default=None,
                    help="quad-train run folders of --experiment learning (the residual vs from-scratch comparison)")
@@ -170,7 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     env.add_argument("--resume", action="store_true",
                      help="start from DIR/envelope_cache.jsonl, rerunning no finished rollout (an interrupted sweep)")
     env.add_argument("--rows", default=",".join(ENVELOPE_ROWS),
-                     help=f"comma-separated rows, of {', '.join(ENVELOPE_ROWS)}")
+                     help=f"comma-separated rows, of {', '.join(ENVELOPE_ROWS)} ('' for none: --policy rows only); "
+                     "--policy DIR [DIR ...] adds a row per residual policy (a quad-train run folder), acting on the "
+                     "P.C. in the same worlds")
     env.add_argument("--limits", default=",".join(FAMILIES), help=f"limit families, of {', '.join(FAMILIES)}")
     env.add_argument("--directions", default=",".join(DIRECTIONS_DEG), help="push directions")
     env.add_argument("--envelope-seeds", type=int, default=5, help="reset seeds per point (0 … N−1)")
@@ -184,12 +187,11 @@ def build_parser() -> argparse.ArgumentParser:
 def _envelope(args) -> int:
     from quad_env.experiments import envelope
 
-    if args.policy is not None:
-        print("quad-eval: error: --policy rows of the envelope are not implemented yet (the residual policies adjust "
-              "the static crawl only; see the learning issue)", file=sys.stderr)
-        return 2
+    from quad_env.envelope.rollout import POLICY_PREFIX
+
     try:
-        sweep = SweepSettings(rows=_names(args.rows), families=_names(args.limits), directions=_names(args.directions),
+        policies = tuple(f"{POLICY_PREFIX}{d}" for d in (args.policy or ()))
+        sweep = SweepSettings(rows=_names(args.rows) + policies, families=_names(args.limits), directions=_names(args.directions),
                               seeds=tuple(range(args.envelope_seeds)), need=args.need, steps=args.bisect_steps,
                               duration_s=args.rollout_s)
         t0 = time.perf_counter()

@@ -5,7 +5,8 @@ QP still enforces friction cones, unilateral forces and torque limits.
 
 Static walk (9):  0–2 torso position offset x, y, z ±0.03 m (world axes); 3–4 torso roll, pitch offset ±0.1 rad;
                   5 torso stiffness ×2^a (damping ×√(2^a)); 6 swing-foot stiffness ×2^a; 7 swing apex 0.08 + 0.04 a m
-                  (at the next lift-off); 8 the QP's friction coefficient μ0·2^a (μ0 = 0.5).
+                  (at the next lift-off); 8 the QP's friction coefficient μ0·2^a (μ0: the μ the
+                  controller is told, MU0 = 0.5 by default).
 Trot (11):        0–2 torso position offset ±0.03 m in the torso reference's frame; 3–4 roll, pitch ±0.1 rad;
                   5, 6 stiffness as the walk's; 7 swing apex 0.1 + 0.04 a m; 8 QP μ0·2^a; 9 the Raibert foothold's
                   feedback gain k = 0.05 + 0.05 a s; 10 the cycle period 0.6 + 0.08 a s (phase kept, see
@@ -60,7 +61,8 @@ def _torso_adjust(a: np.ndarray, body_frame: bool):
 def apply_action(gait_name: str, a: np.ndarray, controller, gait, loop, base_config) -> None:
     """Set the adjustments of the clipped action ``a`` on the controller, the gait and the loop's reference map;
     ``base_config`` is the gait's configuration at reset (the trot's period, apex and gain are offsets from it)."""
-    controller.set_adjustments(2.0 ** a[5], 2.0 ** a[6], None if a[8] == 0.0 else MU0 * 2.0 ** a[8])
+    mu0 = controller.config.qp.mu  # MU0 unless the episode told the controller another μ
+    controller.set_adjustments(2.0 ** a[5], 2.0 ** a[6], None if a[8] == 0.0 else mu0 * 2.0 ** a[8])
     if gait_name == "walk":
         gait.apex_m = base_config.apex_m + APEX_OFFSET_M * a[7]
         loop.adjust = _torso_adjust(a, body_frame=False)

@@ -152,8 +152,10 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             from controllers.trot import trot_controller_config
 
             config = trot_controller_config(config)
+        self._default_config = config
         self.controller = ImpedanceQPController(config, self.robot)
         self.controller.report_fallbacks = False  # one line per episode with its count (step), not one per controller
+        self._fixed_command = False
         self._lost_after = LOST_AFTER_QP_FAILURES if gait == "trot" else 0
         self.observation_structure = dict(observation_blocks(gait))
         n_obs = sum(self.observation_structure.values())
@@ -172,24 +174,40 @@ class AnymalResidualEnv(gym.Env, EzPickle):
 
     # --- Gymnasium API -------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Draw the task's world and command, or fix them with ``options`` (the envelope sweep's rollouts):
+        ``scenario`` (a ScenarioConfig or its dict: the whole world instead of the task's draw), ``command``
+        ((vx [m/s], vy [m/s], yaw rate [rad/s]), held for the episode; the walk takes vx only), ``beyond_envelope``
+        (let the gait take a command outside its measured envelope), ``controller_mu`` (the μ0 the QP is told [-],
+        the friction action scales it) and ``compensation_on_s`` (the time [s] the compensation (29) samples F̂0;
+        None: off). Options left out keep the task's draw and the controller's configuration."""
         super().reset(seed=seed)
-        if options:
-            raise ValueError(f"unknown reset option(s) {sorted(options)}; AnymalResidual-v0 takes none")
+        fixed = self._fixed_world(dict(options or {}))
         scenario, self.command_mps = sample(self.task, self.np_random)
         inner_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        current = self.torque_env.scenario
-        changed = any(getattr(current, k) != v for k, v in scenario.items())
-        self.torque_env.reset(seed=inner_seed, options={"scenario": scenario} if changed else None)
+        if "scenario" in fixed:
+            self.torque_env.reset(seed=inner_seed, options={"scenario": fixed["scenario"]})
+        else:
+            current = self.torque_env.scenario
+            changed = any(getattr(current, k) != v for k, v in scenario.items())
+            self.torque_env.reset(seed=inner_seed, options={"scenario": scenario} if changed else None)
+        self._set_controller(fixed.get("controller_mu"), fixed.get("compensation_on_s"))
         self.controller.set_adjustments()
         command = self.commands.reset(self.np_random, self.command_mps)
+        self._fixed_command = "command" in fixed
+        if self._fixed_command:
+            command = self.commands.command = np.array(fixed["command"], dtype=float)
+            self.command_mps = float(command[0])
         terrain = self.torque_env.scenario.ground
+        beyond = bool(fixed.get("beyond_envelope", False))
         if self.gait_name == "walk":
-            self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps), terrain=terrain)
+            self._gait = StaticWalkGait(self.robot, WalkConfig(vx_mps=self.command_mps, beyond_envelope=beyond),
+                                        terrain=terrain)
         else:
             from controllers.trot import TrotConfig, TrotGait
 
             self._gait = TrotGait(self.robot, TrotConfig(vx_mps=command[0], vy_mps=command[1],
-                                                         yaw_rate_radps=command[2]), terrain=terrain)
+                                                         yaw_rate_radps=command[2], beyond_envelope=beyond),
+                                  terrain=terrain)
         self._base_config = self._gait.config
         s2r = self.sim_to_real
         source = self.torque_env if s2r.state_noise == 0 else _NoisyStateSource(self.torque_env, self.np_random,
@@ -213,7 +231,8 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped += n_clipped
         sim = self.torque_env.sim
-        if self.task.velocity and self.commands.update(sim.time - self._t_reset, self.np_random):
+        if self.task.velocity and not self._fixed_command and self.commands.update(sim.time - self._t_reset,
+                                                                                    self.np_random):
             self._gait.set_command(*self.commands.command)
         delay = self.sim_to_real.action_delay_ticks
         if delay == 0:
@@ -304,6 +323,7 @@ class AnymalResidualEnv(gym.Env, EzPickle):
             "command": command.copy(),
             "fell": bool(terminated),
             "lost_control": bool(terminated and self._lost_after and self._failure_run >= self._lost_after),
+            "consecutive_qp_failures": self._failure_run,
         }
         return self._observation(state), reward, bool(terminated), bool(truncated), info
 
@@ -331,6 +351,51 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         self.torque_env.close()
 
     # --- internals -----------------------------------------------------------------------------
+    RESET_OPTIONS = ("scenario", "command", "beyond_envelope", "controller_mu", "compensation_on_s")
+
+    def _fixed_world(self, options: dict[str, Any]) -> dict[str, Any]:
+        """The reset options, checked (``ValueError`` naming an unknown option or a bad value)."""
+        unknown = sorted(set(options) - set(self.RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; AnymalResidual-v0 takes {list(self.RESET_OPTIONS)}")
+        if options.get("scenario") is not None:
+            from quad_env.scene import scenario_from
+
+            options["scenario"] = scenario_from(options["scenario"])
+        else:
+            options.pop("scenario", None)
+        if "command" in options:
+            c = np.asarray(options["command"], dtype=float).ravel()
+            if self.gait_name == "walk" and c.size == 1:
+                c = np.array([c[0], 0.0, 0.0])
+            if c.shape != (3,) or not np.all(np.isfinite(c)) or (self.gait_name == "walk" and np.any(c[1:] != 0.0)):
+                want = "(vx, 0, 0) or vx for the walk" if self.gait_name == "walk" else "(vx, vy, yaw rate), finite"
+                raise ValueError(f"reset option command must be {want}, got {options['command']!r}")
+            options["command"] = c
+        mu = options.get("controller_mu")
+        if mu is not None and not (isinstance(mu, (int, float)) and math.isfinite(mu) and mu > 0):
+            raise ValueError(f"reset option controller_mu must be a finite number > 0, got {mu!r}")
+        on = options.get("compensation_on_s")
+        if on is not None and not (isinstance(on, (int, float)) and math.isfinite(on) and on >= 0):
+            raise ValueError(f"reset option compensation_on_s must be a time >= 0 [s] or None, got {on!r}")
+        return options
+
+    def _set_controller(self, mu: float | None, compensation_on_s: float | None) -> None:
+        """The controller of this episode: the configured one, or one told ``mu`` / with compensation (29) on at
+        ``compensation_on_s`` (rebuilt only when that changes)."""
+        import dataclasses
+
+        from controllers.config import EstimationConfig
+
+        config = self._default_config
+        if mu is not None:
+            config = dataclasses.replace(config, qp=dataclasses.replace(config.qp, mu=float(mu)))
+        if compensation_on_s is not None:
+            config = dataclasses.replace(config, estimation=EstimationConfig(compensation_on_s=float(compensation_on_s)))
+        if config != self.controller.config:
+            self.controller = ImpedanceQPController(config, self.robot)
+            self.controller.report_fallbacks = False
+
     def _observation(self, state) -> np.ndarray:
         phase = self._gait.phase(state.t)
         out = self._last_out

@@ -108,7 +108,8 @@ def load_run(policy_dir: Path) -> dict[str, Any]:
     return run
 
 
-def _policy_fn(policy_dir: Path, run: dict[str, Any], task: str):
+def policy_function(policy_dir: Path, run: dict[str, Any], task: str):
+    """The run's deterministic policy: an observation of its env → the mean action, through its VecNormalize."""
     import gymnasium as gym
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -153,7 +154,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     pooled: list[dict[str, Any]] = []
     for d, run in zip(dirs, runs, strict=True):
         env = gym.make(run["env_id"], task=task, **run["env_kwargs"])
-        policy = _policy_fn(d, run, task)
+        policy = policy_function(d, run, task)
         eps = [_episode(env, policy, s, velocity_task) for s in tqdm(seeds, desc=d.name, disable=not progress, leave=False)]
         env.close()
         pooled += eps

@@ -28,6 +28,7 @@ from quad_env.envelope.rollout import (
     SLOPE_FLOOR_MU,
     RolloutSpec,
     holds,
+    row_kind,
 )
 
 FAMILIES = ("push", "push_random", "mu", "payload", "slope", "command")
@@ -49,7 +50,7 @@ class SweepSettings:
     """What a sweep covers and how finely.
 
     Attributes:
-        rows: keys of :data:`ROWS`.
+        rows: keys of :data:`ROWS` or ``policy:DIR`` (a residual policy's run folder).
         seeds: the reset seeds of every point; need: how many must hold (4 of 5).
         steps: bisection midpoints per limit (the range / 2^steps is the resolution).
         families: limit families (:data:`FAMILIES`); directions: push directions (keys of DIRECTIONS_DEG).
@@ -65,7 +66,11 @@ class SweepSettings:
     duration_s: float = DURATION_S
 
     def __post_init__(self) -> None:
-        for name, allowed, given in (("row", ROWS, self.rows), ("limit family", FAMILIES, self.families),
+        if not self.rows:
+            raise ValueError(f"no envelope row given; choose from {list(ROWS)} or policy:DIR")
+        for row in self.rows:
+            row_kind(row)  # ValueError naming an unknown row
+        for name, allowed, given in (("limit family", FAMILIES, self.families),
                                      ("push direction", DIRECTIONS_DEG, self.directions)):
             bad = [g for g in given if g not in allowed]
             if bad or not given:
@@ -83,7 +88,7 @@ class SweepSettings:
 
 def row_limits(row: str, s: SweepSettings) -> dict[tuple[str, str], Bisection]:
     """The bisections of ``row``, by JSON path (key, sub-key)."""
-    kind, gait = ROWS[row]
+    kind, gait = row_kind(row)
     base = RolloutSpec(row=row, duration_s=s.duration_s)
 
     def make(path, safe, hard, **fixed):
@@ -107,7 +112,7 @@ def row_limits(row: str, s: SweepSettings) -> dict[tuple[str, str], Bisection]:
                                                     floor_mu=lambda v: v, controller_mu=0.5)
     if "payload" in s.families:
         for key, compensated in (("compensated", True), ("uncompensated", False)):
-            if compensated and kind != "pc":
+            if compensated and kind not in ("pc", "residual"):  # the residual acts on the P.C.
                 continue
             limits[("max_payload_kg", key)] = make(("max_payload_kg", key), *PAYLOAD_RANGE_KG,
                                                    payload_kg=lambda v: v, compensated=compensated)
@@ -118,6 +123,8 @@ def row_limits(row: str, s: SweepSettings) -> dict[tuple[str, str], Bisection]:
                                                  slope_deg=lambda v: -v, **mu)
     if "command" in s.families and gait in COMMAND_RANGES:
         for axis, (lo, hi) in COMMAND_RANGES[gait].items():
+            if kind == "residual" and gait == "walk" and axis != "vx_mps":
+                continue  # the residual walk's policy sees a forward command only
             i = AXES.index(axis)
             limits[("max_command", axis)] = make(
                 ("max_command", axis), lo, hi, command=lambda v, i=i: tuple(v if j == i else 0.0 for j in range(3)))

@@ -25,6 +25,22 @@ ROWS = {
     "hqp_trot": ("hqp", "trot"),
 }
 """Row name → (controller, gait)."""
+POLICY_PREFIX = "policy:"
+"""A row ``policy:DIR`` is a trained residual policy (a ``quad-train`` run folder over ``AnymalResidual-v0``) acting
+on the P.C. in the same worlds (:mod:`quad_env.envelope.policy_row`)."""
+
+
+def row_kind(row: str) -> tuple[str, str]:
+    """(controller, gait) of a row: a key of :data:`ROWS`, or ``("residual", the run's gait)`` for ``policy:DIR``;
+    ``ValueError`` naming an unknown row or a folder that is not a residual run."""
+    if row in ROWS:
+        return ROWS[row]
+    if isinstance(row, str) and row.startswith(POLICY_PREFIX):
+        from quad_env.envelope.policy_row import policy_gait
+
+        return "residual", policy_gait(row[len(POLICY_PREFIX):])
+    raise ValueError(f"unknown row {row!r}: an envelope row is one of {sorted(ROWS)} or {POLICY_PREFIX}DIR (a "
+                     "residual policy's run folder)")
 
 DIRECTIONS_DEG = {"forward": 0.0, "forward_left": 45.0, "left": 90.0, "back_left": 135.0, "backward": 180.0,
                   "back_right": 225.0, "right": 270.0, "forward_right": 315.0}
@@ -65,6 +81,8 @@ class RolloutSpec:
             starts at a seeded random time within one cycle after PUSH_START_S.
         command: (vx, vy, yaw rate) [m/s, m/s, rad/s], None for the gait's nominal.
         duration_s: how long the rollout must stand [s] (10; shorter for smoke tests).
+        policy_digest: for a ``policy:DIR`` row, a digest of its model and VecNormalize files (filled in), so that a
+            cache never answers for a policy that has since changed.
     """
 
     row: str
@@ -79,10 +97,14 @@ class RolloutSpec:
     random_phase: bool = False
     command: tuple[float, float, float] | None = None
     duration_s: float = DURATION_S
+    policy_digest: str | None = None
 
     def __post_init__(self) -> None:
-        if self.row not in ROWS:
-            raise ValueError(f"envelope row must be one of {sorted(ROWS)}, got {self.row!r}")
+        gait = row_kind(self.row)[1]
+        if self.row.startswith(POLICY_PREFIX) and self.policy_digest is None:
+            from quad_env.envelope.policy_row import policy_digest
+
+            object.__setattr__(self, "policy_digest", policy_digest(self.row[len(POLICY_PREFIX):]))
         if self.push_dir is not None and self.push_dir not in DIRECTIONS_DEG:
             raise ValueError(f"push direction must be one of {list(DIRECTIONS_DEG)}, got {self.push_dir!r}")
         if self.push_Ns == 0.0:  # canonical: no push, no direction or phase
@@ -90,15 +112,18 @@ class RolloutSpec:
             object.__setattr__(self, "random_phase", False)
         if self.command is not None:
             object.__setattr__(self, "command", tuple(float(c) for c in self.command))
-            if self.command == NOMINAL_COMMAND[ROWS[self.row][1]]:
+            if self.command == NOMINAL_COMMAND[gait]:
                 object.__setattr__(self, "command", None)
         for name in ("floor_mu", "controller_mu", "payload_kg", "slope_deg", "push_Ns"):
             object.__setattr__(self, name, round(float(getattr(self, name)), 9) + 0.0)  # + 0.0: no −0.0 in keys
 
     @property
     def key(self) -> str:
-        """The spec as one JSON string (the cache's key)."""
-        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+        """The spec as one JSON string (the cache's key; a built-in row's has no ``policy_digest``, as before)."""
+        fields = dataclasses.asdict(self)
+        if fields["policy_digest"] is None:
+            del fields["policy_digest"]
+        return json.dumps(fields, sort_keys=True)
 
     @classmethod
     def from_key(cls, key: str) -> RolloutSpec:
@@ -118,7 +143,7 @@ def _scenario(spec: RolloutSpec):
         force = spec.push_Ns / PUSH_DURATION_S * np.array([math.cos(a), math.sin(a), 0.0])
         start = PUSH_START_S
         if spec.random_phase:  # the same phase for every impulse of a seed: the bisection stays monotone
-            start += float(np.random.default_rng([spec.seed, 7]).uniform(0.0, CYCLE_S[ROWS[spec.row][1]]))
+            start += float(np.random.default_rng([spec.seed, 7]).uniform(0.0, CYCLE_S[row_kind(spec.row)[1]]))
         pushes = (Push(start_s=start, duration_s=PUSH_DURATION_S, force_N=tuple(force)),)
     fields: dict[str, Any] = {"floor_mu": spec.floor_mu, "pushes": pushes}
     if spec.payload_kg > 0.0:
@@ -167,6 +192,10 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
     frame of its start after the gait's first second (vx, vy [m/s], yaw rate [rad/s]) and its QP failures. A
     controller that raises mid-run (a degenerate stance after a fall began) counts as a fall, its ``error`` kept, and
     so does one whose QP fails LOST_AFTER_QP_FAILURES ticks in a row (``lost_control``)."""
+    if spec.row.startswith(POLICY_PREFIX):
+        from quad_env.envelope.policy_row import run_policy_rollout
+
+        return run_policy_rollout(spec, _scenario(spec))
     from quad_env.experiments.common import make_env
     from quad_env.loop import ControlLoop
 
@@ -194,8 +223,7 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # the controller gave up: a fall
             fell_at, error = float(env.sim.time), f"{type(exc).__name__}: {exc}"
             break
-        x, y, z, w = state.q[3:7]
-        heading = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        heading = heading_of(state.q)
         yaw += math.remainder(heading - yaw_prev, 2.0 * math.pi) if k else heading
         yaw_prev = heading
         if k == start:
@@ -209,16 +237,27 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
             fell_at = float(info["time_s"]) if terminated else None
             diverged = bool(info.get("diverged", False))
             break
-    velocity = [0.0, 0.0, 0.0]
-    if p0 is not None and state.t > t0:
-        d, dt = np.array(state.q[:2]) - p0, state.t - t0
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        velocity = [(c * d[0] + s * d[1]) / dt, (-s * d[0] + c * d[1]) / dt, (yaw - yaw0) / dt]
+    velocity = mean_velocity(p0, yaw0, t0, state.q, yaw, state.t) if p0 is not None else [0.0, 0.0, 0.0]
     env.close()
     return {"fell": fell_at is not None or diverged, "fall_time_s": fell_at, "diverged": diverged, "error": error,
             "lost_control": lost, "longest_qp_failure_run": longest,
             "velocity": [float(v) for v in velocity], "qp_failures": int(controller.qp_failures),
             "wall_s": time.perf_counter() - t_start}
+
+
+def heading_of(q: np.ndarray) -> float:
+    """The torso's yaw [rad] from the Pinocchio configuration (quaternion x, y, z, w at q[3:7])."""
+    x, y, z, w = q[3:7]
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def mean_velocity(p0: np.ndarray, yaw0: float, t0: float, q: np.ndarray, yaw: float, t: float) -> list[float]:
+    """Mean (vx, vy) [m/s] in the heading frame at t0 and yaw rate [rad/s] between (p0, yaw0, t0) and (q, yaw, t)."""
+    if not t > t0:
+        return [0.0, 0.0, 0.0]
+    d, dt = np.array(q[:2]) - p0, t - t0
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    return [(c * d[0] + s * d[1]) / dt, (-s * d[0] + c * d[1]) / dt, (yaw - yaw0) / dt]
 
 
 def holds(spec: RolloutSpec, result: dict[str, Any]) -> bool:

@@ -43,10 +43,11 @@ from quad_env.envelope.rollout import (  # noqa: E402
     PAYLOAD_RAMP_S,
     PAYLOAD_START_S,
     PUSH_DURATION_S,
+    POLICY_PREFIX,
     PUSH_START_S,
-    ROWS,
     SLOPE_FLOOR_MU,
     TRACKING_SHARE,
+    row_kind,
 )
 from quad_env.experiments.common import savefig, write_json  # noqa: E402
 
@@ -94,8 +95,11 @@ def run(sweep: SweepSettings, out: Path, backend: str = "local", workers: int | 
 
 
 def _row_result(row: str, limits: dict, used: set[str], cache: RolloutCache) -> dict[str, Any]:
-    kind, gait = ROWS[row]
+    kind, gait = row_kind(row)
     r: dict[str, Any] = {"row": row, "controller": kind, "gait": gait}
+    if row.startswith(POLICY_PREFIX):  # the policy's folder and the digest of its files
+        r["policy"] = row[len(POLICY_PREFIX):]
+        r["policy_digest"] = next(iter(limits.values())).spec_at(0.0, 0).policy_digest if limits else None
     for key, subs in KEYS.items():
         subs = tuple(DIRECTIONS_DEG) if subs == "directions" else subs
         found = {sub: limits[(key, sub)] for sub in subs if (key, sub) in limits}

@@ -1,0 +1,124 @@
+"""A trained residual policy as a row of the envelope (``quad-eval --experiment envelope --policy DIR``).
+
+The policy's rollout is ``AnymalResidual-v0`` (its run's gait and task) reset into the rollout's world with the reset
+options ``scenario``, ``command`` (held, beyond the gait's envelope where swept), ``controller_mu`` and
+``compensation_on_s``: the same MuJoCo world, reset seed, controller, gait and command as the P.C. row of that gait
+(at zero action the two are the same simulation, bit for bit, ``tests/test_envelope_policy.py``). The policy acts at
+50 Hz, deterministically (the mean action), on observations normalised with its run's VecNormalize statistics; a
+rollout falls as the env's episodes do (the torso's thresholds, or 40 consecutive QP fallbacks: ``lost_control``).
+
+Loading the policy needs the ``train`` extra (stable-baselines3, torch); it is imported here, lazily.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+RESIDUAL_ENV_ID = "quad_env/AnymalResidual-v0"
+
+
+@functools.lru_cache(maxsize=16)
+def _run_json(policy_dir: str) -> dict[str, Any]:
+    d = Path(policy_dir)
+    for name in ("run.json", "model.zip", "vecnormalize.pkl"):
+        if not (d / name).is_file():
+            raise ValueError(f"{d / name} is missing: an envelope policy row takes a quad-train run folder (run.json, "
+                             "model.zip, vecnormalize.pkl)")
+    run = json.loads((d / "run.json").read_text())
+    if run.get("env_id", RESIDUAL_ENV_ID) != RESIDUAL_ENV_ID:
+        raise ValueError(f"{d}: envelope policy rows take residual policies ({RESIDUAL_ENV_ID}); this run trained "
+                         f"{run['env_id']}, which has no controller to hand the envelope's worlds to")
+    return run
+
+
+def policy_gait(policy_dir: str) -> str:
+    """The gait under the residual policy of ``policy_dir`` (walk or trot)."""
+    return _run_json(str(policy_dir)).get("env_kwargs", {}).get("gait", "walk")
+
+
+def policy_digest(policy_dir: str) -> str:
+    """SHA-256 (first 16 hex digits) of the policy's model.zip and vecnormalize.pkl."""
+    _run_json(str(policy_dir))
+    h = hashlib.sha256()
+    for name in ("model.zip", "vecnormalize.pkl"):
+        h.update((Path(policy_dir) / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=4)
+def _policy(policy_dir: str, digest: str):
+    """The deterministic policy obs → action of the run (one per process and digest)."""
+    import torch
+
+    from training.evaluate import load_run, policy_function
+
+    torch.set_num_threads(1)  # one core per rollout worker
+    run = load_run(Path(policy_dir))
+    return policy_function(Path(policy_dir), run, run["task"])
+
+
+def run_policy_rollout(spec, scenario) -> dict[str, Any]:
+    """:func:`quad_env.envelope.rollout.run_rollout` for a ``policy:DIR`` row: the same result keys."""
+    from quad_env.envelope.rollout import (
+        COMPENSATION_ON_S,
+        NOMINAL_COMMAND,
+        POLICY_PREFIX,
+        heading_of,
+        mean_velocity,
+    )
+    from quad_env.residual_env import AnymalResidualEnv
+
+    policy_dir = spec.row[len(POLICY_PREFIX):]
+    run = _run_json(policy_dir)
+    policy = _policy(policy_dir, spec.policy_digest)
+    gait = policy_gait(policy_dir)
+    command = spec.command or NOMINAL_COMMAND[gait]
+    env = AnymalResidualEnv(task=run["task"], gait=gait)
+    options: dict[str, Any] = {"scenario": scenario, "command": command if gait == "trot" else command[0],
+                               "beyond_envelope": True, "controller_mu": spec.controller_mu}
+    if spec.compensated:
+        options["compensation_on_s"] = COMPENSATION_ON_S
+    t_start = time.perf_counter()
+    obs, _ = env.reset(seed=spec.seed, options=options)
+    policy_dt = env.ticks_per_step * scenario.control_dt_s
+    n = int(round(spec.duration_s / policy_dt))
+    start = min(int(round(1.5 / policy_dt)), n // 2)  # a second after the gaits start (or half-way)
+    sim = env.torque_env.sim
+    p0 = t0 = None
+    yaw = yaw_prev = yaw0 = 0.0
+    fell_at, diverged, error, lost = None, False, None, False
+    longest = 0
+    state = env.torque_env.robot_state()
+    for k in range(n):
+        try:
+            obs, _, terminated, truncated, info = env.step(policy(obs))
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # the controller gave up: a fall
+            fell_at, error = float(sim.time), f"{type(exc).__name__}: {exc}"
+            break
+        state = env.torque_env.robot_state()
+        heading = heading_of(state.q)
+        yaw += math.remainder(heading - yaw_prev, 2.0 * math.pi) if k else heading
+        yaw_prev = heading
+        if k == start:
+            t0, p0, yaw0 = state.t, np.array(state.q[:2]), yaw
+        longest = max(longest, info["consecutive_qp_failures"])
+        if terminated or truncated:
+            fell_at = float(sim.time) if terminated else None
+            lost = bool(info["lost_control"])
+            diverged = bool(info["diverged"])
+            break
+    velocity = mean_velocity(p0, yaw0, t0, state.q, yaw, state.t) if p0 is not None else [0.0, 0.0, 0.0]
+    failures = int(env.controller.qp_failures)
+    env.close()
+    return {"fell": fell_at is not None or diverged, "fall_time_s": fell_at, "diverged": diverged, "error": error,
+            "lost_control": lost, "longest_qp_failure_run": longest,
+            "velocity": [float(v) for v in velocity], "qp_failures": failures,
+            "wall_s": time.perf_counter() - t_start}
