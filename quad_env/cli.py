@@ -185,9 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _envelope(args) -> int:
-    from quad_env.experiments import envelope
-
     from quad_env.envelope.rollout import POLICY_PREFIX
+    from quad_env.experiments import envelope
 
     try:
         policies = tuple(f"{POLICY_PREFIX}{d}" for d in (args.policy or ()))
