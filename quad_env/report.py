@@ -391,7 +391,40 @@ def _envelope_rows(e: dict[str, Any]) -> list[str]:
     by_row = {r["row"]: r for r in e["rows"]}
     if "pc_trot" in by_row and "pc_walk" in by_row:
         out.append(_trot_over_walk_row(by_row["pc_trot"], by_row["pc_walk"]))
+    for r in e["rows"]:
+        base = by_row.get(f"pc_{r['gait']}")
+        if r.get("controller") == "residual" and base is not None:
+            out.append(_policy_over_pc_row(r, base))
     return out
+
+
+def _limit_pairs(policy: dict[str, Any], pc: dict[str, Any]):
+    """(label, policy's limit, P.C.'s limit, larger is better) of every limit both rows measured as a number."""
+    for key, lower_better in (("push_impulse_Ns", False), ("push_impulse_random_phase_Ns", False),
+                              ("min_floor_mu", True), ("max_payload_kg", False), ("max_slope_deg", False),
+                              ("max_command", False)):
+        for sub, a in (policy.get(key) or {}).items():
+            b = (pc.get(key) or {}).get(sub)
+            if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+                yield f"{key}.{sub}", float(a), float(b), not lower_better
+
+
+def _policy_over_pc_row(policy: dict[str, Any], pc: dict[str, Any]) -> str:
+    """Where a residual policy's envelope lies beyond the P.C. gait's it adjusts, level with it, and short of it."""
+    better, worse, same = [], [], 0
+    for label, a, b, larger in _limit_pairs(policy, pc):
+        if a == b:
+            same += 1
+        elif (a > b) == larger:
+            better.append(f"{label} {a:g} vs {b:g}")
+        else:
+            worse.append(f"{label} {a:g} vs {b:g}")
+    n = len(better) + len(worse) + same
+    measured = (f"of {n} limits: {len(better)} further, {same} level, {len(worse)} short"
+                + (f"; further: {', '.join(better)}" if better else "") + (f"; short: {', '.join(worse)}" if worse else ""))
+    return _row(f"envelope, {policy['row']} against pc_{policy['gait']}",
+                "where the residual policy's limits lie beyond the P.C.'s it adjusts (same worlds and seeds)",
+                measured, REPORTED, "envelope_limits.png")
 
 
 def _trot_over_walk_row(trot: dict[str, Any], walk: dict[str, Any]) -> str:

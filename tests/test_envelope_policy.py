@@ -111,4 +111,5 @@ def test_a_reduced_envelope_takes_a_policy_row_beside_the_pc_trot(tmp_path):
     assert policy["controller"] == "residual" and policy["gait"] == "trot" and policy["policy"] == str(SHIPPED)
     assert set(policy["push_impulse_Ns"]) >= {"left"} and policy["rollouts"] >= 2
     assert set(rows["pc_trot"]) <= set(policy)
-    assert "envelope, policy:" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "envelope, policy:" in report and "against pc_trot" in report and "of 1 limits" in report
