@@ -333,8 +333,11 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
                          f"edge (planned ≥ {t.get('planned_edge_margin_m', margin):.3f} m)", v(r), ok,
                          "terrain.png"))
     r = runs["walk_stairs_up_15cm"]
-    rows.append(_row("terrain, walk stairs up 15cm", "6 stairs of 15 cm up: no fall (largest rise climbed reported, "
-                     "1 cm steps)", v(r) + f"; largest rise climbed: {t['max_rise_climbed_m']} m (scan "
+    steep = t.get("steep_stairs_walk")
+    how = (f", static walk {r['command_vx_mps']:g} m/s with the torso {r.get('torso_height_m', 0.48):g} m above its "
+           f"footholds, {r['duration_s']:g} s" if steep else "")
+    rows.append(_row("terrain, walk stairs up 15cm", f"6 stairs of 15 × 30 cm up{how}: no fall (largest rise climbed "
+                     "reported, 1 cm steps)", v(r) + f"; largest rise climbed: {t['max_rise_climbed_m']} m (scan "
                      f"{', '.join(format(x, 'g') for x in t['rise_scan_m'])} m)", not r["fell"], "terrain.png"))
     for name, claim in (("walk_heightfield_3cm", "static walk 0.1 m/s over ±3 cm rough ground, 30 s: no fall, "
                          "progress ≥ 80 %"),

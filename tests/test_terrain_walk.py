@@ -132,7 +132,9 @@ def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
     keys = {"name", "terrain", "gait", "command_vx_mps", "duration_s", "fell", "fall_time_s", "distance_m",
             "progress_ratio", "max_stance_slip_speed_mps", "foothold_edge_distance_min_m", "swing_collisions",
             "qp_failures"}
-    assert len(result["runs"]) == 11 and all(keys <= set(r) for r in result["runs"])
+    assert len(result["runs"]) == 14 and all(keys <= set(r) for r in result["runs"])
+    steep = [r for r in result["runs"] if r["terrain"]["kind"] == "stairs" and r["terrain"]["rise_m"] > 0.1]
+    assert steep and all(r["torso_height_m"] == 0.40 and r["command_vx_mps"] == 0.07 for r in steep)
     assert "max_rise_climbed_m" in result and (tmp_path / "terrain.png").exists()
     assert "terrain, walk stairs up 10cm" in (tmp_path / "report.md").read_text()
 
@@ -146,6 +148,20 @@ def test_the_static_walk_climbs_and_descends_six_10_cm_stairs_without_a_fall_or_
                       0.1, 30.0)()
     assert not m["fell"] and m["progress_ratio"] >= 0.9
     assert m["swing_collisions"] == 0 and m["foothold_edge_distance_min_m"] >= TERRAIN_EDGE_MARGIN_M
+
+
+@pytest.mark.slow
+def test_the_static_walk_climbs_six_15_cm_stairs_lower_and_slower_without_a_fall():
+    """The anchor of the terrain issue: legged_gym trains risers up to 21 cm. 15 × 30 cm stairs are a 27° flight; the
+    walk climbs all six with its torso 0.40 m above its footholds at 0.07 m/s (at 0.48 m and 0.1 m/s it fell)."""
+    from quad_env.experiments.common import Settings
+    from quad_env.experiments.terrain import STEEP_STAIRS_HEIGHT_M, STEEP_STAIRS_S, STEEP_STAIRS_VX_MPS
+
+    log, m = TerrainJob(Settings(progress=False), "up15", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk",
+                        STEEP_STAIRS_VX_MPS, STEEP_STAIRS_S, None, STEEP_STAIRS_HEIGHT_M)()
+    assert not m["fell"] and m["progress_ratio"] >= 0.9
+    assert log.base_pos[-1, 2] > 6 * 0.15 + 0.3  # on top of the sixth step
+    assert m["foothold_edge_distance_min_m"] >= TERRAIN_EDGE_MARGIN_M
 
 
 @pytest.mark.slow

@@ -51,18 +51,25 @@ COURSE = {"kind": "composite", "parts": [  # up 3 × 10 cm, a 0.6 m platform, do
     {"terrain": {"kind": "heightfield", "amplitude_m": 0.03, "offset_m": 0.03, "region_m": [[4.0, 9.0], [-2.0, 2.0]]}},
 ]}
 """A composite course: each region one terrain, the floor between."""
-RUNS = (  # name, terrain, gait, command vx [m/s], duration [s]
+STEEP_STAIRS_HEIGHT_M = 0.40
+STEEP_STAIRS_VX_MPS = 0.07
+STEEP_STAIRS_S = 46.0
+"""The static walk up risers above 10 cm: the torso 0.40 m above its footholds' level (the robot stands at 0.48 m) at
+0.07 m/s, for 46 s (the hind feet pass the sixth riser at 2.8 m). At 0.48 m and 0.1 m/s 15 cm risers fell at 11.9 s;
+at 0.42 m and 0.1 m/s at 20.3 s; at 0.42 m and 0.08 m/s at 25.7 s (seed 0, measured: docs/notes.md)."""
+RUNS = (  # name, terrain, gait, command vx [m/s], duration [s] (, the walk's torso height [m])
     ("walk_stairs_up_10cm", {**STAIRS, "rise_m": 0.10, "direction": "up"}, "walk", 0.1, WALK_S),
     ("walk_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "walk", 0.1, WALK_S),
-    ("walk_stairs_up_15cm", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk", 0.1, WALK_S),
+    ("walk_stairs_up_15cm", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk", STEEP_STAIRS_VX_MPS, STEEP_STAIRS_S,
+     STEEP_STAIRS_HEIGHT_M),
     ("walk_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "walk", 0.1, WALK_S),
     ("trot_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "trot", 0.5, TROT_S),
     ("trot_blocks_5cm", {"kind": "blocks", "height_m": 0.05}, "trot", 0.4, TROT_S),
     ("walk_course", COURSE, "walk", 0.1, 40.0),
 )
-RISE_SCAN_M = (0.11, 0.12, 0.13, 0.14)
-"""Rises [m] walked up (6 steps, 30 s) besides the runs' 10 and 15 cm: ``max_rise_climbed_m`` is the largest rise of
-the scan, in 1 cm steps from 10 cm, below which every rise was climbed without a fall."""
+RISE_SCAN_M = (0.11, 0.12, 0.13, 0.14, 0.16, 0.17, 0.18)
+"""Rises [m] walked up (6 steps, the steep-stairs walk above) besides the runs' 10 and 15 cm: ``max_rise_climbed_m`` is
+the largest rise of the scan, in 1 cm steps from 10 cm, below which every rise was climbed without a fall."""
 SWING_WINDOW = (0.1, 0.9)
 """A leg touching the terrain between these shares of its swing counts as a swing collision (before them it is
 still lifting off, after them landing)."""
@@ -80,12 +87,14 @@ class TerrainJob:
     vx_mps: float
     duration_s: float
     out: Path | None = None
+    height_m: float | None = None
+    """The static walk's torso height above its footholds' level [m] (None: the robot's standing height)."""
 
     def __call__(self):
         scenario = scenario_for(self.settings, terrain=self.terrain)
         model = robot(scenario.robot)
         if self.gait == "walk":
-            gait = StaticWalkGait(model, WalkConfig(vx_mps=self.vx_mps), terrain=scenario.ground)
+            gait = StaticWalkGait(model, WalkConfig(vx_mps=self.vx_mps, height_m=self.height_m), terrain=scenario.ground)
             controller = make_controller(self.settings)
         else:
             gait = TrotGait(model, TrotConfig(vx_mps=self.vx_mps), terrain=scenario.ground)
@@ -145,15 +154,18 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     """The runs of :data:`RUNS` and the rise scan; write ``terrain.json`` and ``terrain.png``."""
     pc = dataclasses.replace(settings, controller="pc")
     cap = settings.duration_s or np.inf  # --duration shortens every run (a smoke test), it lengthens none
-    jobs = [TerrainJob(pc, name, terrain, gait, vx, min(dur, cap), out) for name, terrain, gait, vx, dur in RUNS]
+    jobs = [TerrainJob(pc, name, terrain, gait, vx, min(dur, cap), out, *height) for name, terrain, gait, vx, dur, *height
+            in RUNS]
     jobs += [TerrainJob(pc, f"walk_stairs_up_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": "up"}, "walk",
-                        0.1, min(WALK_S, cap)) for r in RISE_SCAN_M]
+                        STEEP_STAIRS_VX_MPS, min(STEEP_STAIRS_S, cap), None, STEEP_STAIRS_HEIGHT_M) for r in RISE_SCAN_M]
     results = run_jobs(jobs, settings.jobs, "terrain")
     runs, logs = [], {}
     for job, (log, m) in zip(jobs, results, strict=True):
         steps = m.pop("_steps")
         row = {"name": job.name, "terrain": describe(scenario_for(pc, terrain=job.terrain).ground), "gait": job.gait,
                "command_vx_mps": job.vx_mps, **m}
+        if job.gait == "walk":
+            row["torso_height_m"] = job.height_m or robot(settings.robot).spec.standing_height_m
         runs.append(row)
         logs[job.name] = (log, steps, job)
     by_rise = {}
@@ -167,6 +179,8 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
             break
         climbed = rise
     result = {"runs": runs, "max_rise_climbed_m": climbed, "rise_scan_m": sorted(by_rise),
+              "steep_stairs_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_STAIRS_HEIGHT_M,
+                                    "command_vx_mps": STEEP_STAIRS_VX_MPS, "duration_s": STEEP_STAIRS_S},
               "edge_margin_m": TERRAIN_EDGE_MARGIN_M,
               "planned_edge_margin_m": TERRAIN_EDGE_MARGIN_M + robot(settings.robot).foot_radius,
               "swing_window": list(SWING_WINDOW), "seed": settings.seed, "robot": settings.robot}
@@ -182,7 +196,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
 
 def _plot(logs: dict, out: Path) -> None:
     """Side views: the terrain under the torso's path, the torso and the footholds (x, z)."""
-    names = [name for name, _, _, _, _ in RUNS]
+    names = [run[0] for run in RUNS]
     fig, axes = plt.subplots(len(names), 1, figsize=(10, 2.2 * len(names)))
     for ax, name in zip(axes, names, strict=True):
         log, steps, job = logs[name]
