@@ -39,8 +39,9 @@ envelope: setup
 
 # The learning comparison (not part of eval): the residual trot and the joint-PD policy from scratch on velocity_hard,
 # STEPS policy steps per seed, seeds 0-2, two runs at a time on this machine (BACKEND=ray: Ray tasks), then
-# their evaluation on 20 held-out episodes each and the comparison. STEPS=150000 took ~1 h 10 min on 2 cores.
-STEPS ?= 150000
+# their evaluation on 20 held-out episodes each and the comparison. The documented runs: STEPS=300000, several hours
+# on 2 cores (a residual trot run makes 50-100 policy steps/s here; see docs/results/learning*/seed_*/run.json).
+STEPS ?= 300000
 LEARN := results/learning
 learning: setup
 	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
