@@ -109,22 +109,11 @@ def load_run(policy_dir: Path) -> dict[str, Any]:
 
 
 def policy_function(policy_dir: Path, run: dict[str, Any], task: str):
-    """The run's deterministic policy: an observation of its env → the mean action, through its VecNormalize."""
-    import gymnasium as gym
-    from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    """The run's deterministic policy: an observation of its env → the mean action, through its VecNormalize
+    (:func:`quad_env.policy_io.load_policy`; ``task`` is not needed to load it)."""
+    from quad_env.policy_io import load_policy
 
-    cls = PPO if run["algo"] == "ppo" else SAC
-    model = cls.load(str(policy_dir / "model.zip"), device="cpu")
-    norm = VecNormalize.load(str(policy_dir / "vecnormalize.pkl"),
-                             DummyVecEnv([lambda: gym.make(run["env_id"], task=task, **run["env_kwargs"])]))
-    norm.training = False
-
-    def policy(obs):
-        action, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
-        return action[0].astype(np.float32)
-
-    return policy
+    return load_policy(Path(policy_dir), run["algo"])
 
 
 def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True) -> dict[str, Any]:

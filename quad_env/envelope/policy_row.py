@@ -7,7 +7,7 @@ options ``scenario``, ``command`` (held, beyond the gait's envelope where swept)
 50 Hz, deterministically (the mean action), on observations normalised with its run's VecNormalize statistics; a
 rollout falls as the env's episodes do (the torso's thresholds, or 40 consecutive QP fallbacks: ``lost_control``).
 
-Loading the policy needs the ``train`` extra (stable-baselines3, torch); it is imported here, lazily.
+Loading the policy (:mod:`quad_env.policy_io`) needs the ``train`` extra (stable-baselines3, torch), imported lazily.
 """
 
 from __future__ import annotations
@@ -58,11 +58,10 @@ def _policy(policy_dir: str, digest: str):
     """The deterministic policy obs → action of the run (one per process and digest)."""
     import torch
 
-    from training.evaluate import load_run, policy_function
+    from quad_env.policy_io import load_policy
 
     torch.set_num_threads(1)  # one core per rollout worker
-    run = load_run(Path(policy_dir))
-    return policy_function(Path(policy_dir), run, run["task"])
+    return load_policy(Path(policy_dir), _run_json(policy_dir).get("algo", "ppo"))
 
 
 def run_policy_rollout(spec, scenario) -> dict[str, Any]:

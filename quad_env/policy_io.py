@@ -1,0 +1,38 @@
+"""A trained policy of a ``quad-train`` run folder as a plain function: observation → deterministic action.
+
+The folder's ``model.zip`` (stable-baselines3 PPO or SAC) and ``vecnormalize.pkl`` (the observation normalisation
+the policy was trained with, unpickled without its vector env). Needs the ``train`` extra (stable-baselines3, torch),
+imported here lazily; the training package and the envelope's policy rows both load policies this way.
+"""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+
+def load_policy(run_dir: Path, algo: str = "ppo") -> Callable[[np.ndarray], np.ndarray]:
+    """The run's policy: the mean action (float32) for one observation of its env; ``ValueError`` naming a missing
+    file or an unknown algorithm."""
+    from stable_baselines3 import PPO, SAC
+
+    run_dir = Path(run_dir)
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if not (run_dir / name).is_file():
+            raise ValueError(f"{run_dir / name} is missing: a quad-train run folder holds model.zip and "
+                             "vecnormalize.pkl (the observation normalisation the policy was trained with)")
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
+    model = (PPO if algo == "ppo" else SAC).load(str(run_dir / "model.zip"), device="cpu")
+    with (run_dir / "vecnormalize.pkl").open("rb") as f:
+        norm = pickle.load(f)  # a VecNormalize without its env: its statistics and clipping
+    norm.training = False
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        action, _ = model.predict(norm.normalize_obs(np.asarray(obs)[None]), deterministic=True)
+        return action[0].astype(np.float32)
+
+    return policy
