@@ -128,3 +128,7 @@ def test_learning_curve_counts_steps_across_resumed_sessions(tmp_path):
     assert curve["train_step"] == [500.0, 620.0, 1120.0]
     assert curve["train_fall_rate_rolling"] == [0.0, 0.5, 0.5]
     assert (tmp_path / "learning_curve.png").exists()
+    from training.curve import read_monitor
+
+    # Training time: the resumed session (started 98 s after the first ended) continues from the first's 2 s.
+    assert read_monitor(tmp_path)["wall_s"].tolist() == [1.0, 2.0, 3.0]

@@ -16,8 +16,9 @@ import numpy as np
 
 
 def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
-    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step, wall time at
-    its end since the run's first session started [s], and its mean velocity error [m/s] (NaN where not logged)."""
+    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step, training wall
+    time at its end [s] (sessions laid end to end: a pause between a run and its resumption is not counted), and its
+    mean velocity error [m/s] (NaN where not logged)."""
     rows = []
     for path in sorted((run_dir / "monitor").glob("*/*.monitor.csv")):
         session_start = int(path.parent.name)  # the step count at which this (resumed) session began
@@ -40,9 +41,18 @@ def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
     for i, r in enumerate(rows):
         cum[r[4]] = cum.get(r[4], r[4]) + r[2]
         step[i] = cum[r[4]]
-    start = min(r[6] for r in rows)
+    # Wall time of training: within a session from its start; a resumed session continues from where the earlier
+    # ones ended (the time between sessions, when nothing trained, is not counted).
+    session_t0: dict[int, float] = {}
+    for r in rows:
+        session_t0[r[4]] = min(session_t0.get(r[4], r[6]), r[6])
+    offset, wall_end = {}, 0.0
+    for start in sorted(session_t0):
+        offset[start] = wall_end
+        wall_end += max(r[0] for r in rows if r[4] == start) - session_t0[start]
+    wall = np.array([offset[r[4]] + r[0] - session_t0[r[4]] for r in rows])
     return {"return": ret, "length": length, "fell": fell, "step": step,
-            "wall_s": np.array([r[0] - start for r in rows]), "velocity_error": np.array([r[5] for r in rows])}
+            "wall_s": wall, "velocity_error": np.array([r[5] for r in rows])}
 
 
 def _rolling(x: np.ndarray, n: int) -> np.ndarray:
