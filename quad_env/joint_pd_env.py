@@ -35,7 +35,7 @@ from quad_env.observations import base_rotation, gravity_in_base
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, observation_noise_vector
 from quad_env.tasks import sample, task_by_name
-from quad_env.torque_env import AnymalTorqueEnv, validate_action
+from quad_env.torque_env import AnymalTorqueEnv, OverTorqueEnv, validate_action
 
 PD_TABLE: dict[str, float] = {
     "stiffness_Nm_per_rad": 80.0,  # K_p, every joint (legged_gym's ANYmal: 80)
@@ -48,7 +48,7 @@ OBSERVATION_BLOCKS = (("base_lin_vel_b", 3), ("base_ang_vel_b", 3), ("gravity_b"
                       ("joint_pos", 12), ("joint_vel", 12), ("last_action", 12))
 
 
-class AnymalJointPDEnv(gym.Env, EzPickle):
+class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
     """Joint-position offsets under PD, from scratch; see the module docstring."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
@@ -165,20 +165,6 @@ class AnymalJointPDEnv(gym.Env, EzPickle):
     def walk_start_s(self) -> float:
         """The policy acts from the first step (no standing phase) [s]."""
         return 0.0
-
-    @property
-    def model(self):
-        return self.torque_env.model
-
-    @property
-    def data(self):
-        return self.torque_env.data
-
-    def render(self):
-        return self.torque_env.render()
-
-    def close(self) -> None:
-        self.torque_env.close()
 
     def _observation(self, state) -> np.ndarray:
         obs = np.concatenate([state.v[:3], state.v[3:6], gravity_in_base(state), self.commands.command,

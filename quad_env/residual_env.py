@@ -83,7 +83,7 @@ from quad_env.residual_actions import ACTION_NAMES, apply_action
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.tasks import sample, task_by_name
-from quad_env.torque_env import AnymalTorqueEnv, validate_action
+from quad_env.torque_env import AnymalTorqueEnv, OverTorqueEnv, validate_action
 
 log = logging.getLogger(__name__)
 GAITS = ("walk", "trot")
@@ -119,7 +119,7 @@ class _NoisyStateSource:
         return noisy_state(self.env.robot_state(), self.rng, self.scale)
 
 
-class AnymalResidualEnv(gym.Env, EzPickle):
+class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
     """Residual RL over the analytic controller; see the module docstring."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
@@ -333,22 +333,6 @@ class AnymalResidualEnv(gym.Env, EzPickle):
         if self._gait is not None:
             return self._gait.config.start_s
         return WalkConfig().start_s
-
-    @property
-    def model(self):
-        """The MuJoCo model under the controller (``mujoco.MjModel``), as Gymnasium's MuJoCo envs expose it."""
-        return self.torque_env.model
-
-    @property
-    def data(self):
-        """The MuJoCo data under the controller (``mujoco.MjData``); read it, do not write it."""
-        return self.torque_env.data
-
-    def render(self):
-        return self.torque_env.render()
-
-    def close(self) -> None:
-        self.torque_env.close()
 
     # --- internals -----------------------------------------------------------------------------
     RESET_OPTIONS = ("scenario", "command", "beyond_envelope", "controller_mu", "compensation_on_s")

@@ -47,6 +47,29 @@ def float32_torque_action(tau: np.ndarray, limit: float) -> np.ndarray:
     return a
 
 
+class OverTorqueEnv:
+    """What an env built over an ``AnymalTorqueEnv`` (its ``torque_env``) hands through to it: the MuJoCo model and
+    data, rendering and closing. List it before ``gym.Env`` among the bases."""
+
+    torque_env: AnymalTorqueEnv
+
+    @property
+    def model(self):
+        """The MuJoCo model under the env (``mujoco.MjModel``), as Gymnasium's MuJoCo envs expose it."""
+        return self.torque_env.model
+
+    @property
+    def data(self):
+        """The MuJoCo data under the env (``mujoco.MjData``); read it, do not write it."""
+        return self.torque_env.data
+
+    def render(self):
+        return self.torque_env.render()
+
+    def close(self) -> None:
+        self.torque_env.close()
+
+
 class AnymalTorqueEnv(gym.Env, EzPickle):
     """ANYmal B on a MuJoCo floor, driven by joint torques.
 
