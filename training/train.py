@@ -113,22 +113,22 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
 
     An incomplete newer one (the run was killed while saving it) is skipped with a warning.
     """
-    found: list[tuple[Path, Path, int]] = []
+    found: list[tuple[int, bool, Path, Path]] = []  # (steps, is a checkpoint: wins a tie, model, VecNormalize)
     final, final_norm, run_json = run_dir / "model.zip", run_dir / "vecnormalize.pkl", run_dir / "run.json"
     if run_json.is_file() and _complete(final, final_norm):
-        found.append((final, final_norm, int(json.loads(run_json.read_text())["timesteps"]) - 0.5))  # ties: checkpoint
+        found.append((int(json.loads(run_json.read_text())["timesteps"]), False, final, final_norm))
     ckpts = sorted((run_dir / "checkpoints").glob("model_*_steps.zip"), key=checkpoint_steps)
     for model in reversed(ckpts):
         norm = run_dir / "checkpoints" / f"model_vecnormalize_{checkpoint_steps(model)}_steps.pkl"
         if _complete(model, norm):
-            found.append((model, norm, checkpoint_steps(model)))
+            found.append((checkpoint_steps(model), True, model, norm))
             break
         print(f"quad-train: skipping the incomplete checkpoint {model.name} (its VecNormalize statistics are "
               "missing or a file is cut short)", file=sys.stderr)
     if not found:
         return None
-    model, norm, steps = max(found, key=lambda f: f[2])
-    return model, norm, int(round(steps + 0.25))
+    steps, _, model, norm = max(found)
+    return model, norm, steps
 
 
 def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any]], dict[str, list]]:
