@@ -14,16 +14,21 @@ from pathlib import Path
 import numpy as np
 
 
+def require_policy_files(run_dir: Path) -> None:
+    """``ValueError`` naming ``model.zip`` or ``vecnormalize.pkl`` when the run folder lacks it."""
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if not (Path(run_dir) / name).is_file():
+            raise ValueError(f"{Path(run_dir) / name} is missing: a quad-train run folder holds model.zip and "
+                             "vecnormalize.pkl (the observation normalisation the policy was trained with)")
+
+
 def load_policy(run_dir: Path, algo: str = "ppo") -> Callable[[np.ndarray], np.ndarray]:
     """The run's policy: the mean action (float32) for one observation of its env; ``ValueError`` naming a missing
     file or an unknown algorithm."""
     from stable_baselines3 import PPO, SAC
 
     run_dir = Path(run_dir)
-    for name in ("model.zip", "vecnormalize.pkl"):
-        if not (run_dir / name).is_file():
-            raise ValueError(f"{run_dir / name} is missing: a quad-train run folder holds model.zip and "
-                             "vecnormalize.pkl (the observation normalisation the policy was trained with)")
+    require_policy_files(run_dir)
     if algo not in ("ppo", "sac"):
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     model = (PPO if algo == "ppo" else SAC).load(str(run_dir / "model.zip"), device="cpu")

@@ -96,11 +96,10 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
 
 def load_run(policy_dir: Path) -> dict[str, Any]:
     """A run folder's model, VecNormalize statistics and env; ``ValueError`` naming a missing file."""
+    from quad_env.policy_io import require_policy_files
+
     policy_dir = Path(policy_dir)
-    for name in ("model.zip", "vecnormalize.pkl"):
-        if not (policy_dir / name).is_file():
-            raise ValueError(f"{policy_dir / name} is missing: a quad-train run folder holds model.zip and "
-                             "vecnormalize.pkl (the observation normalisation the policy was trained with)")
+    require_policy_files(policy_dir)
     run = json.loads((policy_dir / "run.json").read_text()) if (policy_dir / "run.json").exists() else {}
     run.setdefault("algo", "ppo")
     run.setdefault("env_id", "quad_env/AnymalResidual-v0")
