@@ -29,6 +29,10 @@ level early going up and late going down, its apex is raised to clear the ground
 rule holds a foot only where it touches the ground, the torso's height and pitch follow the support (the stance feet
 and the swing footholds) through a first-order filter of ``TERRAIN_LEVEL_TAU_S``, and each foot gets the terrain's
 normal at its foothold.
+
+On a plane the reference is one compiled call (:mod:`controllers.trot_reference`, 0.13 ms a tick against 0.8 ms in
+NumPy, measured in the residual trot env); the gait's mutable state is one vector that kernel advances in place.
+The terrain path stays in NumPy (its terrain queries are Python), bit for bit as before.
 """
 
 from __future__ import annotations
@@ -54,8 +58,26 @@ from controllers.robot import RobotModel
 from controllers.state import RobotState
 from controllers.terrain import Terrain
 from controllers.trajectories import bump
+from controllers.trot_reference import (
+    MEM_FEET,
+    MEM_LIFTOFF,
+    MEM_POS,
+    MEM_SIZE,
+    MEM_STOPPED_AT,
+    MEM_SWINGING,
+    MEM_T0,
+    MEM_T_LAST,
+    MEM_VEL_CMD,
+    MEM_YAW,
+    P_SIZE,
+    PAIR_OFFSET_SHARE,
+    feet_needed,
+    leg_swing_time,
+    stance_force_bound,
+    trot_plane_reference,
+)
 from controllers.trot_terrain import clearing_apex, foothold_on, level_mode, rot_y, support_level_and_pitch
-from controllers.walk_reference import Z_LINEAR, rot_z, swing_profile
+from controllers.walk_reference import PACKED_FIELDS, rot_z, swing_profile
 
 PAIRS = ((True, False, False, True), (False, True, True, False))
 """Which legs (LF, LH, RF, RH) swing in the first and the second half of a cycle: LF + RH, then LH + RF."""
@@ -190,9 +212,94 @@ class TrotGait:
         h = robot.spec.standing_height_m if self.config.height_m is None else self.config.height_m
         self._height = height_along_normal(h, self.normal)
         self.command = np.array([self.config.vx_mps, self.config.vy_mps, self.config.yaw_rate_radps])
+        self._mem = np.zeros(MEM_SIZE)
+        """The gait's mutable state, one vector (layout ``controllers.trot_reference.MEM_*``): on a plane the compiled
+        kernel advances it in place; the properties below name its fields for the terrain path and the methods."""
+        self._mem[MEM_STOPPED_AT] = np.nan
+        self._params_of: TrotConfig | None = None  # the config self._params was packed from
+        self._params = np.zeros(P_SIZE)
+        # The fields the plane's reference never changes (normals; torso_angacc zero); the kernel packs the others.
+        self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
+                                              normals=self._normals)
+        self._no_feet = np.zeros((4, 3))
         self._ready = False
         self._stop_requested = False
-        self._stopped_at: float | None = None
+        self._stopped_at = None
+
+    # --- the state vector's fields ------------------------------------------------------------
+    @property
+    def _vel_cmd(self) -> np.ndarray:
+        return self._mem[MEM_VEL_CMD:MEM_VEL_CMD + 3]
+
+    @_vel_cmd.setter
+    def _vel_cmd(self, value) -> None:
+        self._mem[MEM_VEL_CMD:MEM_VEL_CMD + 3] = value
+
+    @property
+    def _yaw(self) -> float:
+        return float(self._mem[MEM_YAW])
+
+    @_yaw.setter
+    def _yaw(self, value: float) -> None:
+        self._mem[MEM_YAW] = value
+
+    @property
+    def _pos(self) -> np.ndarray:
+        return self._mem[MEM_POS:MEM_POS + 3]
+
+    @_pos.setter
+    def _pos(self, value) -> None:
+        self._mem[MEM_POS:MEM_POS + 3] = value
+
+    @property
+    def _t_last(self) -> float:
+        return float(self._mem[MEM_T_LAST])
+
+    @_t_last.setter
+    def _t_last(self, value: float) -> None:
+        self._mem[MEM_T_LAST] = value
+
+    @property
+    def _t0(self) -> float:
+        return float(self._mem[MEM_T0])
+
+    @_t0.setter
+    def _t0(self, value: float) -> None:
+        self._mem[MEM_T0] = value
+
+    @property
+    def _feet(self) -> np.ndarray:
+        return self._mem[MEM_FEET:MEM_FEET + 12].reshape(4, 3)
+
+    @_feet.setter
+    def _feet(self, value) -> None:
+        self._feet[:] = value
+
+    @property
+    def _liftoff(self) -> np.ndarray:
+        return self._mem[MEM_LIFTOFF:MEM_LIFTOFF + 12].reshape(4, 3)
+
+    @_liftoff.setter
+    def _liftoff(self, value) -> None:
+        self._liftoff[:] = value
+
+    @property
+    def _swinging(self) -> np.ndarray:
+        """Whether each leg is in its swing (1.0 / 0.0)."""
+        return self._mem[MEM_SWINGING:MEM_SWINGING + 4]
+
+    @_swinging.setter
+    def _swinging(self, value) -> None:
+        self._mem[MEM_SWINGING:MEM_SWINGING + 4] = value
+
+    @property
+    def _stopped_at(self) -> float | None:
+        t = self._mem[MEM_STOPPED_AT]
+        return None if np.isnan(t) else float(t)
+
+    @_stopped_at.setter
+    def _stopped_at(self, value: float | None) -> None:
+        self._mem[MEM_STOPPED_AT] = np.nan if value is None else value
 
     # --- commands ------------------------------------------------------------------------------
     def set_command(self, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> None:
@@ -262,7 +369,7 @@ class TrotGait:
             self._level = support_level_and_pitch(feet, self._yaw)[0]  # the torso starts level
             self._pitch = 0.0
         self._stop_requested = False
-        self._stopped_at: float | None = None
+        self._stopped_at = None
         self._ready = True
 
     def phase(self, t: float) -> float:
@@ -273,30 +380,14 @@ class TrotGait:
     def _leg_swing_s(self, t: float, leg: int) -> float | None:
         """How long leg ``leg`` has been swinging at ``t`` [s], or None when it is in stance."""
         c = self.config
-        tc = t - self._t0 - c.start_s
-        if tc < 0:
-            return None
-        offset = 0.0 if PAIRS[0][leg] else 0.5 * c.period_s
-        ts = (tc - offset) % c.period_s
-        if tc - offset < 0:
-            return None
-        return ts if ts < c.swing_s else None
+        ts = leg_swing_time(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s, c.swing_s)
+        return None if ts < 0 else ts
 
     def _force_bound(self, t: float, leg: int) -> float:
         """The normal-force bound of a stance leg: ramped to 0 before its lift-off, up after its touchdown [N]."""
         c = self.config
-        tc = t - self._t0 - c.start_s
-        if tc < -c.unload_s:
-            return c.f_max_N
-        offset = 0.0 if PAIRS[0][leg] else 0.5 * c.period_s
-        ts = (tc - offset) % c.period_s  # time since this leg's latest lift-off (mod period)
-        to_liftoff = c.period_s - ts
-        since_touchdown = ts - c.swing_s
-        if tc - offset < 0:  # before its first lift-off
-            to_liftoff = offset - tc
-            since_touchdown = np.inf
-        scale = min(1.0, to_liftoff / c.unload_s, since_touchdown / c.unload_s)
-        return max(0.0, scale) * c.f_max_N
+        return stance_force_bound(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s, c.swing_s,
+                                  c.unload_s, c.f_max_N)
 
     # --- the reference ---------------------------------------------------------------------------
     def reference(self, t: float, state: RobotState | None = None) -> Reference:
@@ -304,6 +395,31 @@ class TrotGait:
         footholds and the torso position the reference may not run ahead of."""
         if not self._ready:
             raise RuntimeError("call reset(state) before reference(t)")
+        if not self.terrain_aware:
+            return self._plane_reference(t, state)
+        return self._terrain_reference(t, state)
+
+    def _plane_reference(self, t: float, state: RobotState | None) -> Reference:
+        """:meth:`reference` on a plane: one call of the compiled :func:`controllers.trot_reference.trot_plane_reference`
+        (the measured feet read by Pinocchio only at a lift-off or in a swing's descending half)."""
+        if self._params_of is not self.config:
+            self._params = plane_params(self.config, self._height)
+            self._params_of = self.config
+        P, mem = self._params, self._mem
+        if state is None:
+            buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
+                                                self.command, self._stop_requested, t, False, self._no_feet[0],
+                                                self._no_feet[0], self._no_feet[0], self._no_feet)
+        else:
+            q = np.asarray(state.q)
+            feet = (foot_contact_points(self.robot, q, self.normal) if feet_needed(mem, P, t) else self._no_feet)
+            buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
+                                                self.command, self._stop_requested, t, True, q[:3], q[3:7],
+                                                np.asarray(state.v)[:3], feet)
+        return self._packed_base.with_packed(_STANCE_OF_CODE[code], buffer, PACKED_FIELDS)
+
+    def _terrain_reference(self, t: float, state: RobotState | None) -> Reference:
+        """:meth:`reference` on terrain (stairs, blocks, height fields): planned in Python, with terrain queries."""
         c = self.config
         dt = max(0.0, t - self._t_last)
         self._t_last = t
@@ -324,19 +440,16 @@ class TrotGait:
             n = np.linalg.norm(lead)
             if n > c.max_position_lead_m:
                 self._pos = self._pos - lead * (1.0 - c.max_position_lead_m / n)
-        level_rate = pitch_rate = 0.0
-        if self.terrain_aware:  # height and pitch follow the support (stance feet, swing footholds)
-            support = np.where(self._swinging[:, None], self._goal, self._feet)
-            level, pitch = support_level_and_pitch(support, self._yaw)
-            gain = min(1.0, dt / TERRAIN_LEVEL_TAU_S)
-            level_rate = (level - self._level) / TERRAIN_LEVEL_TAU_S
-            pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
-            self._level += gain * (level - self._level)
-            self._pitch += gain * (pitch - self._pitch)
-            self._pos[2] = self._level + self._height
-            v_w = v_w + np.array([0.0, 0.0, level_rate])
-        else:
-            self._pos = self._pos - self.normal * (self.normal @ (self._pos - self.ground_point) - self._height)
+        # height and pitch follow the support (stance feet, swing footholds)
+        support = np.where(self._swinging[:, None], self._goal, self._feet)
+        level, pitch = support_level_and_pitch(support, self._yaw)
+        gain = min(1.0, dt / TERRAIN_LEVEL_TAU_S)
+        level_rate = (level - self._level) / TERRAIN_LEVEL_TAU_S
+        pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
+        self._level += gain * (level - self._level)
+        self._pitch += gain * (pitch - self._pitch)
+        self._pos[2] = self._level + self._height
+        v_w = v_w + np.array([0.0, 0.0, level_rate])
         stance = [True, True, True, True]
         foot_pos = np.zeros((4, 3))
         foot_vel = np.zeros((4, 3))
@@ -356,7 +469,7 @@ class TrotGait:
             if ts is None:
                 if self._swinging[leg]:  # touched down: it stands where it landed
                     self._swinging[leg] = False
-                    self._feet[leg] = self._goal[leg] if self.terrain_aware else self._foothold(leg, Rh, v_meas, 0.0)
+                    self._feet[leg] = self._goal[leg]
                 f_max[leg] = self._force_bound(t, leg)
                 continue
             if not self._swinging[leg]:  # lift-off: the swing starts where the foot is
@@ -365,33 +478,25 @@ class TrotGait:
                     self._liftoff[leg] = foot_contact_points(self.robot, state.q, self.normal)[leg]
                 else:
                     self._liftoff[leg] = self._feet[leg]
-                if self.terrain_aware:
-                    self._apex[leg] = c.apex_m
+                self._apex[leg] = c.apex_m
             stance[leg] = False
             f_max[leg] = 0.0
             s = ts / c.swing_s
             p0 = self._liftoff[leg]
             T = c.swing_s
-            if self.terrain_aware:
-                if s < TERRAIN_FREEZE_SHARE:
-                    xy = self._foothold(leg, Rh, v_meas, c.swing_s - ts)[:2]
-                    self._goal[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
-                goal = self._goal[leg]
-                rise = goal[2] - p0[2]
-                mode = level_mode(rise)
-                self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
-                                                                     c.apex_m, self.robot.foot_radius))
-                apex = self._apex[leg]
-                b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
-                d = goal - p0
-                d[2] = 0.0
-                up = np.array([0.0, 0.0, rise])
-            else:
-                goal = self._foothold(leg, Rh, v_meas, c.swing_s - ts)
-                apex = c.apex_m
-                b, db, ddb = swing_profile(s, 0.0, c.horizontal_share, Z_LINEAR)[:3]
-                d = goal - p0
-                d -= self.normal * (self.normal @ d)  # in the ground plane
+            if s < TERRAIN_FREEZE_SHARE:
+                xy = self._foothold(leg, Rh, v_meas, c.swing_s - ts)[:2]
+                self._goal[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
+            goal = self._goal[leg]
+            rise = goal[2] - p0[2]
+            mode = level_mode(rise)
+            self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
+                                                                 c.apex_m, self.robot.foot_radius))
+            apex = self._apex[leg]
+            b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
+            d = goal - p0
+            d[2] = 0.0
+            up = np.array([0.0, 0.0, rise])
             h, dh, ddh = bump(s)
             z = (apex + c.touchdown_depth_m) * h - c.touchdown_depth_m * b
             dz = ((apex + c.touchdown_depth_m) * dh - c.touchdown_depth_m * db) / T
@@ -399,30 +504,26 @@ class TrotGait:
             foot_pos[leg] = p0 + b * d + z * self.normal
             foot_vel[leg] = db / T * d + dz * self.normal
             foot_acc[leg] = ddb / (T * T) * d + ddz * self.normal
-            if self.terrain_aware:  # the level change from lift-off to foothold
-                foot_pos[leg] += bz * up
-                foot_vel[leg] += dbz / T * up
-                foot_acc[leg] += ddbz / (T * T) * up
+            # the level change from lift-off to foothold
+            foot_pos[leg] += bz * up
+            foot_vel[leg] += dbz / T * up
+            foot_acc[leg] += ddbz / (T * T) * up
             if s > 0.5 and state is not None:  # descending: a foot below its reference (landed early) stays there
                 if feet_now is None:
                     feet_now = foot_contact_points(self.robot, state.q, self.normal)
                 actual = self.normal @ (feet_now[leg] - self.ground_point)
                 zr = self.normal @ (foot_pos[leg] - self.ground_point)
-                touching = (not self.terrain_aware
-                            or self.terrain.height_above(feet_now[leg][None, :])[0] < TERRAIN_TOUCH_M)
+                touching = self.terrain.height_above(feet_now[leg][None, :])[0] < TERRAIN_TOUCH_M
                 if actual < zr and touching:
                     foot_pos[leg] += (actual - zr) * self.normal
                     foot_vel[leg] -= (self.normal @ foot_vel[leg]) * self.normal
                     foot_acc[leg] -= (self.normal @ foot_acc[leg]) * self.normal
         f_min = np.minimum(np.full(4, c.f_min_N), f_max)
-        R_ref = Rh
         w_ref = Rh[:, 2] * self._vel_cmd[2]
-        normals = self._normals
-        if self.terrain_aware:
-            R_ref = Rh @ rot_y(self._pitch)
-            w_ref = w_ref + Rh[:, 1] * pitch_rate
-            support = np.where(self._swinging[:, None], self._goal, self._feet)
-            normals = self.terrain.heights_and_normals(support[:, :2])[1]
+        R_ref = Rh @ rot_y(self._pitch)
+        w_ref = w_ref + Rh[:, 1] * pitch_rate
+        support = np.where(self._swinging[:, None], self._goal, self._feet)
+        normals = self.terrain.heights_and_normals(support[:, :2])[1]
         return Reference.trusted(tuple(stance), torso_pos=self._pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,
                                  torso_acc=a_w, torso_angvel=w_ref, foot_pos=foot_pos, foot_vel=foot_vel,
                                  foot_acc=foot_acc, normals=normals, f_min_N=f_min, f_max_N=f_max)
@@ -441,6 +542,17 @@ class TrotGait:
         offset = np.clip(offset, -c.max_step_m, c.max_step_m)
         p = hip + offset
         return p - self.normal * (self.normal @ (p - self.ground_point))
+
+
+_STANCE_OF_CODE = tuple(tuple(bool(code >> leg & 1) for leg in range(4)) for code in range(16))
+"""The stance flags of :func:`controllers.trot_reference.trot_plane_reference`'s 4-bit code."""
+
+
+def plane_params(c: TrotConfig, height_along_normal_m: float) -> np.ndarray:
+    """``c`` packed for :func:`controllers.trot_reference.trot_plane_reference` (layout ``P_*`` there)."""
+    return np.array([c.period_s, c.swing_s, c.stance_s, c.start_s, c.apex_m, c.horizontal_share, c.feedback_gain_s,
+                     c.max_step_m, c.accel_mps2, c.yaw_accel_radps2, c.max_position_lead_m, c.unload_s,
+                     c.touchdown_depth_m, c.f_min_N, c.f_max_N, height_along_normal_m], dtype=float)
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ import pytest
 from controllers.state import RobotState
 from controllers.trot import PAIRS, TrotConfig, TrotGait
 from quad_env.scene import ScenarioConfig
+from tests import trot_trace
 
 DT = 1.0 / 400.0
 
@@ -21,6 +22,17 @@ def _gait(robot, **config):
     q[2] = robot.spec.standing_height_m
     gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
     return gait
+
+
+@pytest.mark.parametrize("ground", ["flat", "slope"])
+def test_the_compiled_plane_reference_reproduces_the_numpy_trot_it_replaced_on_a_recorded_drive(robot, ground):
+    """Commands, period/apex/gain residuals mid-swing, a lagging and bobbing base (lead limit, early touchdowns),
+    ticks without a state, and a stop: every field of every kept tick, to 1e-10 (products in another order)."""
+    recorded = np.load(trot_trace.TRACE_PATH)[ground]
+    replayed = trot_trace.drive(robot, slope=ground == "slope")
+    assert replayed.shape == recorded.shape
+    np.testing.assert_array_equal(replayed[:, :4], recorded[:, :4])  # the stance flags exactly
+    np.testing.assert_allclose(replayed, recorded, rtol=0, atol=1e-10)
 
 
 def test_the_diagonal_pairs_swing_in_turn_with_four_foot_phases_between(robot):
