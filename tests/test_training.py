@@ -25,6 +25,7 @@ def test_train_checkpoint_resume_and_evaluate(tmp_path):
     train("flat", "ppo", 1024, 1, run, resume=run, seed=0, progress=False, checkpoint_every=256, eval_every=100_000)
     meta = json.loads((run / "run.json").read_text())
     assert meta["timesteps"] == 1024
+    assert meta["vec_env_steps_per_s"] > 0 and 0 < meta["policy_over_vec_env"] < 2  # training is the env plus PPO
     counts_after = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_dummy])).obs_rms.count
     assert counts_after > counts_before > 0
     # The learning curve spans both sessions (one Monitor folder each) in step order.

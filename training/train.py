@@ -82,6 +82,32 @@ def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASU
     return rate
 
 
+def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int = ENV_STEPS_MEASURED,
+                        seed: int = 0) -> float:
+    """Zero-action policy steps per second (all envs counted) of the run's own kind of vector env: ``n_envs`` envs in
+    a ``SubprocVecEnv`` (one ``DummyVecEnv`` env when ``n_envs`` is 1), built apart from the training's so that its
+    episodes are untouched; wall clock, resets included, after one warm-up step."""
+    import time
+
+    import numpy as np
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed,
+                        vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
+    try:
+        venv.reset()
+        zero = np.zeros((n_envs, *venv.action_space.shape), dtype=np.float32)
+        venv.step(zero)
+        rounds = max(1, steps // n_envs)
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            venv.step(zero)  # finished envs reset themselves
+        return rounds * n_envs / (time.perf_counter() - t0)
+    finally:
+        venv.close()
+
+
 def checkpoint_steps(path: Path) -> int:
     """The step count in a checkpoint's file name (``model_<steps>_steps.zip``)."""
     return int(re.search(r"_(\d+)_steps", path.name).group(1))
@@ -169,6 +195,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     cfg = load_config(task, env)
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
     env_rate = env_steps_per_s(task, env, gait)
+    vec_rate = vec_env_steps_per_s(task, env, gait, n_envs)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
@@ -236,7 +263,11 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
            "timesteps": int(model.num_timesteps), "n_envs": n_envs, "seed": seed, "config": cfg,
            # Whole run (every session): policy steps over the time spent in model.learn.
            "policy_steps_per_s": int(model.num_timesteps) / learn_total if learn_total else None,
-           "env_steps_per_s": env_rate, "wall_s": sum(s["wall_s"] for s in sessions),
+           "env_steps_per_s": env_rate,
+           # This session's own kind of vector env (n_envs, zero action), and this session's training rate over it.
+           "vec_env_steps_per_s": vec_rate,
+           "policy_over_vec_env": (int(model.num_timesteps) - done) / learn_s / vec_rate if learn_s > 0 else None,
+           "wall_s": sum(s["wall_s"] for s in sessions),
            "metrics": {**run_metrics(curve), "policy_parameter_sum": policy_parameter_sum(model)}}
     if len(sessions) > 1:  # a resumed run: each session's steps and times
         run["sessions"] = sessions
