@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from quad_env.envelope.backends import BACKENDS, RAY_CONNECT_TIMEOUT_S, check_ray_address
+from quad_env.processes import die_with_parent, parent_args
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -77,6 +78,7 @@ def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | N
     elif jobs == 1:
         done = [_train_one(s, str(out), kwargs, progress) for s in seeds]
     else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=die_with_parent, initargs=parent_args()) as pool:
             done = list(pool.map(_train_one, seeds, [str(out)] * len(seeds), [kwargs] * len(seeds)))
     return [Path(d) for d in done]

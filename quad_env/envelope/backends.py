@@ -17,6 +17,7 @@ from typing import Any
 
 from quad_env.envelope.cache import RolloutCache
 from quad_env.envelope.rollout import RolloutSpec, run_rollout
+from quad_env.processes import die_with_parent, parent_args
 
 BACKENDS = ("local", "ray")
 RAY_CONNECT_TIMEOUT_S = 10.0
@@ -92,7 +93,8 @@ class Runner:
             self._ray = ray
             self._task = ray.remote(run_keyed)
         elif self.workers > 1:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=die_with_parent, initargs=parent_args())
         return self
 
     def __exit__(self, *exc) -> None:

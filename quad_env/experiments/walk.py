@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,7 @@ from quad_env.metrics import (  # noqa: E402
     stance_slip_speeds,
     uniform_normal,
 )
+from quad_env.processes import die_with_parent  # noqa: E402
 from quad_env.scene import ScenarioConfig  # noqa: E402
 
 DEFAULT_DURATION_S = 30.0
@@ -203,7 +205,9 @@ class RolloutJob:
                        self.reset_noise_scale)
 
 
-def _init_worker(level: int) -> None:
+def _init_worker(level: int, parent_pid: int) -> None:
+    """A rollout worker: logs as its parent does, and ends when its parent ends."""
+    die_with_parent(parent_pid)
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
 
 
@@ -222,7 +226,7 @@ def run_jobs(jobs: list[RolloutJob], workers: int = 1, desc: str = "rollouts") -
     results: list = [None] * len(jobs)
     level = logging.getLogger().getEffectiveLevel()  # the workers log as this process does (quad-eval -v)
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_init_worker, initargs=(level,)) as pool:
+                             initializer=_init_worker, initargs=(level, os.getpid())) as pool:
         futures = {pool.submit(job): k for k, job in enumerate(quiet)}
         bar = tqdm(total=len(jobs), desc=desc, unit="rollout", disable=not jobs[0].settings.progress, leave=False)
         for future in as_completed(futures):
