@@ -56,6 +56,12 @@ TASKS: dict[str, Task] = {
     # to μ ≈ 0.35, docs/results/envelope.json) and two pushes of 6-36 N·s.
     "velocity_hard": Task(velocity_commands=True, payload_kg=(0.0, 15.0), floor_mu=(0.25, 0.8),
                           push_force_N=(30.0, 90.0), push_duration_s=(0.2, 0.4), pushes_per_episode=2),
+    # Where the analytic trot fails about half the time (0.45 success, 11 falls in 20 held-out episodes, measured):
+    # the whole command envelope, a heavier unknown payload (5-20 kg), a floor of μ 0.2-0.5 (told 0.5) and two pushes
+    # of 12-56 N·s. velocity_hard leaves it 0.95, no room for a residual to show a gain.
+    "velocity_extreme": Task(velocity_commands=True, payload_kg=(5.0, 20.0), floor_mu=(0.2, 0.5),
+                             push_force_N=(60.0, 140.0), push_duration_s=(0.2, 0.4), pushes_per_episode=2,
+                             command_share=1.0),
     "mixed": Task(payload_kg=(0.0, 15.0), floor_mu=(0.15, 1.0), command_vx_mps=(0.05, 0.1),
                   push_force_N=(0.0, 50.0), pushes_per_episode=1, slope_deg=(0.0, 10.0)),
 }

@@ -64,6 +64,23 @@ def test_velocity_commands_lie_inside_the_trots_envelope_and_are_resampled_every
     assert changes == [201]  # drawn as the step that starts at 4.0 s (index 200) begins, seen in its info
 
 
+def test_every_velocity_task_has_hyperparameters_and_the_extreme_one_spans_the_whole_envelope():
+    from training.train import load_config
+
+    for name, task in TASKS.items():
+        if task.velocity:
+            assert load_config(name)["ppo"]["n_steps"] > 0
+    extreme = TASKS["velocity_extreme"]
+    rng = np.random.default_rng(1)
+    shares = [TROT_ENVELOPE.share(*sample_velocity_command(extreme, rng)) for _ in range(2000)]
+    assert max(shares) <= 1.0 + 1e-9 and max(shares) > 0.9  # up to the measured envelope's edge, not past it
+    env = gym.make(RESIDUAL, gait="trot", task="velocity_extreme").unwrapped
+    env.reset(seed=3)
+    world = env.torque_env.sim.scenario
+    assert 0.2 <= world.floor_mu <= 0.5 and len(world.pushes) == 2
+    assert all(60.0 <= np.hypot(*p.force_N[:2]) <= 140.0 for p in world.pushes)
+
+
 def test_both_envs_share_one_reward_and_report_the_same_safety_figures():
     infos = []
     for env_id, kwargs, n in ((JOINT_PD, {}, 12), (RESIDUAL, {"gait": "trot"}, 11)):
