@@ -99,6 +99,10 @@ class QPConfig:
             instead of equally: a lightly loaded foot then is not pushed to its cone's edge (on
             slopes the uniform weight slipped the unloaded front feet). [ours] True.
         max_iter: iteration bound of the solver (docs/equations.md §9, trap 4).
+        max_iter_after_failure: the bound while the previous tick's QP failed (its fallback torque applied), None
+            for ``max_iter``. A QP that fails is infeasible in practice (a falling robot: violations of 3.6-403
+            at the bound, measured) and costs its whole bound, 75-270 ms at 1000 iterations; the trot lowers it
+            (:func:`controllers.trot.trot_controller_config`).
         eps_abs: solver absolute tolerance.
     """
 
@@ -111,6 +115,7 @@ class QPConfig:
     tangential_weight: float = 1e-3
     load_weighted_tangential: bool = True
     max_iter: int = 200
+    max_iter_after_failure: int | None = None
     eps_abs: float = 1e-7
 
     def __post_init__(self) -> None:
@@ -127,6 +132,9 @@ class QPConfig:
                 f"need epsilon > 0, tangential_weight >= 0, max_iter >= 1, eps_abs > 0; got {self.epsilon}, "
                 f"{self.tangential_weight}, {self.max_iter}, {self.eps_abs}"
             )
+        if self.max_iter_after_failure is not None and not (isinstance(self.max_iter_after_failure, int)
+                                                            and self.max_iter_after_failure >= 1):
+            raise ValueError(f"max_iter_after_failure must be None or an integer >= 1, got {self.max_iter_after_failure!r}")
 
     @property
     def pyramid_mu(self) -> float:

@@ -85,7 +85,8 @@ class ImpedanceQPController:
     def __init__(self, config: ControllerConfig | None = None, robot: RobotModel | None = None) -> None:
         self.config = config or ControllerConfig()
         self.robot = robot or load_robot_model()
-        self.solver = TorqueQPSolver(self.config.qp.max_iter, self.config.qp.eps_abs)
+        self.solver = TorqueQPSolver(self.config.qp.max_iter, self.config.qp.eps_abs,
+                                     max_iter_after_failure=self.config.qp.max_iter_after_failure)
         self.compensation = Compensation(self.config.estimation.compensation_on_s, self.config.estimation.bias_N)
         self.qp_failures = 0
         self.report_fallbacks = True

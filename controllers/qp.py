@@ -258,8 +258,11 @@ class TorqueQPSolver:
     """
 
     def __init__(self, max_iter: int = 200, eps_abs: float = 1e-7, n_var: int = 12, precondition: bool = False,
-                 unconstrained_first: bool = True) -> None:
+                 unconstrained_first: bool = True, max_iter_after_failure: int | None = None) -> None:
         self.max_iter = max_iter
+        self.max_iter_after_failure = max_iter if max_iter_after_failure is None else max_iter_after_failure
+        """proxsuite's bound while the previous problem failed (a falling robot's QPs: see QPConfig)."""
+        self._failed_last = False
         self.eps_abs = eps_abs
         self.n_var = n_var
         self.precondition = precondition
@@ -273,6 +276,7 @@ class TorqueQPSolver:
         """Drop the warm-start state."""
         self._qps.clear()
         self._warm_key = None
+        self._failed_last = False
 
     def _new_qp(self, p: QPProblem, n_eq: int, n_in: int) -> proxsuite.proxqp.dense.QP:
         qp = proxsuite.proxqp.dense.QP(self.n_var, n_eq, n_in, True)
@@ -288,7 +292,8 @@ class TorqueQPSolver:
         """Solve ``p``: by its unconstrained minimiser when that is feasible (``unconstrained_first``), else
         by proxsuite: a warm-started ``update()`` when proxsuite solved the previous problem and it had
         this shape, a fresh ``init()`` otherwise (a stale warm start from an earlier stance phase made
-        proxsuite report false primal infeasibility), and one cold retry before reporting failure."""
+        proxsuite report false primal infeasibility), and one cold retry before reporting failure. While the previous
+        problem failed, proxsuite's bound is ``max_iter_after_failure``."""
         if self.record is not None:
             self.record.append(p.copy())
         n_eq = 0 if p.A is None else p.A.shape[0]
@@ -300,6 +305,7 @@ class TorqueQPSolver:
         warm_key, self._warm_key = self._warm_key, None
         x = self._x
         if n_eq == 0 and self.unconstrained_first and unconstrained_minimiser(p.H, p.g, p.C, p.l, p.u, p.lb, p.ub, x):
+            self._failed_last = False
             return QPResult(x=x.copy(), status=UNCONSTRAINED, iterations=0, violation=0.0)
         qp = self._qps.get(key)
         warm = qp is not None and warm_key == key
@@ -309,6 +315,7 @@ class TorqueQPSolver:
             qp = self._new_qp(p, n_eq, n_in)
             self._qps[key] = qp
         self._warm_key = key
+        qp.settings.max_iter = self.max_iter_after_failure if self._failed_last else self.max_iter
         qp.solve()
         result = self._result(qp, p)
         if result.x is None and warm:
@@ -318,6 +325,7 @@ class TorqueQPSolver:
             result = self._result(qp, p)
         if result.x is None:
             self._qps.pop(key, None)
+        self._failed_last = result.x is None
         return result
 
     def _result(self, qp: proxsuite.proxqp.dense.QP, p: QPProblem) -> QPResult:

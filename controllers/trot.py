@@ -114,14 +114,21 @@ TROT_QP_MAX_ITER = 1000
 stand → walk → stand → trot → stand run at 200, 1 at 400, none at 1000; measured)."""
 
 
+TROT_QP_MAX_ITER_AFTER_FAILURE = 200
+"""The trot's bound while the previous tick's QP failed: a falling trot's QPs are infeasible (violations 3.6-403 at
+the bound) and each cost 75-270 ms at 1000 iterations; in exploring training episodes on velocity_extreme 28 of 781
+policy steps, all with fallbacks, took 89 % of the time (measured). The default bound of the first failure is kept."""
+
+
 def trot_controller_config(config: ControllerConfig) -> ControllerConfig:
-    """``config`` with the torso's vertical stiffness and damping scaled for trotting (the scales above) and the QP's
-    iteration bound raised to :data:`TROT_QP_MAX_ITER`."""
+    """``config`` with the torso's vertical stiffness and damping scaled for trotting (the scales above), the QP's
+    iteration bound raised to :data:`TROT_QP_MAX_ITER` and, after a failed QP, :data:`TROT_QP_MAX_ITER_AFTER_FAILURE`."""
     t = config.torso
     K = (*t.K_lin_N_per_m[:2], t.K_lin_N_per_m[2] * TROT_VERTICAL_STIFFNESS_SCALE)
     D = (*t.D_lin_Ns_per_m[:2], t.D_lin_Ns_per_m[2] * TROT_VERTICAL_DAMPING_SCALE)
     return dataclasses.replace(config, torso=dataclasses.replace(t, K_lin_N_per_m=K, D_lin_Ns_per_m=D),
-                               qp=dataclasses.replace(config.qp, max_iter=max(config.qp.max_iter, TROT_QP_MAX_ITER)))
+                               qp=dataclasses.replace(config.qp, max_iter=max(config.qp.max_iter, TROT_QP_MAX_ITER),
+                                                      max_iter_after_failure=TROT_QP_MAX_ITER_AFTER_FAILURE))
 
 
 @dataclass(frozen=True)

@@ -109,6 +109,12 @@ def test_non_positive_mu_is_rejected():
         QPConfig(mu=0.0)
 
 
+@pytest.mark.parametrize("bound", [0, 2.5, "200"])
+def test_a_qp_bound_after_failure_that_is_not_a_positive_integer_is_rejected(bound):
+    with pytest.raises(ValueError, match=f"max_iter_after_failure must be None or an integer >= 1, got {bound!r}"):
+        QPConfig(max_iter_after_failure=bound)
+
+
 @pytest.mark.parametrize("offset", [(0.0, 0.0, -1.0), (0.0, 0.0, 2.0), (3.0, -2.0, 0.0)])
 def test_impossible_torso_references_give_finite_bounded_torques(robot, offset):
     state = _standing(robot)

@@ -229,3 +229,23 @@ def test_proxsuite_starts_cold_after_ticks_it_did_not_solve():
             x_ref = quadprog.solve_qp(p.H, -p.g, Cq, np.concatenate([p.l, p.lb, -p.ub]), 0)[0]
             worst = max(worst, float(np.abs(r.x - x_ref).max()))
     assert worst < 5e-3
+
+
+def test_after_a_failed_qp_the_next_ones_get_the_lower_bound_until_one_is_solved():
+    """A falling robot's QPs are infeasible: each spent the whole bound (1000 iterations for the trot, 75-270 ms).
+    While the previous problem failed the bound is ``max_iter_after_failure``; a solved problem restores it."""
+    from controllers.qp import TorqueQPSolver
+
+    rng = np.random.default_rng(0)
+    feasible = _random_qp(rng)
+    l = feasible.l.copy()
+    l[0] = 1e4  # C[0] x ≥ 1e4 cannot hold inside the ±50 N·m box
+    infeasible = dataclasses.replace(feasible, l=l)
+    solver = TorqueQPSolver(1000, 1e-7, max_iter_after_failure=20)
+    first, second, third = (solver.solve(infeasible) for _ in range(3))
+    assert first.x is None and second.x is None and third.x is None
+    assert second.iterations == third.iterations < first.iterations / 20
+    assert solver.solve(feasible).x is not None
+    assert solver.solve(infeasible).iterations == first.iterations  # the full bound again
+    plain = TorqueQPSolver(1000, 1e-7)  # None: the same bound throughout
+    assert [plain.solve(infeasible).iterations for _ in range(2)] == [first.iterations] * 2
