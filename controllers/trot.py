@@ -203,6 +203,28 @@ class TrotConfig:
         return self.duty * self.period_s
 
 
+class _MemField:
+    """A named field of a :class:`TrotGait`'s state vector ``_mem``: reading gives a view of shape ``shape`` (a float
+    for a scalar field), assigning writes into the vector (so the compiled kernel and the NumPy terrain path share it)."""
+
+    def __init__(self, start: int, shape: tuple[int, ...] = ()) -> None:
+        self.start, self.shape = start, shape
+        self.stop = start + int(np.prod(shape))
+
+    def __get__(self, gait, owner=None):
+        if gait is None:
+            return self
+        if not self.shape:
+            return float(gait._mem[self.start])
+        return gait._mem[self.start:self.stop].reshape(self.shape)
+
+    def __set__(self, gait, value) -> None:
+        if self.shape:
+            self.__get__(gait)[...] = value
+        else:
+            gait._mem[self.start] = value
+
+
 class TrotGait:
     """The trot of the module docstring; a :class:`controllers.contracts.Gait`."""
 
@@ -233,71 +255,16 @@ class TrotGait:
         self._stop_requested = False
         self._stopped_at = None
 
-    # --- the state vector's fields ------------------------------------------------------------
-    @property
-    def _vel_cmd(self) -> np.ndarray:
-        return self._mem[MEM_VEL_CMD:MEM_VEL_CMD + 3]
-
-    @_vel_cmd.setter
-    def _vel_cmd(self, value) -> None:
-        self._mem[MEM_VEL_CMD:MEM_VEL_CMD + 3] = value
-
-    @property
-    def _yaw(self) -> float:
-        return float(self._mem[MEM_YAW])
-
-    @_yaw.setter
-    def _yaw(self, value: float) -> None:
-        self._mem[MEM_YAW] = value
-
-    @property
-    def _pos(self) -> np.ndarray:
-        return self._mem[MEM_POS:MEM_POS + 3]
-
-    @_pos.setter
-    def _pos(self, value) -> None:
-        self._mem[MEM_POS:MEM_POS + 3] = value
-
-    @property
-    def _t_last(self) -> float:
-        return float(self._mem[MEM_T_LAST])
-
-    @_t_last.setter
-    def _t_last(self, value: float) -> None:
-        self._mem[MEM_T_LAST] = value
-
-    @property
-    def _t0(self) -> float:
-        return float(self._mem[MEM_T0])
-
-    @_t0.setter
-    def _t0(self, value: float) -> None:
-        self._mem[MEM_T0] = value
-
-    @property
-    def _feet(self) -> np.ndarray:
-        return self._mem[MEM_FEET:MEM_FEET + 12].reshape(4, 3)
-
-    @_feet.setter
-    def _feet(self, value) -> None:
-        self._feet[:] = value
-
-    @property
-    def _liftoff(self) -> np.ndarray:
-        return self._mem[MEM_LIFTOFF:MEM_LIFTOFF + 12].reshape(4, 3)
-
-    @_liftoff.setter
-    def _liftoff(self, value) -> None:
-        self._liftoff[:] = value
-
-    @property
-    def _swinging(self) -> np.ndarray:
-        """Whether each leg is in its swing (1.0 / 0.0)."""
-        return self._mem[MEM_SWINGING:MEM_SWINGING + 4]
-
-    @_swinging.setter
-    def _swinging(self, value) -> None:
-        self._mem[MEM_SWINGING:MEM_SWINGING + 4] = value
+    # --- the state vector's fields (see _MemField) ---------------------------------------------
+    _vel_cmd = _MemField(MEM_VEL_CMD, (3,))
+    _yaw = _MemField(MEM_YAW)
+    _pos = _MemField(MEM_POS, (3,))
+    _t_last = _MemField(MEM_T_LAST)
+    _t0 = _MemField(MEM_T0)
+    _feet = _MemField(MEM_FEET, (4, 3))
+    _liftoff = _MemField(MEM_LIFTOFF, (4, 3))
+    _swinging = _MemField(MEM_SWINGING, (4,))
+    """Whether each leg is in its swing (1.0 / 0.0)."""
 
     @property
     def _stopped_at(self) -> float | None:

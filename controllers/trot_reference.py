@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from controllers.linalg import mm_into, mv_into
 from controllers.trajectories import bump
 from controllers.walk_reference import LAYOUT_SIZE, Z_LINEAR, rot_z, swing_profile
 
@@ -68,18 +69,15 @@ def stance_force_bound(tc, offset, period, swing, unload, f_max):
 
 
 @njit(cache=True)
-def _mat_vec(R, x, y, z, out):
-    for i in range(3):
-        out[i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z
+def _mat_mat(A, B):
+    C = np.empty((3, 3))
+    mm_into(A, B, C)
+    return C
 
 
 @njit(cache=True)
-def _mat_mat(A, B):
-    C = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            C[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
-    return C
+def _mat_vec(R, x, y, z, out):
+    mv_into(R, np.array([x, y, z]), out)
 
 
 @njit(cache=True)
