@@ -84,17 +84,16 @@ def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASU
 
 def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int = ENV_STEPS_MEASURED,
                         seed: int = 0) -> float:
-    """Zero-action policy steps per second (all envs counted) of the run's own kind of vector env: ``n_envs`` envs in
-    a ``SubprocVecEnv`` (one ``DummyVecEnv`` env when ``n_envs`` is 1), built apart from the training's so that its
-    episodes are untouched; wall clock, resets included, after one warm-up step."""
+    """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a ``SubprocVecEnv``, the
+    run's own kind of vector env, built apart from the training's so that its episodes are untouched; wall clock,
+    resets included, after one warm-up step. (A one-env run's vector env is :func:`env_steps_per_s`'s env.)"""
     import time
 
     import numpy as np
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+    from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed,
-                        vec_env_cls=SubprocVecEnv if n_envs > 1 else DummyVecEnv)
+    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=SubprocVecEnv)
     try:
         venv.reset()
         zero = np.zeros((n_envs, *venv.action_space.shape), dtype=np.float32)
@@ -195,7 +194,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     cfg = load_config(task, env)
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
     env_rate = env_steps_per_s(task, env, gait)
-    vec_rate = vec_env_steps_per_s(task, env, gait, n_envs)
+    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
