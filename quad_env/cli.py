@@ -160,8 +160,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--jobs", type=int, default=None,
-                   help="processes for the independent rollouts of ice, friction-sweep, terrain (default 1) and the "
-                   "envelope (default: every core); the JSON is the same for any number")
+                   help="processes for the independent rollouts of ice, friction-sweep, terrain and --policy's runs "
+                   "(default 1) and the envelope (default: every core); the JSON is the same for any number")
     env = p.add_argument_group("robustness envelope (--experiment envelope)")
     env.add_argument("--backend", default="local", choices=BACKENDS,
                      help="local: a process pool of --jobs workers; ray: every rollout a Ray task (ray.init() starts a "
@@ -240,7 +240,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.policy is not None:
         # The training package's own command, as a separate process: quad_env imports nothing from training.
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", *map(str, args.policy), "--task", args.task,
-               "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else [])
+               "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else []) + (
+               ["--jobs", str(args.jobs)] if args.jobs is not None else [])
         return subprocess.call(cmd)
     from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk
     from quad_env.report import write_report

@@ -32,6 +32,8 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--jobs", type=int, default=1, help="processes: the runs and the baseline are rolled out in "
+                   "parallel, each one's episodes in seed order in its own env (the same JSON for any number)")
     return p
 
 
@@ -41,7 +43,7 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
     from training.evaluate import evaluate
 
     try:
-        r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress)
+        r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs)
     except (ValueError, FileNotFoundError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

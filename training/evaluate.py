@@ -115,13 +115,52 @@ def policy_function(policy_dir: Path, run: dict[str, Any], task: str):
     return load_policy(Path(policy_dir), run["algo"])
 
 
-def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True) -> dict[str, Any]:
-    """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: each run (seed) and all of them pooled against the
-    zero-action baseline, on the same held-out seeds."""
+def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, algo: str | None, task: str,
+             seeds: list[int], velocity_task: bool, progress_desc: str | None = None) -> list[dict[str, Any]]:
+    """The held-out episodes ``seeds`` of one run (``policy_dir``, its deterministic policy) or, with ``policy_dir``
+    None, of the zero-action baseline, one after another in one env of ``env_id`` on ``task``."""
     import gymnasium as gym
     from tqdm import tqdm
 
     import quad_env  # noqa: F401
+
+    env = gym.make(env_id, task=task, **env_kwargs)
+    if policy_dir is None:
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        policy = lambda obs: zero  # noqa: E731
+    else:
+        policy = policy_function(Path(policy_dir), {"algo": algo}, task)
+    try:
+        return [_episode(env, policy, s, velocity_task)
+                for s in tqdm(seeds, desc=progress_desc, disable=progress_desc is None, leave=False)]
+    finally:
+        env.close()
+
+
+def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: bool) -> list[list[dict]]:
+    """:func:`rollouts` of every unit in a pool of ``jobs`` processes (each dies with this one); results in unit order."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    from quad_env.processes import die_with_parent, parent_args
+
+    with ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=multiprocessing.get_context("spawn"),
+                             initializer=die_with_parent, initargs=parent_args()) as pool:
+        futures = {pool.submit(rollouts, *u, task, seeds, velocity_task): i for i, u in enumerate(units)}
+        done: list[list[dict] | None] = [None] * len(units)
+        for f in tqdm(as_completed(futures), total=len(units), desc=f"runs ({jobs} processes)", disable=not progress,
+                      leave=False):
+            done[futures[f]] = f.result()
+    return done  # type: ignore[return-value]
+
+
+def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True,
+             jobs: int = 1) -> dict[str, Any]:
+    """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: each run (seed) and all of them pooled against the
+    zero-action baseline, on the same held-out seeds. ``jobs`` processes run the runs and the baseline (each one's
+    episodes in seed order in one env), with the same figures for any number."""
     from quad_env.tasks import task_by_name
 
     dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
@@ -129,6 +168,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         raise ValueError("--policy needs at least one run folder")
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
+    if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
+        raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
     velocity_task = task_by_name(task).velocity
     runs = [load_run(d) for d in dirs]
     gaits = {("trot" if r["env_id"].endswith("AnymalJointPD-v0") else r["env_kwargs"].get("gait", "walk")) for r in runs}
@@ -139,20 +180,23 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
+    base_kwargs = {"gait": gait} if gait != "walk" else {}
+    # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
+    # figures are the same however many processes run the units.
+    units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"]) for d, run in zip(dirs, runs, strict=True)]
+    units.append((BASELINE["env_id"], base_kwargs, None, None))
+    names = [d.name for d in dirs] + ["baseline"]
+    if jobs == 1:
+        done = [rollouts(*u, task, seeds, velocity_task, progress_desc=name if progress else None)
+                for u, name in zip(units, names, strict=True)]
+    else:
+        done = _parallel_rollouts(units, task, seeds, velocity_task, jobs, progress)
     pooled: list[dict[str, Any]] = []
-    for d, run in zip(dirs, runs, strict=True):
-        env = gym.make(run["env_id"], task=task, **run["env_kwargs"])
-        policy = policy_function(d, run, task)
-        eps = [_episode(env, policy, s, velocity_task) for s in tqdm(seeds, desc=d.name, disable=not progress, leave=False)]
-        env.close()
+    for d, run, eps in zip(dirs, runs, done[:-1], strict=True):
         pooled += eps
         result["runs"].append({"dir": str(d), "seed": run.get("seed"), "env_id": run["env_id"],
                                "env_kwargs": run["env_kwargs"], "timesteps": run.get("timesteps"), **summary(eps)})
-    base_env = gym.make(BASELINE["env_id"], task=task, **({"gait": gait} if gait != "walk" else {}))
-    zero = np.zeros(base_env.action_space.shape, dtype=np.float32)
-    base = [_episode(base_env, lambda obs: zero, s, velocity_task)
-            for s in tqdm(seeds, desc="baseline", disable=not progress, leave=False)]
-    base_env.close()
+    base = done[-1]
     result["policy"] = summary(pooled)
     result["baseline"] = summary(base)
     p1, n1 = result["policy"]["success_rate"], len(pooled)
