@@ -133,3 +133,21 @@ def test_learning_curve_counts_steps_across_resumed_sessions(tmp_path):
 
     # Training time: the resumed session (started 98 s after the first ended) continues from the first's 2 s.
     assert read_monitor(tmp_path)["wall_s"].tolist() == [1.0, 2.0, 3.0]
+
+
+def test_episodes_after_the_checkpoint_a_killed_run_resumed_from_are_not_part_of_its_learning_curve(tmp_path):
+    """A run killed at 1 000 steps and resumed from its checkpoint at 620 discards its episodes that ended after 620,
+    and their training time."""
+    from training.curve import read_monitor
+
+    for session, t_start, rows in (("0", 100.0, [(10.0, 500, "False", 1.0), (-5.0, 120, "True", 2.0),
+                                                 (7.0, 380, "False", 9.0)]),
+                                   ("620", 200.0, [(20.0, 500, "False", 1.0)])):
+        folder = tmp_path / "monitor" / session
+        folder.mkdir(parents=True)
+        lines = [f'#{{"t_start": {t_start}, "env_id": "x"}}', "r,l,t,fell"] + [f"{r},{n},{t},{f}" for r, n, f, t in rows]
+        (folder / "0.monitor.csv").write_text("\n".join(lines) + "\n")
+    ep = read_monitor(tmp_path)
+    assert ep["step"].tolist() == [500.0, 620.0, 1120.0]
+    assert ep["return"].tolist() == [10.0, -5.0, 20.0]
+    assert ep["wall_s"].tolist() == [1.0, 2.0, 3.0]

@@ -30,17 +30,23 @@ def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
                              row.get("fell", "False") == "True", session_start, float(err) if err else np.nan,
                              header["t_start"]))
     rows.sort()
+    # Steps when each episode ended: sessions restart their count at their start step.
+    ended: list[int] = []
+    cum: dict[int, int] = {}
+    for r in rows:
+        cum[r[4]] = cum.get(r[4], r[4]) + r[2]
+        ended.append(cum[r[4]])
+    # A session resumed from a checkpoint before the point where the one before it stopped (a killed run continues
+    # from its last checkpoint) discards what came after that checkpoint: those episodes are not part of the run.
+    starts = sorted({r[4] for r in rows})
+    next_start = {a: b for a, b in zip(starts, starts[1:])}
+    kept = [i for i, r in enumerate(rows) if ended[i] <= next_start.get(r[4], ended[i])]
+    rows, step = [rows[i] for i in kept], np.array([ended[i] for i in kept], dtype=float)
     if not rows:
         return {k: np.zeros(0) for k in ("return", "length", "fell", "step", "wall_s", "velocity_error")}
     ret = np.array([r[1] for r in rows])
     length = np.array([r[2] for r in rows])
     fell = np.array([r[3] for r in rows])
-    # Steps when each episode ended: sessions restart their count at their start step.
-    step = np.zeros(len(rows))
-    cum: dict[int, int] = {}
-    for i, r in enumerate(rows):
-        cum[r[4]] = cum.get(r[4], r[4]) + r[2]
-        step[i] = cum[r[4]]
     # Wall time of training: within a session from its start; a resumed session continues from where the earlier
     # ones ended (the time between sessions, when nothing trained, is not counted).
     session_t0: dict[int, float] = {}
