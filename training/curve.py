@@ -39,7 +39,7 @@ def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
     # A session resumed from a checkpoint before the point where the one before it stopped (a killed run continues
     # from its last checkpoint) discards what came after that checkpoint: those episodes are not part of the run.
     starts = sorted({r[4] for r in rows})
-    next_start = {a: b for a, b in zip(starts, starts[1:])}
+    next_start = dict(zip(starts[:-1], starts[1:], strict=True))
     kept = [i for i, r in enumerate(rows) if ended[i] <= next_start.get(r[4], ended[i])]
     rows, step = [rows[i] for i in kept], np.array([ended[i] for i in kept], dtype=float)
     if not rows:
