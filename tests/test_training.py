@@ -151,3 +151,23 @@ def test_episodes_after_the_checkpoint_a_killed_run_resumed_from_are_not_part_of
     assert ep["step"].tolist() == [500.0, 620.0, 1120.0]
     assert ep["return"].tolist() == [10.0, -5.0, 20.0]
     assert ep["wall_s"].tolist() == [1.0, 2.0, 3.0]
+
+
+def test_a_killed_run_resumed_keeps_its_first_sessions_training_time_and_evaluations_up_to_the_checkpoint(tmp_path):
+    """Without run.json (the run was killed), the sessions before the checkpoint come from the Monitor logs (time
+    through the last episode that ended by the checkpoint) and the evaluations from SB3's evaluations.npz."""
+    import numpy as np
+
+    from training.train import earlier_sessions
+
+    folder = tmp_path / "monitor" / "0"
+    folder.mkdir(parents=True)
+    rows = [(10.0, 500, "False", 30.0), (-5.0, 120, "True", 40.0), (7.0, 380, "False", 90.0)]
+    lines = ['#{"t_start": 100.0, "env_id": "x"}', "r,l,t,fell"] + [f"{r},{n},{t},{f}" for r, n, f, t in rows]
+    (folder / "0.monitor.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "eval").mkdir()
+    np.savez(tmp_path / "eval" / "evaluations.npz", timesteps=np.array([300, 600, 900]),
+             results=np.array([[1.0, 3.0], [4.0, 6.0], [7.0, 9.0]]), ep_lengths=np.ones((3, 2)))
+    sessions, evals = earlier_sessions(tmp_path, 620)
+    assert sessions == [{"start_step": 0, "end_step": 620, "wall_s": 40.0, "learn_s": 40.0, "timing": "monitor"}]
+    assert evals == {"eval_step": [300, 600], "eval_mean_return": [2.0, 5.0]}

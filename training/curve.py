@@ -61,6 +61,33 @@ def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
             "wall_s": wall, "velocity_error": np.array([r[5] for r in rows])}
 
 
+def monitor_sessions(run_dir: Path, until_step: int) -> list[dict[str, Any]]:
+    """The training sessions of a run before step ``until_step`` as its Monitor logs record them, for a run that
+    never wrote ``run.json`` (it was killed): each session's start and end step (the next session's start, or
+    ``until_step``) and its training time through its last episode that ended by then [s] (``wall_s`` = ``learn_s``,
+    ``timing`` = "monitor"; the few seconds from that episode to the checkpoint are not seen)."""
+    folders = sorted((int(d.name), d) for d in (run_dir / "monitor").glob("*") if d.name.isdigit()
+                     and int(d.name) < until_step)
+    sessions = []
+    for i, (start, folder) in enumerate(folders):
+        end = folders[i + 1][0] if i + 1 < len(folders) else until_step
+        t0, rows = None, []
+        for path in sorted(folder.glob("*.monitor.csv")):
+            with path.open() as f:
+                t_start = json.loads(f.readline().lstrip("#"))["t_start"]
+                t0 = t_start if t0 is None else min(t0, t_start)
+                rows += [(t_start + float(row["t"]), int(row["l"])) for row in csv.DictReader(f)]
+        steps, last = start, None
+        for t, n in sorted(rows):
+            if steps + n > end:
+                break
+            steps, last = steps + n, t
+        duration = 0.0 if last is None or t0 is None else last - t0
+        sessions.append({"start_step": start, "end_step": end, "wall_s": duration, "learn_s": duration,
+                         "timing": "monitor"})
+    return sessions
+
+
 def _rolling(x: np.ndarray, n: int) -> np.ndarray:
     if x.size == 0:
         return x

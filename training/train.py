@@ -158,20 +158,31 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, Path, int] | None:
 
 def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any]], dict[str, list]]:
     """What a resumed run keeps of its earlier sessions: their timing (``run.json`` ``sessions``, or the finished
-    run's own numbers) and the held-out evaluations before ``start_step`` (SB3's EvalCallback rewrites its log)."""
-    sessions: list[dict[str, Any]] = []
-    evals: dict[str, list] = {"eval_step": [], "eval_mean_return": []}
+    run's own numbers) and the held-out evaluations before ``start_step`` (SB3's EvalCallback rewrites its log).
+    A killed run never wrote ``run.json``: its timing comes from its Monitor logs and its evaluations from SB3's
+    ``eval/evaluations.npz``."""
     run_json = run_dir / "run.json"
-    if run_json.is_file():
-        run = json.loads(run_json.read_text())
-        sessions = run.get("sessions") or [{
-            "start_step": 0, "end_step": run["timesteps"], "wall_s": run["wall_s"],
-            "learn_s": run["timesteps"] / run["policy_steps_per_s"] if run.get("policy_steps_per_s") else None}]
-        sessions = [s for s in sessions if s["end_step"] <= start_step]
-        steps, returns = run["metrics"].get("eval_step", []), run["metrics"].get("eval_mean_return", [])
-        kept = [(s, r) for s, r in zip(steps, returns, strict=True) if s <= start_step]
-        evals = {"eval_step": [s for s, _ in kept], "eval_mean_return": [r for _, r in kept]}
-    return sessions, evals
+    if not run_json.is_file():
+        import numpy as np
+
+        from training.curve import monitor_sessions
+
+        kept: list[tuple[int, float]] = []
+        npz = run_dir / "eval" / "evaluations.npz"
+        if npz.is_file():
+            with np.load(npz) as e:
+                kept = [(int(s), float(np.mean(r))) for s, r in zip(e["timesteps"], e["results"], strict=True)
+                        if s <= start_step]
+        return monitor_sessions(run_dir, start_step), {"eval_step": [s for s, _ in kept],
+                                                       "eval_mean_return": [r for _, r in kept]}
+    run = json.loads(run_json.read_text())
+    sessions = run.get("sessions") or [{
+        "start_step": 0, "end_step": run["timesteps"], "wall_s": run["wall_s"],
+        "learn_s": run["timesteps"] / run["policy_steps_per_s"] if run.get("policy_steps_per_s") else None}]
+    sessions = [s for s in sessions if s["end_step"] <= start_step]
+    steps, returns = run["metrics"].get("eval_step", []), run["metrics"].get("eval_mean_return", [])
+    kept = [(s, r) for s, r in zip(steps, returns, strict=True) if s <= start_step]
+    return sessions, {"eval_step": [s for s, _ in kept], "eval_mean_return": [r for _, r in kept]}
 
 
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
