@@ -19,6 +19,7 @@ from numba import njit
 from controllers.checks import all_finite
 from controllers.state import RobotState
 from quad_env.conventions import EngineMap, rotation_from_wxyz
+from quad_env.hfield_contacts import geom_kinds, step_merging_sphere_contacts
 from quad_env.scene import PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
 
 
@@ -110,6 +111,8 @@ class Simulation:
         if self.model.opt.cone != mujoco.mjtCone.mjCONE_ELLIPTIC:  # _contact_forces_on reads elliptic-cone forces
             raise RuntimeError(f"the scene must use MuJoCo's elliptic friction cone, got {self.model.opt.cone}")
         self.data = mujoco.MjData(self.model)
+        # A height field: one contact per foot sphere, not one per prism it touches (quad_env/hfield_contacts.py).
+        self._hfield_kinds = geom_kinds(self.model)
         self.robot = scenario.robot_spec
         self.torque_limit_Nm = scenario.motor_torque_limit_Nm  # the motors' limit [N·m] (the scenario's or the robot's)
         self.legs = self.robot.legs
@@ -130,6 +133,8 @@ class Simulation:
             p, n = self.terrain.local_planes(self._origin_xy)
             self._fixed_base_plane = (p[0], n[0])
             self._fixed_feet_planes = self.terrain.local_planes(np.zeros((len(self.legs), 2)))
+        self._base_plane_key: tuple[float, float] | None = None  # the last queries of a terrain that is not a plane
+        self._feet_planes_key: bytes | None = None
         self._payload_mass = float(self.model.body_mass[self.payload_id])
         self._active_pushes: tuple[int, ...] = ()
         self._foot_body_ids = self.model.site_bodyid[self.foot_center_site_ids].copy()
@@ -237,22 +242,30 @@ class Simulation:
         qpos0, qvel0, t0 = data.qpos.copy(), data.qvel.copy(), data.time
         warn0 = self._warnings()
         substeps = self._substeps
+        physics = self._physics_steps
         if not self._changes.size:  # nothing time-varying in this scenario
-            mujoco.mj_step(self.model, data, substeps)
+            physics(substeps)
         else:
             self._apply_time_varying()
             if self._constant_during(t0, t0 + self._control_dt):
-                mujoco.mj_step(self.model, data, substeps)
+                physics(substeps)
             else:
-                mujoco.mj_step(self.model, data)
+                physics(1)
                 for _ in range(substeps - 1):
                     self._apply_time_varying()
-                    mujoco.mj_step(self.model, data)
+                    physics(1)
         if self._warnings() > warn0 or not all_finite(data.qpos, data.qvel):
             data.qpos[:], data.qvel[:] = qpos0, qvel0
             data.time = t0
             mujoco.mj_forward(self.model, data)
             self.diverged = True
+
+    def _physics_steps(self, n: int) -> None:
+        """``n`` MuJoCo steps: ``mj_step``, or on a height field its stages with one contact per foot sphere."""
+        if self._hfield_kinds is None:
+            mujoco.mj_step(self.model, self.data, n)
+        else:
+            step_merging_sphere_contacts(self.model, self.data, n, self._hfield_kinds)
 
     _DIVERGENCE_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
                             mujoco.mjtWarning.mjWARN_BADQACC)
@@ -276,8 +289,26 @@ class Simulation:
         """The terrain's tangent plane under the base origin: (point (3), normal (3))."""
         if self._fixed_base_plane is not None:
             return self._fixed_base_plane
-        points, normals = self.terrain.local_planes(self.data.qpos[:2].reshape(1, 2))
-        return points[0], normals[0]
+        key = (float(self.data.qpos[0]), float(self.data.qpos[1]))
+        if key != self._base_plane_key:  # the fall check, the observation and the metrics ask at the same state
+            points, normals = self.terrain.local_planes(self.data.qpos[:2].reshape(1, 2))
+            points.setflags(write=False)
+            normals.setflags(write=False)
+            self._base_plane, self._base_plane_key = (points[0], normals[0]), key
+        return self._base_plane
+
+    def _feet_planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The terrain's tangent planes under the foot centres: (points (4×3), normals (4×3)), read once per state."""
+        if self._fixed_feet_planes is not None:
+            return self._fixed_feet_planes
+        xy = np.ascontiguousarray(self.data.site_xpos[self.foot_center_site_ids, :2])
+        key = xy.tobytes()
+        if key != self._feet_planes_key:
+            points, normals = self.terrain.local_planes(xy)
+            points.setflags(write=False)
+            normals.setflags(write=False)
+            self._feet_planes_cache, self._feet_planes_key = (points, normals), key
+        return self._feet_planes_cache
 
     @property
     def ground_normal(self) -> np.ndarray:
@@ -343,9 +374,7 @@ class Simulation:
 
     def foot_ground_normals(self) -> np.ndarray:
         """Unit normal of the terrain under each foot, world frame, shape (4, 3)."""
-        if self._fixed_feet_planes is not None:
-            return self._fixed_feet_planes[1]
-        return self.terrain.local_planes(np.ascontiguousarray(self.data.site_xpos[self.foot_center_site_ids, :2]))[1]
+        return self._feet_planes()[1]
 
     def foot_velocities(self) -> np.ndarray:
         """Velocity of each foot sphere's material point at its contact point, world frame [m/s],
@@ -359,10 +388,7 @@ class Simulation:
         μ = 1, measured.)
         """
         d = self.data
-        if self._fixed_feet_planes is not None:
-            points, normals = self._fixed_feet_planes
-        else:
-            points, normals = self.terrain.local_planes(np.ascontiguousarray(d.site_xpos[self.foot_center_site_ids, :2]))
+        points, normals = self._feet_planes()
         return _foot_contact_velocities(d.cvel, d.subtree_com, d.site_xpos, self.foot_center_site_ids,
                                         self._foot_body_ids, self._foot_root_ids, points, normals, self.foot_radius)
 
