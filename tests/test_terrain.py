@@ -283,3 +283,16 @@ def test_the_robot_stands_where_the_reset_puts_it_on_every_terrain(spec):
     assert log.base_pos[-1, 2] - ground == pytest.approx(0.47, abs=0.02)
     weight = 30.475 * 9.81
     assert np.sum(log.contact_measured[-1][:, 2]) == pytest.approx(weight, rel=0.02)
+
+
+def test_a_height_fields_one_call_tangent_planes_are_its_heights_and_normals_bit_for_bit():
+    from controllers.terrain import heightfield
+
+    t = heightfield(0.03, 1.0, 3)
+    rng = np.random.default_rng(0)
+    xy = np.column_stack([rng.uniform(-1.9, 13.9, 2000), rng.uniform(-2.9, 2.9, 2000)])
+    points, normals = t.local_planes(xy)
+    h, n = t.heights_and_normals(xy)
+    assert np.array_equal(points[:, :2], xy) and np.array_equal(points[:, 2], h) and np.array_equal(normals, n)
+    with pytest.raises(TerrainQueryError, match=r"\(x, y\) = \(nan, 0.0\)"):
+        t.local_planes(np.array([[0.0, 0.0], [np.nan, 0.0]]))

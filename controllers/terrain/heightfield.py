@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from controllers.terrain.base import TerrainGeom
+from controllers.terrain.base import TerrainGeom, check_in_extent
 from controllers.terrain.graph import GraphTerrain
 
 N_WAVES = 16
@@ -131,6 +131,16 @@ class Heightfield(GraphTerrain):
         (x0, _), (y0, _) = self.region_m
         return _interpolate(self._grid, x0, y0, self.resolution_m, xy)
 
+    def local_planes(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The point of the ground under each row of ``xy`` and the normal there: (N×3, N×3), in one compiled call
+        (the simulation asks at every control tick)."""
+        xy = np.ascontiguousarray(xy, dtype=float).reshape(-1, 2)
+        (x0, x1), (y0, y1) = extent = self.extent_m
+        points, normals = np.empty((xy.shape[0], 3)), np.empty((xy.shape[0], 3))
+        if _planes_into(self._grid, x0, y0, x1, y1, self.resolution_m, xy, points, normals) >= 0:
+            check_in_extent(extent, xy, self.name)  # raises, naming the point and the extent
+        return points, normals
+
     def geoms(self) -> tuple[TerrainGeom, ...]:
         (x0, x1), (y0, y1) = self.region_m
         nrow, ncol = self._grid.shape
@@ -141,31 +151,59 @@ class Heightfield(GraphTerrain):
                             hfield=(nrow, ncol, BASE_THICKNESS_M, self._norm32)),)
 
 
+@njit(cache=True, inline="always")
+def _triangle_at(H: np.ndarray, x0: float, y0: float, step: float, x: float, y: float) -> tuple[float, float, float]:
+    """Height [m] and the gradient's components (∂h/∂x, ∂h/∂y) [-] at (x, y) on MuJoCo's triangles of the grid ``H``
+    (rows along y from ``y0``, columns along x from ``x0``, spacing ``step`` [m]): in the cell (i, j), the triangle
+    (00, 10, 11) below the diagonal from its (x, y)-lowest to its highest corner (fu ≥ fv), else (00, 01, 11)."""
+    nrow, ncol = H.shape
+    u = (x - x0) / step
+    v = (y - y0) / step
+    j = min(max(int(np.floor(u)), 0), ncol - 2)
+    i = min(max(int(np.floor(v)), 0), nrow - 2)
+    fu, fv = u - j, v - i
+    h00, h10, h01, h11 = H[i, j], H[i, j + 1], H[i + 1, j], H[i + 1, j + 1]
+    if fu >= fv:
+        hx, hy = h10 - h00, h11 - h10
+    else:
+        hx, hy = h11 - h01, h01 - h00
+    return h00 + fu * hx + fv * hy, hx / step, hy / step
+
+
+@njit(cache=True, inline="always")
+def _unit_normal_into(gx: float, gy: float, out: np.ndarray) -> None:
+    """The unit normal of a surface of gradient (gx, gy) [-]."""
+    norm = np.sqrt(gx * gx + gy * gy + 1.0)
+    out[0], out[1], out[2] = -gx / norm, -gy / norm, 1.0 / norm
+
+
 @njit(cache=True)
 def _interpolate(H: np.ndarray, x0: float, y0: float, step: float, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Heights (N) [m] and unit normals (N×3) at the rows of ``xy`` on MuJoCo's triangles of the grid ``H`` (rows
-    along y from ``y0``, columns along x from ``x0``, spacing ``step`` [m]): in the cell (i, j), the triangle
-    (00, 10, 11) below the diagonal from its (x, y)-lowest to its highest corner (fu ≥ fv), else (00, 01, 11)."""
+    """Heights (N) [m] and unit normals (N×3) at the rows of ``xy`` (:func:`_triangle_at`)."""
     n = xy.shape[0]
-    nrow, ncol = H.shape
     h = np.empty(n)
     normals = np.empty((n, 3))
     for k in range(n):
-        u = (xy[k, 0] - x0) / step
-        v = (xy[k, 1] - y0) / step
-        j = min(max(int(np.floor(u)), 0), ncol - 2)
-        i = min(max(int(np.floor(v)), 0), nrow - 2)
-        fu, fv = u - j, v - i
-        h00, h10, h01, h11 = H[i, j], H[i, j + 1], H[i + 1, j], H[i + 1, j + 1]
-        if fu >= fv:
-            hx, hy = h10 - h00, h11 - h10
-        else:
-            hx, hy = h11 - h01, h01 - h00
-        h[k] = h00 + fu * hx + fv * hy
-        gx, gy = -hx / step, -hy / step
-        norm = np.sqrt(gx * gx + gy * gy + 1.0)
-        normals[k, 0], normals[k, 1], normals[k, 2] = gx / norm, gy / norm, 1.0 / norm
+        h[k], gx, gy = _triangle_at(H, x0, y0, step, xy[k, 0], xy[k, 1])
+        _unit_normal_into(gx, gy, normals[k])
     return h, normals
+
+
+@njit(cache=True)
+def _planes_into(H: np.ndarray, x0: float, y0: float, x1: float, y1: float, step: float, xy: np.ndarray,
+                 points: np.ndarray, normals: np.ndarray) -> int:
+    """The tangent plane at each row of ``xy``: ``points`` (x, y, h) [m] and unit ``normals`` (N×3, written), in one
+    call; returns the index of the first row outside [x0, x1] × [y0, y1] or not finite (nothing written), else −1."""
+    n = xy.shape[0]
+    for k in range(n):
+        x, y = xy[k, 0], xy[k, 1]
+        if not (x0 <= x <= x1 and y0 <= y <= y1):  # also catches NaN
+            return k
+    for k in range(n):
+        h, gx, gy = _triangle_at(H, x0, y0, step, xy[k, 0], xy[k, 1])
+        points[k, 0], points[k, 1], points[k, 2] = xy[k, 0], xy[k, 1], h
+        _unit_normal_into(gx, gy, normals[k])
+    return -1
 
 
 def heightfield(amplitude_m: float = 0.03, wavelength_m: float = 1.0, seed: int = 0, **more) -> Heightfield:
