@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
-from controllers.terrain.base import TerrainGeom, check_in_extent
+from controllers.terrain.base import TerrainGeom, check_in_extent, first_outside
 from controllers.terrain.graph import GraphTerrain
 
 N_WAVES = 16
@@ -194,12 +194,10 @@ def _planes_into(H: np.ndarray, x0: float, y0: float, x1: float, y1: float, step
                  points: np.ndarray, normals: np.ndarray) -> int:
     """The tangent plane at each row of ``xy``: ``points`` (x, y, h) [m] and unit ``normals`` (N×3, written), in one
     call; returns the index of the first row outside [x0, x1] × [y0, y1] or not finite (nothing written), else −1."""
-    n = xy.shape[0]
-    for k in range(n):
-        x, y = xy[k, 0], xy[k, 1]
-        if not (x0 <= x <= x1 and y0 <= y <= y1):  # also catches NaN
-            return k
-    for k in range(n):
+    outside = first_outside(xy, x0, x1, y0, y1)
+    if outside >= 0:
+        return outside
+    for k in range(xy.shape[0]):
         h, gx, gy = _triangle_at(H, x0, y0, step, xy[k, 0], xy[k, 1])
         points[k, 0], points[k, 1], points[k, 2] = xy[k, 0], xy[k, 1], h
         _unit_normal_into(gx, gy, normals[k])
