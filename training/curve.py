@@ -15,10 +15,9 @@ from typing import Any
 import numpy as np
 
 
-def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
-    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step, training wall
-    time at its end [s] (sessions laid end to end: a pause between a run and its resumption is not counted), and its
-    mean velocity error [m/s] (NaN where not logged)."""
+def _monitor_rows(run_dir: Path) -> list[tuple]:
+    """Every episode of the run's Monitor logs, ordered by wall time: (end time [s, epoch], return, length [steps],
+    fell, the start step of its session, mean velocity error [m/s] or NaN, its log's t_start [s, epoch])."""
     rows = []
     for path in sorted((run_dir / "monitor").glob("*/*.monitor.csv")):
         session_start = int(path.parent.name)  # the step count at which this (resumed) session began
@@ -30,6 +29,14 @@ def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
                              row.get("fell", "False") == "True", session_start, float(err) if err else np.nan,
                              header["t_start"]))
     rows.sort()
+    return rows
+
+
+def read_monitor(run_dir: Path) -> dict[str, np.ndarray]:
+    """All training episodes of the run, ordered by wall time: return, length [steps], fell, end step, training wall
+    time at its end [s] (sessions laid end to end: a pause between a run and its resumption is not counted), and its
+    mean velocity error [m/s] (NaN where not logged)."""
+    rows = _monitor_rows(run_dir)
     # Steps when each episode ended: sessions restart their count at their start step.
     ended: list[int] = []
     cum: dict[int, int] = {}
@@ -66,23 +73,18 @@ def monitor_sessions(run_dir: Path, until_step: int) -> list[dict[str, Any]]:
     never wrote ``run.json`` (it was killed): each session's start and end step (the next session's start, or
     ``until_step``) and its training time through its last episode that ended by then [s] (``wall_s`` = ``learn_s``,
     ``timing`` = "monitor"; the few seconds from that episode to the checkpoint are not seen)."""
-    folders = sorted((int(d.name), d) for d in (run_dir / "monitor").glob("*") if d.name.isdigit()
-                     and int(d.name) < until_step)
+    rows = _monitor_rows(run_dir)
+    starts = sorted({r[4] for r in rows if r[4] < until_step})
     sessions = []
-    for i, (start, folder) in enumerate(folders):
-        end = folders[i + 1][0] if i + 1 < len(folders) else until_step
-        t0, rows = None, []
-        for path in sorted(folder.glob("*.monitor.csv")):
-            with path.open() as f:
-                t_start = json.loads(f.readline().lstrip("#"))["t_start"]
-                t0 = t_start if t0 is None else min(t0, t_start)
-                rows += [(t_start + float(row["t"]), int(row["l"])) for row in csv.DictReader(f)]
+    for i, start in enumerate(starts):
+        end = starts[i + 1] if i + 1 < len(starts) else until_step
+        mine = [r for r in rows if r[4] == start]
         steps, last = start, None
-        for t, n in sorted(rows):
-            if steps + n > end:
+        for r in mine:
+            if steps + r[2] > end:
                 break
-            steps, last = steps + n, t
-        duration = 0.0 if last is None or t0 is None else last - t0
+            steps, last = steps + r[2], r[0]
+        duration = 0.0 if last is None else last - min(r[6] for r in mine)
         sessions.append({"start_step": start, "end_step": end, "wall_s": duration, "learn_s": duration,
                          "timing": "monitor"})
     return sessions
