@@ -26,6 +26,9 @@ def test_train_checkpoint_resume_and_evaluate(tmp_path):
     meta = json.loads((run / "run.json").read_text())
     assert meta["timesteps"] == 1024
     assert meta["vec_env_steps_per_s"] > 0 and 0 < meta["policy_over_vec_env"] < 2  # training is the env plus PPO
+    split = meta["time_split_s"]  # this session's 512 steps, one env: every round is that env's step
+    assert split["rounds"] == 512 and split["env_compute_s"] > 0 and split["lockstep_idle_s"] == 0
+    assert split["transport_s"] >= 0 and split["main_process_s"] > 0 and split["update_s"] > 0
     counts_after = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_dummy])).obs_rms.count
     assert counts_after > counts_before > 0
     # The learning curve spans both sessions (one Monitor folder each) in step order.
@@ -171,3 +174,15 @@ def test_a_killed_run_resumed_keeps_its_first_sessions_training_time_and_evaluat
     sessions, evals = earlier_sessions(tmp_path, 620)
     assert sessions == [{"start_step": 0, "end_step": 620, "wall_s": 40.0, "learn_s": 40.0, "timing": "monitor"}]
     assert evals == {"eval_step": [300, 600], "eval_mean_return": [2.0, 5.0]}
+
+
+def test_with_two_env_processes_the_main_process_waits_at_least_as_long_as_the_slowest_env_steps(tmp_path):
+    run = train("flat", "ppo", 256, 2, tmp_path / "run", seed=0, progress=False, checkpoint_every=100_000,
+                eval_every=100_000, n_steps=64)
+    split = json.loads((run / "run.json").read_text())["time_split_s"]
+    assert split["rounds"] == 128 and len(split["env_compute_per_env_s"]) == 2
+    assert min(split["env_compute_per_env_s"]) > 0
+    # Each round, the env processes step while the main process waits: its wait covers the slowest env's step.
+    assert split["lockstep_idle_s"] >= 0 and split["transport_s"] >= 0
+    parts = ("env_compute_s", "lockstep_idle_s", "transport_s", "main_process_s", "update_s")
+    assert sum(split[k] for k in parts) == pytest.approx(split["learn_s"])

@@ -226,9 +226,14 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         (out / "eval").mkdir(parents=True, exist_ok=True)
         (out / "eval" / f"earlier_{start_step}.json").write_text(json.dumps(prior_evals))
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
-    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
-                        monitor_dir=str(out / "monitor" / str(start_step)),
-                        monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")})
+    from training.timing import RolloutTimes, StepTimer, StepTimes, describe, time_split
+
+    # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
+    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+                                        monitor_dir=str(out / "monitor" / str(start_step)),
+                                        monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")},
+                                        wrapper_class=StepTimer))
+    venv = step_times
     eval_env = make_vec_env(make_env_fn(task, env, gait), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
@@ -243,7 +248,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
+    rollout_times = RolloutTimes()
     callbacks = CallbackList([
+        rollout_times,
         CheckpointCallback(save_freq=every, save_path=str(out / "checkpoints"), name_prefix="model",
                            save_vecnormalize=True),
         EvalCallback(eval_env, n_eval_episodes=cfg["eval_episodes"], eval_freq=max(1, cfg["eval_every_steps"] // n_envs),
@@ -259,6 +266,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     model.learn(total_timesteps=max(0, timesteps - done), callback=callbacks, progress_bar=bar,
                 reset_num_timesteps=checkpoint is None, tb_log_name=f"{algo}_{task}")
     learn_s = time.perf_counter() - learn0
+    split = time_split(learn_s, rollout_times.rollout_s, step_times)
+    print(f"quad-train: where the time went ({n_envs} env{'s' if n_envs > 1 else ''}): {describe(split)}", file=sys.stderr)
     model.save(str(out / "model.zip"))
     venv.save(str(out / "vecnormalize.pkl"))
     venv.close()
@@ -277,6 +286,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
            # This session's own kind of vector env (n_envs, zero action), and this session's training rate over it.
            "vec_env_steps_per_s": vec_rate,
            "policy_over_vec_env": (int(model.num_timesteps) - done) / learn_s / vec_rate if learn_s > 0 else None,
+           # This session's model.learn time in five measured parts (training/timing.py).
+           "time_split_s": split,
            "wall_s": sum(s["wall_s"] for s in sessions),
            "metrics": {**run_metrics(curve), "policy_parameter_sum": policy_parameter_sum(model)}}
     if len(sessions) > 1:  # a resumed run: each session's steps and times
@@ -306,12 +317,14 @@ def main(argv: list[str] | None = None) -> int:
         "(--env residual: AnymalResidual-v0 over the static walk or, --gait trot, the trot) or from scratch "
         "(--env joint_pd: AnymalJointPD-v0, joint-position offsets under PD). Saves DIR/model.zip, DIR/vecnormalize.pkl, "
         "DIR/run.json (policy_steps_per_s, env_steps_per_s, metrics), checkpoints, evaluations, TensorBoard logs and "
-        "DIR/learning_curve.png. With --seeds, one run per seed in DIR/seed_<s>/, as processes (--backend local) or Ray "
-        "tasks (--backend ray; --ray-address joins a running cluster).",
+        "DIR/learning_curve.png. run.json's time_split_s says where the training time went (the envs' own steps, "
+        "waiting in lockstep for the slowest env, transport, the main process, the PPO update). With --seeds, one run "
+        "per seed in DIR/seed_<s>/, as processes (--backend local) or Ray tasks (--backend ray; --ray-address joins a "
+        "running cluster).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, slope, "
-                   "terrain, mixed; velocity, velocity_hard with --gait trot or --env joint_pd)")
+                   "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
     p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
     p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
