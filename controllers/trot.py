@@ -114,10 +114,14 @@ TROT_QP_MAX_ITER = 1000
 stand → walk → stand → trot → stand run at 200, 1 at 400, none at 1000; measured)."""
 
 
-TROT_QP_MAX_ITER_AFTER_FAILURE = 200
-"""The trot's bound while the previous tick's QP failed: a falling trot's QPs are infeasible (violations 3.6-403 at
-the bound) and each cost 75-270 ms at 1000 iterations; in exploring training episodes on velocity_extreme 28 of 781
-policy steps, all with fallbacks, took 89 % of the time (measured). The default bound of the first failure is kept."""
+TROT_QP_MAX_ITER_AFTER_FAILURE = 50
+"""The trot's bound while the previous tick's QP failed. A falling trot's QPs are infeasible (violations 3.6-403 at
+the bound) and each cost 75-270 ms at 1000 iterations, 9-47 ms at 200; in exploring training episodes on
+velocity_extreme 28 of 781 policy steps, all with fallbacks, took 89 % of the time at 1000 (measured). The QPs
+solved right after a failure needed at most 27 (inner) iterations (26 of them in 60 s of exploring episodes each of
+velocity_hard and velocity_extreme), so 50 keeps every one of them solved: the same exploring episodes are
+bit-identical at 200 and at 50, and 1.20x (velocity_hard) and 1.78x (velocity_extreme) faster at 50. The default
+bound of the first failure is kept."""
 
 
 def trot_controller_config(config: ControllerConfig) -> ControllerConfig:

@@ -249,3 +249,40 @@ def test_after_a_failed_qp_the_next_ones_get_the_lower_bound_until_one_is_solved
     assert solver.solve(infeasible).iterations == first.iterations  # the full bound again
     plain = TorqueQPSolver(1000, 1e-7)  # None: the same bound throughout
     assert [plain.solve(infeasible).iterations for _ in range(2)] == [first.iterations] * 2
+
+
+@pytest.mark.slow
+def test_a_falling_exploring_trot_is_the_same_with_the_lowered_bound_after_a_failure(monkeypatch):
+    """The trot's bound while its last QP failed (controllers.trot.TROT_QP_MAX_ITER_AFTER_FAILURE, 50) only cuts
+    short infeasible QPs: an exploring velocity_extreme episode that falls and recovers from fallbacks on the way is
+    bit-identical with the bound at 200."""
+    import logging
+
+    import gymnasium as gym
+
+    import controllers.trot as trot
+    import quad_env  # noqa: F401
+
+    logging.getLogger("quad_env").setLevel(logging.ERROR)
+    envs = []
+    for bound in (trot.TROT_QP_MAX_ITER_AFTER_FAILURE, 200):
+        monkeypatch.setattr(trot, "TROT_QP_MAX_ITER_AFTER_FAILURE", bound)
+        envs.append(gym.make("quad_env/AnymalResidual-v0", gait="trot", task="velocity_extreme"))
+    assert envs[0].unwrapped.controller.solver.max_iter_after_failure == 50
+    assert envs[1].unwrapped.controller.solver.max_iter_after_failure == 200
+    for e in envs:
+        e.reset(seed=106)
+    rng = np.random.default_rng(6)
+    recoveries = failures = run = 0
+    while True:
+        a = rng.normal(0.0, 0.37, envs[0].action_space.shape).astype(np.float32).clip(-1.0, 1.0)
+        (o0, r0, te0, tr0, i0), (o1, r1, te1, tr1, i1) = (e.step(a) for e in envs)
+        assert np.array_equal(o0, o1) and r0 == r1 and (te0, tr0) == (te1, tr1)
+        assert i0["qp_failures"] == i1["qp_failures"]
+        failures += i0["qp_failures"]
+        # A QP solved after fallbacks ends their run: the run is then shorter than the last one plus this step's.
+        recoveries += run > 0 and i0["consecutive_qp_failures"] < run + i0["qp_failures"]
+        run = i0["consecutive_qp_failures"]
+        if te0 or tr0:
+            break
+    assert te0 and failures > 40 and recoveries >= 1  # it fell, and QPs were solved right after fallbacks
