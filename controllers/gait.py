@@ -188,9 +188,15 @@ def terrain_rotation(normal: np.ndarray) -> np.ndarray:
 
 def foot_contact_points(robot: RobotModel, q: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """Contact point (sphere bottom along ``normal``) of each foot at configuration q (4×3) [m]."""
-    data = robot.scratch_data
-    pin.framesForwardKinematics(robot.model, data, q)
-    return np.array([data.oMf[robot.foot_center_frame_ids[leg]].translation - robot.foot_radius * normal for leg in LEGS])
+    model, data = robot.model, robot.scratch_data
+    pin.forwardKinematics(model, data, q)
+    # Only the four foot frames (the same product oMi[parent]·placement as framesForwardKinematics, bit for bit):
+    # 8 µs instead of 21 for all 51 frames and their Python-side reads.
+    points = np.empty((len(LEGS), 3))
+    for i, leg in enumerate(LEGS):
+        points[i] = pin.updateFramePlacement(model, data, robot.foot_center_frame_ids[leg]).translation
+    points -= robot.foot_radius * normal
+    return points
 
 
 def ground_plane_of(terrain: Terrain | None, normal, ground_point) -> tuple[np.ndarray, np.ndarray | None]:
