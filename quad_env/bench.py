@@ -18,6 +18,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from quad_env.step_split import residual_trot_step_split
+from quad_env.vector import DEFAULT_SPIN_S, make_vec
+
 
 def _rate(fn, seconds: float, batch: int) -> float:
     """Calls of ``fn`` per second, measured over at least ``seconds`` (after one warm-up batch)."""
@@ -112,7 +115,9 @@ LEARNING_TASK = "velocity"
 def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
     """Steps per second of the envs the learning runs train on (zero action, task :data:`LEARNING_TASK`): the
     residual trot, the from-scratch joint-PD env and the residual trot as ``gym.make_vec(..., num_envs=2,
-    vectorization_mode="async")`` (policy steps of both envs counted), with the one-env rate measured beside it."""
+    vectorization_mode="async")`` (policy steps of both envs counted), with the one-env rate measured beside it; the
+    same vector env with spin-waiting workers (:func:`quad_env.vector.make_vec`); and the in-situ split of a
+    residual-trot step (:mod:`quad_env.step_split`)."""
     import gymnasium as gym
 
     import quad_env  # noqa: F401
@@ -129,9 +134,18 @@ def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
     zero = np.zeros(vec.action_space.shape, dtype=np.float32)
     vec_rate = 2 * _rate(lambda: vec.step(zero), seconds, 5)  # autoreset: finished envs restart on their own
     vec.close()
+    spin = make_vec("quad_env/AnymalResidual-v0", 2, spin_s=DEFAULT_SPIN_S, gait="trot", task=LEARNING_TASK)
+    spin.reset(seed=0)
+    spin_rate = 2 * _rate(lambda: spin.step(zero), seconds, 5)
+    spin.close()
+    split = residual_trot_step_split(seconds, LEARNING_TASK)
     return {"learning_task": LEARNING_TASK, "residual_trot_env_steps_per_s": trot_rate,
             "joint_pd_env_steps_per_s": pd_rate, "residual_vec2_steps_per_s": vec_rate,
-            "residual_vec2_over_one_env": vec_rate / trot_rate}
+            "residual_vec2_over_one_env": vec_rate / trot_rate,
+            # The same vector env with workers that poll for their next command before they sleep (quad_env/vector.py).
+            "residual_vec2_spin_steps_per_s": spin_rate, "residual_vec2_spin_over_one_env": spin_rate / trot_rate,
+            "residual_trot_step_split": split,
+            "residual_trot_step_over_in_situ_physics": split["step_over_in_situ_physics"]}
 
 
 def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
@@ -427,10 +441,17 @@ def main(argv: list[str] | None = None) -> int:
               f"{env['residual_step_over_physics']:.1f}× its {ticks * env['substeps_per_env_step']} mj_steps)")
         print(f"env.residual_trot_env_steps_per_s = {env['residual_trot_env_steps_per_s']:.1f}   (task "
               f"{env['learning_task']}; {env['residual_trot_step_over_physics']:.1f}× its mj_steps)")
+        split = env["residual_trot_step_split"]
+        print(f"env.residual_trot_step_over_in_situ_physics = {env['residual_trot_step_over_in_situ_physics']:.2f}   "
+              f"(mj_step timed inside the running env: {100 * split['physics_share']:.0f} % of its "
+              f"{split['tick_us']:.0f} µs a tick)")
+        print("    per tick [µs]: " + ", ".join(f"{k} {v:.0f}" for k, v in split["parts_us_per_tick"].items()))
         print(f"env.joint_pd_env_steps_per_s = {env['joint_pd_env_steps_per_s']:.1f}   "
               f"({env['joint_pd_step_over_physics']:.1f}× its mj_steps)")
         print(f"env.residual_vec2_steps_per_s = {env['residual_vec2_steps_per_s']:.1f}   (async, 2 envs, both counted: "
               f"{env['residual_vec2_over_one_env']:.2f}× one env)")
+        print(f"env.residual_vec2_spin_steps_per_s = {env['residual_vec2_spin_steps_per_s']:.1f}   (the same, workers "
+              f"poll {1e3 * DEFAULT_SPIN_S:g} ms before they sleep: {env['residual_vec2_spin_over_one_env']:.2f}× one env)")
         print(f"wrote {path}")
     if args.controller:
         res = bench_controller(max(1, args.repeats))

@@ -204,7 +204,8 @@ def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
     assert main(["--env", "--controller", "--repeats", "1", "--seconds", "0.2", "--out", str(tmp_path)]) == 0
     bench = json.loads((tmp_path / "bench.json").read_text())
     for key in ("torque_env_steps_per_s", "terrain_torque_env_steps_per_s", "mj_step_per_s", "residual_env_steps_per_s",
-                "residual_step_over_physics"):
+                "residual_step_over_physics", "residual_trot_step_over_in_situ_physics",
+                "residual_vec2_steps_per_s", "residual_vec2_spin_steps_per_s"):
         assert bench["env"][key] > 0, key
     for kind in ("pc", "hqp"):
         for phase, qps in (("four_stance", 3), ("one_swing", 4), ("two_stance", 4)):
@@ -222,3 +223,23 @@ def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
         assert hqp["tick_us_median_without_qp1"] < hqp["tick_us_median"]
         assert claims["pc_faster_than_hqp"] == (hqp["tick_us_median"] > pc["tick_us_median"])
         assert claims["hqp_qp_solves_over_pc_tick"] == pytest.approx(hqp["qp_us_median"] / pc["tick_us_median"])
+
+
+def test_the_in_situ_step_split_accounts_for_the_whole_residual_trot_step_and_times_every_physics_call():
+    """quad-bench's split of a residual-trot step: its parts sum to the step, each tick's physics is one timed
+    ``mj_step(nstep)`` call (a part that missed MuJoCo would read 0 calls), and ``mujoco.mj_step`` is restored."""
+    import mujoco
+
+    from quad_env.step_split import PARTS, residual_trot_step_split
+
+    before = mujoco.mj_step
+    split = residual_trot_step_split(seconds=0.2)
+    assert mujoco.mj_step is before
+    parts = split["parts_us_per_tick"]
+    assert tuple(parts) == PARTS
+    assert sum(parts.values()) == pytest.approx(split["tick_us"], rel=1e-9)
+    assert split["ticks"] == 8 * split["steps"]  # no step ended early at zero action on the flat floor
+    assert split["mj_step_calls_per_tick"] == 1.0
+    assert all(v > 0 for k, v in parts.items() if k != "env_rest"), parts
+    assert 0 < split["physics_share"] < 1
+    assert split["step_over_in_situ_physics"] == pytest.approx(1 / split["physics_share"])

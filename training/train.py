@@ -83,17 +83,20 @@ def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASU
 
 
 def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int = ENV_STEPS_MEASURED,
-                        seed: int = 0) -> float:
-    """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a ``SubprocVecEnv``, the
-    run's own kind of vector env, built apart from the training's so that its episodes are untouched; wall clock,
-    resets included, after one warm-up step. (A one-env run's vector env is :func:`env_steps_per_s`'s env.)"""
+                        seed: int = 0, worker_spin_s: float | None = None) -> float:
+    """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a
+    :class:`training.vec_env.SpinningSubprocVecEnv` (``worker_spin_s``; None: its default), the run's own kind of
+    vector env, built apart from the training's so that its episodes are untouched; wall clock, resets included, after
+    one warm-up step. (A one-env run's vector env is :func:`env_steps_per_s`'s env.)"""
     import time
 
     import numpy as np
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=SubprocVecEnv)
+    from training.vec_env import SpinningSubprocVecEnv
+
+    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=SpinningSubprocVecEnv,
+                        vec_env_kwargs={"spin_s": worker_spin_s})
     try:
         venv.reset()
         zero = np.zeros((n_envs, *venv.action_space.shape), dtype=np.float32)
@@ -187,15 +190,23 @@ def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any
 
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
           seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None,
-          env: str = "residual", gait: str = "walk", n_steps: int | None = None) -> Path:
-    """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``."""
+          env: str = "residual", gait: str = "walk", n_steps: int | None = None,
+          worker_spin_s: float | None = None) -> Path:
+    """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
+
+    With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
+    ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
+    results do not depend on it."""
     import time
 
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from quad_env.vector import default_spin_s
+    from training.vec_env import SpinningSubprocVecEnv
 
     if algo not in ("ppo", "sac"):
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
@@ -205,7 +216,10 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     cfg = load_config(task, env)
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
     env_rate = env_steps_per_s(task, env, gait)
-    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs)
+    spin_s = (default_spin_s(n_envs) if worker_spin_s is None else float(worker_spin_s)) if n_envs > 1 else 0.0
+    if not spin_s >= 0:
+        raise ValueError(f"worker_spin_s must be >= 0 [s], got {worker_spin_s!r}")
+    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
@@ -216,7 +230,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     if eval_every is not None:
         cfg["eval_every_steps"] = int(eval_every)
     out.mkdir(parents=True, exist_ok=True)
-    vec_cls = SubprocVecEnv if n_envs > 1 else DummyVecEnv
+    vec_cls, vec_kwargs = (SpinningSubprocVecEnv, {"spin_s": spin_s}) if n_envs > 1 else (DummyVecEnv, None)
     checkpoint = latest_checkpoint(resume) if resume is not None else None
     if resume is not None and checkpoint is None:
         raise ValueError(f"--resume {resume}: no complete checkpoint under {resume / 'checkpoints'}")
@@ -230,6 +244,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
     step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+                                        vec_env_kwargs=vec_kwargs,
                                         monitor_dir=str(out / "monitor" / str(start_step)),
                                         monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")},
                                         wrapper_class=StepTimer))
@@ -279,7 +294,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
                             "wall_s": time.perf_counter() - wall0, "learn_s": learn_s}]
     learn_total = sum(s["learn_s"] for s in sessions) if all(s["learn_s"] for s in sessions) else None
     run = {"task": task, "algo": algo, "env": env, "env_id": ENVS[env], "env_kwargs": kwargs,
-           "timesteps": int(model.num_timesteps), "n_envs": n_envs, "seed": seed, "config": cfg,
+           "timesteps": int(model.num_timesteps), "n_envs": n_envs, "worker_spin_s": spin_s, "seed": seed,
+           "config": cfg,
            # Whole run (every session): policy steps over the time spent in model.learn.
            "policy_steps_per_s": int(model.num_timesteps) / learn_total if learn_total else None,
            "env_steps_per_s": env_rate,
@@ -329,7 +345,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
-    p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv when > 1)")
+    p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
+    p.add_argument("--worker-spin-s", type=float, default=None, metavar="S",
+                   help="how long each env worker polls for its next command before it sleeps [s]; on VMs whose idle "
+                        "vCPUs sleep this keeps the workers fast (quad_env/vector.py). Default: 0.05 while every env "
+                        "of the runs at once has a CPU, else 0 (never spin)")
     p.add_argument("--out", type=Path, default=Path("results/train"), help="run folder (with --seeds: their parent)")
     p.add_argument("--resume", type=Path, default=None, help="continue the run in this folder from its last checkpoint "
                    "or its final model (a finished or shipped run) up to --timesteps; with --seeds, the folder holding "
@@ -360,7 +380,8 @@ def main(argv: list[str] | None = None) -> int:
             dirs = run_seeds(seeds, args.out, args.backend, args.jobs, args.ray_address,
                              progress=not args.no_progress, task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
-                             gait=args.gait, n_steps=args.n_steps, resume=args.resume)
+                             gait=args.gait, n_steps=args.n_steps, resume=args.resume,
+                             worker_spin_s=args.worker_spin_s)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -369,7 +390,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.ray_address is not None or args.backend != "local":
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
-              not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps)
+              not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
+              args.worker_spin_s)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,49 @@
+"""stable-baselines3's ``SubprocVecEnv`` with spin-waiting workers (see :mod:`quad_env.vector` for why and the
+measurements): each worker runs SB3's own worker loop on a :class:`quad_env.vector.SpinningConnection` of its pipe."""
+
+from __future__ import annotations
+
+import functools
+import multiprocessing as mp
+from collections.abc import Callable
+
+import gymnasium as gym
+from stable_baselines3.common.vec_env import SubprocVecEnv
+from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
+
+from quad_env.vector import SpinningConnection, default_spin_s
+
+
+def _spinning_worker(spin_s: float, remote, parent_remote, env_fn_wrapper) -> None:
+    """SB3's worker loop, reading its commands through a :class:`SpinningConnection`."""
+    from stable_baselines3.common.vec_env.subproc_vec_env import _worker
+
+    _worker(SpinningConnection(remote, spin_s), parent_remote, env_fn_wrapper)
+
+
+class SpinningSubprocVecEnv(SubprocVecEnv):
+    """``SubprocVecEnv`` whose workers poll their pipe for up to ``spin_s`` [s] before they block (None:
+    :func:`quad_env.vector.default_spin_s` of the number of envs; 0: SB3's behaviour). Same start method rule as
+    SB3 (forkserver where available, else spawn); everything but the workers' wait is SB3's."""
+
+    def __init__(self, env_fns: list[Callable[[], gym.Env]], start_method: str | None = None,
+                 spin_s: float | None = None) -> None:
+        self.spin_s = default_spin_s(len(env_fns)) if spin_s is None else float(spin_s)
+        if not self.spin_s >= 0:
+            raise ValueError(f"spin_s must be >= 0 [s], got {spin_s!r}")
+        self.waiting = False
+        self.closed = False
+        if start_method is None:
+            start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+        ctx = mp.get_context(start_method)
+        self.remotes, self.work_remotes = zip(*[ctx.Pipe() for _ in env_fns], strict=True)
+        target = functools.partial(_spinning_worker, self.spin_s)
+        self.processes = []
+        for work_remote, remote, env_fn in zip(self.work_remotes, self.remotes, env_fns, strict=True):
+            process = ctx.Process(target=target, args=(work_remote, remote, CloudpickleWrapper(env_fn)), daemon=True)
+            process.start()
+            self.processes.append(process)
+            work_remote.close()
+        self.remotes[0].send(("get_spaces", None))
+        observation_space, action_space = self.remotes[0].recv()
+        VecEnv.__init__(self, len(env_fns), observation_space, action_space)
