@@ -40,6 +40,8 @@ def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
     (["--seeds", "0,x"], "'x'"),
     (["--seeds", "0,0"], "repeats"),
     (["--ray-address", "127.0.0.1:6379"], "apply to --seeds"),
+    (["--worker-spin-s", "-0.5"], "--worker-spin-s must be >= 0 [s], got -0.5"),
+    (["--seeds", "0,1", "--worker-spin-s", "nan"], "--worker-spin-s must be >= 0 [s], got nan"),
     (["--seeds", "0,1", "--resume", "/nonexistent/runs"], "missing: /nonexistent/runs/seed_0, /nonexistent/runs/seed_1"),
 ])
 def test_bad_training_arguments_exit_2_naming_the_value(argv, message, capsys, tmp_path):

@@ -212,13 +212,13 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
+    if worker_spin_s is not None and not worker_spin_s >= 0:
+        raise ValueError(f"worker_spin_s must be >= 0 [s], got {worker_spin_s!r}")
+    spin_s = (default_spin_s(n_envs) if worker_spin_s is None else float(worker_spin_s)) if n_envs > 1 else 0.0
     kwargs = env_kwargs(env, gait)
     cfg = load_config(task, env)
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
     env_rate = env_steps_per_s(task, env, gait)
-    spin_s = (default_spin_s(n_envs) if worker_spin_s is None else float(worker_spin_s)) if n_envs > 1 else 0.0
-    if not spin_s >= 0:
-        raise ValueError(f"worker_spin_s must be >= 0 [s], got {worker_spin_s!r}")
     vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
@@ -368,6 +368,8 @@ def main(argv: list[str] | None = None) -> int:
         env_kwargs(args.env, args.gait)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
+        if args.worker_spin_s is not None and not args.worker_spin_s >= 0:
+            raise ValueError(f"--worker-spin-s must be >= 0 [s], got {args.worker_spin_s!r}")
         if args.seeds is not None:
             from training.seeds import parse_seeds, run_seeds, seed_dir
 
