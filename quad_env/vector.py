@@ -7,7 +7,8 @@ residual-trot step takes 3.1 ms when steps follow each other, 6.9 ms when the pr
 the slower one and for the main process), so on this machine ``gym.make_vec(..., vectorization_mode="async")`` of two
 residual-trot envs made ~200 policy steps/s in all, less than one env alone (~300). Two independent processes make
 ~570. With workers that poll their pipe for up to :data:`DEFAULT_SPIN_S` before blocking, the same vector env makes
-~460 (measured side by side).
+~460 (measured side by side). In quiet hours the gain is smaller: 1.39-1.59x one env against 0.91-1.06x with
+Gymnasium's own workers (three alternating runs; docs/results.md).
 
 What it costs. A waiting worker keeps its core busy for up to ``spin_s``; the main process never spins (it would take
 a core from a worker that is stepping: 206 steps/s measured with a spinning main). Where envs outnumber the cores a
