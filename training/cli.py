@@ -56,6 +56,12 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
     lo, hi = r["success_rate_difference_ci95"]
     print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
           f"wrote {args.out}/policy_eval.json")
+    p = r["paired"]
+    (slo, shi), red = p["success_rate_difference_ci95"], p["velocity_error_reduction_ci95"]
+    print(f"paired by seed: success {p['success_rate_difference']:+.2f} (95 % CI {slo:+.2f} … {shi:+.2f}), velocity "
+          f"error reduction " + ("n/a" if p["velocity_error_reduction"] is None else
+                                 f"{100 * p['velocity_error_reduction']:.1f} %") +
+          ("" if red is None else f" (95 % CI {100 * red[0]:.1f} … {100 * red[1]:.1f} %)"))
     return 0
 
 

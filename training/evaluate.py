@@ -162,6 +162,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     zero-action baseline, on the same held-out seeds. ``jobs`` processes run the runs and the baseline (each one's
     episodes in seed order in one env), with the same figures for any number."""
     from quad_env.tasks import task_by_name
+    from training.paired import paired_comparison
 
     dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
     if not dirs:
@@ -206,6 +207,11 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result["success_rate_difference_ci95"] = [p1 - p0 - half, p1 - p0 + half]
     e0 = result["baseline"]["mean_velocity_error_mps"]
     result["velocity_error_reduction"] = 1.0 - result["policy"]["mean_velocity_error_mps"] / e0 if e0 > 0 else None
+    # The same seeds for every run and the baseline: differences per seed (training/paired.py), and the episodes.
+    result["paired"] = paired_comparison(done[:-1], base)
+    for block, eps in zip([*result["runs"], result["baseline"]], done, strict=True):
+        block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
+                                "velocity_error_mps": [e["velocity_error_mps"] for e in eps]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "policy_eval.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     _plot(result, out)
