@@ -241,6 +241,6 @@ def _plot(result: dict[str, Any], out: Path) -> None:
         axis.set_title(label)
         axis.tick_params(axis="x", rotation=45)
     fig.suptitle(f"Trained policies vs {result['baseline_controller']}, task '{result['task']}', "
-                 f"{result['episodes_per_run']} held-out episodes per run")
+                 f"{result['episodes_per_run']} held-out episodes per run", y=1.04)  # above the panels' titles
     fig.savefig(out / "policy_eval.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
