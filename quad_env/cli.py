@@ -156,7 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
     p.add_argument("--runs", type=Path, nargs="+", default=None,
                    help="quad-train run folders of --experiment learning (the residual vs from-scratch comparison)")
-    p.add_argument("--episodes", type=int, default=20, help="held-out episodes for --policy")
+    p.add_argument("--episodes", type=int, default=20,
+                   help="held-out episodes for --policy (per run), and the baseline's for --experiment learning")
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--jobs", type=int, default=None,
@@ -236,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         return subprocess.call([sys.executable, "-m", "training.cli", "learning", "--runs", *map(str, args.runs),
-                                "--out", str(args.out)])
+                                "--baseline-episodes", str(args.episodes), "--out", str(args.out)])
     if args.policy is not None:
         # The training package's own command, as a separate process: quad_env imports nothing from training.
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", *map(str, args.policy), "--task", args.task,

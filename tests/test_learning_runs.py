@@ -93,3 +93,12 @@ def test_the_learning_comparison_reads_the_shipped_runs_and_says_when_each_metho
         assert len(m["runs"]) == 3 and len(m["success_rate_mean"]) == len(result["grid_steps"])
         assert "steps_to_baseline_success" in m and "wall_s_to_baseline_success" in m
     assert (tmp_path / "learning.png").exists()
+
+
+def test_quad_eval_learning_plays_as_many_baseline_episodes_as_episodes_asks(tmp_path):
+    from quad_env.cli import main as quad_eval
+
+    runs = [str(p) for p in _shipped_runs("learning_residual_trot")[:1]]
+    assert quad_eval(["--experiment", "learning", "--runs", *runs, "--episodes", "2", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "learning.json").read_text())
+    assert result["baseline"]["episodes"] == 2
