@@ -33,6 +33,13 @@ DEFAULT_SPIN_S = 0.05
 workers block as before. 5 ms gave 380 policy steps/s on two residual-trot envs, 50 ms 460 (measured)."""
 
 
+def check_spin_s(spin_s: float, name: str = "spin_s") -> float:
+    """``spin_s`` as a float [s]; ``ValueError`` naming ``name`` and the value when it is negative or NaN."""
+    if not spin_s >= 0:
+        raise ValueError(f"{name} must be >= 0 [s], got {spin_s!r}")
+    return float(spin_s)
+
+
 def default_spin_s(n_envs: int, cpus: int | None = None) -> float:
     """:data:`DEFAULT_SPIN_S` while there is a core per env (``n_envs`` ≤ the CPUs this process may use), else 0 (no
     spinning: a spinning worker would take a core from a stepping one)."""
@@ -47,10 +54,8 @@ class SpinningConnection:
     first); everything else is the wrapped :class:`multiprocessing.connection.Connection`'s."""
 
     def __init__(self, connection: Connection, spin_s: float) -> None:
-        if not spin_s >= 0:
-            raise ValueError(f"spin_s must be >= 0 [s], got {spin_s!r}")
         self._connection = connection
-        self._spin_s = float(spin_s)
+        self._spin_s = check_spin_s(spin_s)
 
     def recv(self) -> Any:
         c = self._connection
@@ -76,9 +81,7 @@ def _spinning_async_worker(spin_s: float, index: int, env_fn, pipe: Connection, 
 def spinning_async_worker(spin_s: float = DEFAULT_SPIN_S):
     """A ``worker`` for ``gymnasium.vector.AsyncVectorEnv`` (``vector_kwargs={"worker": ...}`` of ``gym.make_vec``)
     that polls its pipe for up to ``spin_s`` [s] before it blocks (picklable, for any start method)."""
-    if not spin_s >= 0:
-        raise ValueError(f"spin_s must be >= 0 [s], got {spin_s!r}")
-    return functools.partial(_spinning_async_worker, float(spin_s))
+    return functools.partial(_spinning_async_worker, check_spin_s(spin_s))
 
 
 def make_vec(env_id: str, num_envs: int, spin_s: float | None = None, **kwargs: Any):
@@ -93,4 +96,4 @@ def make_vec(env_id: str, num_envs: int, spin_s: float | None = None, **kwargs: 
     return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="async", vector_kwargs=vector_kwargs, **kwargs)
 
 
-__all__ = ["DEFAULT_SPIN_S", "SpinningConnection", "default_spin_s", "make_vec", "spinning_async_worker"]
+__all__ = ["DEFAULT_SPIN_S", "SpinningConnection", "check_spin_s", "default_spin_s", "make_vec", "spinning_async_worker"]

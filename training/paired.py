@@ -9,24 +9,17 @@ difference equals the pooled difference ``success_rate_difference`` exactly; onl
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
+
+from training.evaluate import mean_ci95
 
 BOOTSTRAP_RESAMPLES = 10_000
 """Resamples of the seeds for the interval of the relative velocity-error reduction (a ratio of means)."""
 
 BOOTSTRAP_SEED = 0
 """Seed of the bootstrap's generator: the same episodes give the same interval."""
-
-
-def _mean_ci95(x: np.ndarray) -> list[float]:
-    """Normal-approximation 95 % interval of the mean of ``x`` (per-seed differences)."""
-    if x.size < 2:
-        return [float(x.mean()), float(x.mean())]
-    half = 1.96 * float(x.std(ddof=1)) / math.sqrt(x.size)
-    return [float(x.mean()) - half, float(x.mean()) + half]
 
 
 def paired_comparison(run_episodes: list[list[dict[str, Any]]], baseline_episodes: list[dict[str, Any]]) -> dict[str, Any]:
@@ -57,9 +50,9 @@ def paired_comparison(run_episodes: list[list[dict[str, Any]]], baseline_episode
         "episodes": n,
         "runs": len(run_episodes),
         "success_rate_difference": float(d_success.mean()),
-        "success_rate_difference_ci95": _mean_ci95(d_success),
+        "success_rate_difference_ci95": mean_ci95(d_success),
         "velocity_error_difference_mps": float(d_error.mean()),
-        "velocity_error_difference_mps_ci95": _mean_ci95(d_error),
+        "velocity_error_difference_mps_ci95": mean_ci95(d_error),
         "velocity_error_reduction": 1.0 - float(error.mean()) / e0 if e0 > 0 else None,
         "velocity_error_reduction_ci95": ([float(np.percentile(reductions, 2.5)), float(np.percentile(reductions, 97.5))]
                                           if reductions.size else None),

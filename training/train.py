@@ -205,16 +205,15 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from quad_env.vector import default_spin_s
+    from quad_env.vector import check_spin_s, default_spin_s
     from training.vec_env import SpinningSubprocVecEnv
 
     if algo not in ("ppo", "sac"):
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
-    if worker_spin_s is not None and not worker_spin_s >= 0:
-        raise ValueError(f"worker_spin_s must be >= 0 [s], got {worker_spin_s!r}")
-    spin_s = (default_spin_s(n_envs) if worker_spin_s is None else float(worker_spin_s)) if n_envs > 1 else 0.0
+    given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
+    spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
     kwargs = env_kwargs(env, gait)
     cfg = load_config(task, env)
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
@@ -368,8 +367,10 @@ def main(argv: list[str] | None = None) -> int:
         env_kwargs(args.env, args.gait)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
-        if args.worker_spin_s is not None and not args.worker_spin_s >= 0:
-            raise ValueError(f"--worker-spin-s must be >= 0 [s], got {args.worker_spin_s!r}")
+        if args.worker_spin_s is not None:
+            from quad_env.vector import check_spin_s
+
+            check_spin_s(args.worker_spin_s, "--worker-spin-s")
         if args.seeds is not None:
             from training.seeds import parse_seeds, run_seeds, seed_dir
 

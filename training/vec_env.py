@@ -11,7 +11,7 @@ import gymnasium as gym
 from stable_baselines3.common.vec_env import SubprocVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
 
-from quad_env.vector import SpinningConnection, default_spin_s
+from quad_env.vector import SpinningConnection, check_spin_s, default_spin_s
 
 
 def _spinning_worker(spin_s: float, remote, parent_remote, env_fn_wrapper) -> None:
@@ -28,9 +28,7 @@ class SpinningSubprocVecEnv(SubprocVecEnv):
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]], start_method: str | None = None,
                  spin_s: float | None = None) -> None:
-        self.spin_s = default_spin_s(len(env_fns)) if spin_s is None else float(spin_s)
-        if not self.spin_s >= 0:
-            raise ValueError(f"spin_s must be >= 0 [s], got {spin_s!r}")
+        self.spin_s = default_spin_s(len(env_fns)) if spin_s is None else check_spin_s(spin_s)
         self.waiting = False
         self.closed = False
         if start_method is None:
