@@ -48,9 +48,12 @@ def _timed(acc: dict[str, float], key: str, f):
     return wrapped
 
 
-def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed: int = 0) -> dict[str, Any]:
+def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed: int = 0,
+                             action_std: float = 0.0) -> dict[str, Any]:
     """Per-tick time of each part of a zero-action ``AnymalResidual-v0(gait="trot", task=task)`` step [µs], measured
-    in place for about ``seconds`` of stepping after 50 warm-up steps (see the module docstring).
+    in place for about ``seconds`` of stepping after 50 warm-up steps (see the module docstring). ``action_std`` > 0:
+    actions drawn from N(0, action_std²) per entry (seeded by ``seed``, clipped to [-1, 1]) instead of zero, the cost
+    of a PPO policy's exploring steps (its initial std e^-1 = 0.37: 10-30 % more a tick, measured on velocity_hard).
 
     Returns ``{"parts_us_per_tick": {part: µs}, "tick_us": total µs per tick, "physics_share": mj_step / total,
     "step_over_in_situ_physics": total / mj_step, "mj_step_calls_per_tick": 1 when each tick's substeps run as one
@@ -64,8 +67,16 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
     u = env.unwrapped
     u.reset(seed=seed)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    rng = np.random.default_rng(seed)
+    low, high = env.action_space.low, env.action_space.high
+
+    def action() -> np.ndarray:
+        if action_std <= 0.0:
+            return zero
+        return np.clip(rng.normal(0.0, action_std, zero.shape), low, high).astype(np.float32)
+
     for _ in range(50):
-        _, _, terminated, truncated, _ = u.step(zero)
+        _, _, terminated, truncated, _ = u.step(action())
         if terminated or truncated:
             u.reset()
     acc: dict[str, float] = defaultdict(float)
@@ -111,8 +122,9 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
         total = 0.0
         while total < seconds or steps < 20:
             ticks0 = controller.ticks
+            a = action()
             t = time.perf_counter()
-            _, _, terminated, truncated, _ = u.step(zero)
+            _, _, terminated, truncated, _ = u.step(a)
             total += time.perf_counter() - t
             steps += 1
             ticks += controller.ticks - ticks0
