@@ -55,11 +55,13 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
 
     def __init__(self, task: str = "velocity", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
                  render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track",
-                 observation_noise: float = 0.0, action_delay_ticks: int = 0) -> None:
+                 observation_noise: float = 0.0, action_delay_ticks: int = 0,
+                 velocity_reward: str = velocity_rewards.DEFAULT_REWARD) -> None:
         EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, observation_noise,
-                          action_delay_ticks)
+                          action_delay_ticks, velocity_reward)
         self.task_name = task
         self.task = task_by_name(task)
+        self.velocity_reward = velocity_rewards.check_reward(velocity_reward)
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
@@ -140,7 +142,8 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
             self._err_sum += error
             self._err_n += 1
         weighted = velocity_rewards.weighted(velocity_rewards.terms(
-            v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated)))
+            v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated),
+            self.velocity_reward, cone_ticks / n), self.velocity_reward)
         reward = float(sum(weighted.values()))
         self._last_action = clipped
         info = {

@@ -126,9 +126,10 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
 
     def __init__(self, task: str = "flat", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
                  render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track", gait: str = "walk",
-                 observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0) -> None:
+                 observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0,
+                 velocity_reward: str = velocity_rewards.DEFAULT_REWARD) -> None:
         EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, gait,
-                          observation_noise, action_delay_ticks, state_noise)
+                          observation_noise, action_delay_ticks, state_noise, velocity_reward)
         if gait not in GAITS:
             raise ValueError(f"unknown gait {gait!r}; expected one of {list(GAITS)}")
         self.gait_name = gait
@@ -137,6 +138,10 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         if self.task.velocity and gait != "trot":
             raise ValueError(f"task {task!r} tracks (vx, vy, yaw rate) commands up to 1 m/s, beyond the static walk's "
                              "envelope; use gait='trot'")
+        self.velocity_reward = velocity_rewards.check_reward(velocity_reward)
+        if velocity_reward != velocity_rewards.DEFAULT_REWARD and not self.task.velocity:
+            raise ValueError(f"velocity_reward={velocity_reward!r} applies to the velocity tasks; task {task!r} has "
+                             "the walk's reward (quad_env.rewards)")
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
@@ -294,7 +299,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             weighted = rewards.weighted(terms)
         else:
             weighted = velocity_rewards.weighted(velocity_rewards.terms(
-                v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated)))
+                v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated),
+                self.velocity_reward, cone_ticks / n), self.velocity_reward)
         reward = float(sum(weighted.values()))
         self._last_action = clipped
         episode_failures = self.controller.qp_failures - self._failures_at_reset

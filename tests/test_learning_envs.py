@@ -171,6 +171,43 @@ def test_sim_to_real_knobs_are_off_by_default_and_each_does_what_it_says():
             gym.make(RESIDUAL, gait="trot", task="velocity", **bad)
 
 
+@pytest.mark.parametrize("env_id, kwargs, n", [(JOINT_PD, {}, 12), (RESIDUAL, {"gait": "trot"}, 11)])
+def test_the_precise_reward_is_the_legged_gym_reward_plus_a_fine_tracking_kernel_and_a_friction_cone_penalty(
+        env_id, kwargs, n):
+    import math
+
+    from quad_env import velocity_rewards as vr
+
+    rng = np.random.default_rng(2)
+    actions = [rng.uniform(-0.5, 0.5, n).astype(np.float32) for _ in range(40)]
+    runs = {}
+    for name in ("legged_gym", "precise"):
+        env = gym.make(env_id, task="velocity_hard", velocity_reward=name, **kwargs)
+        env.reset(seed=7)  # μ 0.51: the trot's feet reach the cone's edge within its first strides
+        runs[name] = [env.step(a) for a in actions]
+    cone_steps = 0
+    for (o0, r0, *_, i0), (o1, r1, *_, i1) in zip(runs["legged_gym"], runs["precise"], strict=True):
+        assert np.array_equal(o0, o1)  # the reward changes nothing the robot does
+        assert i1["velocity_error_mps"] == i0["velocity_error_mps"]
+        fine = math.exp(-i0["velocity_error_mps"] ** 2 / vr.FINE_TRACKING_SIGMA)
+        cone_share = i0["friction_cone_violation_ticks"] / 8  # 8 ticks of 400 Hz a 50 Hz step
+        cone_steps += cone_share > 0
+        assert i1["reward_tracking_lin_vel_fine"] == pytest.approx(2.0 * fine, rel=1e-9)
+        assert i1["reward_friction_cone"] == pytest.approx(-2.0 * cone_share, abs=1e-12)
+        assert r1 == pytest.approx(r0 + 2.0 * fine - 2.0 * cone_share, rel=1e-12, abs=1e-12)
+        assert "reward_tracking_lin_vel_fine" not in i0 and "reward_friction_cone" not in i0
+    assert cone_steps >= 2  # the penalty was exercised
+    assert vr.REWARDS["precise"].items() >= vr.VELOCITY_WEIGHTS.items()
+
+
+def test_an_unknown_velocity_reward_or_one_for_the_walk_is_refused():
+    for env_id, kwargs in ((JOINT_PD, {}), (RESIDUAL, {"gait": "trot", "task": "velocity"})):
+        with pytest.raises(ValueError, match="unknown velocity reward 'sparse'.*legged_gym.*precise"):
+            gym.make(env_id, velocity_reward="sparse", **kwargs)
+    with pytest.raises(ValueError, match="applies to the velocity tasks"):
+        gym.make(RESIDUAL, task="flat", velocity_reward="precise")
+
+
 def test_unknown_gaits_and_tasks_and_a_velocity_task_for_the_walk_are_refused():
     with pytest.raises(ValueError, match="gait 'gallop'"):
         gym.make(RESIDUAL, gait="gallop")

@@ -43,10 +43,23 @@ def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
     (["--worker-spin-s", "-0.5"], "--worker-spin-s must be >= 0 [s], got -0.5"),
     (["--seeds", "0,1", "--worker-spin-s", "nan"], "--worker-spin-s must be >= 0 [s], got nan"),
     (["--seeds", "0,1", "--resume", "/nonexistent/runs"], "missing: /nonexistent/runs/seed_0, /nonexistent/runs/seed_1"),
+    (["--gait", "trot", "--velocity-reward", "dense"], "unknown velocity reward 'dense'"),
+    (["--velocity-reward", "precise"], "--velocity-reward applies to the velocity tasks"),
 ])
 def test_bad_training_arguments_exit_2_naming_the_value(argv, message, capsys, tmp_path):
     assert quad_train([*argv, "--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_the_velocity_reward_reaches_the_training_envs_and_the_default_leaves_the_run_keywords_as_they_were():
+    from training.train import env_kwargs, make_env_fn
+
+    assert env_kwargs("residual", "trot") == {"gait": "trot"}
+    assert env_kwargs("joint_pd", "walk") == {}
+    assert env_kwargs("residual", "trot", "precise") == {"gait": "trot", "velocity_reward": "precise"}
+    env = make_env_fn("velocity", "joint_pd", "walk", "precise")()
+    assert env.unwrapped.velocity_reward == "precise"
+    env.close()
 
 
 def test_an_unreachable_ray_address_fails_clearly_within_30_s(tmp_path, capsys):

@@ -39,19 +39,28 @@ ENV_STEPS_MEASURED = 300
 """Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``)."""
 
 
-def env_kwargs(env: str, gait: str) -> dict[str, Any]:
-    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env or gait)."""
+def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym") -> dict[str, Any]:
+    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait or velocity reward); the
+    default reward is left out, so that the runs made before the choice existed keep their keywords."""
+    from quad_env.velocity_rewards import DEFAULT_REWARD, check_reward
+
     if env not in ENVS:
         raise ValueError(f"unknown env {env!r}; expected one of {sorted(ENVS)}")
     if gait not in ("walk", "trot"):
         raise ValueError(f"unknown gait {gait!r}; expected 'walk' or 'trot'")
     if env == "joint_pd" and gait != "walk":
         raise ValueError("--gait applies to --env residual only (the joint-PD policy has no gait under it)")
-    return {"gait": gait} if env == "residual" and gait != "walk" else {}
+    check_reward(velocity_reward)
+    if velocity_reward != DEFAULT_REWARD and env == "residual" and gait != "trot":
+        raise ValueError("--velocity-reward applies to the velocity tasks: --gait trot or --env joint_pd")
+    kwargs: dict[str, Any] = {"gait": gait} if env == "residual" and gait != "walk" else {}
+    if velocity_reward != DEFAULT_REWARD:
+        kwargs["velocity_reward"] = velocity_reward
+    return kwargs
 
 
-def make_env_fn(task: str, env: str = "residual", gait: str = "walk"):
-    kwargs = env_kwargs(env, gait)
+def make_env_fn(task: str, env: str = "residual", gait: str = "walk", velocity_reward: str = "legged_gym"):
+    kwargs = env_kwargs(env, gait, velocity_reward)
 
     def _make():
         import gymnasium as gym
@@ -63,13 +72,14 @@ def make_env_fn(task: str, env: str = "residual", gait: str = "walk"):
     return _make
 
 
-def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASURED, seed: int = 0) -> float:
+def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASURED, seed: int = 0,
+                    velocity_reward: str = "legged_gym") -> float:
     """Zero-action policy steps per second of one env of the run (resets included), wall clock."""
     import time
 
     import numpy as np
 
-    e = make_env_fn(task, env, gait)()
+    e = make_env_fn(task, env, gait, velocity_reward)()
     zero = np.zeros(e.action_space.shape, dtype=np.float32)
     e.reset(seed=seed)
     t0 = time.perf_counter()
@@ -83,7 +93,7 @@ def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASU
 
 
 def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int = ENV_STEPS_MEASURED,
-                        seed: int = 0, worker_spin_s: float | None = None) -> float:
+                        seed: int = 0, worker_spin_s: float | None = None, velocity_reward: str = "legged_gym") -> float:
     """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a
     :class:`training.vec_env.SpinningSubprocVecEnv` (``worker_spin_s``; None: its default), the run's own kind of
     vector env, built apart from the training's so that its episodes are untouched; wall clock, resets included, after
@@ -95,7 +105,7 @@ def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int 
 
     from training.vec_env import SpinningSubprocVecEnv
 
-    venv = make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=SpinningSubprocVecEnv,
+    venv = make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=n_envs, seed=seed, vec_env_cls=SpinningSubprocVecEnv,
                         vec_env_kwargs={"spin_s": worker_spin_s})
     try:
         venv.reset()
@@ -191,7 +201,7 @@ def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
           seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None,
           env: str = "residual", gait: str = "walk", n_steps: int | None = None,
-          worker_spin_s: float | None = None) -> Path:
+          worker_spin_s: float | None = None, velocity_reward: str = "legged_gym") -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
@@ -214,11 +224,12 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
-    kwargs = env_kwargs(env, gait)
+    kwargs = env_kwargs(env, gait, velocity_reward)
     cfg = load_config(task, env)
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
-    env_rate = env_steps_per_s(task, env, gait)
-    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s)
+    env_rate = env_steps_per_s(task, env, gait, velocity_reward=velocity_reward)
+    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s,
+                                                                velocity_reward=velocity_reward)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
@@ -242,13 +253,13 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from training.timing import RolloutTimes, StepTimer, StepTimes, describe, time_split
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
-    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
                                         vec_env_kwargs=vec_kwargs,
                                         monitor_dir=str(out / "monitor" / str(start_step)),
                                         monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")},
                                         wrapper_class=StepTimer))
     venv = step_times
-    eval_env = make_vec_env(make_env_fn(task, env, gait), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
+    eval_env = make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
         model_path, norm_path, _ = checkpoint
@@ -342,6 +353,9 @@ def main(argv: list[str] | None = None) -> int:
                    "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
     p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
     p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
+    p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
+                   help="reward of the velocity tasks (quad_env.velocity_rewards): legged_gym (the default, the shipped "
+                        "comparison) or precise (plus a fine tracking kernel and a friction-cone penalty)")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
@@ -364,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     try:
-        env_kwargs(args.env, args.gait)
+        env_kwargs(args.env, args.gait, args.velocity_reward)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
         if args.worker_spin_s is not None:
@@ -384,7 +398,7 @@ def main(argv: list[str] | None = None) -> int:
                              progress=not args.no_progress, task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
-                             worker_spin_s=args.worker_spin_s)
+                             worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -394,7 +408,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
-              args.worker_spin_s)
+              args.worker_spin_s, args.velocity_reward)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
