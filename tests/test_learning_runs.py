@@ -83,6 +83,21 @@ def test_a_policy_folder_without_its_vecnormalize_file_is_refused_naming_the_fil
         evaluate([run], "velocity_hard", 1, tmp_path / "eval", progress=False)
 
 
+def test_runs_trained_under_different_velocity_rewards_are_refused_one_shared_baseline(tmp_path):
+    from training.evaluate import evaluate
+
+    dirs = []
+    for name in ("legged_gym", "precise"):
+        run = tmp_path / name
+        shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+        meta = json.loads((run / "run.json").read_text())
+        meta["env_kwargs"] = {**meta["env_kwargs"], "velocity_reward": name}
+        (run / "run.json").write_text(json.dumps(meta))
+        dirs.append(run)
+    with pytest.raises(ValueError, match=r"different velocity rewards.*\['legged_gym', 'precise'\]"):
+        evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
+
+
 def test_the_shipped_residual_trot_runs_evaluate_on_a_fresh_clone_without_training(tmp_path):
     from training.evaluate import evaluate
 

@@ -177,11 +177,17 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     if len(gaits) > 1:
         raise ValueError(f"--policy runs of different gaits cannot share one baseline: {sorted(gaits)}")
     gait = gaits.pop()
+    rewards = {r["env_kwargs"].get("velocity_reward", "legged_gym") for r in runs}
+    if len(rewards) > 1:  # success and error would compare, the returns would not
+        raise ValueError(f"--policy runs of different velocity rewards cannot share one baseline: {sorted(rewards)}")
+    reward = rewards.pop()
     seeds = [HELD_OUT_SEED + i for i in range(episodes)]
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
     base_kwargs = {"gait": gait} if gait != "walk" else {}
+    if reward != "legged_gym":  # the baseline's return under the runs' reward
+        base_kwargs["velocity_reward"] = reward
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
     # figures are the same however many processes run the units.
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"]) for d, run in zip(dirs, runs, strict=True)]
