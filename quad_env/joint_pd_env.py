@@ -9,8 +9,8 @@ reward and fall rule as the residual trot (``AnymalResidual-v0(gait="trot")``), 
 * observation (48, legged_gym's blocks without the height scan): base_lin_vel_b 3 [m/s], base_ang_vel_b 3 [rad/s],
   gravity_b 3, command 3 (vx, vy [m/s], yaw rate [rad/s]), joint_pos 12 (q − q_nominal [rad]), joint_vel 12 [rad/s],
   last_action 12 — none of the controller's terms (gait phase, impedance error, disturbance);
-* reward :mod:`quad_env.velocity_rewards` (the residual trot's); safety figures of :mod:`quad_env.safety` in
-  ``info`` (``torque_saturation_ticks``, ``friction_cone_violation_ticks``, ``fell``) and the velocity error;
+* reward :mod:`quad_env.velocity_rewards` (the residual trot's, ``velocity_reward=`` as its); safety figures of :mod:`quad_env.safety` in
+  ``info`` (``torque_saturation_ticks``, ``friction_cone_violation_ticks``, ``fell``) and the velocity error (``velocity_error_mps``, its vector ``velocity_error_vector_mps``);
 * episode end: a fall (``AnymalTorque-v0``'s thresholds) terminates, 500 policy steps (10 s) truncate.
 
 ``task`` names a distribution of :mod:`quad_env.tasks` (``velocity``, ``velocity_hard``, ...); a non-velocity task
@@ -153,6 +153,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
             "max_stance_slip_speed_mps": slip_max,
             "slip_distance_m": slip_sum * self.torque_env.scenario.control_dt_s,
             "velocity_error_mps": error,
+            "velocity_error_vector_mps": v_h - command[:2],
             "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
             "qp_failures": 0,
             "action_clipped": int(np.count_nonzero(clipped != a)),

@@ -42,7 +42,9 @@ The walk: terms of :mod:`quad_env.rewards`, weighted in ``rewards.WEIGHTS``; the
 
 ## Safety figures (``info``, per policy step, both gaits; :mod:`quad_env.safety`)
 ``torque_saturation_ticks``, ``friction_cone_violation_ticks`` (measured contact forces on the edge of the floor's
-cone), ``velocity_error_mps`` and the episode's running ``mean_velocity_error_mps`` (from 1 s), ``fell``.
+cone), ``velocity_error_mps`` (‖v_xy − v_cmd‖, heading frame), its vector ``velocity_error_vector_mps`` and the
+episode's running ``mean_velocity_error_mps`` (from 1 s), ``fell``. The reward: ``velocity_reward=`` ``legged_gym``
+(default) or ``precise`` (:mod:`quad_env.velocity_rewards`).
 
 ## Sim-to-real knobs (off by default; :mod:`quad_env.sim_to_real`)
 ``observation_noise``, ``action_delay_ticks``, ``state_noise`` (noise on the state the controller reads).
@@ -320,6 +322,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "max_stance_slip_speed_mps": slip_max,
             "slip_distance_m": slip_sum * dt,
             "velocity_error_mps": error,
+            "velocity_error_vector_mps": v_h - command[:2],
             "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
             "action_clipped": n_clipped,
             "base_pos_w": sim.data.qpos[:3].copy(),

@@ -53,6 +53,26 @@ ERROR_FROM_S = 1.0
 """The velocity error is averaged from this time after a reset [s] (the trot stands for 0.5 s, then accelerates)."""
 
 
+STRIDE_S = 0.6
+"""The analytic trot's period [s] (``controllers.trot.TrotConfig.period_s``): the window of the stride-mean velocity
+error, :func:`stride_velocity_error`."""
+
+
+def stride_velocity_error(errors: np.ndarray, window: int) -> float:
+    """Mean over every full ``window`` of consecutive policy steps of ‖the window's mean planar velocity error‖ [m/s],
+    from the steps' errors v_xy − v_cmd (N×2, heading frame): the error of the stride-mean velocity, without the
+    within-stride sway that the instantaneous error (the mean of ‖e‖) also counts. Fewer than ``window`` steps: the
+    norm of their mean; none: 0."""
+    e = np.asarray(errors, dtype=float).reshape(-1, 2)
+    if e.shape[0] == 0:
+        return 0.0
+    if e.shape[0] < window:
+        return float(np.linalg.norm(e.mean(axis=0)))
+    c = np.vstack([np.zeros(2), np.cumsum(e, axis=0)])
+    means = (c[window:] - c[:-window]) / window
+    return float(np.linalg.norm(means, axis=1).mean())
+
+
 def heading_velocities(R: np.ndarray, v_lin_w: np.ndarray, w_b: np.ndarray) -> tuple[np.ndarray, float, float, np.ndarray]:
     """The base's planar velocity in the heading frame [m/s] (2), its vertical velocity [m/s], its yaw rate about the
     world z [rad/s] and its roll/pitch rates in the base frame [rad/s] (2), from the base rotation ``R`` (world ← base),

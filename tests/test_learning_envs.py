@@ -233,3 +233,30 @@ def test_joint_pd_env_pickles_and_same_seed_gives_the_same_rollout():
     assert np.array_equal(rollout(), rollout())
     env = pickle.loads(pickle.dumps(gym.make(JOINT_PD).unwrapped))
     env.reset(seed=0)
+
+
+def test_the_stride_mean_error_keeps_a_velocity_bias_and_drops_a_sway_at_the_stride_frequency():
+    from quad_env.velocity_rewards import stride_velocity_error
+
+    window = 30  # 0.6 s of 50 Hz steps
+    t = np.arange(300)
+    sway = 0.15 * np.c_[np.sin(2 * np.pi * t / window), np.cos(2 * np.pi * t / window)]
+    bias = np.array([0.03, -0.04])
+    assert stride_velocity_error(sway + bias, window) == pytest.approx(0.05, abs=1e-12)
+    assert np.linalg.norm(sway + bias, axis=1).mean() > 0.1  # the instantaneous error counts the sway
+    assert stride_velocity_error(np.zeros((0, 2)), window) == 0.0
+    assert stride_velocity_error(np.array([[0.3, 0.4]]), window) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("env_id, kwargs, n", [(JOINT_PD, {}, 12), (RESIDUAL, {"gait": "trot"}, 11)])
+def test_the_velocity_error_vector_is_the_heading_frame_error_whose_norm_the_mean_error_averages(env_id, kwargs, n):
+    env = gym.make(env_id, task="velocity_hard", **kwargs)
+    env.reset(seed=3)
+    norms = []
+    for _ in range(80):
+        _, _, terminated, truncated, info = env.step(np.zeros(n, dtype=np.float32))
+        assert np.linalg.norm(info["velocity_error_vector_mps"]) == pytest.approx(info["velocity_error_mps"], rel=1e-12)
+        if env.unwrapped.torque_env.sim.time - env.unwrapped._t_reset >= 1.0:
+            norms.append(info["velocity_error_mps"])
+        assert not (terminated or truncated)
+    assert len(norms) == 30 and info["mean_velocity_error_mps"] == pytest.approx(np.mean(norms), rel=1e-12)

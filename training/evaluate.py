@@ -19,16 +19,19 @@ joint-PD run is compared with the analytic trot (``gait="trot"``)."""
 
 
 def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
-    from quad_env.velocity_rewards import SUCCESS_VELOCITY_ERROR_MPS
+    from quad_env.velocity_rewards import ERROR_FROM_S, STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
 
     obs, info = env.reset(seed=seed)
     command = info.get("command_mps", 0.0)
     data = env.unwrapped.data  # MuJoCo's data, as Gymnasium's MuJoCo envs expose it
     x0, t0 = float(data.qpos[0]), float(data.time)
     ret, slip, failures, fell, sat, cone = 0.0, 0.0, 0, False, 0, 0
+    errors: list[np.ndarray] = []  # v_xy − v_cmd of the steps the mean error counts (from ERROR_FROM_S)
     while True:
         action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
+        if float(data.time) - t0 >= ERROR_FROM_S and "velocity_error_vector_mps" in info:  # as the env counts
+            errors.append(info["velocity_error_vector_mps"])
         ret += reward
         slip += info["slip_distance_m"]
         failures += info["qp_failures"]
@@ -44,9 +47,12 @@ def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
     else:  # commanded distance: the command over the simulated time since the gait started walking
         walked_s = max(0.0, float(data.time) - t0 - env.unwrapped.walk_start_s)
         success = (not fell) and progress >= 0.8 * command * walked_s
+    policy_dt = env.unwrapped.ticks_per_step * env.unwrapped.torque_env.scenario.control_dt_s
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
             "velocity_error_mps": error, "torque_saturation_ticks": sat, "friction_cone_violation_ticks": cone,
-            "success": success}
+            "success": success, "simulated_s": float(data.time) - t0,
+            "stride_velocity_error_mps": stride_velocity_error(np.array(errors).reshape(-1, 2),
+                                                               max(1, round(STRIDE_S / policy_dt)))}
 
 
 def wilson_ci95(successes: int, n: int) -> list[float]:
@@ -73,12 +79,16 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
     """The figures of a set of episodes, with 95 % intervals."""
     wins = int(sum(e["success"] for e in eps))
     err = [e["velocity_error_mps"] for e in eps]
+    stride = [e["stride_velocity_error_mps"] for e in eps]
     ret = [e["return"] for e in eps]
+    simulated_s = float(sum(e["simulated_s"] for e in eps))
     return {
         "success_rate": wins / len(eps),
         "success_rate_ci95": wilson_ci95(wins, len(eps)),
         "mean_velocity_error_mps": float(np.mean(err)),
         "mean_velocity_error_mps_ci95": mean_ci95(err),
+        "mean_stride_velocity_error_mps": float(np.mean(stride)),
+        "mean_stride_velocity_error_mps_ci95": mean_ci95(stride),
         "mean_return": float(np.mean(ret)),
         "mean_return_ci95": mean_ci95(ret),
         "mean_progress_m": float(np.mean([e["progress_m"] for e in eps])),
@@ -90,6 +100,9 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
         "friction_cone_violation_ticks": int(sum(e["friction_cone_violation_ticks"] for e in eps)),
         "torque_saturation_ticks_per_episode": float(np.mean([e["torque_saturation_ticks"] for e in eps])),
         "friction_cone_violation_ticks_per_episode": float(np.mean([e["friction_cone_violation_ticks"] for e in eps])),
+        "friction_cone_violation_ticks_per_s": (sum(e["friction_cone_violation_ticks"] for e in eps) / simulated_s
+                                                if simulated_s > 0 else 0.0),
+        "simulated_s": simulated_s,
         "episodes": len(eps),
     }
 
@@ -217,7 +230,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result["paired"] = paired_comparison(done[:-1], base)
     for block, eps in zip([*result["runs"], result["baseline"]], done, strict=True):
         block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
-                                "velocity_error_mps": [e["velocity_error_mps"] for e in eps]}
+                                "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
+                                "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "policy_eval.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     _plot(result, out)
