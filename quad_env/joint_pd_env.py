@@ -10,7 +10,8 @@ reward and fall rule as the residual trot (``AnymalResidual-v0(gait="trot")``), 
   gravity_b 3, command 3 (vx, vy [m/s], yaw rate [rad/s]), joint_pos 12 (q − q_nominal [rad]), joint_vel 12 [rad/s],
   last_action 12 — none of the controller's terms (gait phase, impedance error, disturbance);
 * reward :mod:`quad_env.velocity_rewards` (the residual trot's, ``velocity_reward=`` as its); safety figures of :mod:`quad_env.safety` in
-  ``info`` (``torque_saturation_ticks``, ``friction_cone_violation_ticks``, ``fell``) and the velocity error (``velocity_error_mps``, its vector ``velocity_error_vector_mps``);
+  ``info`` (``torque_saturation_ticks``, ``friction_cone_violation_ticks``, ``fell``) and the velocity error
+  (``velocity_error_mps``, its vector ``velocity_error_vector_mps``);
 * episode end: a fall (``AnymalTorque-v0``'s thresholds) terminates, 500 policy steps (10 s) truncate.
 
 ``task`` names a distribution of :mod:`quad_env.tasks` (``velocity``, ``velocity_hard``, ...); a non-velocity task
