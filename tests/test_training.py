@@ -186,3 +186,16 @@ def test_with_two_env_processes_the_main_process_waits_at_least_as_long_as_the_s
     assert split["lockstep_idle_s"] >= 0 and split["transport_s"] >= 0
     parts = ("env_compute_s", "lockstep_idle_s", "transport_s", "main_process_s", "update_s")
     assert sum(split[k] for k in parts) == pytest.approx(split["learn_s"])
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_a_run_that_reaches_its_held_out_evaluation_syncs_the_normalisation_and_logs_it(tmp_path, n_envs):
+    # Every other test sets the evaluation beyond the run's end; a run that reached one used to fail there (SB3's
+    # sync_envs_normalization refused the held-out env's wrapper stack, one level shorter than the training one's).
+    run = train("velocity", "ppo", 256, n_envs, tmp_path / "run", seed=0, progress=False, checkpoint_every=100_000,
+                eval_every=128, n_steps=64, env="joint_pd")
+    import numpy as np
+
+    evals = np.load(run / "eval" / "evaluations.npz")
+    assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 4)
+    assert json.loads((run / "run.json").read_text())["metrics"]["eval_step"] == [128, 256]

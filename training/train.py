@@ -259,7 +259,10 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
                                         monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")},
                                         wrapper_class=StepTimer))
     venv = step_times
-    eval_env = make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=1, seed=seed + EVAL_SEED_OFFSET, vec_env_cls=DummyVecEnv)
+    # The held-out env gets a StepTimes too (never read): SB3's sync_envs_normalization walks the two wrapper stacks
+    # level by level and refuses a held-out stack shorter than the training one.
+    eval_env = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=1, seed=seed + EVAL_SEED_OFFSET,
+                                      vec_env_cls=DummyVecEnv))
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
         model_path, norm_path, _ = checkpoint
