@@ -130,3 +130,14 @@ def test_quad_eval_learning_plays_as_many_baseline_episodes_as_episodes_asks(tmp
     assert quad_eval(["--experiment", "learning", "--runs", *runs, "--episodes", "2", "--out", str(tmp_path)]) == 0
     result = json.loads((tmp_path / "learning.json").read_text())
     assert result["baseline"]["episodes"] == 2
+
+
+def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_from_the_default_ones():
+    from training.learning import method_of
+
+    trot = {"env_id": "quad_env/AnymalResidual-v0", "env_kwargs": {"gait": "trot"}}
+    pd = {"env_id": "quad_env/AnymalJointPD-v0", "env_kwargs": {}}
+    assert method_of(trot) == "residual trot" and method_of(pd) == "joint PD, from scratch"
+    precise = {**trot, "env_kwargs": {"gait": "trot", "velocity_reward": "precise"}}
+    assert method_of(precise) == "residual trot, precise reward"
+    assert method_of({**pd, "env_kwargs": {"velocity_reward": "precise"}}) == "joint PD, from scratch, precise reward"

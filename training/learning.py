@@ -25,10 +25,13 @@ BASELINE_EPISODES = 20
 
 
 def method_of(run: dict[str, Any]) -> str:
-    """A run's method label."""
+    """A run's method label (with its velocity reward when not the default legged_gym one)."""
+    kwargs = run.get("env_kwargs", {})
+    reward = kwargs.get("velocity_reward", "legged_gym")
+    suffix = "" if reward == "legged_gym" else f", {reward} reward"
     if run.get("env_id", "").endswith("AnymalJointPD-v0"):
-        return "joint PD, from scratch"
-    return f"residual {run.get('env_kwargs', {}).get('gait', 'walk')}"
+        return "joint PD, from scratch" + suffix
+    return f"residual {kwargs.get('gait', 'walk')}" + suffix
 
 
 def run_curve(run_dir: Path, grid: np.ndarray) -> dict[str, Any]:
