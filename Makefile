@@ -41,13 +41,16 @@ envelope: setup
 # STEPS policy steps per seed, seeds 0-2, two runs at a time on this machine (BACKEND=ray: Ray tasks), then
 # their evaluation on 20 held-out episodes each and the comparison. The documented runs: STEPS=300000, several hours
 # on 2 cores (a residual trot run makes 50-100 policy steps/s here; see docs/results/learning*/seed_*/run.json).
+# REWARD=precise trains both methods on the precise velocity reward (quad_env/velocity_rewards.py); give it its own
+# LEARN folder (make learning REWARD=precise LEARN=results/learning_precise).
 STEPS ?= 300000
-LEARN := results/learning
+REWARD ?= legged_gym
+LEARN ?= results/learning
 learning: setup
 	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
-	  --timesteps $(STEPS) --n-envs 1 --out $(LEARN)/residual_trot
+	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/residual_trot
 	$(BIN)/quad-train --env joint_pd --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
-	  --timesteps $(STEPS) --n-envs 1 --out $(LEARN)/joint_pd
+	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/joint_pd
 	$(BIN)/quad-eval --policy $(LEARN)/residual_trot/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/residual_trot
 	$(BIN)/quad-eval --policy $(LEARN)/joint_pd/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/joint_pd
 	$(BIN)/quad-eval --experiment learning --runs $(LEARN)/residual_trot/seed_* $(LEARN)/joint_pd/seed_* --out $(LEARN)
