@@ -284,7 +284,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(base_rotation(state), sim.data.qvel[:3],
                                                                        state.v[3:6])
         command = self.commands.command
-        error = float(np.linalg.norm(v_h - command[:2]))
+        error_vector = v_h - command[:2]  # [m/s], heading frame
+        error = float(np.linalg.norm(error_vector))
         if sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S:
             self._err_sum += error
             self._err_n += 1
@@ -322,7 +323,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "max_stance_slip_speed_mps": slip_max,
             "slip_distance_m": slip_sum * dt,
             "velocity_error_mps": error,
-            "velocity_error_vector_mps": v_h - command[:2],
+            "velocity_error_vector_mps": error_vector,
             "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
             "action_clipped": n_clipped,
             "base_pos_w": sim.data.qpos[:3].copy(),

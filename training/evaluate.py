@@ -51,8 +51,7 @@ def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
             "velocity_error_mps": error, "torque_saturation_ticks": sat, "friction_cone_violation_ticks": cone,
             "success": success, "simulated_s": float(data.time) - t0,
-            "stride_velocity_error_mps": stride_velocity_error(np.array(errors).reshape(-1, 2),
-                                                               max(1, round(STRIDE_S / policy_dt)))}
+            "stride_velocity_error_mps": stride_velocity_error(np.array(errors), max(1, round(STRIDE_S / policy_dt)))}
 
 
 def wilson_ci95(successes: int, n: int) -> list[float]:
@@ -175,6 +174,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     zero-action baseline, on the same held-out seeds. ``jobs`` processes run the runs and the baseline (each one's
     episodes in seed order in one env), with the same figures for any number."""
     from quad_env.tasks import task_by_name
+    from quad_env.velocity_rewards import DEFAULT_REWARD
     from training.paired import paired_comparison
 
     dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
@@ -190,7 +190,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     if len(gaits) > 1:
         raise ValueError(f"--policy runs of different gaits cannot share one baseline: {sorted(gaits)}")
     gait = gaits.pop()
-    rewards = {r["env_kwargs"].get("velocity_reward", "legged_gym") for r in runs}
+    rewards = {r["env_kwargs"].get("velocity_reward", DEFAULT_REWARD) for r in runs}
     if len(rewards) > 1:  # success and error would compare, the returns would not
         raise ValueError(f"--policy runs of different velocity rewards cannot share one baseline: {sorted(rewards)}")
     reward = rewards.pop()
@@ -199,7 +199,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
     base_kwargs = {"gait": gait} if gait != "walk" else {}
-    if reward != "legged_gym":  # the baseline's return under the runs' reward
+    if reward != DEFAULT_REWARD:  # the baseline's return under the runs' reward
         base_kwargs["velocity_reward"] = reward
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
     # figures are the same however many processes run the units.
