@@ -45,6 +45,11 @@ def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
     (["--seeds", "0,1", "--resume", "/nonexistent/runs"], "missing: /nonexistent/runs/seed_0, /nonexistent/runs/seed_1"),
     (["--gait", "trot", "--velocity-reward", "dense"], "unknown velocity reward 'dense'"),
     (["--velocity-reward", "precise"], "--velocity-reward applies to the velocity tasks"),
+    (["--gait", "trot", "--init-action", "gait_period=1"], "unknown knob 'gait_period' of the trot action table"),
+    (["--env", "joint_pd", "--task", "velocity", "--init-action", "torso_dz=1"],
+     "--init-action warm-starts PPO on the residual env, not ppo on 'joint_pd'"),
+    (["--algo", "sac", "--init-action", "torso_dz=1"], "warm-starts PPO on the residual env, not sac"),
+    (["--init-action", "torso_dz=1", "--resume", "/nonexistent/run"], "--init-action starts a new run"),
 ])
 def test_bad_training_arguments_exit_2_naming_the_value(argv, message, capsys, tmp_path):
     assert quad_train([*argv, "--out", str(tmp_path)]) == 2
@@ -141,3 +146,5 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     precise = {**trot, "env_kwargs": {"gait": "trot", "velocity_reward": "precise"}}
     assert method_of(precise) == "residual trot, precise reward"
     assert method_of({**pd, "env_kwargs": {"velocity_reward": "precise"}}) == "joint PD, from scratch, precise reward"
+    warm = {**precise, "init_action": {"period": -1.0}}
+    assert method_of(warm) == "residual trot, precise reward, warm start"

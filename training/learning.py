@@ -25,12 +25,12 @@ BASELINE_EPISODES = 20
 
 
 def method_of(run: dict[str, Any]) -> str:
-    """A run's method label (with its velocity reward when not the default legged_gym one)."""
+    """A run's method label (with its velocity reward when not the default legged_gym one, and a warm start)."""
     from quad_env.velocity_rewards import DEFAULT_REWARD
 
     kwargs = run.get("env_kwargs", {})
     reward = kwargs.get("velocity_reward", DEFAULT_REWARD)
-    suffix = "" if reward == DEFAULT_REWARD else f", {reward} reward"
+    suffix = ("" if reward == DEFAULT_REWARD else f", {reward} reward") + (", warm start" if run.get("init_action") else "")
     if run.get("env_id", "").endswith("AnymalJointPD-v0"):
         return "joint PD, from scratch" + suffix
     return f"residual {kwargs.get('gait', 'walk')}" + suffix

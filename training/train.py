@@ -198,15 +198,25 @@ def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any
     return sessions, {"eval_step": [s for s, _ in kept], "eval_mean_return": [r for _, r in kept]}
 
 
+def check_init_action(init_action: dict[str, float] | None, algo: str, env: str, resume: Path | None) -> None:
+    """``ValueError`` unless a warm start goes to a new PPO run of the residual env."""
+    if init_action and (algo != "ppo" or env != "residual"):
+        raise ValueError(f"--init-action warm-starts PPO on the residual env, not {algo} on {env!r}")
+    if init_action and resume is not None:
+        raise ValueError("--init-action starts a new run; a resumed run continues from its checkpoint's policy")
+
+
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
           seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None,
           env: str = "residual", gait: str = "walk", n_steps: int | None = None,
-          worker_spin_s: float | None = None, velocity_reward: str = "legged_gym") -> Path:
+          worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
+          init_action: dict[str, float] | None = None) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
     ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
-    results do not depend on it."""
+    results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.init_action`) starts a new PPO run of
+    the residual env at that mean action instead of zero."""
     import time
 
     import torch
@@ -222,6 +232,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
+    check_init_action(init_action, algo, env, resume)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
     kwargs = env_kwargs(env, gait, velocity_reward)
@@ -273,6 +284,10 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     else:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=cfg[algo]["gamma"])
         model = cls("MlpPolicy", venv, seed=seed, verbose=0, tensorboard_log=str(out / "tb"), **cfg[algo])
+        if init_action:
+            from training.init_action import init_action_vector, set_initial_mean
+
+            set_initial_mean(model, init_action_vector(init_action, gait))
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
@@ -319,6 +334,12 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
            "time_split_s": split,
            "wall_s": sum(s["wall_s"] for s in sessions),
            "metrics": {**run_metrics(curve), "policy_parameter_sum": policy_parameter_sum(model)}}
+    if init_action:
+        run["init_action"] = dict(init_action)
+    elif resume is not None:  # a resumed run keeps the warm start it began from
+        earlier = json.loads((resume / "run.json").read_text()) if (resume / "run.json").is_file() else {}
+        if "init_action" in earlier:
+            run["init_action"] = earlier["init_action"]
     if len(sessions) > 1:  # a resumed run: each session's steps and times
         run["sessions"] = sessions
     (out / "run.json").write_text(json.dumps(run, indent=2))
@@ -359,6 +380,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
                    help="reward of the velocity tasks (quad_env.velocity_rewards): legged_gym (the default, the shipped "
                         "comparison) or precise (plus a fine tracking kernel and a friction-cone penalty)")
+    p.add_argument("--init-action", default=None, metavar="NAME=V,...",
+                   help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
+                        "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
+                        "the others start at zero. Recorded in run.json init_action")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
@@ -382,6 +407,12 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         env_kwargs(args.env, args.gait, args.velocity_reward)
+        init_action = None
+        if args.init_action is not None:
+            from training.init_action import parse_init_action
+
+            init_action = parse_init_action(args.init_action, args.gait)
+            check_init_action(init_action, args.algo, args.env, args.resume)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
         if args.worker_spin_s is not None:
@@ -401,7 +432,8 @@ def main(argv: list[str] | None = None) -> int:
                              progress=not args.no_progress, task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
-                             worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward)
+                             worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
+                             init_action=init_action)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -411,7 +443,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
-              args.worker_spin_s, args.velocity_reward)
+              args.worker_spin_s, args.velocity_reward, init_action)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2

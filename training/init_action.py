@@ -1,0 +1,62 @@
+"""A warm start for the residual policy: the mean action it starts from, named by the action table's knobs.
+
+``"period=-1,swing_apex=-1,torso_stiffness=1"`` starts PPO's Gaussian policy at that action instead of zero (the
+analytic controller); the knobs not named stay at zero. The policy's last layer is set so: its bias is the action,
+its weights stay SB3's orthogonal initialisation of gain 0.01 (a state-dependent part of a few hundredths). PPO then
+trains every parameter as usual, so the warm start is where the search begins, not a bound on where it ends. The
+residual env's zero action stays the analytic controller, bit for bit; this only moves the policy.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def parse_init_action(text: str, gait: str) -> dict[str, float]:
+    """``"name=value,..."`` → {name: value}, in the action table's order; ``ValueError`` naming an unknown knob, a
+    repeated one, or a value that is not a number in [-1, 1]."""
+    from quad_env.residual_actions import ACTION_NAMES
+
+    if gait not in ACTION_NAMES:
+        raise ValueError(f"unknown gait {gait!r}; expected one of {list(ACTION_NAMES)}")
+    names = ACTION_NAMES[gait]
+    given: dict[str, float] = {}
+    for part in text.split(","):
+        name, sep, value = part.strip().partition("=")
+        name = name.strip()
+        if not sep:
+            raise ValueError(f"--init-action entries are NAME=VALUE, got {part!r} in {text!r}")
+        if name not in names:
+            raise ValueError(f"--init-action: unknown knob {name!r} of the {gait} action table; expected one of "
+                             f"{list(names)}")
+        if name in given:
+            raise ValueError(f"--init-action repeats {name!r}: {text!r}")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ValueError(f"--init-action {name}: {value!r} is not a number") from None
+        if not (-1.0 <= v <= 1.0):
+            raise ValueError(f"--init-action {name}={v}: actions lie in [-1, 1]")
+        given[name] = v
+    return {n: given[n] for n in names if n in given}
+
+
+def init_action_vector(init_action: dict[str, float], gait: str) -> np.ndarray:
+    """The full action (float32) of a parsed warm start: the named knobs, zero elsewhere."""
+    from quad_env.residual_actions import ACTION_NAMES
+
+    names = ACTION_NAMES[gait]
+    return np.array([init_action.get(n, 0.0) for n in names], dtype=np.float32)
+
+
+def set_initial_mean(model: Any, action: np.ndarray) -> None:
+    """Make ``action`` the bias of a fresh PPO policy's mean-action layer (``policy.action_net``)."""
+    import torch
+
+    net = model.policy.action_net
+    if net.bias.shape != (len(action),):
+        raise ValueError(f"the policy acts in {tuple(net.bias.shape)}, the warm start has {len(action)} entries")
+    with torch.no_grad():
+        net.bias.copy_(torch.as_tensor(action, dtype=net.bias.dtype))
