@@ -11,7 +11,7 @@ reward and fall rule as the residual trot (``AnymalResidual-v0(gait="trot")``), 
   last_action 12 — none of the controller's terms (gait phase, impedance error, disturbance);
 * reward :mod:`quad_env.velocity_rewards` (the residual trot's, ``velocity_reward=`` as its); safety figures of :mod:`quad_env.safety` in
   ``info`` (``torque_saturation_ticks``, ``friction_cone_violation_ticks``, ``fell``) and the velocity error
-  (``velocity_error_mps``, its vector ``velocity_error_vector_mps``);
+  (``velocity_error_mps``, its vector ``velocity_error_vector_mps``, ``velocity_error_counted`` from 1 s);
 * episode end: a fall (``AnymalTorque-v0``'s thresholds) terminates, 500 policy steps (10 s) truncate.
 
 ``task`` names a distribution of :mod:`quad_env.tasks` (``velocity``, ``velocity_hard``, ...); a non-velocity task
@@ -140,7 +140,8 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
         command = self.commands.command
         error_vector = v_h - command[:2]  # [m/s], heading frame
         error = float(np.linalg.norm(error_vector))
-        if sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S:
+        counted = sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S  # the episode's mean error counts it
+        if counted:
             self._err_sum += error
             self._err_n += 1
         weighted = velocity_rewards.weighted(velocity_rewards.terms(
@@ -157,6 +158,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
             "velocity_error_mps": error,
             "velocity_error_vector_mps": error_vector,
             "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
+            "velocity_error_counted": counted,
             "qp_failures": 0,
             "action_clipped": int(np.count_nonzero(clipped != a)),
             "base_pos_w": sim.data.qpos[:3].copy(),

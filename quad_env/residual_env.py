@@ -43,8 +43,8 @@ The walk: terms of :mod:`quad_env.rewards`, weighted in ``rewards.WEIGHTS``; the
 ## Safety figures (``info``, per policy step, both gaits; :mod:`quad_env.safety`)
 ``torque_saturation_ticks``, ``friction_cone_violation_ticks`` (measured contact forces on the edge of the floor's
 cone), ``velocity_error_mps`` (‖v_xy − v_cmd‖, heading frame), its vector ``velocity_error_vector_mps`` and the
-episode's running ``mean_velocity_error_mps`` (from 1 s), ``fell``. The reward: ``velocity_reward=`` ``legged_gym``
-(default) or ``precise`` (:mod:`quad_env.velocity_rewards`).
+episode's running ``mean_velocity_error_mps`` (from 1 s: ``velocity_error_counted``), ``fell``. The reward:
+``velocity_reward=`` ``legged_gym`` (default) or ``precise`` (:mod:`quad_env.velocity_rewards`).
 
 ## Sim-to-real knobs (off by default; :mod:`quad_env.sim_to_real`)
 ``observation_noise``, ``action_delay_ticks``, ``state_noise`` (noise on the state the controller reads).
@@ -286,7 +286,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         command = self.commands.command
         error_vector = v_h - command[:2]  # [m/s], heading frame
         error = float(np.linalg.norm(error_vector))
-        if sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S:
+        counted = sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S  # the episode's mean error counts it
+        if counted:
             self._err_sum += error
             self._err_n += 1
         if self.gait_name == "walk":
@@ -325,6 +326,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "velocity_error_mps": error,
             "velocity_error_vector_mps": error_vector,
             "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
+            "velocity_error_counted": counted,
             "action_clipped": n_clipped,
             "base_pos_w": sim.data.qpos[:3].copy(),
             "contact_forces_N": measured[n - 1].copy(),

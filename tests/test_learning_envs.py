@@ -249,14 +249,17 @@ def test_the_stride_mean_error_keeps_a_velocity_bias_and_drops_a_sway_at_the_str
 
 
 @pytest.mark.parametrize("env_id, kwargs, n", [(JOINT_PD, {}, 12), (RESIDUAL, {"gait": "trot"}, 11)])
-def test_the_velocity_error_vector_is_the_heading_frame_error_whose_norm_the_mean_error_averages(env_id, kwargs, n):
+def test_the_velocity_error_vector_is_the_heading_frame_error_whose_norm_the_mean_error_averages_over_the_steps_it_flags(
+        env_id, kwargs, n):
     env = gym.make(env_id, task="velocity_hard", **kwargs)
     env.reset(seed=3)
     norms = []
     for _ in range(80):
         _, _, terminated, truncated, info = env.step(np.zeros(n, dtype=np.float32))
         assert np.linalg.norm(info["velocity_error_vector_mps"]) == pytest.approx(info["velocity_error_mps"], rel=1e-12)
-        if env.unwrapped.torque_env.sim.time - env.unwrapped._t_reset >= 1.0:
+        counted = env.unwrapped.torque_env.sim.time - env.unwrapped._t_reset >= 1.0
+        assert info["velocity_error_counted"] is counted  # what quad-eval's stride error reads
+        if counted:
             norms.append(info["velocity_error_mps"])
         assert not (terminated or truncated)
     assert len(norms) == 30 and info["mean_velocity_error_mps"] == pytest.approx(np.mean(norms), rel=1e-12)

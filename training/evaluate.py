@@ -19,18 +19,18 @@ joint-PD run is compared with the analytic trot (``gait="trot"``)."""
 
 
 def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
-    from quad_env.velocity_rewards import ERROR_FROM_S, STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
+    from quad_env.velocity_rewards import STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
 
     obs, info = env.reset(seed=seed)
     command = info.get("command_mps", 0.0)
     data = env.unwrapped.data  # MuJoCo's data, as Gymnasium's MuJoCo envs expose it
     x0, t0 = float(data.qpos[0]), float(data.time)
     ret, slip, failures, fell, sat, cone = 0.0, 0.0, 0, False, 0, 0
-    errors: list[np.ndarray] = []  # v_xy − v_cmd of the steps the mean error counts (from ERROR_FROM_S)
+    errors: list[np.ndarray] = []  # v_xy − v_cmd of the steps the episode's mean error counts
     while True:
         action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
-        if float(data.time) - t0 >= ERROR_FROM_S and "velocity_error_vector_mps" in info:  # as the env counts
+        if info.get("velocity_error_counted"):
             errors.append(info["velocity_error_vector_mps"])
         ret += reward
         slip += info["slip_distance_m"]
