@@ -42,13 +42,17 @@ envelope: setup
 # their evaluation on 20 held-out episodes each and the comparison. The documented runs: STEPS=300000, several hours
 # on 2 cores (a residual trot run makes 50-100 policy steps/s here; see docs/results/learning*/seed_*/run.json).
 # REWARD=precise trains both methods on the precise velocity reward (quad_env/velocity_rewards.py); give it its own
-# LEARN folder (make learning REWARD=precise LEARN=results/learning_precise).
+# LEARN folder (make learning REWARD=precise LEARN=results/learning_precise). INIT=NAME=V,... warm-starts the residual
+# policy at that mean action (quad-train --init-action; the joint PD starts at its nominal stand as always), e.g.
+# make learning REWARD=precise INIT=period=-1,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_warm.
 STEPS ?= 300000
 REWARD ?= legged_gym
+INIT ?=
 LEARN ?= results/learning
 learning: setup
 	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
-	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/residual_trot
+	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) $(if $(INIT),--init-action $(INIT)) \
+	  --out $(LEARN)/residual_trot
 	$(BIN)/quad-train --env joint_pd --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/joint_pd
 	$(BIN)/quad-eval --policy $(LEARN)/residual_trot/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/residual_trot

@@ -154,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "controller on held-out seeds instead of running the experiments (writes OUT/policy_eval.json); "
                    "with --experiment envelope, one envelope row per policy")
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
+    p.add_argument("--constant-action", default=None, metavar="NAME=V,...",
+                   help="with --policy: also play the baseline's env at this constant action (no learning), paired "
+                   "against the baseline and the runs (quad-policy-eval --help)")
     p.add_argument("--runs", type=Path, nargs="+", default=None,
                    help="quad-train run folders of --experiment learning (the residual vs from-scratch comparison)")
     p.add_argument("--episodes", type=int, default=20,
@@ -231,6 +234,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.experiment == "envelope":
         return _envelope(args)
+    if args.constant_action is not None and args.policy is None:
+        print("quad-eval: error: --constant-action applies to --policy (a constant action beside the runs)",
+              file=sys.stderr)
+        return 2
     if args.experiment == "learning":  # the training package's command, as a separate process (as --policy)
         if not args.runs:
             print("quad-eval: error: --experiment learning needs --runs DIR [DIR ...] (quad-train run folders)",
@@ -242,7 +249,8 @@ def main(argv: list[str] | None = None) -> int:
         # The training package's own command, as a separate process: quad_env imports nothing from training.
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", *map(str, args.policy), "--task", args.task,
                "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else []) + (
-               ["--jobs", str(args.jobs)] if args.jobs is not None else [])
+               ["--jobs", str(args.jobs)] if args.jobs is not None else []) + (
+               ["--constant-action", args.constant_action] if args.constant_action is not None else [])
         return subprocess.call(cmd)
     from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk
     from quad_env.report import write_report

@@ -148,3 +148,31 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     assert method_of({**pd, "env_kwargs": {"velocity_reward": "precise"}}) == "joint PD, from scratch, precise reward"
     warm = {**precise, "init_action": {"period": -1.0}}
     assert method_of(warm) == "residual trot, precise reward, warm start"
+
+
+def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_does_not(tmp_path):
+    from training.evaluate import evaluate
+
+    runs = _shipped_runs("learning_residual_trot")[:1]
+    zero = evaluate(runs, "velocity_hard", 1, tmp_path / "zero", progress=False, constant_action={"period": 0.0})
+    assert zero["constant_action"]["action"] == {"period": 0.0}
+    for key in ("mean_velocity_error_mps", "mean_return", "friction_cone_violation_ticks", "torque_saturation_ticks"):
+        assert zero["constant_action"][key] == zero["baseline"][key]  # zero action: the analytic trot, bit for bit
+    assert zero["paired_constant_vs_baseline"]["velocity_error_difference_mps"] == 0.0
+    assert zero["paired_runs_vs_constant"] == zero["paired"]
+    short = evaluate(runs, "velocity_hard", 1, tmp_path / "short", progress=False, constant_action={"period": -1.0})
+    assert short["constant_action"]["mean_velocity_error_mps"] != short["baseline"]["mean_velocity_error_mps"]
+    assert short["baseline"] == zero["baseline"] and short["runs"] == zero["runs"]
+    assert (tmp_path / "short" / "policy_eval.png").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--constant-action", "period=-1"], "--constant-action applies to --policy"),
+    (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "stride=1"],
+     "--constant-action: unknown knob 'stride' of the trot action table"),
+])
+def test_a_bad_constant_action_exits_2_naming_it(argv, message, capfd, tmp_path):
+    from quad_env.cli import main as quad_eval_main
+
+    assert quad_eval_main([*argv, "--out", str(tmp_path)]) == 2
+    assert message in capfd.readouterr().err

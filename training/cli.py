@@ -34,6 +34,10 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=1, help="processes: the runs and the baseline are rolled out in "
                    "parallel, each one's episodes in seed order in its own env (the same JSON for any number)")
+    p.add_argument("--constant-action", default=None, metavar="NAME=V,...",
+                   help="also play the baseline's env at this constant action (knobs of the action table, "
+                        "quad_env/residual_actions.py, in [-1, 1]; no learning) on the same seeds: policy_eval.json "
+                        "constant_action, paired_constant_vs_baseline and paired_runs_vs_constant")
     return p
 
 
@@ -43,11 +47,22 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
     from training.evaluate import evaluate
 
     try:
-        r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs)
+        constant = None
+        if args.constant_action is not None:
+            from training.evaluate import load_run
+            from training.named_action import parse_named_action
+
+            run = load_run(args.policy[0])
+            gait = "trot" if run["env_id"].endswith("AnymalJointPD-v0") else run["env_kwargs"].get("gait", "walk")
+            constant = parse_named_action(args.constant_action, gait, "--constant-action")
+        r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs,
+                     constant_action=constant)
     except (ValueError, FileNotFoundError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
-    for name in ("policy", "baseline"):
+    for name in ("policy", "baseline", "constant_action"):
+        if name not in r:
+            continue
         x = r[name]
         print(f"{name:9} success={x['success_rate']:.2f} velocity_error={x['mean_velocity_error_mps']:.3f} m/s "
               f"return={x['mean_return']:.1f} falls={x['falls']}/{x['episodes']} per episode: torque saturation "
@@ -62,6 +77,13 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
           f"error reduction " + ("n/a" if p["velocity_error_reduction"] is None else
                                  f"{100 * p['velocity_error_reduction']:.1f} %") +
           ("" if red is None else f" (95 % CI {100 * red[0]:.1f} … {100 * red[1]:.1f} %)"))
+    for key, label in (("paired_constant_vs_baseline", "constant action vs baseline"),
+                       ("paired_runs_vs_constant", "runs vs constant action")):
+        if key in r:
+            q = r[key]
+            lo, hi = q["velocity_error_difference_mps_ci95"]
+            print(f"paired, {label}: success {q['success_rate_difference']:+.2f}, velocity error "
+                  f"{q['velocity_error_difference_mps']:+.4f} m/s (95 % CI {lo:+.4f} … {hi:+.4f})")
     return 0
 
 

@@ -127,10 +127,12 @@ def policy_function(policy_dir: Path, run: dict[str, Any], task: str):
     return load_policy(Path(policy_dir), run["algo"])
 
 
-def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, algo: str | None, task: str,
-             seeds: list[int], velocity_task: bool, progress_desc: str | None = None) -> list[dict[str, Any]]:
+def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, algo: str | None,
+             constant: list[float] | None, task: str, seeds: list[int], velocity_task: bool,
+             progress_desc: str | None = None) -> list[dict[str, Any]]:
     """The held-out episodes ``seeds`` of one run (``policy_dir``, its deterministic policy) or, with ``policy_dir``
-    None, of the zero-action baseline, one after another in one env of ``env_id`` on ``task``."""
+    None, of the baseline at the action ``constant`` (None: zero, the analytic controller), one after another in one
+    env of ``env_id`` on ``task``."""
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -138,8 +140,9 @@ def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, al
 
     env = gym.make(env_id, task=task, **env_kwargs)
     if policy_dir is None:
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
-        policy = lambda obs: zero  # noqa: E731
+        fixed = np.zeros(env.action_space.shape, dtype=np.float32) if constant is None else \
+            np.asarray(constant, dtype=np.float32)
+        policy = lambda obs: fixed  # noqa: E731
     else:
         policy = policy_function(Path(policy_dir), {"algo": algo}, task)
     try:
@@ -169,10 +172,13 @@ def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: b
 
 
 def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True,
-             jobs: int = 1) -> dict[str, Any]:
+             jobs: int = 1, constant_action: dict[str, float] | None = None) -> dict[str, Any]:
     """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: each run (seed) and all of them pooled against the
     zero-action baseline, on the same held-out seeds. ``jobs`` processes run the runs and the baseline (each one's
-    episodes in seed order in one env), with the same figures for any number."""
+    episodes in seed order in one env), with the same figures for any number. ``constant_action`` ({knob: value},
+    :mod:`training.named_action`) adds the baseline's env at that constant action, no learning: block
+    ``constant_action``, paired against the baseline (``paired_constant_vs_baseline``) and the runs paired against it
+    (``paired_runs_vs_constant``)."""
     from quad_env.tasks import task_by_name
     from quad_env.velocity_rewards import DEFAULT_REWARD
     from training.paired import paired_comparison
@@ -203,14 +209,22 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         base_kwargs["velocity_reward"] = reward
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
     # figures are the same however many processes run the units.
-    units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"]) for d, run in zip(dirs, runs, strict=True)]
-    units.append((BASELINE["env_id"], base_kwargs, None, None))
-    names = [d.name for d in dirs] + ["baseline"]
+    units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]
+    if constant_action is not None:
+        from training.named_action import named_action_vector
+
+        if gait not in ("walk", "trot") or not constant_action:
+            raise ValueError(f"--constant-action needs knobs of the walk or trot action table, got {constant_action!r}")
+        units.append((BASELINE["env_id"], base_kwargs, None, None,
+                      [float(x) for x in named_action_vector(constant_action, gait)]))
+    units.append((BASELINE["env_id"], base_kwargs, None, None, None))
+    names = [d.name for d in dirs] + (["constant action"] if constant_action is not None else []) + ["baseline"]
     if jobs == 1:
         done = [rollouts(*u, task, seeds, velocity_task, progress_desc=name if progress else None)
                 for u, name in zip(units, names, strict=True)]
     else:
         done = _parallel_rollouts(units, task, seeds, velocity_task, jobs, progress)
+    constant_eps = done.pop(-2) if constant_action is not None else None
     pooled: list[dict[str, Any]] = []
     for d, run, eps in zip(dirs, runs, done[:-1], strict=True):
         pooled += eps
@@ -228,7 +242,14 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result["velocity_error_reduction"] = 1.0 - result["policy"]["mean_velocity_error_mps"] / e0 if e0 > 0 else None
     # The same seeds for every run and the baseline: differences per seed (training/paired.py), and the episodes.
     result["paired"] = paired_comparison(done[:-1], base)
-    for block, eps in zip([*result["runs"], result["baseline"]], done, strict=True):
+    blocks = [*result["runs"], result["baseline"]]
+    if constant_eps is not None:
+        result["constant_action"] = {"action": dict(constant_action), **summary(constant_eps)}
+        result["paired_constant_vs_baseline"] = paired_comparison([constant_eps], base)
+        result["paired_runs_vs_constant"] = paired_comparison(done[:-1], constant_eps)
+        blocks.append(result["constant_action"])
+        done = [*done, constant_eps]
+    for block, eps in zip(blocks, done, strict=True):
         block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
                                 "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
                                 "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps]}
@@ -247,6 +268,10 @@ def _plot(result: dict[str, Any], out: Path) -> None:
     labels = [f"seed {r['seed']}" for r in result["runs"]] + ["pooled", "baseline"]
     rows = result["runs"] + [result["policy"], result["baseline"]]
     colors = ["tab:blue"] * len(result["runs"]) + ["navy", "tab:gray"]
+    if "constant_action" in result:
+        labels.append("constant action")
+        rows.append(result["constant_action"])
+        colors.append("tab:orange")
     fig, ax = plt.subplots(1, 4, figsize=(15, 3.6))
     for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "fall_rate",
                                       "friction_cone_violation_ticks_per_episode"),

@@ -215,7 +215,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
     ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
-    results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.init_action`) starts a new PPO run of
+    results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
     the residual env at that mean action instead of zero."""
     import time
 
@@ -285,9 +285,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=cfg[algo]["gamma"])
         model = cls("MlpPolicy", venv, seed=seed, verbose=0, tensorboard_log=str(out / "tb"), **cfg[algo])
         if init_action:
-            from training.init_action import init_action_vector, set_initial_mean
+            from training.named_action import named_action_vector, set_initial_mean
 
-            set_initial_mean(model, init_action_vector(init_action, gait))
+            set_initial_mean(model, named_action_vector(init_action, gait))
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
@@ -409,9 +409,9 @@ def main(argv: list[str] | None = None) -> int:
         env_kwargs(args.env, args.gait, args.velocity_reward)
         init_action = None
         if args.init_action is not None:
-            from training.init_action import parse_init_action
+            from training.named_action import parse_named_action
 
-            init_action = parse_init_action(args.init_action, args.gait)
+            init_action = parse_named_action(args.init_action, args.gait)
             check_init_action(init_action, args.algo, args.env, args.resume)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")

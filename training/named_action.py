@@ -1,7 +1,9 @@
-"""A warm start for the residual policy: the mean action it starts from, named by the action table's knobs.
+"""An action of the residual env named by its action table's knobs, ``"period=-1,swing_apex=-1,torso_stiffness=1"``
+(the knobs not named stay at zero), and its two uses: a constant-action baseline (``quad-eval --constant-action``)
+and a warm start of the residual policy (``quad-train --init-action``).
 
-``"period=-1,swing_apex=-1,torso_stiffness=1"`` starts PPO's Gaussian policy at that action instead of zero (the
-analytic controller); the knobs not named stay at zero. The policy's last layer is set so: its bias is the action,
+The warm start starts PPO's Gaussian policy at that action instead of zero (the analytic controller). The policy's
+last layer is set so: its bias is the action,
 its weights stay SB3's orthogonal initialisation of gain 0.01 (a state-dependent part of a few hundredths). PPO then
 trains every parameter as usual, so the warm start is where the search begins, not a bound on where it ends. The
 residual env's zero action stays the analytic controller, bit for bit; this only moves the policy.
@@ -14,9 +16,9 @@ from typing import Any
 import numpy as np
 
 
-def parse_init_action(text: str, gait: str) -> dict[str, float]:
-    """``"name=value,..."`` → {name: value}, in the action table's order; ``ValueError`` naming an unknown knob, a
-    repeated one, or a value that is not a number in [-1, 1]."""
+def parse_named_action(text: str, gait: str, flag: str = "--init-action") -> dict[str, float]:
+    """``"name=value,..."`` → {name: value}, in the action table's order; ``ValueError`` (naming ``flag``) for an
+    unknown knob, a repeated one, or a value that is not a number in [-1, 1]."""
     from quad_env.residual_actions import ACTION_NAMES
 
     if gait not in ACTION_NAMES:
@@ -27,28 +29,28 @@ def parse_init_action(text: str, gait: str) -> dict[str, float]:
         name, sep, value = part.strip().partition("=")
         name = name.strip()
         if not sep:
-            raise ValueError(f"--init-action entries are NAME=VALUE, got {part!r} in {text!r}")
+            raise ValueError(f"{flag} entries are NAME=VALUE, got {part!r} in {text!r}")
         if name not in names:
-            raise ValueError(f"--init-action: unknown knob {name!r} of the {gait} action table; expected one of "
+            raise ValueError(f"{flag}: unknown knob {name!r} of the {gait} action table; expected one of "
                              f"{list(names)}")
         if name in given:
-            raise ValueError(f"--init-action repeats {name!r}: {text!r}")
+            raise ValueError(f"{flag} repeats {name!r}: {text!r}")
         try:
             v = float(value)
         except ValueError:
-            raise ValueError(f"--init-action {name}: {value!r} is not a number") from None
+            raise ValueError(f"{flag} {name}: {value!r} is not a number") from None
         if not (-1.0 <= v <= 1.0):
-            raise ValueError(f"--init-action {name}={v}: actions lie in [-1, 1]")
+            raise ValueError(f"{flag} {name}={v}: actions lie in [-1, 1]")
         given[name] = v
     return {n: given[n] for n in names if n in given}
 
 
-def init_action_vector(init_action: dict[str, float], gait: str) -> np.ndarray:
-    """The full action (float32) of a parsed warm start: the named knobs, zero elsewhere."""
+def named_action_vector(named: dict[str, float], gait: str) -> np.ndarray:
+    """The full action (float32) of a parsed named action: the named knobs, zero elsewhere."""
     from quad_env.residual_actions import ACTION_NAMES
 
     names = ACTION_NAMES[gait]
-    return np.array([init_action.get(n, 0.0) for n in names], dtype=np.float32)
+    return np.array([named.get(n, 0.0) for n in names], dtype=np.float32)
 
 
 def set_initial_mean(model: Any, action: np.ndarray) -> None:

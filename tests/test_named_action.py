@@ -9,13 +9,13 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from training.init_action import init_action_vector, parse_init_action  # noqa: E402
+from training.named_action import named_action_vector, parse_named_action  # noqa: E402
 
 
 def test_a_warm_start_is_read_by_knob_name_in_the_action_tables_order_and_the_other_knobs_stay_zero():
-    parsed = parse_init_action(" torso_stiffness=1, period=-1 ,swing_apex=-0.5", "trot")
+    parsed = parse_named_action(" torso_stiffness=1, period=-1 ,swing_apex=-0.5", "trot")
     assert list(parsed) == ["torso_stiffness", "swing_apex", "period"]  # the table's order
-    a = init_action_vector(parsed, "trot")
+    a = named_action_vector(parsed, "trot")
     assert a.dtype == np.float32 and a.shape == (11,)
     assert a[5] == 1.0 and a[7] == -0.5 and a[10] == -1.0 and np.count_nonzero(a) == 3
 
@@ -31,7 +31,7 @@ def test_a_warm_start_is_read_by_knob_name_in_the_action_tables_order_and_the_ot
 ])
 def test_a_bad_warm_start_is_refused_naming_the_entry(text, gait, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
-        parse_init_action(text, gait)
+        parse_named_action(text, gait)
 
 
 def test_a_warm_started_run_begins_at_its_mean_action_and_records_it(tmp_path):
@@ -40,18 +40,18 @@ def test_a_warm_started_run_begins_at_its_mean_action_and_records_it(tmp_path):
 
     from training.train import train
 
-    init = parse_init_action("period=-1,swing_apex=-1,torso_stiffness=1", "trot")
+    init = parse_named_action("period=-1,swing_apex=-1,torso_stiffness=1", "trot")
     run = train("velocity", "ppo", 64, 1, tmp_path / "run", seed=0, progress=False, checkpoint_every=100_000,
                 eval_every=100_000, n_steps=64, env="residual", gait="trot", init_action=init)
     assert json.loads((run / "run.json").read_text())["init_action"] == init
     model = PPO.load(str(run / "model.zip"))
     bias = model.policy.action_net.bias.detach().numpy()
     # One PPO update of 10 Adam steps at 3e-4 moves a bias by at most 3e-3.
-    np.testing.assert_allclose(bias, init_action_vector(init, "trot"), atol=4e-3)
+    np.testing.assert_allclose(bias, named_action_vector(init, "trot"), atol=4e-3)
     obs = torch.zeros((1, model.observation_space.shape[0]))
     with torch.no_grad():
         mean = model.policy.get_distribution(obs).distribution.mean.numpy()[0]
-    np.testing.assert_allclose(mean, init_action_vector(init, "trot"), atol=0.02)  # the weights' part is tiny at 0
+    np.testing.assert_allclose(mean, named_action_vector(init, "trot"), atol=0.02)  # the weights' part is tiny at 0
 
 
 def test_a_run_without_a_warm_start_begins_at_zero_the_analytic_controller(tmp_path):
