@@ -50,6 +50,9 @@ def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
      "--init-action warm-starts PPO on the residual env, not ppo on 'joint_pd'"),
     (["--algo", "sac", "--init-action", "torso_dz=1"], "warm-starts PPO on the residual env, not sac"),
     (["--init-action", "torso_dz=1", "--resume", "/nonexistent/run"], "--init-action starts a new run"),
+    (["--task", "velocity_hard", "--hyperparams", "policy_kwargs.log_std=-2"],
+     "ppo.policy_kwargs has no entry 'log_std'"),
+    (["--hyperparams", "n_epochs=3", "--resume", "/nonexistent/run"], "--hyperparams apply to a new run"),
 ])
 def test_bad_training_arguments_exit_2_naming_the_value(argv, message, capsys, tmp_path):
     assert quad_train([*argv, "--out", str(tmp_path)]) == 2
@@ -148,6 +151,8 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     assert method_of({**pd, "env_kwargs": {"velocity_reward": "precise"}}) == "joint PD, from scratch, precise reward"
     warm = {**precise, "init_action": {"period": -1.0}}
     assert method_of(warm) == "residual trot, precise reward, warm start"
+    quiet = {**warm, "hyperparams": {"policy_kwargs.log_std_init": -2}}
+    assert method_of(quiet) == "residual trot, precise reward, warm start, policy_kwargs.log_std_init=-2"
 
 
 def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_does_not(tmp_path):

@@ -210,13 +210,14 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None,
           env: str = "residual", gait: str = "walk", n_steps: int | None = None,
           worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
-          init_action: dict[str, float] | None = None) -> Path:
+          init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
     ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
     results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
-    the residual env at that mean action instead of zero."""
+    the residual env at that mean action instead of zero. ``hyperparams`` ({dotted key: value},
+    :mod:`training.hyperparams`) replace entries of the task's hyperparameter file for a new run."""
     import time
 
     import torch
@@ -233,10 +234,17 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
     check_init_action(init_action, algo, env, resume)
+    if hyperparams and resume is not None:
+        raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
     kwargs = env_kwargs(env, gait, velocity_reward)
     cfg = load_config(task, env)
+    earlier_run = json.loads((resume / "run.json").read_text()) if resume is not None and (resume / "run.json").is_file() else {}
+    if hyperparams or earlier_run.get("hyperparams"):  # a resumed run's config: the one its first session trained with
+        from training.hyperparams import apply_hyperparams
+
+        cfg = apply_hyperparams(cfg, algo, hyperparams or earlier_run["hyperparams"])
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
     env_rate = env_steps_per_s(task, env, gait, velocity_reward=velocity_reward)
     vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s,
@@ -334,12 +342,12 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
            "time_split_s": split,
            "wall_s": sum(s["wall_s"] for s in sessions),
            "metrics": {**run_metrics(curve), "policy_parameter_sum": policy_parameter_sum(model)}}
+    if hyperparams:
+        run["hyperparams"] = dict(hyperparams)
     if init_action:
         run["init_action"] = dict(init_action)
-    elif resume is not None:  # a resumed run keeps the warm start it began from
-        earlier = json.loads((resume / "run.json").read_text()) if (resume / "run.json").is_file() else {}
-        if "init_action" in earlier:
-            run["init_action"] = earlier["init_action"]
+    # A resumed run keeps the warm start and the changed hyperparameters it began with.
+    run.update({k: earlier_run[k] for k in ("hyperparams", "init_action") if k in earlier_run})
     if len(sessions) > 1:  # a resumed run: each session's steps and times
         run["sessions"] = sessions
     (out / "run.json").write_text(json.dumps(run, indent=2))
@@ -384,6 +392,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
                         "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
                         "the others start at zero. Recorded in run.json init_action")
+    p.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
+                   help="replace entries of the task's hyperparameter file (training/configs/<task>.json) for a new "
+                        "run, dotted for nested ones, values as JSON, e.g. policy_kwargs.log_std_init=-2 "
+                        "learning_rate=1e-4; recorded in run.json hyperparams and config")
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
@@ -413,6 +425,14 @@ def main(argv: list[str] | None = None) -> int:
 
             init_action = parse_named_action(args.init_action, args.gait)
             check_init_action(init_action, args.algo, args.env, args.resume)
+        hyperparams = None
+        if args.hyperparams is not None:
+            from training.hyperparams import apply_hyperparams, parse_hyperparams
+
+            hyperparams = parse_hyperparams(args.hyperparams)
+            apply_hyperparams(load_config(args.task, args.env), args.algo, hyperparams)  # a bad key fails here
+            if args.resume is not None:
+                raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
         if args.worker_spin_s is not None:
@@ -433,7 +453,7 @@ def main(argv: list[str] | None = None) -> int:
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
-                             init_action=init_action)
+                             init_action=init_action, hyperparams=hyperparams)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -443,7 +463,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
-              args.worker_spin_s, args.velocity_reward, init_action)
+              args.worker_spin_s, args.velocity_reward, init_action, hyperparams)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
