@@ -34,6 +34,11 @@ def test_a_bad_warm_start_is_refused_naming_the_entry(text, gait, message):
         parse_named_action(text, gait)
 
 
+def test_a_named_action_given_as_a_dict_with_a_knob_of_another_table_is_refused_not_dropped():
+    with pytest.raises(ValueError, match=r"unknown knobs \['period'\] of the walk action table"):
+        named_action_vector({"period": -1.0, "torso_dz": 1.0}, "walk")
+
+
 def test_a_warm_started_run_begins_at_its_mean_action_and_records_it(tmp_path):
     import torch
     from stable_baselines3 import PPO

@@ -47,16 +47,8 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
     from training.evaluate import evaluate
 
     try:
-        constant = None
-        if args.constant_action is not None:
-            from training.evaluate import load_run
-            from training.named_action import parse_named_action
-
-            run = load_run(args.policy[0])
-            gait = "trot" if run["env_id"].endswith("AnymalJointPD-v0") else run["env_kwargs"].get("gait", "walk")
-            constant = parse_named_action(args.constant_action, gait, "--constant-action")
         r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs,
-                     constant_action=constant)
+                     constant_action=args.constant_action)
     except (ValueError, FileNotFoundError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2

@@ -172,13 +172,13 @@ def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: b
 
 
 def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True,
-             jobs: int = 1, constant_action: dict[str, float] | None = None) -> dict[str, Any]:
+             jobs: int = 1, constant_action: str | dict[str, float] | None = None) -> dict[str, Any]:
     """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: each run (seed) and all of them pooled against the
     zero-action baseline, on the same held-out seeds. ``jobs`` processes run the runs and the baseline (each one's
-    episodes in seed order in one env), with the same figures for any number. ``constant_action`` ({knob: value},
-    :mod:`training.named_action`) adds the baseline's env at that constant action, no learning: block
-    ``constant_action``, paired against the baseline (``paired_constant_vs_baseline``) and the runs paired against it
-    (``paired_runs_vs_constant``)."""
+    episodes in seed order in one env), with the same figures for any number. ``constant_action`` ({knob: value} or
+    ``"knob=value,..."``, :mod:`training.named_action`, knobs of the runs' gait) adds the baseline's env at that
+    constant action, no learning: block ``constant_action``, paired against the baseline
+    (``paired_constant_vs_baseline``) and the runs paired against it (``paired_runs_vs_constant``)."""
     from quad_env.tasks import task_by_name
     from quad_env.velocity_rewards import DEFAULT_REWARD
     from training.paired import paired_comparison
@@ -211,10 +211,10 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     # figures are the same however many processes run the units.
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]
     if constant_action is not None:
-        from training.named_action import named_action_vector
+        from training.named_action import named_action_vector, parse_named_action
 
-        if gait not in ("walk", "trot") or not constant_action:
-            raise ValueError(f"--constant-action needs knobs of the walk or trot action table, got {constant_action!r}")
+        if isinstance(constant_action, str):
+            constant_action = parse_named_action(constant_action, gait, "--constant-action")
         units.append((BASELINE["env_id"], base_kwargs, None, None,
                       [float(x) for x in named_action_vector(constant_action, gait)]))
     units.append((BASELINE["env_id"], base_kwargs, None, None, None))

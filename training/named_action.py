@@ -46,10 +46,14 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action") -> dic
 
 
 def named_action_vector(named: dict[str, float], gait: str) -> np.ndarray:
-    """The full action (float32) of a parsed named action: the named knobs, zero elsewhere."""
+    """The full action (float32) of a parsed named action: the named knobs, zero elsewhere; ``ValueError`` naming a
+    knob the gait's table does not have."""
     from quad_env.residual_actions import ACTION_NAMES
 
     names = ACTION_NAMES[gait]
+    unknown = sorted(set(named) - set(names))
+    if unknown:
+        raise ValueError(f"unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
     return np.array([named.get(n, 0.0) for n in names], dtype=np.float32)
 
 
