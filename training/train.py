@@ -198,12 +198,16 @@ def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any
     return sessions, {"eval_step": [s for s, _ in kept], "eval_mean_return": [r for _, r in kept]}
 
 
-def check_init_action(init_action: dict[str, float] | None, algo: str, env: str, resume: Path | None) -> None:
-    """``ValueError`` unless a warm start goes to a new PPO run of the residual env."""
+def check_new_run_options(init_action: dict[str, float] | None, hyperparams: dict[str, Any] | None, algo: str,
+                          env: str, resume: Path | None) -> None:
+    """``ValueError`` unless a warm start goes to a new PPO run of the residual env and changed hyperparameters to a
+    new run."""
     if init_action and (algo != "ppo" or env != "residual"):
         raise ValueError(f"--init-action warm-starts PPO on the residual env, not {algo} on {env!r}")
     if init_action and resume is not None:
         raise ValueError("--init-action starts a new run; a resumed run continues from its checkpoint's policy")
+    if hyperparams and resume is not None:
+        raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
 
 
 def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: Path | None = None,
@@ -233,9 +237,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
-    check_init_action(init_action, algo, env, resume)
-    if hyperparams and resume is not None:
-        raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
+    check_new_run_options(init_action, hyperparams, algo, env, resume)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
     kwargs = env_kwargs(env, gait, velocity_reward)
@@ -424,15 +426,13 @@ def main(argv: list[str] | None = None) -> int:
             from training.named_action import parse_named_action
 
             init_action = parse_named_action(args.init_action, args.gait)
-            check_init_action(init_action, args.algo, args.env, args.resume)
         hyperparams = None
         if args.hyperparams is not None:
             from training.hyperparams import apply_hyperparams, parse_hyperparams
 
             hyperparams = parse_hyperparams(args.hyperparams)
             apply_hyperparams(load_config(args.task, args.env), args.algo, hyperparams)  # a bad key fails here
-            if args.resume is not None:
-                raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
+        check_new_run_options(init_action, hyperparams, args.algo, args.env, args.resume)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
         if args.worker_spin_s is not None:
