@@ -286,20 +286,23 @@ class TrotGait:
                    beyond_envelope=self.config.beyond_envelope)  # validation
         self.command = np.array([vx_mps, vy_mps, yaw_rate_radps], dtype=float)
 
-    def set_timing(self, period_s: float, apex_m: float, feedback_gain_s: float) -> None:
-        """Change the cycle period [s], the swing apex [m] and the foothold feedback gain k [s] (a residual policy's
-        adjustments); values equal to the current ones change nothing. A new period keeps the cycle's phase: the
-        clock's origin moves so that every leg's swing progress s = t_swing / T_swing is continuous (a swing in flight
-        finishes at the new speed). ``ValueError`` (from :class:`TrotConfig`) for a period, apex or gain it refuses."""
+    def set_timing(self, period_s: float, apex_m: float, feedback_gain_s: float, unload_s: float | None = None) -> None:
+        """Change the cycle period [s], the swing apex [m], the foothold feedback gain k [s] and, unless None, the
+        load ramps ``unload_s`` [s] (a residual policy's adjustments); values equal to the current ones change nothing.
+        A new period keeps the cycle's phase: the clock's origin moves so that every leg's swing progress
+        s = t_swing / T_swing is continuous (a swing in flight finishes at the new speed). ``ValueError`` (from
+        :class:`TrotConfig`) for a period, apex, gain or ramp it refuses (ramps that do not fit the four-foot phase)."""
         c = self.config
-        if period_s == c.period_s and apex_m == c.apex_m and feedback_gain_s == c.feedback_gain_s:
+        unload_s = c.unload_s if unload_s is None else float(unload_s)
+        if (period_s == c.period_s and apex_m == c.apex_m and feedback_gain_s == c.feedback_gain_s
+                and unload_s == c.unload_s):
             return
         if not (math.isfinite(feedback_gain_s) and feedback_gain_s >= 0):
             raise ValueError(f"feedback_gain_s must be a finite number >= 0 s, got {feedback_gain_s}")
         if not (math.isfinite(apex_m) and apex_m > 0):
             raise ValueError(f"apex_m must be a finite number > 0 m, got {apex_m}")
         new = dataclasses.replace(c, period_s=float(period_s), apex_m=float(apex_m),
-                                  feedback_gain_s=float(feedback_gain_s))
+                                  feedback_gain_s=float(feedback_gain_s), unload_s=unload_s)
         if self._ready and period_s != c.period_s:
             tc = self._t_last - self._t0 - c.start_s  # time into the trot at the latest reference
             if tc > 0:  # re-anchor the clock: tc' / T' = tc / T

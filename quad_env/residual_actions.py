@@ -11,11 +11,17 @@ Trot (11):        0–2 torso position offset ±0.03 m in the torso reference's 
                   5, 6 stiffness as the walk's; 7 swing apex 0.1 + 0.04 a m; 8 QP μ0·2^a; 9 the Raibert foothold's
                   feedback gain k = 0.05 + 0.05 a s; 10 the cycle period 0.6 + 0.08 a s (phase kept, see
                   ``TrotGait.set_timing``).
+Trot, wide timing (``action_table="trot_wide"``, the same 11 knobs): 10 the period 0.6 + 0.16 a s, and a period
+                  shorter than the configured one shortens the trot's load ramps in proportion (25 ms at 0.6 s,
+                  20 ms at 0.48 s, 18 ms at 0.44 s), so that they still fit twice into the four-foot phase (β − ½)·T; every other
+                  knob as the trot's. Zero action is the analytic trot here too. (The "trot" table's −1 is 0.52 s,
+                  the shortest period whose 25 ms ramps fit: a wall the shipped policies' warm start sat at.)
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,6 +39,33 @@ ACTION_NAMES = {
     "trot": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
              "swing_apex", "qp_mu", "feedback_gain", "period"),
 }
+
+
+
+
+@dataclass(frozen=True)
+class ActionTable:
+    """What an action means: the table's name, its gait (whose knobs, :data:`ACTION_NAMES`), the period knob's
+    range and whether the trot's load ramps follow a shorter period."""
+
+    name: str
+    gait: str
+    period_offset_s: float = PERIOD_OFFSET_S
+    ramps_follow_period: bool = False
+
+
+ACTION_TABLES = {"walk": ActionTable("walk", "walk"), "trot": ActionTable("trot", "trot"),
+                 "trot_wide": ActionTable("trot_wide", "trot", period_offset_s=0.16, ramps_follow_period=True)}
+
+
+def table_of(gait: str, name: str | None = None) -> ActionTable:
+    """The action table ``name`` of ``gait`` (None: the gait's own table); ``ValueError`` naming the tables of the
+    gait for an unknown one or one of another gait."""
+    table = ACTION_TABLES.get(gait if name is None else name)
+    if table is None or table.gait != gait:
+        known = sorted(k for k, t in ACTION_TABLES.items() if t.gait == gait)
+        raise ValueError(f"unknown action_table {name!r} for gait {gait!r}; expected one of {known}")
+    return table
 
 
 def rpy(roll: float, pitch: float) -> np.ndarray:
@@ -58,15 +91,20 @@ def _torso_adjust(a: np.ndarray, body_frame: bool):
     return adjust
 
 
-def apply_action(gait_name: str, a: np.ndarray, controller, gait, loop, base_config) -> None:
-    """Set the adjustments of the clipped action ``a`` on the controller, the gait and the loop's reference map;
-    ``base_config`` is the gait's configuration at reset (the trot's period, apex and gain are offsets from it)."""
+def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base_config) -> None:
+    """Set the adjustments of the clipped action ``a`` (meaning: ``table``) on the controller, the gait and the
+    loop's reference map; ``base_config`` is the gait's configuration at reset (the trot's period, apex, gain and
+    load ramps are offsets from it)."""
     mu0 = controller.config.qp.mu  # MU0 unless the episode told the controller another μ
     controller.set_adjustments(2.0 ** a[5], 2.0 ** a[6], None if a[8] == 0.0 else mu0 * 2.0 ** a[8])
-    if gait_name == "walk":
+    if table.gait == "walk":
         gait.apex_m = base_config.apex_m + APEX_OFFSET_M * a[7]
         loop.adjust = _torso_adjust(a, body_frame=False)
     else:
-        gait.set_timing(base_config.period_s + PERIOD_OFFSET_S * a[10], base_config.apex_m + APEX_OFFSET_M * a[7],
-                        base_config.feedback_gain_s + GAIN_OFFSET_S * a[9])
+        period_s = base_config.period_s + table.period_offset_s * a[10]
+        unload_s = None  # the configured ramps
+        if table.ramps_follow_period:  # T' < T: u' = u T'/T, so that 2u' ≤ (β − ½) T' holds where 2u ≤ (β − ½) T did
+            unload_s = base_config.unload_s * min(1.0, period_s / base_config.period_s)
+        gait.set_timing(period_s, base_config.apex_m + APEX_OFFSET_M * a[7],
+                        base_config.feedback_gain_s + GAIN_OFFSET_S * a[9], unload_s)
         loop.adjust = _torso_adjust(a, body_frame=True)

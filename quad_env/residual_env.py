@@ -16,6 +16,9 @@ forces and torque limits.
 
 ## Action of the walk (``Box(-1, 1, (9,), float32)``; the trot's 11 are in :mod:`quad_env.residual_actions`)
 
+``action_table=`` picks what the action means (default: the gait's own table); the trot also has ``"trot_wide"``,
+the same knobs with a period range of 0.44–0.76 s (:mod:`quad_env.residual_actions`).
+
 =====  ==========================================  ===================================
 index  adjustment                                  mapping of a ∈ [-1, 1]
 =====  ==========================================  ===================================
@@ -81,7 +84,7 @@ from quad_env.command_schedule import CommandSchedule
 from quad_env.loop import ControlLoop
 from quad_env.metrics import policy_step_summary
 from quad_env.observations import base_rotation, gravity_in_base
-from quad_env.residual_actions import ACTION_NAMES, apply_action
+from quad_env.residual_actions import ACTION_NAMES, apply_action, table_of
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.tasks import sample, task_by_name
@@ -129,12 +132,13 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
     def __init__(self, task: str = "flat", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
                  render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track", gait: str = "walk",
                  observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0,
-                 velocity_reward: str = velocity_rewards.DEFAULT_REWARD) -> None:
+                 velocity_reward: str = velocity_rewards.DEFAULT_REWARD, action_table: str | None = None) -> None:
         EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, gait,
-                          observation_noise, action_delay_ticks, state_noise, velocity_reward)
+                          observation_noise, action_delay_ticks, state_noise, velocity_reward, action_table)
         if gait not in GAITS:
             raise ValueError(f"unknown gait {gait!r}; expected one of {list(GAITS)}")
         self.gait_name = gait
+        self.action_table = table_of(gait, action_table)
         self.task_name = task
         self.task = task_by_name(task)
         if self.task.velocity and gait != "trot":
@@ -243,7 +247,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             self._gait.set_command(*self.commands.command)
         delay = self.sim_to_real.action_delay_ticks
         if delay == 0:
-            apply_action(self.gait_name, clipped, self.controller, self._gait, self._loop, self._base_config)
+            apply_action(self.action_table, clipped, self.controller, self._gait, self._loop, self._base_config)
         limit = self.torque_env.scenario.motor_torque_limit_Nm
         dt = self.torque_env.scenario.control_dt_s
         n_max = self.ticks_per_step
@@ -260,7 +264,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for k in range(n_max):
             if delay and k == delay:  # the delayed action takes effect
-                apply_action(self.gait_name, clipped, self.controller, self._gait, self._loop, self._base_config)
+                apply_action(self.action_table, clipped, self.controller, self._gait, self._loop, self._base_config)
             _, ref, out, (terminated, truncated) = loop.tick(apply)
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
             foot_vel[n] = sim.foot_velocities()
@@ -273,7 +277,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             if terminated or truncated:
                 break
         if delay == n_max and not (terminated or truncated):
-            apply_action(self.gait_name, clipped, self.controller, self._gait, self._loop, self._base_config)
+            apply_action(self.action_table, clipped, self.controller, self._gait, self._loop, self._base_config)
         # Per-step statistics of the n ticks run, in one compiled pass each.
         mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
             costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals, limit,

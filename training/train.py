@@ -39,9 +39,11 @@ ENV_STEPS_MEASURED = 300
 """Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``)."""
 
 
-def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym") -> dict[str, Any]:
-    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait or velocity reward); the
-    default reward is left out, so that the runs made before the choice existed keep their keywords."""
+def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_table: str | None = None) -> dict[str, Any]:
+    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward or action
+    table); the default reward and table are left out, so that the runs made before the choice existed keep their
+    keywords."""
+    from quad_env.residual_actions import table_of
     from quad_env.velocity_rewards import DEFAULT_REWARD, check_reward
 
     if env not in ENVS:
@@ -56,11 +58,17 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym") -> dict
     kwargs: dict[str, Any] = {"gait": gait} if env == "residual" and gait != "walk" else {}
     if velocity_reward != DEFAULT_REWARD:
         kwargs["velocity_reward"] = velocity_reward
+    if action_table is not None:
+        if env != "residual":
+            raise ValueError("--action-table applies to --env residual (the joint-PD policy has no action table)")
+        if table_of(gait, action_table).name != gait:
+            kwargs["action_table"] = action_table
     return kwargs
 
 
-def make_env_fn(task: str, env: str = "residual", gait: str = "walk", velocity_reward: str = "legged_gym"):
-    kwargs = env_kwargs(env, gait, velocity_reward)
+def make_env_fn(task: str, env: str = "residual", gait: str = "walk", velocity_reward: str = "legged_gym",
+                action_table: str | None = None):
+    kwargs = env_kwargs(env, gait, velocity_reward, action_table)
 
     def _make():
         import gymnasium as gym
@@ -73,13 +81,13 @@ def make_env_fn(task: str, env: str = "residual", gait: str = "walk", velocity_r
 
 
 def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASURED, seed: int = 0,
-                    velocity_reward: str = "legged_gym") -> float:
+                    velocity_reward: str = "legged_gym", action_table: str | None = None) -> float:
     """Zero-action policy steps per second of one env of the run (resets included), wall clock."""
     import time
 
     import numpy as np
 
-    e = make_env_fn(task, env, gait, velocity_reward)()
+    e = make_env_fn(task, env, gait, velocity_reward, action_table)()
     zero = np.zeros(e.action_space.shape, dtype=np.float32)
     e.reset(seed=seed)
     t0 = time.perf_counter()
@@ -93,7 +101,8 @@ def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASU
 
 
 def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int = ENV_STEPS_MEASURED,
-                        seed: int = 0, worker_spin_s: float | None = None, velocity_reward: str = "legged_gym") -> float:
+                        seed: int = 0, worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
+                        action_table: str | None = None) -> float:
     """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a
     :class:`training.vec_env.SpinningSubprocVecEnv` (``worker_spin_s``; None: its default), the run's own kind of
     vector env, built apart from the training's so that its episodes are untouched; wall clock, resets included, after
@@ -105,7 +114,7 @@ def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int 
 
     from training.vec_env import SpinningSubprocVecEnv
 
-    venv = make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=n_envs, seed=seed, vec_env_cls=SpinningSubprocVecEnv,
+    venv = make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs, seed=seed, vec_env_cls=SpinningSubprocVecEnv,
                         vec_env_kwargs={"spin_s": worker_spin_s})
     try:
         venv.reset()
@@ -214,13 +223,15 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           seed: int = 0, progress: bool = True, checkpoint_every: int | None = None, eval_every: int | None = None,
           env: str = "residual", gait: str = "walk", n_steps: int | None = None,
           worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
-          init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None) -> Path:
+          init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None,
+          action_table: str | None = None) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
     ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
     results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
-    the residual env at that mean action instead of zero. ``hyperparams`` ({dotted key: value},
+    the residual env at that mean action instead of zero. ``action_table`` names what the residual's action means
+    (:mod:`quad_env.residual_actions`; None: the gait's own table). ``hyperparams`` ({dotted key: value},
     :mod:`training.hyperparams`) replace entries of the task's hyperparameter file for a new run."""
     import time
 
@@ -240,17 +251,21 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     check_new_run_options(init_action, hyperparams, algo, env, resume)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
-    kwargs = env_kwargs(env, gait, velocity_reward)
+    kwargs = env_kwargs(env, gait, velocity_reward, action_table)
     cfg = load_config(task, env)
     earlier_run = json.loads((resume / "run.json").read_text()) if resume is not None and (resume / "run.json").is_file() else {}
+    if earlier_run and earlier_run.get("env_kwargs", {}) != kwargs:
+        raise ValueError(f"--resume {resume}: the run trained with env keywords {earlier_run.get('env_kwargs', {})}, "
+                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward and --action-table)")
     if hyperparams or earlier_run.get("hyperparams"):  # a resumed run's config: the one its first session trained with
         from training.hyperparams import apply_hyperparams
 
         cfg = apply_hyperparams(cfg, algo, hyperparams or earlier_run["hyperparams"])
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
-    env_rate = env_steps_per_s(task, env, gait, velocity_reward=velocity_reward)
+    env_rate = env_steps_per_s(task, env, gait, velocity_reward=velocity_reward, action_table=action_table)
     vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s,
-                                                                velocity_reward=velocity_reward)
+                                                                velocity_reward=velocity_reward,
+                                                                action_table=action_table)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
@@ -274,7 +289,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from training.timing import RolloutTimes, StepTimer, StepTimes, describe, time_split
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
-    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
                                         vec_env_kwargs=vec_kwargs,
                                         monitor_dir=str(out / "monitor" / str(start_step)),
                                         monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")},
@@ -282,7 +297,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     venv = step_times
     # The held-out env gets a StepTimes too (never read): SB3's sync_envs_normalization walks the two wrapper stacks
     # level by level and refuses a held-out stack shorter than the training one.
-    eval_env = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward), n_envs=1, seed=seed + EVAL_SEED_OFFSET,
+    eval_env = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=1, seed=seed + EVAL_SEED_OFFSET,
                                       vec_env_cls=DummyVecEnv))
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
@@ -390,6 +405,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
                    help="reward of the velocity tasks (quad_env.velocity_rewards): legged_gym (the default, the shipped "
                         "comparison) or precise (plus a fine tracking kernel and a friction-cone penalty)")
+    p.add_argument("--action-table", default=None, metavar="NAME",
+                   help="what the residual's action means (quad_env/residual_actions.py): the gait's own table (the "
+                        "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
+                        "following a shorter period). Recorded in run.json env_kwargs")
     p.add_argument("--init-action", default=None, metavar="NAME=V,...",
                    help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
                         "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
@@ -420,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     try:
-        env_kwargs(args.env, args.gait, args.velocity_reward)
+        env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table)
         init_action = None
         if args.init_action is not None:
             from training.named_action import parse_named_action
@@ -453,7 +472,7 @@ def main(argv: list[str] | None = None) -> int:
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
-                             init_action=init_action, hyperparams=hyperparams)
+                             init_action=init_action, hyperparams=hyperparams, action_table=args.action_table)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -463,7 +482,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
-              args.worker_spin_s, args.velocity_reward, init_action, hyperparams)
+              args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
