@@ -45,14 +45,17 @@ envelope: setup
 # LEARN folder (make learning REWARD=precise LEARN=results/learning_precise). INIT=NAME=V,... warm-starts the residual
 # policy at that mean action (quad-train --init-action; the joint PD starts at its nominal stand as always), e.g.
 # make learning REWARD=precise INIT=period=-1,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_warm.
+# TABLE=trot_wide gives the residual the wide action table (period 0.44-0.76 s; quad-train --action-table), e.g.
+# make learning REWARD=precise TABLE=trot_wide INIT=period=-0.75,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_wide.
 STEPS ?= 300000
 REWARD ?= legged_gym
 INIT ?=
+TABLE ?=
 LEARN ?= results/learning
 learning: setup
 	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) $(if $(INIT),--init-action $(INIT)) \
-	  --out $(LEARN)/residual_trot
+	  $(if $(TABLE),--action-table $(TABLE)) --out $(LEARN)/residual_trot
 	$(BIN)/quad-train --env joint_pd --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/joint_pd
 	$(BIN)/quad-eval --policy $(LEARN)/residual_trot/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/residual_trot

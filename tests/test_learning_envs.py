@@ -22,7 +22,8 @@ RESIDUAL = "quad_env/AnymalResidual-v0"
 JOINT_PD = "quad_env/AnymalJointPD-v0"
 
 
-@pytest.mark.parametrize("env_id, kwargs", [(JOINT_PD, {}), (RESIDUAL, {"gait": "trot", "task": "velocity"})])
+@pytest.mark.parametrize("env_id, kwargs", [(JOINT_PD, {}), (RESIDUAL, {"gait": "trot", "task": "velocity"}),
+                                            (RESIDUAL, {"gait": "trot", "task": "velocity", "action_table": "trot_wide"})])
 def test_gymnasium_and_sb3_env_checkers_pass(env_id, kwargs):
     check_env(gym.make(env_id, **kwargs).unwrapped, skip_render_check=True)
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
@@ -42,6 +43,52 @@ def test_zero_action_residual_trot_is_the_analytic_trot_bit_for_bit():
     gait = TrotGait(robot(), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=yaw), terrain=ScenarioConfig().ground)
     run_controller(torque_env, make_trot_controller(Settings(progress=False)), gait, 60 * 8 / 400, 5, False)
     np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
+
+
+def test_zero_action_is_the_same_trot_in_every_action_table_of_the_trot():
+    """The wide table changes what a nonzero period knob means, not what zero means (40 steps, bit for bit)."""
+    def qpos(**kw):
+        env = gym.make(RESIDUAL, gait="trot", task="velocity_hard", **kw).unwrapped
+        env.reset(seed=4)
+        for _ in range(40):
+            env.step(np.zeros(11, dtype=np.float32))
+        return env.torque_env.sim.data.qpos.copy()
+
+    np.testing.assert_array_equal(qpos(), qpos(action_table="trot_wide"))
+
+
+@pytest.mark.parametrize("table, period_s, unload_s", [("trot", 0.52, 0.025), ("trot_wide", 0.44, 0.025 * 0.44 / 0.6)])
+def test_the_period_knob_at_minus_one_sets_the_tables_shortest_trot_with_ramps_that_fit_its_four_foot_phase(
+        table, period_s, unload_s):
+    env = gym.make(RESIDUAL, gait="trot", task="velocity", action_table=table).unwrapped
+    env.reset(seed=1)
+    a = np.zeros(11, dtype=np.float32)
+    a[10] = -1.0
+    for _ in range(5):
+        _, _, terminated, _, _ = env.step(a)
+        assert not terminated
+    c = env._gait.config
+    assert c.period_s == pytest.approx(period_s) and c.unload_s == pytest.approx(unload_s)
+    assert 2 * c.unload_s <= (c.duty - 0.5) * c.period_s + 1e-12
+    a[10] = 1.0  # a longer period keeps the configured ramps
+    env.step(a)
+    assert env._gait.config.period_s == pytest.approx(0.68 if table == "trot" else 0.76)
+    assert env._gait.config.unload_s == 0.025
+
+
+def test_an_action_table_of_another_gait_or_an_unknown_one_is_refused_naming_the_gaits_tables():
+    with pytest.raises(ValueError, match=r"unknown action_table 'trot_wide' for gait 'walk'; expected one of \['walk'\]"):
+        gym.make(RESIDUAL, gait="walk", action_table="trot_wide")
+    with pytest.raises(ValueError, match=r"'wide'.*\['trot', 'trot_wide'\]"):
+        gym.make(RESIDUAL, gait="trot", task="velocity", action_table="wide")
+
+
+def test_load_ramps_that_do_not_fit_the_shorter_period_are_refused():
+    gait = TrotGait(robot(), TrotConfig(vx_mps=0.3))
+    with pytest.raises(ValueError, match="unload_s 0.025 s must fit twice"):
+        gait.set_timing(0.44, 0.1, 0.05)
+    gait.set_timing(0.44, 0.1, 0.05, unload_s=0.02)
+    assert (gait.config.period_s, gait.config.unload_s) == (0.44, 0.02)
 
 
 def test_velocity_commands_lie_inside_the_trots_envelope_and_are_resampled_every_4_s():

@@ -106,6 +106,43 @@ def test_runs_trained_under_different_velocity_rewards_are_refused_one_shared_ba
         evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
 
 
+def test_runs_of_different_action_tables_are_refused_one_shared_baseline(tmp_path):
+    from training.evaluate import evaluate
+
+    dirs = []
+    for table in (None, "trot_wide"):
+        run = tmp_path / str(table)
+        shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+        meta = json.loads((run / "run.json").read_text())
+        if table is not None:
+            meta["env_kwargs"] = {**meta["env_kwargs"], "action_table": table}
+        (run / "run.json").write_text(json.dumps(meta))
+        dirs.append(run)
+    with pytest.raises(ValueError, match=r"different action tables.*\['None', 'trot_wide'\]"):
+        evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
+
+
+def test_the_action_table_is_recorded_only_when_not_the_gaits_own_and_only_for_the_residual():
+    from training.train import env_kwargs
+
+    assert env_kwargs("residual", "trot", "precise", "trot") == {"gait": "trot", "velocity_reward": "precise"}
+    assert env_kwargs("residual", "trot", "legged_gym", "trot_wide") == {"gait": "trot", "action_table": "trot_wide"}
+    with pytest.raises(ValueError, match="--action-table applies to --env residual"):
+        env_kwargs("joint_pd", "walk", "legged_gym", "trot_wide")
+    with pytest.raises(ValueError, match="unknown action_table 'trot_wide' for gait 'walk'"):
+        env_kwargs("residual", "walk", "legged_gym", "trot_wide")
+
+
+def test_a_resumed_run_refuses_env_keywords_other_than_the_ones_it_trained_with(tmp_path):
+    from training.train import train
+
+    run = tmp_path / "run"
+    shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+    with pytest.raises(ValueError, match=r"trained with env keywords \{'gait': 'trot'\}.*'action_table': 'trot_wide'"):
+        train("velocity_hard", "ppo", 400_000, 1, tmp_path / "out", resume=run, env="residual", gait="trot",
+              progress=False, action_table="trot_wide")
+
+
 def test_the_shipped_residual_trot_runs_evaluate_on_a_fresh_clone_without_training(tmp_path):
     from training.evaluate import evaluate
 
@@ -153,6 +190,8 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     assert method_of(warm) == "residual trot, precise reward, warm start"
     quiet = {**warm, "hyperparams": {"policy_kwargs.log_std_init": -2}}
     assert method_of(quiet) == "residual trot, precise reward, warm start, policy_kwargs.log_std_init=-2"
+    wide = {**warm, "env_kwargs": {**precise["env_kwargs"], "action_table": "trot_wide"}}
+    assert method_of(wide) == "residual trot, precise reward, warm start, trot_wide table"
 
 
 def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_does_not(tmp_path):

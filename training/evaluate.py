@@ -200,6 +200,11 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     if len(rewards) > 1:  # success and error would compare, the returns would not
         raise ValueError(f"--policy runs of different velocity rewards cannot share one baseline: {sorted(rewards)}")
     reward = rewards.pop()
+    tables = {r["env_kwargs"].get("action_table") for r in runs}
+    if len(tables) > 1:  # the constant action would mean one thing for some runs and another for the rest
+        raise ValueError(f"--policy runs of different action tables cannot share one baseline: "
+                         f"{sorted(str(t) for t in tables)}")
+    table = tables.pop()
     seeds = [HELD_OUT_SEED + i for i in range(episodes)]
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
@@ -207,6 +212,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     base_kwargs = {"gait": gait} if gait != "walk" else {}
     if reward != DEFAULT_REWARD:  # the baseline's return under the runs' reward
         base_kwargs["velocity_reward"] = reward
+    if table is not None:  # zero action is the analytic controller in every table; the constant action is the runs'
+        base_kwargs["action_table"] = table
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
     # figures are the same however many processes run the units.
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]

@@ -31,6 +31,7 @@ def method_of(run: dict[str, Any]) -> str:
     kwargs = run.get("env_kwargs", {})
     reward = kwargs.get("velocity_reward", DEFAULT_REWARD)
     suffix = ("" if reward == DEFAULT_REWARD else f", {reward} reward") + (", warm start" if run.get("init_action") else "")
+    suffix += f", {kwargs['action_table']} table" if kwargs.get("action_table") else ""
     suffix += "".join(f", {k}={v}" for k, v in sorted(run.get("hyperparams", {}).items()))
     if run.get("env_id", "").endswith("AnymalJointPD-v0"):
         return "joint PD, from scratch" + suffix

@@ -114,7 +114,8 @@ def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int 
 
     from training.vec_env import SpinningSubprocVecEnv
 
-    venv = make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs, seed=seed, vec_env_cls=SpinningSubprocVecEnv,
+    venv = make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs, seed=seed,
+                        vec_env_cls=SpinningSubprocVecEnv,
                         vec_env_kwargs={"spin_s": worker_spin_s})
     try:
         venv.reset()
@@ -289,7 +290,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from training.timing import RolloutTimes, StepTimer, StepTimes, describe, time_split
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
-    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs, seed=seed, vec_env_cls=vec_cls,
+    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs,
+                                        seed=seed, vec_env_cls=vec_cls,
                                         vec_env_kwargs=vec_kwargs,
                                         monitor_dir=str(out / "monitor" / str(start_step)),
                                         monitor_kwargs={"info_keywords": ("fell", "mean_velocity_error_mps")},
