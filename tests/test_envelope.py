@@ -152,3 +152,50 @@ def test_an_unreachable_ray_address_fails_clearly_within_30_s(tmp_path, capsys):
     code = quad_eval([*REDUCED, "--backend", "ray", "--ray-address", "10.255.255.1:6379", "--out", str(tmp_path)])
     assert code == 2 and time.perf_counter() - t0 < 30
     assert "cannot reach the Ray cluster at '10.255.255.1:6379'" in capsys.readouterr().err
+
+
+def test_a_ray_address_where_something_other_than_a_ray_head_listens_is_refused_at_once_naming_it():
+    """A port that opens but is no Ray GCS (here a plain HTTP server; on some networks a proxy that answers 404 to
+    every address) is refused by the GCS probe, not after Ray's retries."""
+    import http.server
+    import threading
+
+    from quad_env.envelope.backends import check_ray_address
+
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    address = f"127.0.0.1:{server.server_address[1]}"
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match=rf"cannot reach the Ray cluster at '{address}': no Ray GCS answers there"):
+            check_ray_address(address, timeout_s=5.0)
+        assert time.perf_counter() - t0 < 10
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+@pytest.mark.slow
+def test_the_ray_address_probe_lets_a_running_ray_head_through():
+    """The GCS probe must not refuse a real head (`ray start --head`, whatever its token settings)."""
+    import os
+    import shutil
+    import socket
+    import tempfile
+    from pathlib import Path
+
+    from quad_env.envelope.backends import check_ray_address
+
+    ray_cli = shutil.which("ray", path=str(Path(sys.executable).parent))
+    with socket.socket() as s:  # a free port for the head's GCS
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    ray_tmp = tempfile.mkdtemp(prefix="ray")  # short: Ray's socket paths must fit AF_UNIX's 107 characters
+    env = {**os.environ, "RAY_TMPDIR": ray_tmp}
+    subprocess.run([ray_cli, "start", "--head", "--port", str(port), "--num-cpus", "1", "--include-dashboard", "false"],
+                   check=True, capture_output=True, timeout=120, env=env)
+    try:
+        check_ray_address(f"127.0.0.1:{port}")
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120, env=env)
+        shutil.rmtree(ray_tmp, ignore_errors=True)

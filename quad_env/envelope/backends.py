@@ -41,10 +41,14 @@ def run_keyed(key: str) -> tuple[str, dict[str, Any]]:
 
 
 def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) -> None:
-    """Raise ``ValueError`` naming ``address`` unless a TCP connection to it opens within ``timeout_s`` (Ray's own
-    connect retries for minutes on an unreachable head). ``auto`` and ``local`` are left to Ray."""
+    """Raise ``ValueError`` naming ``address`` unless a Ray head answers there within ``timeout_s`` (Ray's own
+    connect retries for minutes on an unreachable head): a TCP connection opens, and for a GCS address (HOST:PORT) the
+    GCS answers its ``GetClusterId`` call (a port that something else holds, such as a proxy answering HTTP 404, is
+    refused here instead of in Ray's retries). ``auto`` and ``local`` are left to Ray; ``ray://`` (Ray Client) gets the
+    TCP check only."""
     if address in ("auto", "local"):
         return
+    client = address.startswith("ray://")
     target = address.split("://", 1)[-1]
     host, _, port = target.rpartition(":")
     if not host or not port.isdigit():
@@ -54,6 +58,32 @@ def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) ->
             pass
     except OSError as e:
         raise ValueError(f"cannot reach the Ray cluster at {address!r} within {timeout_s:g} s ({e})") from None
+    if not client:
+        reason = _gcs_answer(f"{host}:{port}", timeout_s)
+        if reason is not None:
+            raise ValueError(f"cannot reach the Ray cluster at {address!r}: no Ray GCS answers there within "
+                             f"{timeout_s:g} s ({reason})")
+
+
+def _gcs_answer(target: str, timeout_s: float) -> str | None:
+    """None if a Ray GCS at ``target`` answers ``NodeInfoGcsService.GetClusterId`` (an empty request) within
+    ``timeout_s``, else the gRPC status that came back. A GCS with token authentication answers UNAUTHENTICATED
+    without the token (Ray's ``ray.init`` brings it): that is a Ray head too. What is not: UNIMPLEMENTED (a server
+    without the method, or an HTTP/2 proxy's 404), UNAVAILABLE (no HTTP/2 there) and DEADLINE_EXCEEDED (no answer)."""
+    import grpc
+
+    with grpc.insecure_channel(target) as channel:
+        call = channel.unary_unary("/ray.rpc.NodeInfoGcsService/GetClusterId",
+                                   request_serializer=None, response_deserializer=None)
+        try:
+            call(b"", timeout=timeout_s)
+        except grpc.RpcError as e:
+            if e.code() not in (grpc.StatusCode.UNIMPLEMENTED, grpc.StatusCode.UNAVAILABLE,
+                                grpc.StatusCode.DEADLINE_EXCEEDED):
+                return None
+            details = (e.details() or "").strip().splitlines()
+            return f"{e.code().name}: {details[0][:160] if details else 'no details'}"
+    return None
 
 
 class Runner:
