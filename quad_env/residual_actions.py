@@ -13,9 +13,9 @@ Trot (11):        0–2 torso position offset ±0.03 m in the torso reference's 
                   ``TrotGait.set_timing``).
 Trot, wide timing (``action_table="trot_wide"``, the same 11 knobs): 10 the period 0.6 + 0.16 a s, and a period
                   shorter than the configured one shortens the trot's load ramps in proportion (25 ms at 0.6 s,
-                  20 ms at 0.48 s, 18 ms at 0.44 s), so that they still fit twice into the four-foot phase (β − ½)·T; every other
-                  knob as the trot's. Zero action is the analytic trot here too. (The "trot" table's −1 is 0.52 s,
-                  the shortest period whose 25 ms ramps fit: a wall the shipped policies' warm start sat at.)
+                  20 ms at 0.48 s, 18 ms at 0.44 s), so that they still fit twice into the four-foot phase
+                  (β − ½)·T; every other knob as the trot's. Zero action is the analytic trot here too. (The "trot"
+                  table's −1 is 0.52 s, the shortest period whose 25 ms ramps fit: the bound its warm start sat at.)
 """
 
 from __future__ import annotations
@@ -41,12 +41,16 @@ ACTION_NAMES = {
 }
 
 
-
-
 @dataclass(frozen=True)
 class ActionTable:
-    """What an action means: the table's name, its gait (whose knobs, :data:`ACTION_NAMES`), the period knob's
-    range and whether the trot's load ramps follow a shorter period."""
+    """What an action means.
+
+    Attributes:
+        name: the table's name (``action_table=`` of the residual env).
+        gait: the gait whose knobs it has (:data:`ACTION_NAMES`).
+        period_offset_s: the trot's period change per unit of the period knob [s] (T = T0 + period_offset_s · a).
+        ramps_follow_period: a period shorter than T0 shortens the load ramps in proportion (u = u0 · T / T0).
+    """
 
     name: str
     gait: str
