@@ -50,6 +50,10 @@ def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
      "--init-action warm-starts PPO on the residual env, not ppo on 'joint_pd'"),
     (["--algo", "sac", "--init-action", "torso_dz=1"], "warm-starts PPO on the residual env, not sac"),
     (["--init-action", "torso_dz=1", "--resume", "/nonexistent/run"], "--init-action starts a new run"),
+    (["--algo", "sac", "--gait", "trot", "--init-log-std", "torso_dz=-3"],
+     "--init-log-std sets PPO's initial noise per knob of the residual env, not sac"),
+    (["--gait", "trot", "--init-log-std", "torso_dz=-3", "--resume", "/nonexistent/run"], "--init-log-std starts a new run"),
+    (["--gait", "trot", "--init-log-std", "torso_dz=2"], "log standard deviations lie in [-5, 1]"),
     (["--task", "velocity_hard", "--hyperparams", "policy_kwargs.log_std=-2"],
      "ppo.policy_kwargs has no entry 'log_std'"),
     (["--hyperparams", "n_epochs=3", "--resume", "/nonexistent/run"], "--hyperparams apply to a new run"),
@@ -192,6 +196,7 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     assert method_of(quiet) == "residual trot, precise reward, warm start, policy_kwargs.log_std_init=-2"
     wide = {**warm, "env_kwargs": {**precise["env_kwargs"], "action_table": "trot_wide"}}
     assert method_of(wide) == "residual trot, precise reward, warm start, trot_wide table"
+    assert method_of({**wide, "init_log_std": {"torso_dx": -3.0}}).endswith("trot_wide table, per-knob noise")
 
 
 def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_does_not(tmp_path):

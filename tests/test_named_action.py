@@ -68,3 +68,30 @@ def test_a_run_without_a_warm_start_begins_at_zero_the_analytic_controller(tmp_p
                 eval_every=100_000, n_steps=64)
     assert "init_action" not in json.loads((run / "run.json").read_text())
     assert np.abs(PPO.load(str(run / "model.zip")).policy.action_net.bias.detach().numpy()).max() < 4e-3
+
+
+def test_a_per_knob_initial_noise_sets_only_the_named_knobs_log_std_and_is_recorded(tmp_path):
+    from stable_baselines3 import PPO
+
+    from training.named_action import LOG_STD_BOUNDS
+    from training.train import train
+
+    log_std = parse_named_action("torso_dx=-3,torso_droll=-4", "trot", "--init-log-std", LOG_STD_BOUNDS)
+    run = train("velocity", "ppo", 64, 1, tmp_path / "run", seed=0, progress=False, checkpoint_every=100_000,
+                eval_every=100_000, n_steps=64, env="residual", gait="trot", init_log_std=log_std)
+    assert json.loads((run / "run.json").read_text())["init_log_std"] == log_std
+    got = PPO.load(str(run / "model.zip")).policy.log_std.detach().numpy()
+    # One PPO update of 10 Adam steps at 3e-4 moves an entry by at most 3e-3; the others start at log_std_init -1.
+    np.testing.assert_allclose(got[[0, 3]], [-3.0, -4.0], atol=4e-3)
+    np.testing.assert_allclose(np.delete(got, [0, 3]), -1.0, atol=4e-3)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("torso_dx=-6", "--init-log-std torso_dx=-6.0: log standard deviations lie in [-5, 1]"),
+    ("stride=-2", "--init-log-std: unknown knob 'stride' of the trot action table"),
+])
+def test_a_bad_per_knob_initial_noise_is_refused_naming_the_entry(text, message):
+    from training.named_action import LOG_STD_BOUNDS
+
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        parse_named_action(text, "trot", "--init-log-std", LOG_STD_BOUNDS)

@@ -1,6 +1,7 @@
 """An action of the residual env named by its action table's knobs, ``"period=-1,swing_apex=-1,torso_stiffness=1"``
-(the knobs not named stay at zero), and its two uses: a constant-action baseline (``quad-eval --constant-action``)
-and a warm start of the residual policy (``quad-train --init-action``).
+(the knobs not named stay at zero), and its uses: a constant-action baseline (``quad-eval --constant-action``), a
+warm start of the residual policy (``quad-train --init-action``) and, with values that are log standard deviations,
+the policy's initial exploration noise per knob (``quad-train --init-log-std``).
 
 The warm start starts PPO's Gaussian policy at that action instead of zero (the analytic controller). The policy's
 last layer is set so: its bias is the action,
@@ -16,9 +17,10 @@ from typing import Any
 import numpy as np
 
 
-def parse_named_action(text: str, gait: str, flag: str = "--init-action") -> dict[str, float]:
+def parse_named_action(text: str, gait: str, flag: str = "--init-action",
+                       bounds: tuple[float, float, str] = (-1.0, 1.0, "actions")) -> dict[str, float]:
     """``"name=value,..."`` → {name: value}, in the action table's order; ``ValueError`` (naming ``flag``) for an
-    unknown knob, a repeated one, or a value that is not a number in [-1, 1]."""
+    unknown knob, a repeated one, or a value that is not a number in ``bounds`` (low, high, what the values are)."""
     from quad_env.residual_actions import ACTION_NAMES
 
     if gait not in ACTION_NAMES:
@@ -39,8 +41,9 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action") -> dic
             v = float(value)
         except ValueError:
             raise ValueError(f"{flag} {name}: {value!r} is not a number") from None
-        if not (-1.0 <= v <= 1.0):
-            raise ValueError(f"{flag} {name}={v}: actions lie in [-1, 1]")
+        low, high, what = bounds
+        if not (low <= v <= high):
+            raise ValueError(f"{flag} {name}={v}: {what} lie in [{low:g}, {high:g}]")
         given[name] = v
     return {n: given[n] for n in names if n in given}
 
@@ -66,3 +69,26 @@ def set_initial_mean(model: Any, action: np.ndarray) -> None:
         raise ValueError(f"the policy acts in {tuple(net.bias.shape)}, the warm start has {len(action)} entries")
     with torch.no_grad():
         net.bias.copy_(torch.as_tensor(action, dtype=net.bias.dtype))
+
+
+LOG_STD_BOUNDS = (-5.0, 1.0, "log standard deviations")
+"""``--init-log-std`` values: a policy std from e^-5 = 0.007 (a knob held still) to e^1 = 2.7 (legged_gym's 1 and more)."""
+
+
+def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str) -> None:
+    """Set a fresh PPO policy's initial log standard deviation (``policy.log_std``, one per knob) of the named knobs;
+    the others keep the configured ``log_std_init``. PPO then trains every entry as usual."""
+    import torch
+
+    from quad_env.residual_actions import ACTION_NAMES
+
+    names = ACTION_NAMES[gait]
+    unknown = sorted(set(log_std) - set(names))
+    if unknown:
+        raise ValueError(f"unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
+    param = model.policy.log_std
+    if param.shape != (len(names),):
+        raise ValueError(f"the policy acts in {tuple(param.shape)}, the {gait} table has {len(names)} knobs")
+    with torch.no_grad():
+        for name, value in log_std.items():
+            param[names.index(name)] = float(value)

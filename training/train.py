@@ -209,13 +209,17 @@ def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any
 
 
 def check_new_run_options(init_action: dict[str, float] | None, hyperparams: dict[str, Any] | None, algo: str,
-                          env: str, resume: Path | None) -> None:
-    """``ValueError`` unless a warm start goes to a new PPO run of the residual env and changed hyperparameters to a
-    new run."""
+                          env: str, resume: Path | None, init_log_std: dict[str, float] | None = None) -> None:
+    """``ValueError`` unless a warm start and a per-knob initial noise go to a new PPO run of the residual env and
+    changed hyperparameters to a new run."""
     if init_action and (algo != "ppo" or env != "residual"):
         raise ValueError(f"--init-action warm-starts PPO on the residual env, not {algo} on {env!r}")
     if init_action and resume is not None:
         raise ValueError("--init-action starts a new run; a resumed run continues from its checkpoint's policy")
+    if init_log_std and (algo != "ppo" or env != "residual"):
+        raise ValueError(f"--init-log-std sets PPO's initial noise per knob of the residual env, not {algo} on {env!r}")
+    if init_log_std and resume is not None:
+        raise ValueError("--init-log-std starts a new run; a resumed run continues from its checkpoint's policy")
     if hyperparams and resume is not None:
         raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
 
@@ -225,15 +229,17 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           env: str = "residual", gait: str = "walk", n_steps: int | None = None,
           worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
           init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None,
-          action_table: str | None = None) -> Path:
+          action_table: str | None = None, init_log_std: dict[str, float] | None = None) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
     ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
     results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
     the residual env at that mean action instead of zero. ``action_table`` names what the residual's action means
-    (:mod:`quad_env.residual_actions`; None: the gait's own table). ``hyperparams`` ({dotted key: value},
-    :mod:`training.hyperparams`) replace entries of the task's hyperparameter file for a new run."""
+    (:mod:`quad_env.residual_actions`; None: the gait's own table). ``init_log_std`` ({knob: log std}) sets the new
+    PPO policy's initial exploration noise of those knobs (the others keep the config's ``log_std_init``).
+    ``hyperparams`` ({dotted key: value}, :mod:`training.hyperparams`) replace entries of the task's hyperparameter
+    file for a new run."""
     import time
 
     import torch
@@ -249,7 +255,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
-    check_new_run_options(init_action, hyperparams, algo, env, resume)
+    check_new_run_options(init_action, hyperparams, algo, env, resume, init_log_std)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
     kwargs = env_kwargs(env, gait, velocity_reward, action_table)
@@ -315,6 +321,10 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
             from training.named_action import named_action_vector, set_initial_mean
 
             set_initial_mean(model, named_action_vector(init_action, gait))
+        if init_log_std:
+            from training.named_action import set_initial_log_std
+
+            set_initial_log_std(model, init_log_std, gait)
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
@@ -365,8 +375,10 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         run["hyperparams"] = dict(hyperparams)
     if init_action:
         run["init_action"] = dict(init_action)
-    # A resumed run keeps the warm start and the changed hyperparameters it began with.
-    run.update({k: earlier_run[k] for k in ("hyperparams", "init_action") if k in earlier_run})
+    if init_log_std:
+        run["init_log_std"] = dict(init_log_std)
+    # A resumed run keeps the warm start, the initial noise and the changed hyperparameters it began with.
+    run.update({k: earlier_run[k] for k in ("hyperparams", "init_action", "init_log_std") if k in earlier_run})
     if len(sessions) > 1:  # a resumed run: each session's steps and times
         run["sessions"] = sessions
     (out / "run.json").write_text(json.dumps(run, indent=2))
@@ -415,6 +427,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
                         "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
                         "the others start at zero. Recorded in run.json init_action")
+    p.add_argument("--init-log-std", default=None, metavar="NAME=V,...",
+                   help="PPO's initial log standard deviation of the named knobs (residual env; the others keep the "
+                        "config's log_std_init), in [-5, 1], e.g. torso_dx=-3,torso_dy=-3 for a nearly still torso "
+                        "offset. Recorded in run.json init_log_std")
     p.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
                    help="replace entries of the task's hyperparameter file (training/configs/<task>.json) for a new "
                         "run, dotted for nested ones, values as JSON, e.g. policy_kwargs.log_std_init=-2 "
@@ -447,13 +463,18 @@ def main(argv: list[str] | None = None) -> int:
             from training.named_action import parse_named_action
 
             init_action = parse_named_action(args.init_action, args.gait)
+        init_log_std = None
+        if args.init_log_std is not None:
+            from training.named_action import LOG_STD_BOUNDS, parse_named_action
+
+            init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS)
         hyperparams = None
         if args.hyperparams is not None:
             from training.hyperparams import apply_hyperparams, parse_hyperparams
 
             hyperparams = parse_hyperparams(args.hyperparams)
             apply_hyperparams(load_config(args.task, args.env), args.algo, hyperparams)  # a bad key fails here
-        check_new_run_options(init_action, hyperparams, args.algo, args.env, args.resume)
+        check_new_run_options(init_action, hyperparams, args.algo, args.env, args.resume, init_log_std)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
         if args.worker_spin_s is not None:
@@ -474,7 +495,8 @@ def main(argv: list[str] | None = None) -> int:
                              checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
-                             init_action=init_action, hyperparams=hyperparams, action_table=args.action_table)
+                             init_action=init_action, hyperparams=hyperparams, action_table=args.action_table,
+                             init_log_std=init_log_std)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -484,7 +506,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
-              args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table)
+              args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
