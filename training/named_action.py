@@ -51,13 +51,19 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action",
 def named_action_vector(named: dict[str, float], gait: str) -> np.ndarray:
     """The full action (float32) of a parsed named action: the named knobs, zero elsewhere; ``ValueError`` naming a
     knob the gait's table does not have."""
+    names = _table_names(named, gait)
+    return np.array([named.get(n, 0.0) for n in names], dtype=np.float32)
+
+
+def _table_names(named: dict[str, float], gait: str) -> tuple[str, ...]:
+    """The knob names of ``gait``'s action table; ``ValueError`` naming the knobs of ``named`` it does not have."""
     from quad_env.residual_actions import ACTION_NAMES
 
     names = ACTION_NAMES[gait]
     unknown = sorted(set(named) - set(names))
     if unknown:
         raise ValueError(f"unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
-    return np.array([named.get(n, 0.0) for n in names], dtype=np.float32)
+    return names
 
 
 def set_initial_mean(model: Any, action: np.ndarray) -> None:
@@ -80,12 +86,7 @@ def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str) -> Non
     the others keep the configured ``log_std_init``. PPO then trains every entry as usual."""
     import torch
 
-    from quad_env.residual_actions import ACTION_NAMES
-
-    names = ACTION_NAMES[gait]
-    unknown = sorted(set(log_std) - set(names))
-    if unknown:
-        raise ValueError(f"unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
+    names = _table_names(log_std, gait)
     param = model.policy.log_std
     if param.shape != (len(names),):
         raise ValueError(f"the policy acts in {tuple(param.shape)}, the {gait} table has {len(names)} knobs")

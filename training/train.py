@@ -212,14 +212,12 @@ def check_new_run_options(init_action: dict[str, float] | None, hyperparams: dic
                           env: str, resume: Path | None, init_log_std: dict[str, float] | None = None) -> None:
     """``ValueError`` unless a warm start and a per-knob initial noise go to a new PPO run of the residual env and
     changed hyperparameters to a new run."""
-    if init_action and (algo != "ppo" or env != "residual"):
-        raise ValueError(f"--init-action warm-starts PPO on the residual env, not {algo} on {env!r}")
-    if init_action and resume is not None:
-        raise ValueError("--init-action starts a new run; a resumed run continues from its checkpoint's policy")
-    if init_log_std and (algo != "ppo" or env != "residual"):
-        raise ValueError(f"--init-log-std sets PPO's initial noise per knob of the residual env, not {algo} on {env!r}")
-    if init_log_std and resume is not None:
-        raise ValueError("--init-log-std starts a new run; a resumed run continues from its checkpoint's policy")
+    for flag, given, what in (("--init-action", init_action, "warm-starts PPO on the residual env"),
+                              ("--init-log-std", init_log_std, "sets PPO's initial noise per knob of the residual env")):
+        if given and (algo != "ppo" or env != "residual"):
+            raise ValueError(f"{flag} {what}, not {algo} on {env!r}")
+        if given and resume is not None:
+            raise ValueError(f"{flag} starts a new run; a resumed run continues from its checkpoint's policy")
     if hyperparams and resume is not None:
         raise ValueError("--hyperparams apply to a new run; a resumed run keeps its checkpoint's settings")
 
