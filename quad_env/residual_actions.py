@@ -72,6 +72,31 @@ def table_of(gait: str, name: str | None = None) -> ActionTable:
     return table
 
 
+def check_held_knobs(held: dict[str, float] | None, gait: str) -> dict[str, float]:
+    """Knobs held at a fixed action value, not the policy's (``held_knobs=`` of the residual env), in table order;
+    ``ValueError`` naming an unknown knob, a value that is not a finite number in [-1, 1], or a table left with no
+    knob for the policy."""
+    names = ACTION_NAMES[gait]
+    if held is None:
+        return {}
+    if not isinstance(held, dict):
+        raise ValueError(f"held_knobs must be a dict {{knob: action value}}, got {held!r}")
+    unknown = sorted(set(held) - set(names))
+    if unknown:
+        raise ValueError(f"held_knobs: unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
+    for name, v in held.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
+            raise ValueError(f"held_knobs {name}={v!r}: an action value is a finite number in [-1, 1]")
+    if len(held) == len(names):
+        raise ValueError(f"held_knobs holds every knob of the {gait} table; leave the policy at least one")
+    return {n: float(held[n]) for n in names if n in held}
+
+
+def free_knobs(gait: str, held: dict[str, float] | None = None) -> tuple[str, ...]:
+    """The knobs the policy acts on, in table order: the table's, less the held ones."""
+    return tuple(n for n in ACTION_NAMES[gait] if n not in (held or {}))
+
+
 def rpy(roll: float, pitch: float) -> np.ndarray:
     """R_y(pitch) R_x(roll)."""
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)

@@ -17,7 +17,9 @@ forces and torque limits.
 ## Action of the walk (``Box(-1, 1, (9,), float32)``; the trot's 11 are in :mod:`quad_env.residual_actions`)
 
 ``action_table=`` picks what the action means (default: the gait's own table); the trot also has ``"trot_wide"``,
-the same knobs with a period range of 0.44–0.76 s (:mod:`quad_env.residual_actions`).
+the same knobs with a period range of 0.44–0.76 s (:mod:`quad_env.residual_actions`). ``held_knobs=`` ({knob: a})
+holds those knobs at a fixed value every step: the action space is then the other knobs, in table order
+(``action_names``), and so is the observation's ``last_action``.
 
 =====  ==========================================  ===================================
 index  adjustment                                  mapping of a ∈ [-1, 1]
@@ -37,7 +39,8 @@ NaN or inf raise ``ValueError``.
 
 gravity_b 3, base_lin_vel_b 3 [m/s], base_ang_vel_b 3 [rad/s], joint_pos 12 [rad], joint_vel 12 [rad/s],
 gait_phase 2 (sin, cos), stance 4, command 1 [m/s] (trot: 3, vx, vy [m/s], yaw rate [rad/s]), impedance_error 6
-[m, rad], disturbance 6 (Kd·e / 100 [hN, hN·m]), last_action 9 (trot: 11). The trot's observation has 65 entries.
+[m, rad], disturbance 6 (Kd·e / 100 [hN, hN·m]), last_action 9 (trot: 11; less the held knobs). The trot's
+observation has 65 entries.
 
 ## Reward
 The walk: terms of :mod:`quad_env.rewards`, weighted in ``rewards.WEIGHTS``; the trot: those of
@@ -84,7 +87,7 @@ from quad_env.command_schedule import CommandSchedule
 from quad_env.loop import ControlLoop
 from quad_env.metrics import policy_step_summary
 from quad_env.observations import base_rotation, gravity_in_base
-from quad_env.residual_actions import ACTION_NAMES, apply_action, table_of
+from quad_env.residual_actions import ACTION_NAMES, apply_action, check_held_knobs, free_knobs, table_of
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.tasks import sample, task_by_name
@@ -99,12 +102,13 @@ ACTION_SIZE = len(ACTION_NAMES["walk"])
 TROT_ACTION_SIZE = len(ACTION_NAMES["trot"])
 
 
-def observation_blocks(gait: str) -> tuple[tuple[str, int], ...]:
-    """(block, size) of the residual env's observation for ``gait``."""
+def observation_blocks(gait: str, n_actions: int | None = None) -> tuple[tuple[str, int], ...]:
+    """(block, size) of the residual env's observation for ``gait`` (``n_actions``: the policy's knobs; None: the
+    gait's whole table)."""
     trot = gait == "trot"
     return (("gravity_b", 3), ("base_lin_vel_b", 3), ("base_ang_vel_b", 3), ("joint_pos", 12), ("joint_vel", 12),
             ("gait_phase", 2), ("stance", 4), ("command", 3 if trot else 1), ("impedance_error", 6),
-            ("disturbance", 6), ("last_action", len(ACTION_NAMES[gait])))
+            ("disturbance", 6), ("last_action", len(ACTION_NAMES[gait]) if n_actions is None else n_actions))
 
 
 OBSERVATION_BLOCKS = observation_blocks("walk")
@@ -132,13 +136,19 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
     def __init__(self, task: str = "flat", policy_hz: float = 50.0, reset_noise_scale: float = 0.02,
                  render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track", gait: str = "walk",
                  observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0,
-                 velocity_reward: str = velocity_rewards.DEFAULT_REWARD, action_table: str | None = None) -> None:
+                 velocity_reward: str = velocity_rewards.DEFAULT_REWARD, action_table: str | None = None,
+                 held_knobs: dict[str, float] | None = None) -> None:
         EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, gait,
-                          observation_noise, action_delay_ticks, state_noise, velocity_reward, action_table)
+                          observation_noise, action_delay_ticks, state_noise, velocity_reward, action_table, held_knobs)
         if gait not in GAITS:
             raise ValueError(f"unknown gait {gait!r}; expected one of {list(GAITS)}")
         self.gait_name = gait
         self.action_table = table_of(gait, action_table)
+        self.held_knobs = check_held_knobs(held_knobs, gait)
+        self.action_names = free_knobs(gait, self.held_knobs)
+        names = ACTION_NAMES[gait]
+        self._free_index = np.array([names.index(n) for n in self.action_names])
+        self._held_action = np.array([self.held_knobs.get(n, 0.0) for n in names])  # the held values, zero elsewhere
         self.task_name = task
         self.task = task_by_name(task)
         if self.task.velocity and gait != "trot":
@@ -168,10 +178,10 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self.controller.report_fallbacks = False  # one line per episode with its count (step), not one per controller
         self._fixed_command = False
         self._lost_after = LOST_AFTER_QP_FAILURES if gait == "trot" else 0
-        self.observation_structure = dict(observation_blocks(gait))
+        self.observation_structure = dict(observation_blocks(gait, len(self.action_names)))
         n_obs = sum(self.observation_structure.values())
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
-        self.action_size = len(ACTION_NAMES[gait])
+        self.action_size = len(self.action_names)
         self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
         self._obs_noise = observation_noise_vector(self.observation_structure, observation_noise)
         self._last_action = np.zeros(self.action_size)
@@ -241,13 +251,14 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         clipped = np.clip(a, -1.0, 1.0)
         n_clipped = int(np.count_nonzero(clipped != a))
         self._clipped += n_clipped
+        knobs = self._table_action(clipped)
         sim = self.torque_env.sim
         if self.task.velocity and not self._fixed_command and self.commands.update(sim.time - self._t_reset,
                                                                                     self.np_random):
             self._gait.set_command(*self.commands.command)
         delay = self.sim_to_real.action_delay_ticks
         if delay == 0:
-            apply_action(self.action_table, clipped, self.controller, self._gait, self._loop, self._base_config)
+            apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
         limit = self.torque_env.scenario.motor_torque_limit_Nm
         dt = self.torque_env.scenario.control_dt_s
         n_max = self.ticks_per_step
@@ -264,7 +275,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for k in range(n_max):
             if delay and k == delay:  # the delayed action takes effect
-                apply_action(self.action_table, clipped, self.controller, self._gait, self._loop, self._base_config)
+                apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
             _, ref, out, (terminated, truncated) = loop.tick(apply)
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
             foot_vel[n] = sim.foot_velocities()
@@ -277,7 +288,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             if terminated or truncated:
                 break
         if delay == n_max and not (terminated or truncated):
-            apply_action(self.action_table, clipped, self.controller, self._gait, self._loop, self._base_config)
+            apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
         # Per-step statistics of the n ticks run, in one compiled pass each.
         mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
             costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals, limit,
@@ -395,6 +406,15 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         if config != self.controller.config:
             self.controller = ImpedanceQPController(config, self.robot)
             self.controller.report_fallbacks = False
+
+    def _table_action(self, a: np.ndarray) -> np.ndarray:
+        """The whole table's action of the policy's clipped action ``a``: ``a`` itself when no knob is held, else the
+        held values with ``a`` in the free knobs' places."""
+        if not self.held_knobs:
+            return a
+        full = self._held_action.copy()
+        full[self._free_index] = a
+        return full
 
     def _observation(self, state) -> np.ndarray:
         phase = self._gait.phase(state.t)

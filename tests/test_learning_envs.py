@@ -23,7 +23,9 @@ JOINT_PD = "quad_env/AnymalJointPD-v0"
 
 
 @pytest.mark.parametrize("env_id, kwargs", [(JOINT_PD, {}), (RESIDUAL, {"gait": "trot", "task": "velocity"}),
-                                            (RESIDUAL, {"gait": "trot", "task": "velocity", "action_table": "trot_wide"})])
+                                            (RESIDUAL, {"gait": "trot", "task": "velocity", "action_table": "trot_wide"}),
+                                            (RESIDUAL, {"gait": "trot", "task": "velocity",
+                                                        "held_knobs": {"torso_dx": 0.0, "period": -0.5}})])
 def test_gymnasium_and_sb3_env_checkers_pass(env_id, kwargs):
     check_env(gym.make(env_id, **kwargs).unwrapped, skip_render_check=True)
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
@@ -74,6 +76,46 @@ def test_the_period_knob_at_minus_one_sets_the_tables_shortest_trot_with_ramps_t
     env.step(a)
     assert env._gait.config.period_s == pytest.approx(0.68 if table == "trot" else 0.76)
     assert env._gait.config.unload_s == 0.025
+
+
+def test_held_knobs_are_the_whole_tables_action_with_those_values_bit_for_bit():
+    """A policy over the free knobs, with the held ones fixed, drives the same trot as the whole table's action with
+    the held values in place (60 random policy steps, velocity_hard, the wide table)."""
+    held = {"torso_dy": 0.25, "torso_droll": -0.5, "torso_dpitch": 0.0}
+    env_held = gym.make(RESIDUAL, gait="trot", task="velocity_hard", action_table="trot_wide", held_knobs=held).unwrapped
+    env_all = gym.make(RESIDUAL, gait="trot", task="velocity_hard", action_table="trot_wide").unwrapped
+    names = env_all.action_names
+    free = [n for n in names if n not in held]
+    assert env_held.action_names == tuple(free) and env_held.action_space.shape == (len(free),)
+    assert env_held.observation_structure["last_action"] == len(free)
+    assert env_held.observation_space.shape[0] == env_all.observation_space.shape[0] - len(held)
+    obs_held, _ = env_held.reset(seed=3)
+    obs_all, _ = env_all.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        a = rng.uniform(-1.0, 1.0, len(free)).astype(np.float32)
+        whole = np.array([held.get(n, 0.0) for n in names], dtype=np.float32)
+        whole[[names.index(n) for n in free]] = a
+        obs_held, r_held, *_ = env_held.step(a)
+        obs_all, r_all, *_ = env_all.step(whole)
+        np.testing.assert_array_equal(obs_held[:-len(free)], obs_all[:-len(names)])
+        np.testing.assert_array_equal(obs_held[-len(free):], a)
+        if k:  # the first step's action-rate term differs: the policy's own action rate leaves out the held knobs
+            assert r_held == r_all
+    np.testing.assert_array_equal(env_held.torque_env.sim.data.qpos, env_all.torque_env.sim.data.qpos)
+
+
+@pytest.mark.parametrize("held, message", [
+    ({"torso_dw": 0.0}, r"unknown knobs \['torso_dw'\] of the trot action table"),
+    ({"period": 1.5}, r"held_knobs period=1.5: an action value is a finite number in \[-1, 1\]"),
+    ({"period": float("nan")}, r"held_knobs period=nan"),
+    ({n: 0.0 for n in ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness",
+                       "swing_stiffness", "swing_apex", "qp_mu", "feedback_gain", "period")}, "leave the policy at least one"),
+    ("period=0", r"held_knobs must be a dict"),
+])
+def test_bad_held_knobs_are_refused_naming_the_knob_or_the_value(held, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make(RESIDUAL, gait="trot", task="velocity", held_knobs=held)
 
 
 def test_an_action_table_of_another_gait_or_an_unknown_one_is_refused_naming_the_gaits_tables():

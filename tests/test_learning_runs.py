@@ -54,6 +54,11 @@ def test_two_tiny_seeds_give_the_same_run_metrics_on_local_and_on_ray(tmp_path):
      "--init-log-std sets PPO's initial noise per knob of the residual env, not sac"),
     (["--gait", "trot", "--init-log-std", "torso_dz=-3", "--resume", "/nonexistent/run"], "--init-log-std starts a new run"),
     (["--gait", "trot", "--init-log-std", "torso_dz=2"], "log standard deviations lie in [-5, 1]"),
+    (["--gait", "trot", "--hold-knobs", "torso_dz=2"], "--hold-knobs torso_dz=2.0: actions lie in [-1, 1]"),
+    (["--gait", "trot", "--hold-knobs", "pitch=0"], "--hold-knobs: unknown knob 'pitch' of the trot action table"),
+    (["--env", "joint_pd", "--task", "velocity", "--hold-knobs", "torso_dz=0"], "--hold-knobs applies to --env residual"),
+    (["--gait", "trot", "--hold-knobs", "torso_dz=0", "--init-action", "torso_dz=1"],
+     "--init-action names ['torso_dz'], which --hold-knobs holds"),
     (["--task", "velocity_hard", "--hyperparams", "policy_kwargs.log_std=-2"],
      "ppo.policy_kwargs has no entry 'log_std'"),
     (["--hyperparams", "n_epochs=3", "--resume", "/nonexistent/run"], "--hyperparams apply to a new run"),
@@ -69,7 +74,7 @@ def test_the_velocity_reward_reaches_the_training_envs_and_the_default_leaves_th
     assert env_kwargs("residual", "trot") == {"gait": "trot"}
     assert env_kwargs("joint_pd", "walk") == {}
     assert env_kwargs("residual", "trot", "precise") == {"gait": "trot", "velocity_reward": "precise"}
-    env = make_env_fn("velocity", "joint_pd", "walk", "precise")()
+    env = make_env_fn("velocity", "joint_pd", env_kwargs("joint_pd", "walk", "precise"))()
     assert env.unwrapped.velocity_reward == "precise"
     env.close()
 
@@ -137,6 +142,54 @@ def test_the_action_table_is_recorded_only_when_not_the_gaits_own_and_only_for_t
         env_kwargs("residual", "walk", "legged_gym", "trot_wide")
 
 
+def test_held_knobs_are_recorded_for_the_residual_only_and_a_warm_start_cannot_name_one():
+    from training.named_action import named_action_vector
+    from training.train import env_kwargs
+
+    held = {"torso_dx": 0.0, "torso_dpitch": 0.0}
+    assert env_kwargs("residual", "trot", "legged_gym", None, held) == {"gait": "trot", "held_knobs": held}
+    assert env_kwargs("residual", "trot", "legged_gym", None, {}) == {"gait": "trot"}
+    with pytest.raises(ValueError, match="--hold-knobs applies to --env residual"):
+        env_kwargs("joint_pd", "walk", "legged_gym", None, held)
+    v = named_action_vector({"period": -0.75, "torso_stiffness": 1.0}, "trot", held)
+    assert v.shape == (9,) and v[3] == 1.0 and v[8] == -0.75  # torso_dy, _dz, _droll, stiffness, ..., period
+    with pytest.raises(ValueError, match=r"--init-log-std names \['torso_dpitch'\], which --hold-knobs holds"):
+        named_action_vector({"torso_dpitch": -3.0}, "trot", held, "--init-log-std")
+
+
+def test_quad_train_trains_a_policy_over_the_free_knobs_starting_at_the_warm_start(tmp_path):
+    from stable_baselines3 import PPO
+
+    out = tmp_path / "run"
+    assert quad_train(["--env", "residual", "--gait", "trot", "--task", "velocity", "--timesteps", "64",
+                       "--n-steps", "32", "--n-envs", "1", "--hold-knobs", "torso_dx=0,torso_dy=0,torso_dz=0",
+                       "--init-action", "period=-0.5", "--init-log-std", "qp_mu=-3", "--no-progress",
+                       "--out", str(out)]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["env_kwargs"]["held_knobs"] == {"torso_dx": 0.0, "torso_dy": 0.0, "torso_dz": 0.0}
+    policy = PPO.load(str(out / "model.zip")).policy
+    assert policy.action_net.bias.shape == (8,) and policy.log_std.shape == (8,)
+    assert policy.action_net.bias[-1].item() == pytest.approx(-0.5, abs=0.05)  # the period, the last free knob
+    assert policy.log_std[5].item() == pytest.approx(-3.0, abs=0.05)  # qp_mu
+
+
+def test_runs_with_different_held_knobs_are_refused_one_baseline_and_a_constant_cannot_move_a_held_knob(tmp_path):
+    from training.evaluate import evaluate
+
+    dirs = []
+    for held in ({}, {"torso_dx": 0.0}):
+        run = tmp_path / f"held_{len(held)}"
+        shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+        meta = json.loads((run / "run.json").read_text())
+        meta["env_kwargs"] = {**meta["env_kwargs"], **({"held_knobs": held} if held else {})}
+        (run / "run.json").write_text(json.dumps(meta))
+        dirs.append(run)
+    with pytest.raises(ValueError, match=r"different held knobs.*\['None', \"\{'torso_dx': 0.0\}\"\]"):
+        evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
+    with pytest.raises(ValueError, match=r"--constant-action sets \['torso_dx'\], which the runs hold at"):
+        evaluate(dirs[1:], "velocity_hard", 1, tmp_path / "eval", progress=False, constant_action="torso_dx=1")
+
+
 def test_a_resumed_run_refuses_env_keywords_other_than_the_ones_it_trained_with(tmp_path):
     from training.train import train
 
@@ -197,6 +250,8 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     wide = {**warm, "env_kwargs": {**precise["env_kwargs"], "action_table": "trot_wide"}}
     assert method_of(wide) == "residual trot, precise reward, warm start, trot_wide table"
     assert method_of({**wide, "init_log_std": {"torso_dx": -3.0}}).endswith("trot_wide table, per-knob noise")
+    held = {**wide, "env_kwargs": {**wide["env_kwargs"], "held_knobs": {"torso_dx": 0.0, "torso_dy": 0.0}}}
+    assert method_of(held).endswith("trot_wide table, 2 knobs held")
 
 
 def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_does_not(tmp_path):

@@ -73,7 +73,7 @@ def test_sb3_subprocess_envs_with_spinning_workers_step_exactly_like_sb3s_own():
     from training.train import make_env_fn
     from training.vec_env import SpinningSubprocVecEnv
 
-    fn = make_env_fn("velocity", "residual", "trot")
+    fn = make_env_fn("velocity", "residual", {"gait": "trot"})
     spun = make_vec_env(fn, n_envs=2, seed=5, vec_env_cls=SpinningSubprocVecEnv, vec_env_kwargs={"spin_s": 0.05})
     plain = make_vec_env(fn, n_envs=2, seed=5, vec_env_cls=SubprocVecEnv)
     assert spun.spin_s == 0.05

@@ -196,15 +196,16 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     if len(gaits) > 1:
         raise ValueError(f"--policy runs of different gaits cannot share one baseline: {sorted(gaits)}")
     gait = gaits.pop()
-    rewards = {r["env_kwargs"].get("velocity_reward", DEFAULT_REWARD) for r in runs}
-    if len(rewards) > 1:  # success and error would compare, the returns would not
-        raise ValueError(f"--policy runs of different velocity rewards cannot share one baseline: {sorted(rewards)}")
-    reward = rewards.pop()
-    tables = {r["env_kwargs"].get("action_table") for r in runs}
-    if len(tables) > 1:  # the constant action would mean one thing for some runs and another for the rest
-        raise ValueError(f"--policy runs of different action tables cannot share one baseline: "
-                         f"{sorted(str(t) for t in tables)}")
-    table = tables.pop()
+    # The runs share their reward (success and error would compare, the returns would not), their action table and
+    # their held knobs (the constant action would mean one thing for some runs and another for the rest).
+    for key, default, what in (("velocity_reward", DEFAULT_REWARD, "velocity rewards"),
+                               ("action_table", None, "action tables"), ("held_knobs", None, "held knobs")):
+        values = {str(r["env_kwargs"].get(key, default)) for r in runs}
+        if len(values) > 1:
+            raise ValueError(f"--policy runs of different {what} cannot share one baseline: {sorted(values)}")
+    reward = runs[0]["env_kwargs"].get("velocity_reward", DEFAULT_REWARD)
+    table = runs[0]["env_kwargs"].get("action_table")
+    held = runs[0]["env_kwargs"].get("held_knobs") or {}
     seeds = [HELD_OUT_SEED + i for i in range(episodes)]
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
@@ -222,8 +223,13 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
 
         if isinstance(constant_action, str):
             constant_action = parse_named_action(constant_action, gait, "--constant-action")
+        # Played in the whole table (the baseline's env), with the runs' held knobs at their values.
+        clash = sorted(k for k in constant_action if k in held and constant_action[k] != held[k])
+        if clash:
+            raise ValueError(f"--constant-action sets {clash}, which the runs hold at "
+                             f"{ {k: held[k] for k in clash} }")
         units.append((BASELINE["env_id"], base_kwargs, None, None,
-                      [float(x) for x in named_action_vector(constant_action, gait)]))
+                      [float(x) for x in named_action_vector({**held, **constant_action}, gait)]))
     units.append((BASELINE["env_id"], base_kwargs, None, None, None))
     names = [d.name for d in dirs] + (["constant action"] if constant_action is not None else []) + ["baseline"]
     if jobs == 1:
@@ -251,7 +257,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result["paired"] = paired_comparison(done[:-1], base)
     blocks = [*result["runs"], result["baseline"]]
     if constant_eps is not None:
-        result["constant_action"] = {"action": dict(constant_action), **summary(constant_eps)}
+        result["constant_action"] = {"action": {**held, **constant_action}, **summary(constant_eps)}
         result["paired_constant_vs_baseline"] = paired_comparison([constant_eps], base)
         result["paired_runs_vs_constant"] = paired_comparison(done[:-1], constant_eps)
         blocks.append(result["constant_action"])

@@ -33,6 +33,7 @@ def method_of(run: dict[str, Any]) -> str:
     suffix = ("" if reward == DEFAULT_REWARD else f", {reward} reward") + (", warm start" if run.get("init_action") else "")
     suffix += f", {kwargs['action_table']} table" if kwargs.get("action_table") else ""
     suffix += ", per-knob noise" if run.get("init_log_std") else ""
+    suffix += f", {len(kwargs['held_knobs'])} knobs held" if kwargs.get("held_knobs") else ""
     suffix += "".join(f", {k}={v}" for k, v in sorted(run.get("hyperparams", {}).items()))
     if run.get("env_id", "").endswith("AnymalJointPD-v0"):
         return "joint PD, from scratch" + suffix

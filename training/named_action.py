@@ -48,22 +48,29 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action",
     return {n: given[n] for n in names if n in given}
 
 
-def named_action_vector(named: dict[str, float], gait: str) -> np.ndarray:
-    """The full action (float32) of a parsed named action: the named knobs, zero elsewhere; ``ValueError`` naming a
-    knob the gait's table does not have."""
-    names = _table_names(named, gait)
+def named_action_vector(named: dict[str, float], gait: str, held: dict[str, float] | None = None,
+                        flag: str = "--init-action") -> np.ndarray:
+    """The policy's action (float32) of a parsed named action: the named knobs, zero elsewhere, over the knobs the
+    policy acts on (the table's, less those ``held``); ``ValueError`` naming a knob the gait's table does not have or
+    one that is held (``flag``: the option the names came from)."""
+    names = _table_names(named, gait, held, flag)
     return np.array([named.get(n, 0.0) for n in names], dtype=np.float32)
 
 
-def _table_names(named: dict[str, float], gait: str) -> tuple[str, ...]:
-    """The knob names of ``gait``'s action table; ``ValueError`` naming the knobs of ``named`` it does not have."""
-    from quad_env.residual_actions import ACTION_NAMES
+def _table_names(named: dict[str, float], gait: str, held: dict[str, float] | None = None,
+                 flag: str = "--init-action") -> tuple[str, ...]:
+    """The knobs the policy acts on in ``gait``'s action table with ``held`` held; ``ValueError`` naming the knobs of
+    ``named`` the table does not have, or those held."""
+    from quad_env.residual_actions import ACTION_NAMES, free_knobs
 
     names = ACTION_NAMES[gait]
     unknown = sorted(set(named) - set(names))
     if unknown:
         raise ValueError(f"unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
-    return names
+    fixed = sorted(set(named) & set(held or {}), key=names.index)
+    if fixed:
+        raise ValueError(f"{flag} names {fixed}, which --hold-knobs holds (the policy does not act on them)")
+    return free_knobs(gait, held)
 
 
 def set_initial_mean(model: Any, action: np.ndarray) -> None:
@@ -81,15 +88,17 @@ LOG_STD_BOUNDS = (-5.0, 1.0, "log standard deviations")
 """``--init-log-std`` values: a policy std from e^-5 = 0.007 (a knob held still) to e^1 = 2.7 (legged_gym's 1 and more)."""
 
 
-def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str) -> None:
-    """Set a fresh PPO policy's initial log standard deviation (``policy.log_std``, one per knob) of the named knobs;
-    the others keep the configured ``log_std_init``. PPO then trains every entry as usual."""
+def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str, held: dict[str, float] | None = None) -> None:
+    """Set a fresh PPO policy's initial log standard deviation (``policy.log_std``, one per knob the policy acts on,
+    the table's less those ``held``) of the named knobs; the others keep the configured ``log_std_init``. PPO then
+    trains every entry as usual."""
     import torch
 
-    names = _table_names(log_std, gait)
+    names = _table_names(log_std, gait, held, "--init-log-std")
     param = model.policy.log_std
     if param.shape != (len(names),):
-        raise ValueError(f"the policy acts in {tuple(param.shape)}, the {gait} table has {len(names)} knobs")
+        raise ValueError(f"the policy acts in {tuple(param.shape)}, the {gait} table (less the held knobs) has "
+                         f"{len(names)} knobs")
     with torch.no_grad():
         for name, value in log_std.items():
             param[names.index(name)] = float(value)

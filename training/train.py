@@ -39,11 +39,12 @@ ENV_STEPS_MEASURED = 300
 """Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``)."""
 
 
-def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_table: str | None = None) -> dict[str, Any]:
-    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward or action
-    table); the default reward and table are left out, so that the runs made before the choice existed keep their
-    keywords."""
-    from quad_env.residual_actions import table_of
+def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_table: str | None = None,
+               held_knobs: dict[str, float] | None = None) -> dict[str, Any]:
+    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward, action
+    table or held knob); the default reward and table and no held knobs are left out, so that the runs made before
+    the choice existed keep their keywords."""
+    from quad_env.residual_actions import check_held_knobs, table_of
     from quad_env.velocity_rewards import DEFAULT_REWARD, check_reward
 
     if env not in ENVS:
@@ -63,12 +64,19 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
             raise ValueError("--action-table applies to --env residual (the joint-PD policy has no action table)")
         if table_of(gait, action_table).name != gait:
             kwargs["action_table"] = action_table
+    if held_knobs:
+        if env != "residual":
+            raise ValueError("--hold-knobs applies to --env residual (the joint-PD policy has no knobs)")
+        kwargs["held_knobs"] = check_held_knobs(held_knobs, gait)
     return kwargs
 
 
-def make_env_fn(task: str, env: str = "residual", gait: str = "walk", velocity_reward: str = "legged_gym",
-                action_table: str | None = None):
-    kwargs = env_kwargs(env, gait, velocity_reward, action_table)
+def make_env_fn(task: str, env: str = "residual", kwargs: dict[str, Any] | None = None):
+    """A function that makes one env ``env`` on ``task`` with the ``gym.make`` keywords ``kwargs`` (from
+    :func:`env_kwargs`; None: the env's defaults)."""
+    if env not in ENVS:
+        raise ValueError(f"unknown env {env!r}; expected one of {sorted(ENVS)}")
+    kwargs = dict(kwargs or {})
 
     def _make():
         import gymnasium as gym
@@ -80,14 +88,15 @@ def make_env_fn(task: str, env: str = "residual", gait: str = "walk", velocity_r
     return _make
 
 
-def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASURED, seed: int = 0,
-                    velocity_reward: str = "legged_gym", action_table: str | None = None) -> float:
-    """Zero-action policy steps per second of one env of the run (resets included), wall clock."""
+def env_steps_per_s(task: str, env: str, kwargs: dict[str, Any] | None = None, steps: int = ENV_STEPS_MEASURED,
+                    seed: int = 0) -> float:
+    """Zero-action policy steps per second of one env of the run (``gym.make`` keywords ``kwargs``, resets included),
+    wall clock."""
     import time
 
     import numpy as np
 
-    e = make_env_fn(task, env, gait, velocity_reward, action_table)()
+    e = make_env_fn(task, env, kwargs)()
     zero = np.zeros(e.action_space.shape, dtype=np.float32)
     e.reset(seed=seed)
     t0 = time.perf_counter()
@@ -100,9 +109,8 @@ def env_steps_per_s(task: str, env: str, gait: str, steps: int = ENV_STEPS_MEASU
     return rate
 
 
-def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int = ENV_STEPS_MEASURED,
-                        seed: int = 0, worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
-                        action_table: str | None = None) -> float:
+def vec_env_steps_per_s(task: str, env: str, kwargs: dict[str, Any] | None, n_envs: int,
+                        steps: int = ENV_STEPS_MEASURED, seed: int = 0, worker_spin_s: float | None = None) -> float:
     """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a
     :class:`training.vec_env.SpinningSubprocVecEnv` (``worker_spin_s``; None: its default), the run's own kind of
     vector env, built apart from the training's so that its episodes are untouched; wall clock, resets included, after
@@ -114,7 +122,7 @@ def vec_env_steps_per_s(task: str, env: str, gait: str, n_envs: int, steps: int 
 
     from training.vec_env import SpinningSubprocVecEnv
 
-    venv = make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs, seed=seed,
+    venv = make_vec_env(make_env_fn(task, env, kwargs), n_envs=n_envs, seed=seed,
                         vec_env_cls=SpinningSubprocVecEnv,
                         vec_env_kwargs={"spin_s": worker_spin_s})
     try:
@@ -227,7 +235,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           env: str = "residual", gait: str = "walk", n_steps: int | None = None,
           worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
           init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None,
-          action_table: str | None = None, init_log_std: dict[str, float] | None = None) -> Path:
+          action_table: str | None = None, init_log_std: dict[str, float] | None = None,
+          held_knobs: dict[str, float] | None = None) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
@@ -236,6 +245,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     the residual env at that mean action instead of zero. ``action_table`` names what the residual's action means
     (:mod:`quad_env.residual_actions`; None: the gait's own table). ``init_log_std`` ({knob: log std}) sets the new
     PPO policy's initial exploration noise of those knobs (the others keep the config's ``log_std_init``).
+    ``held_knobs`` ({knob: action value}) holds those knobs of the residual's table fixed, so that the policy acts on
+    the others only (the env's ``held_knobs=``; recorded in run.json env_kwargs).
     ``hyperparams`` ({dotted key: value}, :mod:`training.hyperparams`) replace entries of the task's hyperparameter
     file for a new run."""
     import time
@@ -256,21 +267,19 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     check_new_run_options(init_action, hyperparams, algo, env, resume, init_log_std)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
-    kwargs = env_kwargs(env, gait, velocity_reward, action_table)
+    kwargs = env_kwargs(env, gait, velocity_reward, action_table, held_knobs)
     cfg = load_config(task, env)
     earlier_run = json.loads((resume / "run.json").read_text()) if resume is not None and (resume / "run.json").is_file() else {}
     if earlier_run and earlier_run.get("env_kwargs", {}) != kwargs:
         raise ValueError(f"--resume {resume}: the run trained with env keywords {earlier_run.get('env_kwargs', {})}, "
-                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward and --action-table)")
+                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward, --action-table and --hold-knobs)")
     if hyperparams or earlier_run.get("hyperparams"):  # a resumed run's config: the one its first session trained with
         from training.hyperparams import apply_hyperparams
 
         cfg = apply_hyperparams(cfg, algo, hyperparams or earlier_run["hyperparams"])
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
-    env_rate = env_steps_per_s(task, env, gait, velocity_reward=velocity_reward, action_table=action_table)
-    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, gait, n_envs, worker_spin_s=spin_s,
-                                                                velocity_reward=velocity_reward,
-                                                                action_table=action_table)
+    env_rate = env_steps_per_s(task, env, kwargs)
+    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, kwargs, n_envs, worker_spin_s=spin_s)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
@@ -294,7 +303,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from training.timing import RolloutTimes, StepTimer, StepTimes, describe, time_split
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
-    step_times = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=n_envs,
+    step_times = StepTimes(make_vec_env(make_env_fn(task, env, kwargs), n_envs=n_envs,
                                         seed=seed, vec_env_cls=vec_cls,
                                         vec_env_kwargs=vec_kwargs,
                                         monitor_dir=str(out / "monitor" / str(start_step)),
@@ -303,7 +312,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     venv = step_times
     # The held-out env gets a StepTimes too (never read): SB3's sync_envs_normalization walks the two wrapper stacks
     # level by level and refuses a held-out stack shorter than the training one.
-    eval_env = StepTimes(make_vec_env(make_env_fn(task, env, gait, velocity_reward, action_table), n_envs=1, seed=seed + EVAL_SEED_OFFSET,
+    eval_env = StepTimes(make_vec_env(make_env_fn(task, env, kwargs), n_envs=1, seed=seed + EVAL_SEED_OFFSET,
                                       vec_env_cls=DummyVecEnv))
     cls = PPO if algo == "ppo" else SAC
     if checkpoint is not None:
@@ -318,11 +327,11 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         if init_action:
             from training.named_action import named_action_vector, set_initial_mean
 
-            set_initial_mean(model, named_action_vector(init_action, gait))
+            set_initial_mean(model, named_action_vector(init_action, gait, held_knobs))
         if init_log_std:
             from training.named_action import set_initial_log_std
 
-            set_initial_log_std(model, init_log_std, gait)
+            set_initial_log_std(model, init_log_std, gait, held_knobs)
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
@@ -421,6 +430,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="what the residual's action means (quad_env/residual_actions.py): the gait's own table (the "
                         "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
                         "following a shorter period). Recorded in run.json env_kwargs")
+    p.add_argument("--hold-knobs", default=None, metavar="NAME=V,...",
+                   help="hold these knobs of the residual's action table at a fixed action value in [-1, 1] (e.g. "
+                        "torso_dx=0,torso_dy=0 keeps the torso reference the analytic one); the policy acts on the "
+                        "others only. Recorded in run.json env_kwargs held_knobs")
     p.add_argument("--init-action", default=None, metavar="NAME=V,...",
                    help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
                         "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
@@ -455,17 +468,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
     try:
-        env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table)
-        init_action = None
-        if args.init_action is not None:
+        held_knobs = None
+        if args.hold_knobs is not None:
             from training.named_action import parse_named_action
 
+            held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs")
+        env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs)
+        init_action = None
+        if args.init_action is not None:
+            from training.named_action import named_action_vector, parse_named_action
+
             init_action = parse_named_action(args.init_action, args.gait)
+            named_action_vector(init_action, args.gait, held_knobs)  # a held knob fails here
         init_log_std = None
         if args.init_log_std is not None:
-            from training.named_action import LOG_STD_BOUNDS, parse_named_action
+            from training.named_action import LOG_STD_BOUNDS, named_action_vector, parse_named_action
 
             init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS)
+            named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std")
         hyperparams = None
         if args.hyperparams is not None:
             from training.hyperparams import apply_hyperparams, parse_hyperparams
@@ -494,7 +514,7 @@ def main(argv: list[str] | None = None) -> int:
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
                              init_action=init_action, hyperparams=hyperparams, action_table=args.action_table,
-                             init_log_std=init_log_std)
+                             init_log_std=init_log_std, held_knobs=held_knobs)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -504,7 +524,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError("--backend and --ray-address apply to --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
-              args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std)
+              args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std,
+              held_knobs)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
