@@ -16,6 +16,10 @@ Trot, wide timing (``action_table="trot_wide"``, the same 11 knobs): 10 the peri
                   20 ms at 0.48 s, 18 ms at 0.44 s), so that they still fit twice into the four-foot phase
                   (β − ½)·T; every other knob as the trot's. Zero action is the analytic trot here too. (The "trot"
                   table's −1 is 0.52 s, the shortest period whose 25 ms ramps fit: the bound its warm start sat at.)
+
+Held knobs (``held_knobs=`` of the residual env, :func:`check_held_knobs`): knobs fixed at an action value every step;
+the policy's action is the other knobs, in table order (:func:`free_knobs`), and the env places it among the held
+values before :func:`apply_action`.
 """
 
 from __future__ import annotations
