@@ -270,6 +270,18 @@ def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_do
     assert (tmp_path / "short" / "policy_eval.png").exists()
 
 
+def test_a_shipped_run_with_held_torso_offsets_evaluates_and_its_constant_carries_the_held_values(tmp_path):
+    from training.evaluate import evaluate
+
+    runs = _shipped_runs("learning_residual_trot_held")
+    assert len(runs) == 3
+    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False, constant_action="period=-0.75")
+    held = r["runs"][0]["env_kwargs"]["held_knobs"]
+    assert set(held) == {"torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch"}
+    assert r["constant_action"]["action"] == {**held, "period": -0.75}
+    assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--constant-action", "period=-1"], "--constant-action applies to --policy"),
     (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "stride=1"],

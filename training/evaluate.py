@@ -200,9 +200,11 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     # their held knobs (the constant action would mean one thing for some runs and another for the rest).
     for key, default, what in (("velocity_reward", DEFAULT_REWARD, "velocity rewards"),
                                ("action_table", None, "action tables"), ("held_knobs", None, "held knobs")):
-        values = {str(r["env_kwargs"].get(key, default)) for r in runs}
+        values = {json.dumps(r["env_kwargs"].get(key, default), sort_keys=True): r["env_kwargs"].get(key, default)
+                  for r in runs}  # held knobs compare as sets, whatever order a run.json lists them in
         if len(values) > 1:
-            raise ValueError(f"--policy runs of different {what} cannot share one baseline: {sorted(values)}")
+            raise ValueError(f"--policy runs of different {what} cannot share one baseline: "
+                             f"{sorted(str(v) for v in values.values())}")
     reward = runs[0]["env_kwargs"].get("velocity_reward", DEFAULT_REWARD)
     table = runs[0]["env_kwargs"].get("action_table")
     held = runs[0]["env_kwargs"].get("held_knobs") or {}
