@@ -25,6 +25,7 @@ values before :func:`apply_action`.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,7 +90,7 @@ def check_held_knobs(held: dict[str, float] | None, gait: str) -> dict[str, floa
     if unknown:
         raise ValueError(f"held_knobs: unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
     for name, v in held.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
             raise ValueError(f"held_knobs {name}={v!r}: an action value is a finite number in [-1, 1]")
     if len(held) == len(names):
         raise ValueError(f"held_knobs holds every knob of the {gait} table; leave the policy at least one")
