@@ -47,15 +47,18 @@ envelope: setup
 # make learning REWARD=precise INIT=period=-1,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_warm.
 # TABLE=trot_wide gives the residual the wide action table (period 0.44-0.76 s; quad-train --action-table), e.g.
 # make learning REWARD=precise TABLE=trot_wide INIT=period=-0.75,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_wide.
+# HOLD=NAME=V,... holds those knobs of the residual's table (quad-train --hold-knobs), e.g. the shipped held run: the
+# line above with HOLD=torso_dx=0,torso_dy=0,torso_dz=0,torso_droll=0,torso_dpitch=0 LEARN=results/learning_held.
 STEPS ?= 300000
 REWARD ?= legged_gym
 INIT ?=
 TABLE ?=
+HOLD ?=
 LEARN ?= results/learning
 learning: setup
 	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) $(if $(INIT),--init-action $(INIT)) \
-	  $(if $(TABLE),--action-table $(TABLE)) --out $(LEARN)/residual_trot
+	  $(if $(TABLE),--action-table $(TABLE)) $(if $(HOLD),--hold-knobs $(HOLD)) --out $(LEARN)/residual_trot
 	$(BIN)/quad-train --env joint_pd --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/joint_pd
 	$(BIN)/quad-eval --policy $(LEARN)/residual_trot/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/residual_trot
