@@ -77,6 +77,15 @@ def table_of(gait: str, name: str | None = None) -> ActionTable:
     return table
 
 
+def check_knob_names(given, gait: str, prefix: str = "") -> None:
+    """``ValueError`` (its message starting with ``prefix``) naming the knobs of ``given`` that ``gait``'s action table
+    does not have."""
+    names = ACTION_NAMES[gait]
+    unknown = sorted(set(given) - set(names))
+    if unknown:
+        raise ValueError(f"{prefix}unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
+
+
 def check_held_knobs(held: dict[str, float] | None, gait: str) -> dict[str, float]:
     """Knobs held at a fixed action value, not the policy's (``held_knobs=`` of the residual env), in table order;
     ``ValueError`` naming an unknown knob, a value that is not a finite number in [-1, 1], or a table left with no
@@ -86,9 +95,7 @@ def check_held_knobs(held: dict[str, float] | None, gait: str) -> dict[str, floa
         return {}
     if not isinstance(held, dict):
         raise ValueError(f"held_knobs must be a dict {{knob: action value}}, got {held!r}")
-    unknown = sorted(set(held) - set(names))
-    if unknown:
-        raise ValueError(f"held_knobs: unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
+    check_knob_names(held, gait, "held_knobs: ")
     for name, v in held.items():
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
             raise ValueError(f"held_knobs {name}={v!r}: an action value is a finite number in [-1, 1]")

@@ -61,12 +61,10 @@ def _table_names(named: dict[str, float], gait: str, held: dict[str, float] | No
                  flag: str = "--init-action") -> tuple[str, ...]:
     """The knobs the policy acts on in ``gait``'s action table with ``held`` held; ``ValueError`` naming the knobs of
     ``named`` the table does not have, or those held."""
-    from quad_env.residual_actions import ACTION_NAMES, free_knobs
+    from quad_env.residual_actions import ACTION_NAMES, check_knob_names, free_knobs
 
+    check_knob_names(named, gait)
     names = ACTION_NAMES[gait]
-    unknown = sorted(set(named) - set(names))
-    if unknown:
-        raise ValueError(f"unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
     fixed = sorted(set(named) & set(held or {}), key=names.index)
     if fixed:
         raise ValueError(f"{flag} names {fixed}, which --hold-knobs holds (the policy does not act on them)")

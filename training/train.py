@@ -39,6 +39,13 @@ ENV_STEPS_MEASURED = 300
 """Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``)."""
 
 
+def env_id_of(env: str) -> str:
+    """The Gymnasium id of a training env name (:data:`ENVS`); ``ValueError`` naming an unknown one."""
+    if env not in ENVS:
+        raise ValueError(f"unknown env {env!r}; expected one of {sorted(ENVS)}")
+    return ENVS[env]
+
+
 def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_table: str | None = None,
                held_knobs: dict[str, float] | None = None) -> dict[str, Any]:
     """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward, action
@@ -47,8 +54,7 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
     from quad_env.residual_actions import check_held_knobs, table_of
     from quad_env.velocity_rewards import DEFAULT_REWARD, check_reward
 
-    if env not in ENVS:
-        raise ValueError(f"unknown env {env!r}; expected one of {sorted(ENVS)}")
+    env_id_of(env)
     if gait not in ("walk", "trot"):
         raise ValueError(f"unknown gait {gait!r}; expected 'walk' or 'trot'")
     if env == "joint_pd" and gait != "walk":
@@ -74,8 +80,7 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
 def make_env_fn(task: str, env: str = "residual", kwargs: dict[str, Any] | None = None):
     """A function that makes one env ``env`` on ``task`` with the ``gym.make`` keywords ``kwargs`` (from
     :func:`env_kwargs`; None: the env's defaults)."""
-    if env not in ENVS:
-        raise ValueError(f"unknown env {env!r}; expected one of {sorted(ENVS)}")
+    env_id = env_id_of(env)
     kwargs = dict(kwargs or {})
 
     def _make():
@@ -83,7 +88,7 @@ def make_env_fn(task: str, env: str = "residual", kwargs: dict[str, Any] | None 
 
         import quad_env  # noqa: F401
 
-        return gym.make(ENVS[env], task=task, **kwargs)
+        return gym.make(env_id, task=task, **kwargs)
 
     return _make
 
