@@ -286,23 +286,30 @@ class TrotGait:
                    beyond_envelope=self.config.beyond_envelope)  # validation
         self.command = np.array([vx_mps, vy_mps, yaw_rate_radps], dtype=float)
 
-    def set_timing(self, period_s: float, apex_m: float, feedback_gain_s: float, unload_s: float | None = None) -> None:
-        """Change the cycle period [s], the swing apex [m], the foothold feedback gain k [s] and, unless None, the
-        load ramps ``unload_s`` [s] (a residual policy's adjustments); values equal to the current ones change nothing.
+    def set_timing(self, period_s: float, apex_m: float, feedback_gain_s: float, unload_s: float | None = None,
+                   accel: tuple[float, float] | None = None) -> None:
+        """Change the cycle period [s], the swing apex [m], the foothold feedback gain k [s], unless None the load
+        ramps ``unload_s`` [s] and the command's rate limits ``accel`` = (accel_mps2 [m/s²], yaw_accel_radps2
+        [rad/s²]) (a residual policy's adjustments); values equal to the current ones change nothing.
         A new period keeps the cycle's phase: the clock's origin moves so that every leg's swing progress
         s = t_swing / T_swing is continuous (a swing in flight finishes at the new speed). ``ValueError`` (from
         :class:`TrotConfig`) for a period, apex, gain or ramp it refuses (ramps that do not fit the four-foot phase)."""
         c = self.config
         unload_s = c.unload_s if unload_s is None else float(unload_s)
+        accel_mps2, yaw_accel_radps2 = (c.accel_mps2, c.yaw_accel_radps2) if accel is None else map(float, accel)
         if (period_s == c.period_s and apex_m == c.apex_m and feedback_gain_s == c.feedback_gain_s
-                and unload_s == c.unload_s):
+                and unload_s == c.unload_s and accel_mps2 == c.accel_mps2 and yaw_accel_radps2 == c.yaw_accel_radps2):
             return
         if not (math.isfinite(feedback_gain_s) and feedback_gain_s >= 0):
             raise ValueError(f"feedback_gain_s must be a finite number >= 0 s, got {feedback_gain_s}")
         if not (math.isfinite(apex_m) and apex_m > 0):
             raise ValueError(f"apex_m must be a finite number > 0 m, got {apex_m}")
+        for name, value in (("accel_mps2", accel_mps2), ("yaw_accel_radps2", yaw_accel_radps2)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value}")
         new = dataclasses.replace(c, period_s=float(period_s), apex_m=float(apex_m),
-                                  feedback_gain_s=float(feedback_gain_s), unload_s=unload_s)
+                                  feedback_gain_s=float(feedback_gain_s), unload_s=unload_s, accel_mps2=accel_mps2,
+                                  yaw_accel_radps2=yaw_accel_radps2)
         if self._ready and period_s != c.period_s:
             tc = self._t_last - self._t0 - c.start_s  # time into the trot at the latest reference
             if tc > 0:  # re-anchor the clock: tc' / T' = tc / T

@@ -16,6 +16,12 @@ Trot, wide timing (``action_table="trot_wide"``, the same 11 knobs): 10 the peri
                   20 ms at 0.48 s, 18 ms at 0.44 s), so that they still fit twice into the four-foot phase
                   (β − ½)·T; every other knob as the trot's. Zero action is the analytic trot here too. (The "trot"
                   table's −1 is 0.52 s, the shortest period whose 25 ms ramps fit: the bound its warm start sat at.)
+Trot, wide timing and command ramp (``action_table="trot_wide_accel"``, 12): trot_wide's 11 knobs and 11
+                  ``command_accel``, the rate limits at which the trot's reference velocity follows a new command,
+                  1 m/s² · 4^a and 2 rad/s² · 4^a (0.25–4 m/s²). A third of the trot's velocity error on
+                  velocity_hard is the first half second after a command changes, while the reference ramps to it
+                  (docs/results.md); this knob lets the policy decide how fast to follow. Zero action: the analytic
+                  trot.
 
 Held knobs (``held_knobs=`` of the residual env, :func:`check_held_knobs`): knobs fixed at an action value every step;
 the policy's action is the other knobs, in table order (:func:`free_knobs`), and the env places it among the held
@@ -36,6 +42,8 @@ APEX_OFFSET_M = 0.04
 MU0 = 0.5
 GAIN_OFFSET_S = 0.05
 PERIOD_OFFSET_S = 0.08
+ACCEL_FACTOR = 4.0
+"""``command_accel`` a scales the trot's command rate limits by ACCEL_FACTOR^a."""
 _OFFSET_SCALE = np.array([POSITION_OFFSET_M] * 3 + [ANGLE_OFFSET_RAD] * 2)
 
 ACTION_NAMES = {
@@ -44,6 +52,7 @@ ACTION_NAMES = {
     "trot": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
              "swing_apex", "qp_mu", "feedback_gain", "period"),
 }
+"""The knobs of each gait's own table (a table may add knobs: :attr:`ActionTable.knobs`)."""
 
 
 @dataclass(frozen=True)
@@ -55,16 +64,30 @@ class ActionTable:
         gait: the gait whose knobs it has (:data:`ACTION_NAMES`).
         period_offset_s: the trot's period change per unit of the period knob [s] (T = T0 + period_offset_s · a).
         ramps_follow_period: a period shorter than T0 shortens the load ramps in proportion (u = u0 · T / T0).
+        extra_knobs: knobs after the gait's own (:data:`ACTION_NAMES`), in order.
     """
 
     name: str
     gait: str
     period_offset_s: float = PERIOD_OFFSET_S
     ramps_follow_period: bool = False
+    extra_knobs: tuple[str, ...] = ()
+
+    @property
+    def knobs(self) -> tuple[str, ...]:
+        """The table's knobs, in action order."""
+        return ACTION_NAMES[self.gait] + self.extra_knobs
+
+    @property
+    def label(self) -> str:
+        """How messages name the table: the gait where the knobs are the gait's own, else the table's name."""
+        return self.name if self.extra_knobs else self.gait
 
 
 ACTION_TABLES = {"walk": ActionTable("walk", "walk"), "trot": ActionTable("trot", "trot"),
-                 "trot_wide": ActionTable("trot_wide", "trot", period_offset_s=0.16, ramps_follow_period=True)}
+                 "trot_wide": ActionTable("trot_wide", "trot", period_offset_s=0.16, ramps_follow_period=True),
+                 "trot_wide_accel": ActionTable("trot_wide_accel", "trot", period_offset_s=0.16,
+                                                ramps_follow_period=True, extra_knobs=("command_accel",))}
 
 
 def table_of(gait: str, name: str | None = None) -> ActionTable:
@@ -77,36 +100,44 @@ def table_of(gait: str, name: str | None = None) -> ActionTable:
     return table
 
 
-def check_knob_names(given, gait: str, prefix: str = "") -> None:
-    """``ValueError`` (its message starting with ``prefix``) naming the knobs of ``given`` that ``gait``'s action table
-    does not have."""
-    names = ACTION_NAMES[gait]
+def knob_names(gait: str, table: str | None = None) -> tuple[str, ...]:
+    """The knobs of the action table ``table`` of ``gait`` (None: the gait's own), in action order."""
+    return table_of(gait, table).knobs
+
+
+def check_knob_names(given, gait: str, prefix: str = "", table: str | None = None) -> None:
+    """``ValueError`` (its message starting with ``prefix``) naming the knobs of ``given`` that the action table
+    (``table`` of ``gait``; None: the gait's own) does not have."""
+    t = table_of(gait, table)
+    names = t.knobs
     unknown = sorted(set(given) - set(names))
     if unknown:
-        raise ValueError(f"{prefix}unknown knobs {unknown} of the {gait} action table; expected some of {list(names)}")
+        raise ValueError(f"{prefix}unknown knobs {unknown} of the {t.label} action table; expected some of "
+                         f"{list(names)}")
 
 
-def check_held_knobs(held: dict[str, float] | None, gait: str) -> dict[str, float]:
+def check_held_knobs(held: dict[str, float] | None, gait: str, table: str | None = None) -> dict[str, float]:
     """Knobs held at a fixed action value, not the policy's (``held_knobs=`` of the residual env), in table order;
     ``ValueError`` naming an unknown knob, a value that is not a finite number in [-1, 1], or a table left with no
     knob for the policy."""
-    names = ACTION_NAMES[gait]
+    t = table_of(gait, table)
+    names = t.knobs
     if held is None:
         return {}
     if not isinstance(held, dict):
         raise ValueError(f"held_knobs must be a dict {{knob: action value}}, got {held!r}")
-    check_knob_names(held, gait, "held_knobs: ")
+    check_knob_names(held, gait, "held_knobs: ", table)
     for name, v in held.items():
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not (math.isfinite(v) and -1.0 <= v <= 1.0):
             raise ValueError(f"held_knobs {name}={v!r}: an action value is a finite number in [-1, 1]")
     if len(held) == len(names):
-        raise ValueError(f"held_knobs holds every knob of the {gait} table; leave the policy at least one")
+        raise ValueError(f"held_knobs holds every knob of the {t.label} table; leave the policy at least one")
     return {n: float(held[n]) for n in names if n in held}
 
 
-def free_knobs(gait: str, held: dict[str, float] | None = None) -> tuple[str, ...]:
+def free_knobs(gait: str, held: dict[str, float] | None = None, table: str | None = None) -> tuple[str, ...]:
     """The knobs the policy acts on, in table order: the table's, less the held ones."""
-    return tuple(n for n in ACTION_NAMES[gait] if n not in (held or {}))
+    return tuple(n for n in knob_names(gait, table) if n not in (held or {}))
 
 
 def rpy(roll: float, pitch: float) -> np.ndarray:
@@ -146,6 +177,10 @@ def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base
         unload_s = None  # the configured ramps
         if table.ramps_follow_period:  # T' < T: u' = u T'/T, so that 2u' ≤ (β − ½) T' holds where 2u ≤ (β − ½) T did
             unload_s = base_config.unload_s * min(1.0, period_s / base_config.period_s)
+        accel = None  # the configured rate limits
+        if table.extra_knobs:  # trot_wide_accel: a[11] scales both command rate limits
+            scale = ACCEL_FACTOR ** a[11]
+            accel = (base_config.accel_mps2 * scale, base_config.yaw_accel_radps2 * scale)
         gait.set_timing(period_s, base_config.apex_m + APEX_OFFSET_M * a[7],
-                        base_config.feedback_gain_s + GAIN_OFFSET_S * a[9], unload_s)
+                        base_config.feedback_gain_s + GAIN_OFFSET_S * a[9], unload_s, accel)
         loop.adjust = _torso_adjust(a, body_frame=True)

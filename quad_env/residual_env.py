@@ -17,7 +17,8 @@ forces and torque limits.
 ## Action of the walk (``Box(-1, 1, (9,), float32)``; the trot's 11 are in :mod:`quad_env.residual_actions`)
 
 ``action_table=`` picks what the action means (default: the gait's own table); the trot also has ``"trot_wide"``,
-the same knobs with a period range of 0.44–0.76 s (:mod:`quad_env.residual_actions`). ``held_knobs=`` ({knob: a})
+the same knobs with a period range of 0.44–0.76 s, and ``"trot_wide_accel"``, those and a twelfth knob, the rate at
+which the reference velocity follows a new command (:mod:`quad_env.residual_actions`). ``held_knobs=`` ({knob: a})
 holds those knobs at a fixed value every step: the action space is then the other knobs, in table order
 (``action_names``), and so is the observation's ``last_action``.
 
@@ -144,9 +145,9 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             raise ValueError(f"unknown gait {gait!r}; expected one of {list(GAITS)}")
         self.gait_name = gait
         self.action_table = table_of(gait, action_table)
-        self.held_knobs = check_held_knobs(held_knobs, gait)
-        self.action_names = free_knobs(gait, self.held_knobs)
-        names = ACTION_NAMES[gait]
+        self.held_knobs = check_held_knobs(held_knobs, gait, self.action_table.name)
+        self.action_names = free_knobs(gait, self.held_knobs, self.action_table.name)
+        names = self.action_table.knobs
         self._free_index = np.array([names.index(n) for n in self.action_names])
         self._held_action = np.array([self.held_knobs.get(n, 0.0) for n in names])  # the held values, zero elsewhere
         self.task_name = task

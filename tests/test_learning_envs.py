@@ -25,6 +25,8 @@ JOINT_PD = "quad_env/AnymalJointPD-v0"
 @pytest.mark.parametrize("env_id, kwargs", [(JOINT_PD, {}), (RESIDUAL, {"gait": "trot", "task": "velocity"}),
                                             (RESIDUAL, {"gait": "trot", "task": "velocity", "action_table": "trot_wide"}),
                                             (RESIDUAL, {"gait": "trot", "task": "velocity",
+                                                        "action_table": "trot_wide_accel"}),
+                                            (RESIDUAL, {"gait": "trot", "task": "velocity",
                                                         "held_knobs": {"torso_dx": 0.0, "period": -0.5}})])
 def test_gymnasium_and_sb3_env_checkers_pass(env_id, kwargs):
     check_env(gym.make(env_id, **kwargs).unwrapped, skip_render_check=True)
@@ -48,15 +50,51 @@ def test_zero_action_residual_trot_is_the_analytic_trot_bit_for_bit():
 
 
 def test_zero_action_is_the_same_trot_in_every_action_table_of_the_trot():
-    """The wide table changes what a nonzero period knob means, not what zero means (40 steps, bit for bit)."""
-    def qpos(**kw):
+    """The wide tables change what a nonzero period knob means, or add a knob, not what zero means (40 steps of
+    velocity_hard, bit for bit, rewards included; the command's rate limit acts from the start of the trot)."""
+    def run(**kw):
         env = gym.make(RESIDUAL, gait="trot", task="velocity_hard", **kw).unwrapped
         env.reset(seed=4)
-        for _ in range(40):
-            env.step(np.zeros(11, dtype=np.float32))
-        return env.torque_env.sim.data.qpos.copy()
+        rewards = [env.step(np.zeros(env.action_space.shape, dtype=np.float32))[1] for _ in range(40)]
+        return env.torque_env.sim.data.qpos.copy(), rewards
 
-    np.testing.assert_array_equal(qpos(), qpos(action_table="trot_wide"))
+    qpos, rewards = run()
+    for table in ("trot_wide", "trot_wide_accel"):
+        qpos_t, rewards_t = run(action_table=table)
+        np.testing.assert_array_equal(qpos, qpos_t)
+        assert rewards == rewards_t
+
+
+@pytest.mark.parametrize("a, accel_mps2", [(1.0, 4.0), (-1.0, 0.25), (0.5, 2.0)])
+def test_the_command_accel_knob_scales_both_rate_limits_of_the_reference_by_four_to_the_action(a, accel_mps2):
+    env = gym.make(RESIDUAL, gait="trot", task="velocity", action_table="trot_wide_accel").unwrapped
+    assert env.action_names[-1] == "command_accel" and env.action_space.shape == (12,)
+    env.reset(seed=1)
+    action = np.zeros(12, dtype=np.float32)
+    action[11] = a
+    env.step(action)
+    c = env._gait.config
+    assert c.accel_mps2 == pytest.approx(accel_mps2) and c.yaw_accel_radps2 == pytest.approx(2.0 * accel_mps2)
+    assert c.period_s == env._base_config.period_s  # the other knobs at zero leave the trot's timing
+    env.step(np.zeros(12, dtype=np.float32))
+    assert env._gait.config.accel_mps2 == 1.0 and env._gait.config.yaw_accel_radps2 == 2.0
+
+
+def test_a_faster_command_ramp_brings_the_reference_velocity_to_a_new_command_sooner():
+    """From a stand at 1 s (the trot starts at TrotConfig.start_s), the torso reference reaches a 0.5 m/s forward
+    command in 0.5 s at 1 m/s², and in an eighth of it at 4 m/s²: the reference's own velocity, from its positions."""
+    def reference_speed_after(a: float, seconds: float) -> float:
+        env = gym.make(RESIDUAL, gait="trot", task="velocity", action_table="trot_wide_accel").unwrapped
+        env.reset(seed=2, options={"command": (0.5, 0.0, 0.0)})
+        action = np.zeros(12, dtype=np.float32)
+        action[11] = a
+        start = env._gait.config.start_s
+        while env.torque_env.sim.time - env._t_reset < start + seconds:
+            env.step(action)
+        return float(env._gait._vel_cmd[0])
+
+    slow, fast = reference_speed_after(0.0, 0.2), reference_speed_after(1.0, 0.2)
+    assert slow == pytest.approx(0.2, abs=0.03) and fast == pytest.approx(0.5, abs=1e-9)
 
 
 @pytest.mark.parametrize("table, period_s, unload_s", [("trot", 0.52, 0.025), ("trot_wide", 0.44, 0.025 * 0.44 / 0.6)])
@@ -121,7 +159,7 @@ def test_bad_held_knobs_are_refused_naming_the_knob_or_the_value(held, message):
 def test_an_action_table_of_another_gait_or_an_unknown_one_is_refused_naming_the_gaits_tables():
     with pytest.raises(ValueError, match=r"unknown action_table 'trot_wide' for gait 'walk'; expected one of \['walk'\]"):
         gym.make(RESIDUAL, gait="walk", action_table="trot_wide")
-    with pytest.raises(ValueError, match=r"'wide'.*\['trot', 'trot_wide'\]"):
+    with pytest.raises(ValueError, match=r"'wide'.*\['trot', 'trot_wide', 'trot_wide_accel'\]"):
         gym.make(RESIDUAL, gait="trot", task="velocity", action_table="wide")
 
 

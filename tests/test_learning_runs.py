@@ -286,6 +286,8 @@ def test_a_shipped_run_with_held_torso_offsets_evaluates_and_its_constant_carrie
     (["--constant-action", "period=-1"], "--constant-action applies to --policy"),
     (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "stride=1"],
      "--constant-action: unknown knob 'stride' of the trot action table"),
+    (["--policy", str(SHIPPED / "learning_residual_trot_held" / "seed_0"), "--constant-action", "command_accel=1"],
+     "--constant-action: unknown knob 'command_accel' of the trot action table"),
 ])
 def test_a_bad_constant_action_exits_2_naming_it(argv, message, capfd, tmp_path):
     from quad_env.cli import main as quad_eval_main

@@ -39,6 +39,21 @@ def test_a_named_action_given_as_a_dict_with_a_knob_of_another_table_is_refused_
         named_action_vector({"period": -1.0, "torso_dz": 1.0}, "walk")
 
 
+def test_a_table_with_an_extra_knob_names_it_last_and_the_gaits_own_table_refuses_it():
+    parsed = parse_named_action("command_accel=0.5,period=-0.75", "trot", table="trot_wide_accel")
+    assert list(parsed) == ["period", "command_accel"]
+    a = named_action_vector(parsed, "trot", table="trot_wide_accel")
+    assert a.shape == (12,) and a[10] == -0.75 and a[11] == 0.5
+    held = {"torso_dx": 0.0, "command_accel": 0.25}
+    assert named_action_vector({"period": -1.0}, "trot", held, table="trot_wide_accel").shape == (10,)
+    with pytest.raises(ValueError, match=r"unknown knob 'command_accel' of the trot action table"):
+        parse_named_action("command_accel=0.5", "trot")
+    with pytest.raises(ValueError, match=r"unknown knobs \['command_accel'\] of the trot action table"):
+        named_action_vector({"command_accel": 0.5}, "trot", table="trot_wide")
+    with pytest.raises(ValueError, match=r"names \['command_accel'\], which --hold-knobs holds"):
+        named_action_vector({"command_accel": 0.5}, "trot", held, table="trot_wide_accel")
+
+
 def test_a_warm_started_run_begins_at_its_mean_action_and_records_it(tmp_path):
     import torch
     from stable_baselines3 import PPO

@@ -224,14 +224,14 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         from training.named_action import named_action_vector, parse_named_action
 
         if isinstance(constant_action, str):
-            constant_action = parse_named_action(constant_action, gait, "--constant-action")
+            constant_action = parse_named_action(constant_action, gait, "--constant-action", table=table)
         # Played in the whole table (the baseline's env), with the runs' held knobs at their values.
         clash = sorted(k for k in constant_action if k in held and constant_action[k] != held[k])
         if clash:
             raise ValueError(f"--constant-action sets {clash}, which the runs hold at "
                              f"{ {k: held[k] for k in clash} }")
         units.append((BASELINE["env_id"], base_kwargs, None, None,
-                      [float(x) for x in named_action_vector({**held, **constant_action}, gait)]))
+                      [float(x) for x in named_action_vector({**held, **constant_action}, gait, table=table)]))
     units.append((BASELINE["env_id"], base_kwargs, None, None, None))
     names = [d.name for d in dirs] + (["constant action"] if constant_action is not None else []) + ["baseline"]
     if jobs == 1:

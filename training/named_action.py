@@ -18,14 +18,17 @@ import numpy as np
 
 
 def parse_named_action(text: str, gait: str, flag: str = "--init-action",
-                       bounds: tuple[float, float, str] = (-1.0, 1.0, "actions")) -> dict[str, float]:
-    """``"name=value,..."`` → {name: value}, in the action table's order; ``ValueError`` (naming ``flag``) for an
-    unknown knob, a repeated one, or a value that is not a number in ``bounds`` (low, high, what the values are)."""
-    from quad_env.residual_actions import ACTION_NAMES
+                       bounds: tuple[float, float, str] = (-1.0, 1.0, "actions"),
+                       table: str | None = None) -> dict[str, float]:
+    """``"name=value,..."`` → {name: value}, in the order of the action table (``table`` of ``gait``; None: the
+    gait's own); ``ValueError`` (naming ``flag``) for an unknown knob, a repeated one, or a value that is not a number
+    in ``bounds`` (low, high, what the values are)."""
+    from quad_env.residual_actions import ACTION_NAMES, table_of
 
     if gait not in ACTION_NAMES:
         raise ValueError(f"unknown gait {gait!r}; expected one of {list(ACTION_NAMES)}")
-    names = ACTION_NAMES[gait]
+    t = table_of(gait, table)
+    names = t.knobs
     given: dict[str, float] = {}
     for part in text.split(","):
         name, sep, value = part.strip().partition("=")
@@ -33,7 +36,7 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action",
         if not sep:
             raise ValueError(f"{flag} entries are NAME=VALUE, got {part!r} in {text!r}")
         if name not in names:
-            raise ValueError(f"{flag}: unknown knob {name!r} of the {gait} action table; expected one of "
+            raise ValueError(f"{flag}: unknown knob {name!r} of the {t.label} action table; expected one of "
                              f"{list(names)}")
         if name in given:
             raise ValueError(f"{flag} repeats {name!r}: {text!r}")
@@ -49,26 +52,26 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action",
 
 
 def named_action_vector(named: dict[str, float], gait: str, held: dict[str, float] | None = None,
-                        flag: str = "--init-action") -> np.ndarray:
+                        flag: str = "--init-action", table: str | None = None) -> np.ndarray:
     """The policy's action (float32) of a parsed named action: the named knobs, zero elsewhere, over the knobs the
-    policy acts on (the table's, less those ``held``); ``ValueError`` naming a knob the gait's table does not have or
-    one that is held (``flag``: the option the names came from)."""
-    names = _table_names(named, gait, held, flag)
+    policy acts on (the table's, ``table`` of ``gait``, less those ``held``); ``ValueError`` naming a knob the table
+    does not have or one that is held (``flag``: the option the names came from)."""
+    names = _table_names(named, gait, held, flag, table)
     return np.array([named.get(n, 0.0) for n in names], dtype=np.float32)
 
 
 def _table_names(named: dict[str, float], gait: str, held: dict[str, float] | None = None,
-                 flag: str = "--init-action") -> tuple[str, ...]:
-    """The knobs the policy acts on in ``gait``'s action table with ``held`` held; ``ValueError`` naming the knobs of
-    ``named`` the table does not have, or those held."""
-    from quad_env.residual_actions import ACTION_NAMES, check_knob_names, free_knobs
+                 flag: str = "--init-action", table: str | None = None) -> tuple[str, ...]:
+    """The knobs the policy acts on in the action table (``table`` of ``gait``) with ``held`` held; ``ValueError``
+    naming the knobs of ``named`` the table does not have, or those held."""
+    from quad_env.residual_actions import check_knob_names, free_knobs, knob_names
 
-    check_knob_names(named, gait)
-    names = ACTION_NAMES[gait]
+    check_knob_names(named, gait, table=table)
+    names = knob_names(gait, table)
     fixed = sorted(set(named) & set(held or {}), key=names.index)
     if fixed:
         raise ValueError(f"{flag} names {fixed}, which --hold-knobs holds (the policy does not act on them)")
-    return free_knobs(gait, held)
+    return free_knobs(gait, held, table)
 
 
 def set_initial_mean(model: Any, action: np.ndarray) -> None:
@@ -86,13 +89,14 @@ LOG_STD_BOUNDS = (-5.0, 1.0, "log standard deviations")
 """``--init-log-std`` values: a policy std from e^-5 = 0.007 (a knob held still) to e^1 = 2.7 (legged_gym's 1 and more)."""
 
 
-def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str, held: dict[str, float] | None = None) -> None:
+def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str, held: dict[str, float] | None = None,
+                        table: str | None = None) -> None:
     """Set a fresh PPO policy's initial log standard deviation (``policy.log_std``, one per knob the policy acts on,
-    the table's less those ``held``) of the named knobs; the others keep the configured ``log_std_init``. PPO then
-    trains every entry as usual."""
+    the table's (``table`` of ``gait``) less those ``held``) of the named knobs; the others keep the configured
+    ``log_std_init``. PPO then trains every entry as usual."""
     import torch
 
-    names = _table_names(log_std, gait, held, "--init-log-std")
+    names = _table_names(log_std, gait, held, "--init-log-std", table)
     param = model.policy.log_std
     if param.shape != (len(names),):
         raise ValueError(f"the policy acts in {tuple(param.shape)}, the {gait} table (less the held knobs) has "

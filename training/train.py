@@ -73,7 +73,7 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
     if held_knobs:
         if env != "residual":
             raise ValueError("--hold-knobs applies to --env residual (the joint-PD policy has no knobs)")
-        kwargs["held_knobs"] = check_held_knobs(held_knobs, gait)
+        kwargs["held_knobs"] = check_held_knobs(held_knobs, gait, action_table)
     return kwargs
 
 
@@ -332,11 +332,11 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         if init_action:
             from training.named_action import named_action_vector, set_initial_mean
 
-            set_initial_mean(model, named_action_vector(init_action, gait, held_knobs))
+            set_initial_mean(model, named_action_vector(init_action, gait, held_knobs, table=action_table))
         if init_log_std:
             from training.named_action import set_initial_log_std
 
-            set_initial_log_std(model, init_log_std, gait, held_knobs)
+            set_initial_log_std(model, init_log_std, gait, held_knobs, action_table)
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
@@ -434,7 +434,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-table", default=None, metavar="NAME",
                    help="what the residual's action means (quad_env/residual_actions.py): the gait's own table (the "
                         "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
-                        "following a shorter period). Recorded in run.json env_kwargs")
+                        "following a shorter period) or trot_wide_accel (trot_wide and a twelfth knob, command_accel: "
+                        "the rate limits at which the reference follows a new command, 1 m/s^2 x 4^a). Recorded in "
+                        "run.json env_kwargs")
     p.add_argument("--hold-knobs", default=None, metavar="NAME=V,...",
                    help="hold these knobs of the residual's action table at a fixed action value in [-1, 1] (e.g. "
                         "torso_dx=0,torso_dy=0 keeps the torso reference the analytic one); the policy acts on the "
@@ -477,20 +479,21 @@ def main(argv: list[str] | None = None) -> int:
         if args.hold_knobs is not None:
             from training.named_action import parse_named_action
 
-            held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs")
+            held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
         env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs)
         init_action = None
         if args.init_action is not None:
             from training.named_action import named_action_vector, parse_named_action
 
-            init_action = parse_named_action(args.init_action, args.gait)
-            named_action_vector(init_action, args.gait, held_knobs)  # a held knob fails here
+            init_action = parse_named_action(args.init_action, args.gait, table=args.action_table)
+            named_action_vector(init_action, args.gait, held_knobs, table=args.action_table)  # a held knob fails here
         init_log_std = None
         if args.init_log_std is not None:
             from training.named_action import LOG_STD_BOUNDS, named_action_vector, parse_named_action
 
-            init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS)
-            named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std")
+            init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS,
+                                              args.action_table)
+            named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std", args.action_table)
         hyperparams = None
         if args.hyperparams is not None:
             from training.hyperparams import apply_hyperparams, parse_hyperparams
