@@ -282,6 +282,18 @@ def test_a_shipped_run_with_held_torso_offsets_evaluates_and_its_constant_carrie
     assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
 
 
+def test_a_shipped_run_of_the_command_ramp_table_evaluates_with_a_constant_of_its_twelfth_knob(tmp_path):
+    from training.evaluate import evaluate
+
+    runs = _shipped_runs("learning_residual_trot_accel")
+    assert len(runs) == 3
+    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False, constant_action="command_accel=0.5")
+    kwargs = r["runs"][0]["env_kwargs"]
+    assert kwargs["action_table"] == "trot_wide_accel" and len(kwargs["held_knobs"]) == 5
+    assert r["constant_action"]["action"] == {**kwargs["held_knobs"], "command_accel": 0.5}
+    assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--constant-action", "period=-1"], "--constant-action applies to --policy"),
     (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "stride=1"],
