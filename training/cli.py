@@ -56,8 +56,11 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
         if name not in r:
             continue
         x = r[name]
+        upright = x["mean_velocity_error_no_fall_mps"]
         print(f"{name:9} success={x['success_rate']:.2f} velocity_error={x['mean_velocity_error_mps']:.3f} m/s "
-              f"return={x['mean_return']:.1f} falls={x['falls']}/{x['episodes']} per episode: torque saturation "
+              f"({'every episode fell' if upright is None else f'{upright:.3f} without the falls'}, "
+              f"{100 * x['velocity_error_share_of_falls']:.0f} % from them) return={x['mean_return']:.1f} "
+              f"falls={x['falls']}/{x['episodes']} per episode: torque saturation "
               f"{x['torque_saturation_ticks_per_episode']:.0f} ticks, friction-cone edge "
               f"{x['friction_cone_violation_ticks_per_episode']:.0f} ticks; qp_failures={x['qp_failures']}")
     lo, hi = r["success_rate_difference_ci95"]
