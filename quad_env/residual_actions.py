@@ -18,8 +18,8 @@ Trot, wide timing (``action_table="trot_wide"``, the same 11 knobs): 10 the peri
                   table's −1 is 0.52 s, the shortest period whose 25 ms ramps fit: the bound its warm start sat at.)
 Trot, wide timing and command ramp (``action_table="trot_wide_accel"``, 12): trot_wide's 11 knobs and 11
                   ``command_accel``, the rate limits at which the trot's reference velocity follows a new command,
-                  1 m/s² · 4^a and 2 rad/s² · 4^a (0.25–4 m/s²). A third of the trot's velocity error on
-                  velocity_hard is the first half second after a command changes, while the reference ramps to it
+                  1 m/s² · 4^a and 2 rad/s² · 4^a (0.25–4 m/s²). A quarter of the trot's velocity error on
+                  velocity_hard is in the first half second after a command changes, while the reference ramps to it
                   (docs/results.md); this knob lets the policy decide how fast to follow. Zero action: the analytic
                   trot.
 
@@ -178,7 +178,7 @@ def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base
         if table.ramps_follow_period:  # T' < T: u' = u T'/T, so that 2u' ≤ (β − ½) T' holds where 2u ≤ (β − ½) T did
             unload_s = base_config.unload_s * min(1.0, period_s / base_config.period_s)
         accel = None  # the configured rate limits
-        if table.extra_knobs:  # trot_wide_accel: a[11] scales both command rate limits
+        if "command_accel" in table.extra_knobs:  # trot_wide_accel: a[11] scales both command rate limits
             scale = ACCEL_FACTOR ** a[11]
             accel = (base_config.accel_mps2 * scale, base_config.yaw_accel_radps2 * scale)
         gait.set_timing(period_s, base_config.apex_m + APEX_OFFSET_M * a[7],

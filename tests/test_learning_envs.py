@@ -82,7 +82,7 @@ def test_the_command_accel_knob_scales_both_rate_limits_of_the_reference_by_four
 
 def test_a_faster_command_ramp_brings_the_reference_velocity_to_a_new_command_sooner():
     """From a stand at 1 s (the trot starts at TrotConfig.start_s), the torso reference reaches a 0.5 m/s forward
-    command in 0.5 s at 1 m/s², and in an eighth of it at 4 m/s²: the reference's own velocity, from its positions."""
+    command in 0.5 s at 1 m/s², and in an eighth of it at 4 m/s² (the reference's rate-limited velocity command)."""
     def reference_speed_after(a: float, seconds: float) -> float:
         env = gym.make(RESIDUAL, gait="trot", task="velocity", action_table="trot_wide_accel").unwrapped
         env.reset(seed=2, options={"command": (0.5, 0.0, 0.0)})

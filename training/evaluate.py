@@ -85,6 +85,7 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
     # the mean over the episodes that did not fall, and the fallen episodes' share of the summed error, separate them.
     upright = [e["velocity_error_mps"] for e in eps if not e["fell"]]
     fallen_err = sum(e["velocity_error_mps"] for e in eps if e["fell"])
+    total_err = sum(err)
     return {
         "success_rate": wins / len(eps),
         "success_rate_ci95": wilson_ci95(wins, len(eps)),
@@ -92,7 +93,7 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_velocity_error_mps_ci95": mean_ci95(err),
         "mean_velocity_error_no_fall_mps": float(np.mean(upright)) if upright else None,
         "mean_velocity_error_no_fall_mps_ci95": mean_ci95(upright) if upright else None,
-        "velocity_error_share_of_falls": float(fallen_err / sum(err)) if sum(err) > 0 else 0.0,
+        "velocity_error_share_of_falls": float(fallen_err / total_err) if total_err > 0 else 0.0,
         "mean_stride_velocity_error_mps": float(np.mean(stride)),
         "mean_stride_velocity_error_mps_ci95": mean_ci95(stride),
         "mean_return": float(np.mean(ret)),

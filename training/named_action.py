@@ -96,10 +96,12 @@ def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str, held: 
     ``log_std_init``. PPO then trains every entry as usual."""
     import torch
 
+    from quad_env.residual_actions import table_of
+
     names = _table_names(log_std, gait, held, "--init-log-std", table)
     param = model.policy.log_std
     if param.shape != (len(names),):
-        raise ValueError(f"the policy acts in {tuple(param.shape)}, the {gait} table (less the held knobs) has "
+        raise ValueError(f"the policy acts in {tuple(param.shape)}, the {table_of(gait, table).label} table (less the held knobs) has "
                          f"{len(names)} knobs")
     with torch.no_grad():
         for name, value in log_std.items():
