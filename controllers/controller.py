@@ -32,7 +32,7 @@ from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
 from controllers.terms import compute_terms_into, empty_terms
-from controllers.tick import FORM_CODES, TickInputs, TickWorkspace, finish_tick, run_tick
+from controllers.tick import FORM_CODES, TickWorkspace, finish_tick, fused_tick_into
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +101,11 @@ class ImpedanceQPController:
         self._zero6 = np.zeros(6)
         self._form = FORM_CODES[self.config.qp.form]
         self._rows: dict = {}
+        self._last_rows: tuple = (None, None, None, None)  # (stance, normals, μ, rows) of the last tick
+        self._fn_floor = max(self.config.qp.f_min_N, 1.0)  # [N]
+        self._load_weighted = self.config.qp.load_weighted_tangential
         self._base_gains = (self._K.copy(), self._D.copy(), self._Ks.copy(), self._Ds.copy())
+        self._adjustments: tuple = (1.0, 1.0, None)  # the scales and μ of the gains in use (set_adjustments)
         self._pyramid_mu = self.config.qp.pyramid_mu
         self._fn_prev = np.zeros(4)  # predicted normal forces of the last tick [N] (valid once ticks > 0)
         # Per-tick workspaces (overwritten every tick; outputs are copied out of them).
@@ -119,6 +123,8 @@ class ImpedanceQPController:
         Raises:
             ValueError: for a non-positive or non-finite scale or μ.
         """
+        if (torso_stiffness_scale, swing_stiffness_scale, mu) == self._adjustments:
+            return  # the gains of these scales are set already (a residual policy's step repeats them often)
         for name, value in (("torso_stiffness_scale", torso_stiffness_scale),
                             ("swing_stiffness_scale", swing_stiffness_scale)):
             if not (math.isfinite(value) and value > 0):
@@ -132,6 +138,21 @@ class ImpedanceQPController:
         self._Ds = Ds * math.sqrt(swing_stiffness_scale)
         qp = self.config.qp
         self._pyramid_mu = qp.pyramid_mu if mu is None else (mu / np.sqrt(2.0) if qp.pyramid == "inner" else mu)
+        self._adjustments = (torso_stiffness_scale, swing_stiffness_scale, mu)
+
+    def _stance_rows(self, stance: tuple[bool, ...], normals: np.ndarray, mu: float) -> tuple:
+        """(stance mask, stance indices, friction-pyramid rows Cs, tangential rows Ts) of ``stance`` on ``normals``
+        with the pyramid's ``mu``, cached by their values (at most 64 entries: a policy may vary μ continuously)."""
+        key = (stance, normals.tobytes(), mu)
+        rows = self._rows.get(key)
+        if rows is None:
+            if len(self._rows) >= 64:
+                self._rows.clear()
+            stance_idx = [i for i in range(len(stance)) if stance[i]]
+            rows = (np.array(stance), np.array(stance_idx), *stance_rows(normals[stance_idx], mu,
+                                                                          self.config.qp.pyramid == "diamond"))
+            self._rows[key] = rows
+        return rows
 
     @property
     def pyramid_mu(self) -> float:
@@ -168,30 +189,29 @@ class ImpedanceQPController:
         estimate = disturbance_estimate(self._K, e, self._D, e_dot) if cfg.estimation.full_form else \
             disturbance_estimate(self._K, e)
         F0 = self.compensation.offset(state.t, estimate)
-        key = (stance, reference.normals.tobytes(), self._pyramid_mu)
-        rows = self._rows.get(key)
-        if rows is None:
-            if len(self._rows) >= 64:  # a residual policy varies μ continuously: keep the cache bounded
-                self._rows.clear()
-            stance_idx = [i for i in range(len(stance)) if stance[i]]
-            rows = (np.array(stance), np.array(stance_idx), *stance_rows(reference.normals[stance_idx], self._pyramid_mu,
-                                                                          cfg.qp.pyramid == "diamond"))
-            self._rows[key] = rows
+        # The stance's constraint rows, cached by (stance, normals, μ). A gait passes the same stance tuples and, on a
+        # plane, the same normals array every tick: the last key is matched by identity first (no bytes, no hashing).
+        normals, mu = reference.normals, self._pyramid_mu
+        last = self._last_rows
+        if last[0] is stance and last[1] is normals and last[2] == mu:
+            rows = last[3]
+        else:
+            rows = self._stance_rows(stance, normals, mu)
+            self._last_rows = (stance, normals, mu, rows)
         mask, stance_idx, Cs, Ts = rows
         ws = self._workspaces.get(len(stance_idx))
         if ws is None:
             ws = self._workspaces[len(stance_idx)] = TickWorkspace(len(stance_idx), self._form == 0)
         # Load-weighted tangential rows (QPConfig.load_weighted_tangential): √(f̄ / fn,i) from the last tick's
-        # predicted normal forces, floored at max(f_min, 1 N).
-        # tuple.__new__ skips the named tuple's keyword handling (0.16 µs instead of 0.55, every tick).
-        ok = run_tick(tuple.__new__(TickInputs, (
+        # predicted normal forces, floored at max(f_min, 1 N). The inputs in TickInputs' order, then the workspace's
+        # outputs (run_tick's call without building the named tuple: one 47-argument call a tick).
+        ok = fused_tick_into(
             terms.M, terms.h, terms.foot_jac, terms.foot_drift, terms.foot_pos, terms.foot_pos_jac,
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
             self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
             reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N, reference.f_max_N,
             cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, self._form, cfg.svd_rel_tol,
-            self._fn_prev, max(cfg.qp.f_min_N, 1.0), cfg.qp.load_weighted_tangential and self.ticks > 0,
-        )), ws)
+            self._fn_prev, self._fn_floor, self._load_weighted and self.ticks > 0, *ws.arrays)
         if not ok:
             raise ValueError(f"stance {stance} gives a rank-deficient contact Jacobian (degenerate stance)")
         A, y, tau_s, A_lam, b_lam, b_full = ws.A, ws.y, ws.tau_s, ws.A_lam, ws.b_lam, ws.b_full

@@ -73,7 +73,7 @@ def _v_to_pin(qpos, qvel, joint_perm):
 
 
 @njit(cache=True)
-def _state_to_pin(qpos, qvel, joint_perm):
+def state_to_pin(qpos, qvel, joint_perm):
     """(q, v) of :func:`_q_to_pin` and :func:`_v_to_pin` in one call (the env's per-tick conversion)."""
     return _q_to_pin(qpos, joint_perm), _v_to_pin(qpos, qvel, joint_perm)
 
@@ -173,5 +173,5 @@ class EngineMap:
 
     def robot_state(self, data: mujoco.MjData) -> RobotState:
         """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
-        q, v = _state_to_pin(data.qpos, data.qvel, self.joint_perm)
+        q, v = state_to_pin(data.qpos, data.qvel, self.joint_perm)
         return RobotState.trusted(q, v, data.time)

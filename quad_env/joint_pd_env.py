@@ -125,8 +125,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
             tau = np.clip(kp * (self._target - state.joint_positions) - kd * state.joint_velocities, -clip, clip)
             terminated, truncated = self.torque_env.apply_torques(tau)
             taus[n] = tau
-            measured[n] = sim.contact_forces()
-            foot_vel[n] = sim.foot_velocities()
+            sim.foot_reads_into(measured[n], foot_vel[n])  # contact_forces(), foot_velocities()
             n += 1
             if terminated or truncated:
                 break

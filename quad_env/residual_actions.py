@@ -150,6 +150,8 @@ def rpy(roll: float, pitch: float) -> np.ndarray:
 
 def _torso_adjust(a: np.ndarray, body_frame: bool):
     """The reference map of the torso offsets a[:5], or None for zero offsets (the reference is left untouched)."""
+    if not a[:5].any():  # zero offsets (held torso knobs, the analytic trot): no map
+        return None
     offsets = a[:5] * _OFFSET_SCALE
     rot = None if offsets[3] == 0.0 and offsets[4] == 0.0 else rpy(offsets[3], offsets[4])
     shift = None if not np.any(offsets[:3]) else offsets[:3]

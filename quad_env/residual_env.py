@@ -87,7 +87,7 @@ from quad_env import rewards, velocity_rewards
 from quad_env.command_schedule import CommandSchedule
 from quad_env.loop import ControlLoop
 from quad_env.metrics import policy_step_summary
-from quad_env.observations import base_rotation, gravity_in_base
+from quad_env.observations import base_rotation
 from quad_env.residual_actions import ACTION_NAMES, apply_action, check_held_knobs, free_knobs, table_of
 from quad_env.safety import measured_step_safety
 from quad_env.sim_to_real import SimToReal, noisy_state, observation_noise_vector
@@ -113,6 +113,9 @@ def observation_blocks(gait: str, n_actions: int | None = None) -> tuple[tuple[s
 
 
 OBSERVATION_BLOCKS = observation_blocks("walk")
+
+_STANCE_ROWS: dict[tuple[bool, ...], np.ndarray] = {}
+"""A reference's stance tuple as a bool row (read-only), per tuple: the step's per-tick record copies it."""
 
 
 class _NoisyStateSource:
@@ -181,6 +184,11 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self._lost_after = LOST_AFTER_QP_FAILURES if gait == "trot" else 0
         self.observation_structure = dict(observation_blocks(gait, len(self.action_names)))
         n_obs = sum(self.observation_structure.values())
+        self._obs_offsets = dict(zip(self.observation_structure,
+                                     (int(o) for o in np.cumsum([0, *self.observation_structure.values()])), strict=False))
+        if list(self._obs_offsets.values())[:8] != [0, 3, 6, 9, 21, 33, 35, 39]:  # _observation writes these directly
+            raise RuntimeError(f"observation layout changed: {self.observation_structure}")
+        self._obs_buffer = np.empty(n_obs)
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
         self.action_size = len(self.action_names)
         self.action_space = spaces.Box(-1.0, 1.0, (self.action_size,), np.float32)
@@ -273,21 +281,25 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         terminated = truncated = False
         n = 0
         loop = self._loop
+        stance_rows = _STANCE_ROWS
         apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for k in range(n_max):
             if delay and k == delay:  # the delayed action takes effect
                 apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
             _, ref, out, (terminated, truncated) = loop.tick(apply)
-            costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, ref.stance
-            foot_vel[n] = sim.foot_velocities()
-            measured[n] = sim.contact_forces()
+            row = stance_rows.get(ref.stance)
+            if row is None:
+                row = stance_rows[ref.stance] = np.array(ref.stance, dtype=bool)
+                row.setflags(write=False)
+            costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, row
+            sim.foot_reads_into(measured[n], foot_vel[n])  # contact_forces(), foot_velocities()
             n += 1
-            self._last_ref, self._last_out = ref, out
             self._failure_run = self._failure_run + 1 if out.qp_failed else 0
             if self._lost_after and self._failure_run >= self._lost_after and not truncated:
                 terminated = True
             if terminated or truncated:
                 break
+        self._last_ref, self._last_out = ref, out
         if delay == n_max and not (terminated or truncated):
             apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
         # Per-step statistics of the n ticks run, in one compiled pass each.
@@ -297,7 +309,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         sat_ticks, cone_ticks, _, _ = measured_step_safety(taus[:n], measured[:n], foot_vel[:n], sim.foot_ground_normals(),
                                                            limit, self.torque_env.scenario.floor_mu)
         state = self.torque_env.robot_state()
-        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(base_rotation(state), sim.data.qvel[:3],
+        R = base_rotation(state)
+        v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(R, sim.data.qvel[:3],
                                                                        state.v[3:6])
         command = self.commands.command
         error_vector = v_h - command[:2]  # [m/s], heading frame
@@ -353,7 +366,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "lost_control": bool(terminated and self._lost_after and self._failure_run >= self._lost_after),
             "consecutive_qp_failures": self._failure_run,
         }
-        return self._observation(state), reward, bool(terminated), bool(truncated), info
+        return self._observation(state, R), reward, bool(terminated), bool(truncated), info
 
     @property
     def walk_start_s(self) -> float:
@@ -417,17 +430,33 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         full[self._free_index] = a
         return full
 
-    def _observation(self, state) -> np.ndarray:
+    def _observation(self, state, R: np.ndarray | None = None) -> np.ndarray:
+        """The observation at ``state`` (blocks of :func:`observation_blocks`); ``R``: the base rotation, if known.
+        Filled block by block into a float64 workspace, returned as a float32 copy."""
+        if R is None:
+            R = base_rotation(state)
         phase = self._gait.phase(state.t)
         out = self._last_out
-        err = np.zeros(6) if out is None else out.torso_error
-        dist = np.zeros(6) if out is None else out.disturbance / 100.0
-        command = [self.command_mps] if self.gait_name == "walk" else self.commands.command
-        obs = np.concatenate([
-            gravity_in_base(state), state.v[:3], state.v[3:6], state.joint_positions, state.joint_velocities,
-            [math.sin(2 * math.pi * phase), math.cos(2 * math.pi * phase)],
-            np.array(self._last_ref.stance, dtype=float), command, err, dist, self._last_action,
-        ])
+        obs = self._obs_buffer
+        a = self._obs_offsets
+        v = state.v
+        obs[0:3] = -R[2]  # gravity in the base frame: Rᵀ (0, 0, −1)
+        obs[3:9] = v[:6]  # base linear and angular velocity
+        obs[9:21] = state.q[7:]
+        obs[21:33] = v[6:]
+        obs[33] = math.sin(2 * math.pi * phase)
+        obs[34] = math.cos(2 * math.pi * phase)
+        obs[35:39] = self._last_ref.stance
+        if self.gait_name == "walk":
+            obs[39] = self.command_mps
+        else:
+            obs[39:42] = self.commands.command
+        if out is None:
+            obs[a["impedance_error"]:a["last_action"]] = 0.0
+        else:
+            obs[a["impedance_error"]:a["disturbance"]] = out.torso_error
+            obs[a["disturbance"]:a["last_action"]] = out.disturbance / 100.0
+        obs[a["last_action"]:] = self._last_action
         if self.sim_to_real.observation_noise:
-            obs = obs + self.np_random.uniform(-1.0, 1.0, obs.size) * self._obs_noise
+            return (obs + self.np_random.uniform(-1.0, 1.0, obs.size) * self._obs_noise).astype(np.float32)
         return obs.astype(np.float32)

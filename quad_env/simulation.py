@@ -18,7 +18,7 @@ from numba import njit
 
 from controllers.checks import all_finite
 from controllers.state import RobotState
-from quad_env.conventions import EngineMap, rotation_from_wxyz
+from quad_env.conventions import EngineMap, rotation_from_wxyz, state_to_pin
 from quad_env.hfield_contacts import geom_kinds, step_merging_sphere_contacts
 from quad_env.scene import PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
 
@@ -91,6 +91,33 @@ def _contact_forces_on(geom_ids, geom, efc_address, dim, frame, efc_force):
 
 
 @njit(cache=True)
+def _foot_reads_into(geom_ids, geom, efc_address, dim, frame, efc_force, cvel, subtree_com, site_xpos, site_ids, body_ids,
+                     root_ids, points, normals, radius, forces_out, velocities_out):
+    """:func:`_contact_forces_on` of the feet and :func:`_foot_contact_velocities` in one call, written into
+    ``forces_out`` and ``velocities_out`` (legs×3 each): the residual env's two reads of every tick."""
+    forces_out[:] = _contact_forces_on(geom_ids, geom, efc_address, dim, frame, efc_force)
+    velocities_out[:] = _foot_contact_velocities(cvel, subtree_com, site_xpos, site_ids, body_ids, root_ids, points,
+                                                 normals, radius)
+
+
+@njit(cache=True)
+def rounded_torques(tau, limit):
+    """The torques [N·m] that ``AnymalTorque-v0.step(tau / limit)`` applies: ``tau / limit`` rounded to float32 (the
+    action space's dtype), clipped to [-1, 1] and times ``limit`` (``float32_torque_action(tau, limit) * limit``)."""
+    out = np.empty(tau.shape[0])
+    for i in range(tau.shape[0]):
+        out[i] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0) * limit
+    return out
+
+
+@njit(cache=True)
+def _rounded_torques_into_ctrl(tau, limit, actuator_perm, ctrl):
+    """``ctrl[actuator_perm] = rounded_torques(tau, limit)`` (controller order → MuJoCo's actuators)."""
+    for i in range(tau.shape[0]):
+        ctrl[actuator_perm[i]] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0) * limit
+
+
+@njit(cache=True)
 def _height_and_tilt(qpos, point, normal):
     """Base-origin height above the ground's tangent plane through ``point`` with ``normal`` (the ground
     under the base) [m] and the angle between the base z axis and the normal [rad], from MuJoCo's ``qpos``
@@ -147,6 +174,11 @@ class Simulation:
         self._substeps = scenario.substeps
         self._control_dt = scenario.control_dt_s
         self._warning_number = self.data.warning.number  # a live view of MuJoCo's warning counters
+        # Live views of MjData's fixed-size arrays (its buffers never move): read every tick without the bindings'
+        # attribute lookups.
+        self._qpos, self._qvel, self._ctrl = self.data.qpos, self.data.qvel, self.data.ctrl
+        self._cvel, self._subtree_com, self._site_xpos = self.data.cvel, self.data.subtree_com, self.data.site_xpos
+        self._time_varying = bool(self._changes.size)
         self._warning_ids = tuple(int(w) for w in self._DIVERGENCE_WARNINGS)
         self.diverged = False
 
@@ -237,13 +269,23 @@ class Simulation:
         Payload mass and pushes are applied before every physics step; when neither changes during
         the tick, the substeps run as one ``mj_step(nstep)`` call (the same steps, bit for bit).
         """
+        self.map.torques_into_ctrl(tau, self._ctrl)
+        self._advance()
+
+    def step_rounded(self, tau: np.ndarray) -> None:
+        """:meth:`step` with ``float32_torque_action(tau, limit) * limit`` (:func:`rounded_torques`), the torques
+        ``AnymalTorque-v0.step(tau / limit)`` applies, written into ``ctrl`` in one compiled call."""
+        _rounded_torques_into_ctrl(tau, self.torque_limit_Nm, self.map.actuator_perm, self._ctrl)
+        self._advance()
+
+    def _advance(self) -> None:
+        """One control tick of physics with ``ctrl`` as set (see :meth:`step`)."""
         data = self.data
-        self.map.torques_into_ctrl(tau, data.ctrl)
-        qpos0, qvel0, t0 = data.qpos.copy(), data.qvel.copy(), data.time
+        qpos0, qvel0, t0 = self._qpos.copy(), self._qvel.copy(), data.time
         warn0 = self._warnings()
         substeps = self._substeps
         physics = self._physics_steps
-        if not self._changes.size:  # nothing time-varying in this scenario
+        if not self._time_varying:  # nothing time-varying in this scenario
             physics(substeps)
         else:
             self._apply_time_varying()
@@ -254,7 +296,7 @@ class Simulation:
                 for _ in range(substeps - 1):
                     self._apply_time_varying()
                     physics(1)
-        if self._warnings() > warn0 or not all_finite(data.qpos, data.qvel):
+        if self._warnings() > warn0 or not all_finite(self._qpos, self._qvel):
             data.qpos[:], data.qvel[:] = qpos0, qvel0
             data.time = t0
             mujoco.mj_forward(self.model, data)
@@ -282,8 +324,10 @@ class Simulation:
         return float(self.data.time)
 
     def robot_state(self) -> RobotState:
-        """Base pose, base twist, joint positions and velocities in the controller's conventions."""
-        return self.map.robot_state(self.data)
+        """Base pose, base twist, joint positions and velocities in the controller's conventions
+        (:meth:`EngineMap.robot_state` of ``data``, read through the live views)."""
+        q, v = state_to_pin(self._qpos, self._qvel, self.map.joint_perm)
+        return RobotState.trusted(q, v, self.data.time)
 
     def _ground_under_base(self) -> tuple[np.ndarray, np.ndarray]:
         """The terrain's tangent plane under the base origin: (point (3), normal (3))."""
@@ -325,7 +369,7 @@ class Simulation:
 
     def fallen(self) -> bool:
         """Whether the robot has fallen (see :class:`FallThresholds`)."""
-        height, tilt = _height_and_tilt(self.data.qpos, *self._ground_under_base())
+        height, tilt = _height_and_tilt(self._qpos, *self._ground_under_base())
         return height < self.falls.min_height_m or tilt > self.falls.max_tilt_rad
 
     def _forces_on(self, geom_ids: np.ndarray) -> np.ndarray:
@@ -391,6 +435,16 @@ class Simulation:
         points, normals = self._feet_planes()
         return _foot_contact_velocities(d.cvel, d.subtree_com, d.site_xpos, self.foot_center_site_ids,
                                         self._foot_body_ids, self._foot_root_ids, points, normals, self.foot_radius)
+
+    def foot_reads_into(self, forces_out: np.ndarray, velocities_out: np.ndarray) -> None:
+        """:meth:`contact_forces` [N] into ``forces_out`` and :meth:`foot_velocities` [m/s] into ``velocities_out``
+        (legs×3 float64 each, e.g. rows of a per-step record), in one compiled call: the same numbers."""
+        d = self.data
+        con = d.contact
+        points, normals = self._feet_planes()
+        _foot_reads_into(self.foot_geom_ids, con.geom, con.efc_address, con.dim, con.frame, d.efc_force, self._cvel,
+                         self._subtree_com, self._site_xpos, self.foot_center_site_ids, self._foot_body_ids,
+                         self._foot_root_ids, points, normals, self.foot_radius, forces_out, velocities_out)
 
     def foot_positions(self) -> np.ndarray:
         """Position of each foot sphere's centre in world [m], shape (4, 3)."""

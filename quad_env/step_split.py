@@ -102,8 +102,7 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
                    (loop.gait, "reference", _timed(acc, "gait_reference", loop.gait.reference)),
                    (loop.source, "robot_state", _timed(acc, "robot_state", type(loop.source).robot_state.__get__(loop.source))),
                    (torque_env, "apply_torques", _timed(acc, "apply_torques", type(torque_env).apply_torques.__get__(torque_env))),
-                   (sim, "contact_forces", _timed(acc, "contact_reads", type(sim).contact_forces.__get__(sim))),
-                   (sim, "foot_velocities", _timed(acc, "contact_reads", type(sim).foot_velocities.__get__(sim)))]
+                   (sim, "foot_reads_into", _timed(acc, "contact_reads", type(sim).foot_reads_into.__get__(sim)))]
         for obj, name, f in patches:
             setattr(obj, name, f)
         return [(obj, name) for obj, name, _ in patches]

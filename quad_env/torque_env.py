@@ -189,10 +189,10 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         ``step(tau / limit)`` would (the float32 action's rounding and clipping), without building the
         observation, the reward or ``info`` and without counting the action; returns (terminated, truncated).
         For a control loop stepping the physics itself (:mod:`quad_env.loop`, the residual env)."""
-        limit = self.sim.torque_limit_Nm
-        self.sim.step(float32_torque_action(tau, limit) * limit)
-        truncated = bool(self.sim.diverged)
-        return self.sim.fallen() and not truncated, truncated
+        sim = self.sim
+        sim.step_rounded(tau)  # sim.step(float32_torque_action(tau, limit) * limit)
+        truncated = sim.diverged
+        return (not truncated and sim.fallen()), truncated
 
     def step(self, action: Any):
         a = validate_action(action, self.n_joints)

@@ -230,9 +230,9 @@ def test_the_joint_pd_torque_is_kp_times_the_target_error_minus_kd_times_the_vel
     expected = (PD_TABLE["stiffness_Nm_per_rad"] * (env.q_nominal + PD_TABLE["action_scale_rad"] * a - state.joint_positions)
                 - PD_TABLE["damping_Nms_per_rad"] * state.joint_velocities)
     sim = env.torque_env.sim
-    applied = []
-    original = sim.step
-    sim.step = lambda tau: (applied.append(np.array(tau)), original(tau))[1]
+    applied = []  # the torques in MuJoCo's ctrl as each tick's physics starts
+    original = sim._advance
+    sim._advance = lambda: (applied.append(sim.map.ctrl_to_torques(sim.data.ctrl)), original())[1]
     env.step(a)
     limit = sim.torque_limit_Nm
     np.testing.assert_allclose(applied[0], np.clip(expected, -limit, limit), rtol=1e-6, atol=1e-4)  # float32 rounding
