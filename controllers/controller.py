@@ -31,7 +31,7 @@ from controllers.qp import TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
-from controllers.terms import compute_terms_into, empty_terms
+from controllers.terms import empty_terms, terms_filler
 from controllers.tick import FORM_CODES, TickWorkspace, finish_tick, fused_tick_into
 
 log = logging.getLogger(__name__)
@@ -110,7 +110,8 @@ class ImpedanceQPController:
         self._fn_prev = np.zeros(4)  # predicted normal forces of the last tick [N] (valid once ticks > 0)
         # Per-tick workspaces (overwritten every tick; outputs are copied out of them).
         self._terms = empty_terms()
-        self._e, self._e_dot, self._acc_des = np.empty(6), np.empty(6), np.empty(6)
+        self._fill_terms = terms_filler(self.robot, self._terms)
+        self._acc_des = np.empty(6)
         self._workspaces: dict[int, TickWorkspace] = {}
 
     def set_adjustments(self, torso_stiffness_scale: float = 1.0, swing_stiffness_scale: float = 1.0,
@@ -177,11 +178,11 @@ class ImpedanceQPController:
         cfg = self.config
         t0 = time.perf_counter()
         stance = reference.stance
-        terms = compute_terms_into(self.robot, state, reference.normals, self._terms)
+        terms = self._fill_terms(state.q, state.v, reference.normals)
         t1 = time.perf_counter()
 
         # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).
-        e, e_dot, acc_des = self._e, self._e_dot, self._acc_des
+        e, e_dot, acc_des = np.empty(6), np.empty(6), self._acc_des  # e, ė: fresh, as the output hands them out
         torso_errors_into(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos, reference.torso_rot,
                           reference.torso_vel, reference.torso_angvel, reference.torso_acc, reference.torso_angacc,
                           e, e_dot, acc_des)
@@ -242,8 +243,8 @@ class ImpedanceQPController:
             contact_forces=forces,
             disturbance=estimate,
             compensation=self._zero6.copy() if F0 is None else F0.copy(),
-            torso_error=e.copy(),
-            torso_error_rate=e_dot.copy(),
+            torso_error=e,
+            torso_error_rate=e_dot,
             stance=stance,
             status=status,
             qp_failed=not result.ok,

@@ -40,7 +40,7 @@ from controllers.qp import INF, QPProblem, TorqueQPSolver, stance_rows
 from controllers.reference import Reference
 from controllers.robot import RobotModel, load_robot_model
 from controllers.state import RobotState
-from controllers.terms import compute_terms_into, empty_terms
+from controllers.terms import empty_terms, terms_filler
 
 log = logging.getLogger(__name__)
 
@@ -236,6 +236,7 @@ class HQPController:
         self._Ds = np.array(c.D_swing_per_s)
         self._rows: dict = {}
         self._terms = empty_terms()  # per-tick workspace, as the proposed controller's
+        self._fill_terms = terms_filler(self.robot, self._terms)
 
     def reset(self) -> None:
         """Forget warm starts and the failure count."""
@@ -266,7 +267,7 @@ class HQPController:
             rows = (idx, *stance_rows(reference.normals[idx], cfg.pyramid_mu))
             self._rows[key] = rows
         idx, Cs, Ts = rows
-        terms = compute_terms_into(self.robot, state, reference.normals, self._terms)
+        terms = self._fill_terms(state.q, state.v, reference.normals)
         Jc = np.ascontiguousarray(terms.foot_jac[idx].reshape(-1, 18))
         drift = np.ascontiguousarray(terms.foot_drift[idx].reshape(-1))
         k = Jc.shape[0]

@@ -11,6 +11,7 @@ classical acceleration ``J̇ v`` of the point or frame at ``v̇ = 0``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -147,6 +148,21 @@ def compute_terms_into(robot: RobotModel, state: RobotState, normals: np.ndarray
                          out.foot_pos, out.foot_jac, out.foot_drift, out.foot_pos_jac, out.foot_pos_drift, out.base_pos,
                          out.base_rot, out.base_jac, out.base_drift, out.base_twist)
     return out
+
+
+def terms_filler(robot: RobotModel, out: RobotTerms) -> Callable[[np.ndarray, np.ndarray, np.ndarray], RobotTerms]:
+    """``fill(q, v, normals)``: :func:`compute_terms_into` of ``robot`` into ``out`` at configuration q and velocity v
+    (RobotState's conventions) on the terrain ``normals`` (4×3), returning ``out``, with the robot's tree arrays and
+    ``out``'s arrays bound once (a controller's per-tick call, without 27 attribute reads a tick)."""
+    radius, tree = robot.foot_radius, robot.tree.arrays()
+    outs = (out.M, out.h, out.foot_pos, out.foot_jac, out.foot_drift, out.foot_pos_jac, out.foot_pos_drift, out.base_pos,
+            out.base_rot, out.base_jac, out.base_drift, out.base_twist)
+
+    def fill(q: np.ndarray, v: np.ndarray, normals: np.ndarray) -> RobotTerms:
+        _compiled_terms_into(q, v, radius, normals, *tree, *outs)
+        return out
+
+    return fill
 
 
 def compute_terms(robot: RobotModel, state: RobotState, normals: np.ndarray) -> RobotTerms:

@@ -399,11 +399,11 @@ class TrotGait:
                                                 self.command, self._stop_requested, t, False, self._no_feet[0],
                                                 self._no_feet[0], self._no_feet[0], self._no_feet)
         else:
-            q = np.asarray(state.q)
+            q = state.q  # RobotState's arrays are float64 ndarrays
             feet = (foot_contact_points(self.robot, q, self.normal) if feet_needed(mem, P, t) else self._no_feet)
             buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
                                                 self.command, self._stop_requested, t, True, q[:3], q[3:7],
-                                                np.asarray(state.v)[:3], feet)
+                                                state.v[:3], feet)
         return self._packed_base.with_packed(_STANCE_OF_CODE[code], buffer, PACKED_FIELDS)
 
     def _terrain_reference(self, t: float, state: RobotState | None) -> Reference:
