@@ -7,7 +7,8 @@ from numba import literal_unroll, njit
 
 
 @njit(cache=True)
-def _all_finite(arrays) -> bool:
+def all_finite_nb(arrays) -> bool:
+    """:func:`all_finite` of a tuple of arrays, callable from compiled code."""
     for a in literal_unroll(arrays):
         for x in a.flat:
             if not np.isfinite(x):
@@ -17,4 +18,4 @@ def _all_finite(arrays) -> bool:
 
 def all_finite(*arrays: np.ndarray) -> bool:
     """Whether every entry of every (float64) array is finite (no NaN, no ±inf)."""
-    return bool(_all_finite(arrays))
+    return bool(all_finite_nb(arrays))

@@ -24,8 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from controllers.config import ControllerConfig
-from controllers.estimation import Compensation, disturbance_estimate
-from controllers.impedance import torso_errors_into
+from controllers.estimation import Compensation, torso_errors_and_estimate_into
 from controllers.legs import LEGS
 from controllers.qp import TorqueQPSolver, stance_rows
 from controllers.reference import Reference
@@ -104,6 +103,10 @@ class ImpedanceQPController:
         self._last_rows: tuple = (None, None, None, None)  # (stance, normals, μ, rows) of the last tick
         self._fn_floor = max(self.config.qp.f_min_N, 1.0)  # [N]
         self._load_weighted = self.config.qp.load_weighted_tangential
+        # The tick's configured scalars in fused_tick_into's order: τ limit [N·m], ε, the tangential weight, the QP
+        # form, the SVD cut-off.
+        self._tick_constants = (self.config.torque_limit_Nm, self.config.qp.epsilon, self.config.qp.tangential_weight,
+                                self._form, self.config.svd_rel_tol)
         self._base_gains = (self._K.copy(), self._D.copy(), self._Ks.copy(), self._Ds.copy())
         self._adjustments: tuple = (1.0, 1.0, None)  # the scales and μ of the gains in use (set_adjustments)
         self._pyramid_mu = self.config.qp.pyramid_mu
@@ -182,13 +185,12 @@ class ImpedanceQPController:
         t1 = time.perf_counter()
 
         # Torso error (x − xd), its rate and the disturbance estimate F̂ = Kd e, eq. (26).
-        e, e_dot, acc_des = np.empty(6), np.empty(6), self._acc_des  # e, ė: fresh, as the output hands them out
-        torso_errors_into(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos, reference.torso_rot,
-                          reference.torso_vel, reference.torso_angvel, reference.torso_acc, reference.torso_angacc,
-                          e, e_dot, acc_des)
-        # ë is not measured: the full form (26) here is Kd e + Dd ė.
-        estimate = disturbance_estimate(self._K, e, self._D, e_dot) if cfg.estimation.full_form else \
-            disturbance_estimate(self._K, e)
+        # ë is not measured: the full form (26) here is Kd e + Dd ė. e, ė and F̂ are fresh (the output hands them out).
+        e, e_dot, acc_des, estimate = np.empty(6), np.empty(6), self._acc_des, np.empty(6)
+        torso_errors_and_estimate_into(terms.base_pos, terms.base_rot, terms.base_twist, reference.torso_pos,
+                                       reference.torso_rot, reference.torso_vel, reference.torso_angvel,
+                                       reference.torso_acc, reference.torso_angacc, self._K, self._D,
+                                       cfg.estimation.full_form, e, e_dot, acc_des, estimate)
         F0 = self.compensation.offset(state.t, estimate)
         # The stance's constraint rows, cached by (stance, normals, μ). A gait passes the same stance tuples and, on a
         # plane, the same normals array every tick: the last key is matched by identity first (no bytes, no hashing).
@@ -211,8 +213,7 @@ class ImpedanceQPController:
             terms.foot_pos_drift, state.v, terms.base_jac, terms.base_drift, mask, e, e_dot, acc_des,
             self._K, self._D, self._zero6 if F0 is None else F0, reference.foot_pos, reference.foot_vel,
             reference.foot_acc, self._Ks, self._Ds, Cs, Ts, reference.f_min_N, reference.f_max_N,
-            cfg.torque_limit_Nm, cfg.qp.epsilon, cfg.qp.tangential_weight, self._form, cfg.svd_rel_tol,
-            self._fn_prev, self._fn_floor, self._load_weighted and self.ticks > 0, *ws.arrays)
+            *self._tick_constants, self._fn_prev, self._fn_floor, self._load_weighted and self.ticks > 0, *ws.arrays)
         if not ok:
             raise ValueError(f"stance {stance} gives a rank-deficient contact Jacobian (degenerate stance)")
         A, y, tau_s, A_lam, b_lam, b_full = ws.A, ws.y, ws.tau_s, ws.A_lam, ws.b_lam, ws.b_full

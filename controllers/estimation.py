@@ -13,6 +13,9 @@ Sign convention: e = x − xd. A 30 N downward push makes :math:`e_z < 0`, so
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
+
+from controllers.impedance import torso_errors
 
 
 def disturbance_estimate(
@@ -33,6 +36,21 @@ def disturbance_estimate(
     if Lam is not None and e_ddot is not None:
         F = F + Lam @ e_ddot
     return F
+
+
+@njit(cache=True)
+def torso_errors_and_estimate_into(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel,
+                                   torso_acc, torso_angacc, K, D, full_form, e, e_dot, acc, F):
+    """The torso task's e, ė, ẍd (:func:`controllers.impedance.torso_errors`) into ``e``, ``e_dot``, ``acc`` and the
+    estimate (26) into ``F`` [N, N·m]: F̂ = Kd e, or Kd e + Dd ė with ``full_form`` (ë is not measured). The same
+    numbers as :func:`disturbance_estimate` (element-wise products and sums), in the same compiled call."""
+    e[:], e_dot[:], acc[:] = torso_errors(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel,
+                                          torso_acc, torso_angacc)
+    for i in range(6):
+        F[i] = K[i] * e[i]
+    if full_form:
+        for i in range(6):
+            F[i] = F[i] + D[i] * e_dot[i]
 
 
 class Compensation:

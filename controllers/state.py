@@ -46,10 +46,13 @@ class RobotState:
             raise ValueError(f"t must be finite, got {self.t}")
 
     @classmethod
-    def trusted(cls, q: np.ndarray, v: np.ndarray, t: float) -> RobotState:
+    def trusted(cls, q: np.ndarray, v: np.ndarray, t: float, finite: bool | None = None) -> RobotState:
         """A state from fresh float64 arrays of the right size (the env's conversion): no copy and no
-        shape check, but still refuses NaN/inf. The arrays are made read-only."""
-        if not (all_finite(q, v) and math.isfinite(t)):
+        shape check, but still refuses NaN/inf. The arrays are made read-only. ``finite``: whether every entry of
+        q and v is finite, when the caller's conversion checked it already (None: checked here)."""
+        if finite is None:
+            finite = all_finite(q, v)
+        if not (finite and math.isfinite(t)):
             return cls(q=q, v=v, t=t)  # the constructor names the offending field
         q.setflags(write=False)
         v.setflags(write=False)

@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
+from controllers.checks import all_finite_nb
 from controllers.legs import JOINT_NAMES
 from controllers.state import RobotState
 
@@ -74,8 +75,11 @@ def _v_to_pin(qpos, qvel, joint_perm):
 
 @njit(cache=True)
 def state_to_pin(qpos, qvel, joint_perm):
-    """(q, v) of :func:`_q_to_pin` and :func:`_v_to_pin` in one call (the env's per-tick conversion)."""
-    return _q_to_pin(qpos, joint_perm), _v_to_pin(qpos, qvel, joint_perm)
+    """(q, v) of :func:`_q_to_pin` and :func:`_v_to_pin` and whether every entry of both is finite, in one call (the
+    env's per-tick conversion)."""
+    q = _q_to_pin(qpos, joint_perm)
+    v = _v_to_pin(qpos, qvel, joint_perm)
+    return q, v, all_finite_nb((q, v))
 
 
 @dataclass(frozen=True)
@@ -173,5 +177,5 @@ class EngineMap:
 
     def robot_state(self, data: mujoco.MjData) -> RobotState:
         """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
-        q, v = state_to_pin(data.qpos, data.qvel, self.joint_perm)
-        return RobotState.trusted(q, v, data.time)
+        q, v, finite = state_to_pin(data.qpos, data.qvel, self.joint_perm)
+        return RobotState.trusted(q, v, data.time, finite)

@@ -101,6 +101,19 @@ def _foot_reads_into(geom_ids, geom, efc_address, dim, frame, efc_force, cvel, s
 
 
 @njit(cache=True)
+def _finite_height_and_tilt(qpos, qvel, point, normal):
+    """(whether every entry of ``qpos`` and ``qvel`` is finite, :func:`_height_and_tilt`; zeros when not finite)."""
+    for x in qpos:
+        if not np.isfinite(x):
+            return False, 0.0, 0.0
+    for x in qvel:
+        if not np.isfinite(x):
+            return False, 0.0, 0.0
+    height, tilt = _height_and_tilt(qpos, point, normal)
+    return True, height, tilt
+
+
+@njit(cache=True)
 def rounded_torques(tau, limit):
     """The torques [N·m] that ``AnymalTorque-v0.step(tau / limit)`` applies: ``tau / limit`` rounded to float32 (the
     action space's dtype), clipped to [-1, 1] and times ``limit`` (``float32_torque_action(tau, limit) * limit``)."""
@@ -272,14 +285,16 @@ class Simulation:
         self.map.torques_into_ctrl(tau, self._ctrl)
         self._advance()
 
-    def step_rounded(self, tau: np.ndarray) -> None:
+    def step_rounded(self, tau: np.ndarray) -> bool:
         """:meth:`step` with ``float32_torque_action(tau, limit) * limit`` (:func:`rounded_torques`), the torques
-        ``AnymalTorque-v0.step(tau / limit)`` applies, written into ``ctrl`` in one compiled call."""
+        ``AnymalTorque-v0.step(tau / limit)`` applies, written into ``ctrl`` in one compiled call. Returns
+        :meth:`fallen` after the tick, False when it diverged (the state restored)."""
         _rounded_torques_into_ctrl(tau, self.torque_limit_Nm, self.map.actuator_perm, self._ctrl)
-        self._advance()
+        return self._advance()
 
-    def _advance(self) -> None:
-        """One control tick of physics with ``ctrl`` as set (see :meth:`step`)."""
+    def _advance(self) -> bool:
+        """One control tick of physics with ``ctrl`` as set (see :meth:`step`); returns :meth:`fallen` after it, or
+        False when it diverged. On a plane the divergence and fall checks are one compiled call."""
         data = self.data
         qpos0, qvel0, t0 = self._qpos.copy(), self._qvel.copy(), data.time
         warn0 = self._warnings()
@@ -296,11 +311,20 @@ class Simulation:
                 for _ in range(substeps - 1):
                     self._apply_time_varying()
                     physics(1)
-        if self._warnings() > warn0 or not all_finite(self._qpos, self._qvel):
+        plane = self._fixed_base_plane
+        if plane is not None:
+            finite, height, tilt = _finite_height_and_tilt(self._qpos, self._qvel, plane[0], plane[1])
+        else:  # a terrain query at a non-finite position would fail: check first, then ask for the ground
+            finite, height, tilt = all_finite(self._qpos, self._qvel), 0.0, 0.0
+        if self._warnings() > warn0 or not finite:
             data.qpos[:], data.qvel[:] = qpos0, qvel0
             data.time = t0
             mujoco.mj_forward(self.model, data)
             self.diverged = True
+            return False
+        if plane is None:
+            return self.fallen()
+        return height < self.falls.min_height_m or tilt > self.falls.max_tilt_rad
 
     def _physics_steps(self, n: int) -> None:
         """``n`` MuJoCo steps: ``mj_step``, or on a height field its stages with one contact per foot sphere."""
@@ -326,8 +350,8 @@ class Simulation:
     def robot_state(self) -> RobotState:
         """Base pose, base twist, joint positions and velocities in the controller's conventions
         (:meth:`EngineMap.robot_state` of ``data``, read through the live views)."""
-        q, v = state_to_pin(self._qpos, self._qvel, self.map.joint_perm)
-        return RobotState.trusted(q, v, self.data.time)
+        q, v, finite = state_to_pin(self._qpos, self._qvel, self.map.joint_perm)
+        return RobotState.trusted(q, v, self.data.time, finite)
 
     def _ground_under_base(self) -> tuple[np.ndarray, np.ndarray]:
         """The terrain's tangent plane under the base origin: (point (3), normal (3))."""

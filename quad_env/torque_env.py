@@ -190,9 +190,8 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         observation, the reward or ``info`` and without counting the action; returns (terminated, truncated).
         For a control loop stepping the physics itself (:mod:`quad_env.loop`, the residual env)."""
         sim = self.sim
-        sim.step_rounded(tau)  # sim.step(float32_torque_action(tau, limit) * limit)
-        truncated = sim.diverged
-        return (not truncated and sim.fallen()), truncated
+        fell = sim.step_rounded(tau)  # sim.step(float32_torque_action(tau, limit) * limit), then sim.fallen()
+        return fell and not sim.diverged, sim.diverged
 
     def step(self, action: Any):
         a = validate_action(action, self.n_joints)
