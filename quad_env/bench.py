@@ -442,10 +442,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"env.residual_trot_env_steps_per_s = {env['residual_trot_env_steps_per_s']:.1f}   (task "
               f"{env['learning_task']}; {env['residual_trot_step_over_physics']:.1f}× its mj_steps)")
         split = env["residual_trot_step_split"]
+        lean = split["lean_pass"]
         print(f"env.residual_trot_step_over_in_situ_physics = {env['residual_trot_step_over_in_situ_physics']:.2f}   "
-              f"(mj_step timed inside the running env: {100 * split['physics_share']:.0f} % of its "
-              f"{split['tick_us']:.0f} µs a tick)")
-        print("    per tick [µs]: " + ", ".join(f"{k} {v:.0f}" for k, v in split["parts_us_per_tick"].items()))
+              f"(mj_step timed inside the running env: {lean['mj_step_us_per_tick']:.0f} of its "
+              f"{lean['tick_us']:.0f} µs a tick)")
+        print(f"    per tick [µs], every part timed ({split['tick_us']:.0f} µs, "
+              f"{split['step_over_in_situ_physics_split']:.2f}x with the timers): "
+              + ", ".join(f"{k} {v:.0f}" for k, v in split["parts_us_per_tick"].items()))
         print(f"env.joint_pd_env_steps_per_s = {env['joint_pd_env_steps_per_s']:.1f}   "
               f"({env['joint_pd_step_over_physics']:.1f}× its mj_steps)")
         print(f"env.residual_vec2_steps_per_s = {env['residual_vec2_steps_per_s']:.1f}   (async, 2 envs, both counted: "

@@ -16,7 +16,9 @@ the env actually runs it, between the controller's and the gait's calls. The par
 - ``env_rest``: everything else of the step (the action table, the per-step statistics, reward, observation, the
   loop's own lines, and the wrappers' ~0.3 µs a call).
 
-The parts sum to the step time by construction (``env_rest`` is the remainder).
+The parts sum to the step time by construction (``env_rest`` is the remainder). The wrappers cost time too (two clock
+reads and a closure call each, a few µs a tick in all), so the step's ratio to its physics comes from a pass before the
+split in which only ``mj_step`` is timed.
 """
 
 from __future__ import annotations
@@ -51,13 +53,17 @@ def _timed(acc: dict[str, float], key: str, f):
 def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed: int = 0,
                              action_std: float = 0.0) -> dict[str, Any]:
     """Per-tick time of each part of a zero-action ``AnymalResidual-v0(gait="trot", task=task)`` step [µs], measured
-    in place for about ``seconds`` of stepping after 50 warm-up steps (see the module docstring). ``action_std`` > 0:
+    in place for about ``seconds`` of stepping after 50 warm-up steps (see the module docstring), and the same
+    episode's step with only ``mj_step`` timed. ``action_std`` > 0:
     actions drawn from N(0, action_std²) per entry (seeded by ``seed``, clipped to [-1, 1]) instead of zero, the cost
     of a PPO policy's exploring steps (its initial std e^-1 = 0.37: 10-30 % more a tick, measured on velocity_hard).
 
     Returns ``{"parts_us_per_tick": {part: µs}, "tick_us": total µs per tick, "physics_share": mj_step / total,
-    "step_over_in_situ_physics": total / mj_step, "mj_step_calls_per_tick": 1 when each tick's substeps run as one
-    ``mj_step(nstep)``, "steps": n, "ticks": n}``. ``mujoco.mj_step`` is restored afterwards.
+    "step_over_in_situ_physics_split": total / mj_step of this split, "mj_step_calls_per_tick": 1 when each tick's
+    substeps run as one ``mj_step(nstep)``, "steps": n, "ticks": n}`` and, from a pass before the split with only
+    ``mj_step`` timed (:func:`_lean_pass`, its figures under ``"lean_pass"``), ``"step_over_in_situ_physics"``: the step
+    as users run it over its physics. The split's own wrappers make its ratio a few per cent higher.
+    ``mujoco.mj_step`` is restored afterwards.
     """
     import gymnasium as gym
 
@@ -65,20 +71,27 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
 
     env = gym.make("quad_env/AnymalResidual-v0", gait="trot", task=task)
     u = env.unwrapped
-    u.reset(seed=seed)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    rng = np.random.default_rng(seed)
+    rng = [np.random.default_rng(seed)]
     low, high = env.action_space.low, env.action_space.high
 
     def action() -> np.ndarray:
         if action_std <= 0.0:
             return zero
-        return np.clip(rng.normal(0.0, action_std, zero.shape), low, high).astype(np.float32)
+        return np.clip(rng[0].normal(0.0, action_std, zero.shape), low, high).astype(np.float32)
 
-    for _ in range(50):
-        _, _, terminated, truncated, _ = u.step(action())
-        if terminated or truncated:
-            u.reset()
+    def start() -> None:
+        """The same episode from its start for both passes: reset with ``seed``, then 50 warm-up steps."""
+        u.reset(seed=seed)
+        rng[0] = np.random.default_rng(seed)
+        for _ in range(50):
+            _, _, terminated, truncated, _ = u.step(action())
+            if terminated or truncated:
+                u.reset()
+
+    start()
+    lean = _lean_pass(u, action, seconds)  # the step as users run it, only mj_step timed
+    start()  # the split steps through the same states
     acc: dict[str, float] = defaultdict(float)
     controller = u.controller
     compute = controller.compute
@@ -156,4 +169,39 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
     return {"task": task, "steps": steps, "ticks": ticks, "tick_us": 1e6 * total / ticks,
             "parts_us_per_tick": per_tick, "mj_step_calls_per_tick": acc["mj_step_calls"] / ticks,
             "physics_share": parts["mj_step"] / total,
-            "step_over_in_situ_physics": total / parts["mj_step"]}
+            "step_over_in_situ_physics": lean["tick_us"] / lean["mj_step_us_per_tick"],
+            "step_over_in_situ_physics_split": total / parts["mj_step"],
+            "lean_pass": lean}
+
+
+def _lean_pass(u, action, seconds: float) -> dict[str, float]:
+    """Step ``u`` (an unwrapped residual-trot env, reset) for about ``seconds`` with only ``mujoco.mj_step`` timed:
+    the step's time per tick and its physics' time per tick [µs], without the split's wrappers (their timers and
+    calls cost a few µs a tick, counted in the split's ``env_rest`` and the parts they wrap). Episodes that end are
+    reset untimed."""
+    acc: dict[str, float] = defaultdict(float)
+    mj_step = mujoco.mj_step
+    mujoco.mj_step = _timed(acc, "mj_step", mj_step)
+    controller = u.controller
+    steps = ticks = 0
+    total = 0.0
+    t0 = time.perf_counter()
+    try:
+        while total < seconds or steps < 20:
+            ticks0 = controller.ticks
+            a = action()
+            t = time.perf_counter()
+            _, _, terminated, truncated, _ = u.step(a)
+            total += time.perf_counter() - t
+            steps += 1
+            ticks += u.controller.ticks - ticks0
+            if terminated or truncated:
+                before = acc["mj_step"]
+                u.reset()
+                acc["mj_step"] = before  # the reset's physics (mj_forward) is not an mj_step; keep the sum exact
+                controller = u.controller
+            if time.perf_counter() - t0 > 10 * seconds + 30:
+                break
+    finally:
+        mujoco.mj_step = mj_step
+    return {"steps": steps, "ticks": ticks, "tick_us": 1e6 * total / ticks, "mj_step_us_per_tick": 1e6 * acc["mj_step"] / ticks}

@@ -242,4 +242,7 @@ def test_the_in_situ_step_split_accounts_for_the_whole_residual_trot_step_and_ti
     assert split["mj_step_calls_per_tick"] == 1.0
     assert all(v > 0 for k, v in parts.items() if k != "env_rest"), parts
     assert 0 < split["physics_share"] < 1
-    assert split["step_over_in_situ_physics"] == pytest.approx(1 / split["physics_share"])
+    assert split["step_over_in_situ_physics_split"] == pytest.approx(1 / split["physics_share"])
+    lean = split["lean_pass"]  # the pass with only mj_step timed gives the headline ratio
+    assert lean["ticks"] == 8 * lean["steps"] and 0 < lean["mj_step_us_per_tick"] < lean["tick_us"]
+    assert split["step_over_in_situ_physics"] == pytest.approx(lean["tick_us"] / lean["mj_step_us_per_tick"])
