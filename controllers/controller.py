@@ -238,25 +238,12 @@ class ImpedanceQPController:
         tau, qp_cost, forces, self._fn_prev = finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, mask, reference.normals)
         self.ticks += 1
         t4 = time.perf_counter()
-        return ControlOutput(
-            tau=tau,
-            qp_cost=qp_cost,
-            contact_forces=forces,
-            disturbance=estimate,
-            compensation=self._zero6.copy() if F0 is None else F0.copy(),
-            torso_error=e,
-            torso_error_rate=e_dot,
-            stance=stance,
-            status=status,
-            qp_failed=not result.ok,
-            qp_iterations=result.iterations,
-            timings_us={
-                "terms": 1e6 * (t1 - t0),
-                "algebra": 1e6 * (t2 - t1),
-                "qp_solve": 1e6 * (t3 - t2),
-                "total": 1e6 * (t4 - t0),
-            },
-        )
+        # ControlOutput's fields in order; tuple.__new__ skips the named tuple's keyword handling (every tick).
+        return tuple.__new__(ControlOutput, (
+            tau, qp_cost, forces, estimate, self._zero6.copy() if F0 is None else F0.copy(), e, e_dot, stance, status,
+            not result.ok, result.iterations,
+            {"terms": 1e6 * (t1 - t0), "algebra": 1e6 * (t2 - t1), "qp_solve": 1e6 * (t3 - t2), "total": 1e6 * (t4 - t0)},
+        ))
 
 
 __all__ = ["LEGS", "ControlOutput", "ImpedanceQPController"]

@@ -101,8 +101,14 @@ def _foot_reads_into(geom_ids, geom, efc_address, dim, frame, efc_force, cvel, s
 
 
 @njit(cache=True)
-def _finite_height_and_tilt(qpos, qvel, point, normal):
-    """(whether every entry of ``qpos`` and ``qvel`` is finite, :func:`_height_and_tilt`; zeros when not finite)."""
+def _finite_height_and_tilt(qpos, qvel, point, normal, warning_number, warning_ids, warnings_before):
+    """(whether every entry of ``qpos`` and ``qvel`` is finite and MuJoCo's divergence warnings (``warning_ids`` of
+    its counters ``warning_number``) still sum to ``warnings_before``, :func:`_height_and_tilt`; zeros when not)."""
+    n = 0
+    for i in warning_ids:
+        n += warning_number[i]
+    if n > warnings_before:
+        return False, 0.0, 0.0
     for x in qpos:
         if not np.isfinite(x):
             return False, 0.0, 0.0
@@ -193,6 +199,7 @@ class Simulation:
         self._cvel, self._subtree_com, self._site_xpos = self.data.cvel, self.data.subtree_com, self.data.site_xpos
         self._time_varying = bool(self._changes.size)
         self._warning_ids = tuple(int(w) for w in self._DIVERGENCE_WARNINGS)
+        self._warning_id_array = np.array(self._warning_ids)
         self.diverged = False
 
     # --- initial state -------------------------------------------------------------------------
@@ -312,11 +319,12 @@ class Simulation:
                     self._apply_time_varying()
                     physics(1)
         plane = self._fixed_base_plane
-        if plane is not None:
-            finite, height, tilt = _finite_height_and_tilt(self._qpos, self._qvel, plane[0], plane[1])
+        if plane is not None:  # the warnings, the finite check and the fall's height and tilt in one call
+            ok, height, tilt = _finite_height_and_tilt(self._qpos, self._qvel, plane[0], plane[1], self._warning_number,
+                                                       self._warning_id_array, warn0)
         else:  # a terrain query at a non-finite position would fail: check first, then ask for the ground
-            finite, height, tilt = all_finite(self._qpos, self._qvel), 0.0, 0.0
-        if self._warnings() > warn0 or not finite:
+            ok, height, tilt = self._warnings() <= warn0 and all_finite(self._qpos, self._qvel), 0.0, 0.0
+        if not ok:
             data.qpos[:], data.qvel[:] = qpos0, qvel0
             data.time = t0
             mujoco.mj_forward(self.model, data)
