@@ -126,32 +126,22 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
                 delattr(obj, name)
 
     mj_step = mujoco.mj_step
-    patched = patch()
+    patched = [patch()]
+
+    def reset() -> None:  # not timed: the split counts steps only, so the reset's calls are dropped
+        saved = dict(acc)
+        unpatch(patched[0])
+        u.reset()
+        patched[0] = patch()
+        acc.clear()
+        acc.update(saved)
+
     try:
         mujoco.mj_step = _timed(acc, "mj_step", mj_step)
-        steps = ticks = 0
-        t0 = time.perf_counter()
-        total = 0.0
-        while total < seconds or steps < 20:
-            ticks0 = controller.ticks
-            a = action()
-            t = time.perf_counter()
-            _, _, terminated, truncated, _ = u.step(a)
-            total += time.perf_counter() - t
-            steps += 1
-            ticks += controller.ticks - ticks0
-            if terminated or truncated:  # not timed: ``total`` counts steps only, so the reset's calls are dropped
-                saved = dict(acc)
-                unpatch(patched)
-                u.reset()
-                patched = patch()
-                acc.clear()
-                acc.update(saved)
-            if time.perf_counter() - t0 > 10 * seconds + 30:  # resets dominating: stop rather than run on
-                break
+        steps, ticks, total = _timed_steps(u, action, seconds, reset)
     finally:
         mujoco.mj_step = mj_step
-        unpatch(patched)
+        unpatch(patched[0])
         env.close()
     parts = {
         "mj_step": acc["mj_step"],
@@ -174,6 +164,29 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
             "lean_pass": lean}
 
 
+def _timed_steps(u, action, seconds: float, reset) -> tuple[int, int, float]:
+    """Step the unwrapped env ``u`` with ``action()`` until about ``seconds`` of steps are timed (at least 20 steps):
+    (steps, controller ticks, their time [s]). ``reset()`` runs, untimed, after an episode ends; resets dominating
+    (10 × ``seconds`` + 30 s of wall time) end the run early."""
+    steps = ticks = 0
+    total = 0.0
+    t0 = time.perf_counter()
+    while total < seconds or steps < 20:
+        controller = u.controller
+        ticks0 = controller.ticks
+        a = action()
+        t = time.perf_counter()
+        _, _, terminated, truncated, _ = u.step(a)
+        total += time.perf_counter() - t
+        steps += 1
+        ticks += controller.ticks - ticks0
+        if terminated or truncated:
+            reset()
+        if time.perf_counter() - t0 > 10 * seconds + 30:
+            break
+    return steps, ticks, total
+
+
 def _lean_pass(u, action, seconds: float) -> dict[str, float]:
     """Step ``u`` (an unwrapped residual-trot env, reset) for about ``seconds`` with only ``mujoco.mj_step`` timed:
     the step's time per tick and its physics' time per tick [µs], without the split's wrappers (their timers and
@@ -181,27 +194,15 @@ def _lean_pass(u, action, seconds: float) -> dict[str, float]:
     reset untimed."""
     acc: dict[str, float] = defaultdict(float)
     mj_step = mujoco.mj_step
+
+    def reset() -> None:
+        before = acc["mj_step"]
+        u.reset()
+        acc["mj_step"] = before  # a reset's physics is not a timed step's
+
     mujoco.mj_step = _timed(acc, "mj_step", mj_step)
-    controller = u.controller
-    steps = ticks = 0
-    total = 0.0
-    t0 = time.perf_counter()
     try:
-        while total < seconds or steps < 20:
-            ticks0 = controller.ticks
-            a = action()
-            t = time.perf_counter()
-            _, _, terminated, truncated, _ = u.step(a)
-            total += time.perf_counter() - t
-            steps += 1
-            ticks += u.controller.ticks - ticks0
-            if terminated or truncated:
-                before = acc["mj_step"]
-                u.reset()
-                acc["mj_step"] = before  # the reset's physics (mj_forward) is not an mj_step; keep the sum exact
-                controller = u.controller
-            if time.perf_counter() - t0 > 10 * seconds + 30:
-                break
+        steps, ticks, total = _timed_steps(u, action, seconds, reset)
     finally:
         mujoco.mj_step = mj_step
     return {"steps": steps, "ticks": ticks, "tick_us": 1e6 * total / ticks, "mj_step_us_per_tick": 1e6 * acc["mj_step"] / ticks}
