@@ -120,18 +120,9 @@ def _finite_height_and_tilt(qpos, qvel, point, normal, warning_number, warning_i
 
 
 @njit(cache=True)
-def rounded_torques(tau, limit):
-    """The torques [N·m] that ``AnymalTorque-v0.step(tau / limit)`` applies: ``tau / limit`` rounded to float32 (the
-    action space's dtype), clipped to [-1, 1] and times ``limit`` (``float32_torque_action(tau, limit) * limit``)."""
-    out = np.empty(tau.shape[0])
-    for i in range(tau.shape[0]):
-        out[i] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0) * limit
-    return out
-
-
-@njit(cache=True)
 def _rounded_torques_into_ctrl(tau, limit, actuator_perm, ctrl):
-    """``ctrl[actuator_perm] = rounded_torques(tau, limit)`` (controller order → MuJoCo's actuators)."""
+    """``ctrl[actuator_perm] = float32_torque_action(tau, limit) * limit`` (quad_env.torque_env; controller order →
+    MuJoCo's actuators): ``tau / limit`` rounded to float32, clipped to [-1, 1], times ``limit`` [N·m]."""
     for i in range(tau.shape[0]):
         ctrl[actuator_perm[i]] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0) * limit
 
@@ -293,8 +284,8 @@ class Simulation:
         self._advance()
 
     def step_rounded(self, tau: np.ndarray) -> bool:
-        """:meth:`step` with ``float32_torque_action(tau, limit) * limit`` (:func:`rounded_torques`), the torques
-        ``AnymalTorque-v0.step(tau / limit)`` applies, written into ``ctrl`` in one compiled call. Returns
+        """:meth:`step` with ``float32_torque_action(tau, limit) * limit``, the torques ``AnymalTorque-v0.step(tau /
+        limit)`` applies, written into ``ctrl`` in one compiled call. Returns
         :meth:`fallen` after the tick, False when it diverged (the state restored)."""
         _rounded_torques_into_ctrl(tau, self.torque_limit_Nm, self.map.actuator_perm, self._ctrl)
         return self._advance()

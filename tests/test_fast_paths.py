@@ -1,0 +1,131 @@
+"""The per-tick fast paths give the numbers of the general paths they stand in for, bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quad_env  # noqa: F401
+from controllers.config import ControllerConfig
+from controllers.controller import ImpedanceQPController
+from controllers.reference import Reference
+from controllers.state import RobotState
+from controllers.terms import compute_terms
+from quad_env.torque_env import float32_torque_action
+
+
+def _trotting_env(steps: int = 30):
+    env = gym.make("quad_env/AnymalResidual-v0", gait="trot", task="velocity").unwrapped
+    env.reset(seed=1)
+    for _ in range(steps):
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    return env
+
+
+def test_the_combined_foot_read_gives_the_contact_forces_and_the_foot_velocities_bit_for_bit():
+    sim = _trotting_env().torque_env.sim
+    forces, velocities = np.full((4, 3), np.nan), np.full((4, 3), np.nan)
+    sim.foot_reads_into(forces, velocities)
+    assert np.array_equal(forces, sim.contact_forces()) and np.array_equal(velocities, sim.foot_velocities())
+    assert np.any(forces[:, 2] > 50.0)  # feet carry the robot: the read is not of an empty contact list
+
+
+def _twin_sims(env):
+    from quad_env.simulation import Simulation
+
+    sim = env.torque_env.sim
+    twin = Simulation(sim.scenario, sim.falls)
+    twin.reset(qpos=sim.data.qpos.copy(), qvel=sim.data.qvel.copy())
+    twin.data.time = sim.data.time
+    twin.data.qacc_warmstart[:] = sim.data.qacc_warmstart  # MuJoCo's solver starts where the other one would
+    return sim, twin
+
+
+def test_step_rounded_applies_the_torques_of_the_float32_torque_action_and_reports_the_fall_check():
+    env = _trotting_env()
+    sim, twin = _twin_sims(env)
+    tau = np.linspace(-120.0, 120.0, 12)  # beyond the 80 N·m limit at both ends: clipped
+    limit = sim.torque_limit_Nm
+    fell = sim.step_rounded(tau)
+    twin.step(float32_torque_action(tau, limit) * limit)
+    assert np.array_equal(sim.data.ctrl, twin.data.ctrl)
+    assert np.array_equal(sim.data.qpos, twin.data.qpos) and np.array_equal(sim.data.qvel, twin.data.qvel)
+    assert fell is False and fell == twin.fallen()
+    sim.data.qpos[2] = 1.0  # the base in the air, turned 1.2 rad about x (the fall limit is 1 rad): fallen
+    sim.data.qpos[3:7] = [np.cos(0.6), np.sin(0.6), 0.0, 0.0]
+    assert sim.step_rounded(np.zeros(12)) is True and sim.fallen()
+
+
+def test_a_diverging_tick_of_the_control_loop_truncates_and_is_not_a_fall():
+    env = _trotting_env(5)
+    torque_env = env.torque_env
+    torque_env.sim.data.qvel[:] = 1e14  # MuJoCo flags this as an unstable simulation
+    terminated, truncated = torque_env.apply_torques(np.zeros(12))
+    assert truncated and not terminated and torque_env.sim.diverged
+    assert np.all(np.isfinite(torque_env.sim.data.qpos))  # the state before the tick, restored
+
+
+def _standing(robot):
+    q = np.array(robot.nominal_q)
+    q[2] = 0.48
+    return RobotState(q=q, v=np.zeros(18))
+
+
+def test_the_controller_follows_new_terrain_normals_and_mu_under_its_stance_row_cache(robot):
+    """The last stance rows are matched by identity: new normals (another array) or a new μ must not reuse them.
+    ``reset`` forgets the warm starts and the last tick's forces, not the row caches: the two controllers then differ
+    only in what their caches hold."""
+    state = _standing(robot)
+    base_pos = compute_terms(robot, state, np.tile([0.0, 0.0, 1.0], (4, 1))).base_pos
+    tilted = np.tile([0.0, np.sin(0.2), np.cos(0.2)], (4, 1))
+
+    def ref(normals):
+        return Reference(stance=(True,) * 4, torso_pos=base_pos, torso_rot=np.eye(3), normals=normals)
+
+    flat = ref(np.tile([0.0, 0.0, 1.0], (4, 1)))
+    used = ImpedanceQPController(ControllerConfig(), robot)
+    used.compute(state, flat)
+    used.reset()
+    fresh = ImpedanceQPController(ControllerConfig(), robot)
+    assert np.array_equal(used.compute(state, ref(tilted)).contact_forces, fresh.compute(state, ref(tilted)).contact_forces)
+    slope = ref(tilted)  # friction binds on it at μ 0.1 (gravity along the slope: 0.2 of the normal force)
+    used.compute(state, slope)
+    used.set_adjustments(mu=0.1)  # the same reference object (its normals array too), another μ
+    used.reset()
+    fresh = ImpedanceQPController(ControllerConfig(), robot)
+    fresh.set_adjustments(mu=0.1)
+    low = fresh.compute(state, slope).contact_forces
+    assert np.array_equal(used.compute(state, slope).contact_forces, low)
+    default = ImpedanceQPController(ControllerConfig(), robot).compute(state, slope).contact_forces
+    assert not np.array_equal(default, low)  # μ 0.1 changes the answer: reusing the old rows would fail the test
+
+
+def test_repeated_adjustments_keep_the_gains_and_a_bad_scale_is_still_refused(robot):
+    ctrl = ImpedanceQPController(ControllerConfig(), robot)
+    ctrl.set_adjustments(2.0, 0.5, 0.4)
+    gains = (ctrl._K.copy(), ctrl._D.copy(), ctrl._Ks.copy(), ctrl._Ds.copy())
+    ctrl.set_adjustments(2.0, 0.5, 0.4)
+    assert all(np.array_equal(a, b) for a, b in zip(gains, (ctrl._K, ctrl._D, ctrl._Ks, ctrl._Ds), strict=True))
+    with pytest.raises(ValueError, match="torso_stiffness_scale"):
+        ctrl.set_adjustments(float("nan"), 0.5, 0.4)
+    ctrl.set_adjustments()
+    assert np.array_equal(ctrl._K, np.diag(ctrl.config.torso.K))
+
+
+def test_the_residual_observation_is_the_concatenation_of_its_blocks():
+    env = _trotting_env(12)
+    state = env.torque_env.robot_state()
+    obs = env._observation(state)
+    from quad_env.observations import gravity_in_base
+
+    out, phase = env._last_out, env._gait.phase(state.t)
+    expected = np.concatenate([
+        gravity_in_base(state), state.v[:3], state.v[3:6], state.joint_positions, state.joint_velocities,
+        [math.sin(2 * math.pi * phase), math.cos(2 * math.pi * phase)],
+        np.array(env._last_ref.stance, dtype=float), env.commands.command, out.torso_error, out.disturbance / 100.0,
+        env._last_action]).astype(np.float32)
+    assert obs.dtype == np.float32 and np.array_equal(obs, expected)
+    assert obs.shape == env.observation_space.shape
