@@ -63,14 +63,6 @@ def orientation_error(R: np.ndarray, R_des: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def torso_errors_into(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel, torso_acc,
-                      torso_angacc, e, e_dot, acc):
-    """:func:`torso_errors` written into ``e``, ``e_dot``, ``acc`` (6 each)."""
-    e[:], e_dot[:], acc[:] = torso_errors(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel,
-                                          torso_acc, torso_angacc)
-
-
-@njit(cache=True)
 def torso_errors(base_pos, base_rot, base_twist, torso_pos, torso_rot, torso_vel, torso_angvel, torso_acc,
                  torso_angacc):
     """The torso task's e = x − xd (position [m], orientation log(R R_dᵀ) [rad]), ė [m/s, rad/s] and the

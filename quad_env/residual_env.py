@@ -184,10 +184,10 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self._lost_after = LOST_AFTER_QP_FAILURES if gait == "trot" else 0
         self.observation_structure = dict(observation_blocks(gait, len(self.action_names)))
         n_obs = sum(self.observation_structure.values())
-        self._obs_offsets = dict(zip(self.observation_structure,
-                                     (int(o) for o in np.cumsum([0, *self.observation_structure.values()])), strict=False))
-        if list(self._obs_offsets.values())[:8] != [0, 3, 6, 9, 21, 33, 35, 39]:  # _observation writes these directly
-            raise RuntimeError(f"observation layout changed: {self.observation_structure}")
+        starts = np.cumsum([0, *self.observation_structure.values()])[:-1]
+        self._obs_offsets = {name: int(o) for name, o in zip(self.observation_structure, starts, strict=True)}
+        if list(self._obs_offsets.values())[:8] != [0, 3, 6, 9, 21, 33, 35, 39]:  # _observation writes the first
+            raise RuntimeError(f"observation layout changed: {self.observation_structure}")  # blocks at these offsets
         self._obs_buffer = np.empty(n_obs)
         self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float32)
         self.action_size = len(self.action_names)

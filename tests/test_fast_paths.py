@@ -129,3 +129,21 @@ def test_the_residual_observation_is_the_concatenation_of_its_blocks():
         env._last_action]).astype(np.float32)
     assert obs.dtype == np.float32 and np.array_equal(obs, expected)
     assert obs.shape == env.observation_space.shape
+
+
+@pytest.mark.parametrize("full_form", [False, True])
+def test_the_fused_torso_error_and_estimate_equal_eq_26_of_the_torso_errors(full_form):
+    from controllers.estimation import disturbance_estimate, torso_errors_and_estimate_into
+    from controllers.impedance import torso_errors
+
+    rng = np.random.default_rng(3)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    args = (rng.normal(size=3), R, rng.normal(size=6), rng.normal(size=3), np.eye(3), *rng.normal(size=(4, 3)))
+    K, D = rng.uniform(100, 2000, 6), rng.uniform(10, 200, 6)
+    e, e_dot, acc, F = (np.full(6, np.nan) for _ in range(4))
+    torso_errors_and_estimate_into(*args, K, D, full_form, e, e_dot, acc, F)
+    e_ref, e_dot_ref, acc_ref = torso_errors(*args)
+    assert np.array_equal(e, e_ref) and np.array_equal(e_dot, e_dot_ref) and np.array_equal(acc, acc_ref)
+    expected = disturbance_estimate(K, e_ref, D, e_dot_ref) if full_form else disturbance_estimate(K, e_ref)
+    assert np.array_equal(F, expected)
