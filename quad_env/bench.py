@@ -410,7 +410,9 @@ def main(argv: list[str] | None = None) -> int:
         "reports a baseline measured in the same process, so read the ratios, not the absolute numbers.",
     )
     parser.add_argument("--env", action="store_true",
-                        help="AnymalTorque-v0 and AnymalResidual-v0 steps/s against raw mj_step/s")
+                        help="AnymalTorque-v0 and AnymalResidual-v0 steps/s against raw mj_step/s; the learning envs "
+                             "(residual trot, joint PD, two envs at once); the residual-trot step over its physics as "
+                             "it runs in the env (only mj_step timed) and its split into ten timed parts")
     parser.add_argument("--controller", action="store_true",
                         help="controller tick time per gait phase on a recorded static walk")
     parser.add_argument("--soak", action="store_true", help="random residual actions across every task (see --minutes)")
