@@ -177,5 +177,10 @@ class EngineMap:
 
     def robot_state(self, data: mujoco.MjData) -> RobotState:
         """The controller's :class:`RobotState` of ``data`` (a copy; read-only arrays)."""
-        q, v, finite = state_to_pin(data.qpos, data.qvel, self.joint_perm)
-        return RobotState.trusted(q, v, data.time, finite)
+        return self.state_of(data.qpos, data.qvel, data.time)
+
+    def state_of(self, qpos: np.ndarray, qvel: np.ndarray, t: float) -> RobotState:
+        """The controller's :class:`RobotState` of MuJoCo's ``qpos``, ``qvel`` at time ``t`` [s] (new read-only arrays;
+        NaN/inf refused): the conversion of every tick."""
+        q, v, finite = state_to_pin(qpos, qvel, self.joint_perm)
+        return RobotState.trusted(q, v, t, finite)

@@ -16,9 +16,9 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from controllers.checks import all_finite
+from controllers.checks import all_finite, all_finite_nb
 from controllers.state import RobotState
-from quad_env.conventions import EngineMap, rotation_from_wxyz, state_to_pin
+from quad_env.conventions import EngineMap, rotation_from_wxyz
 from quad_env.hfield_contacts import geom_kinds, step_merging_sphere_contacts
 from quad_env.scene import PAYLOAD_BODY, ScenarioConfig, build_model, payload_inertia
 
@@ -107,24 +107,25 @@ def _finite_height_and_tilt(qpos, qvel, point, normal, warning_number, warning_i
     n = 0
     for i in warning_ids:
         n += warning_number[i]
-    if n > warnings_before:
+    if n > warnings_before or not all_finite_nb((qpos, qvel)):
         return False, 0.0, 0.0
-    for x in qpos:
-        if not np.isfinite(x):
-            return False, 0.0, 0.0
-    for x in qvel:
-        if not np.isfinite(x):
-            return False, 0.0, 0.0
     height, tilt = _height_and_tilt(qpos, point, normal)
     return True, height, tilt
 
 
 @njit(cache=True)
+def float32_action_entry(tau_i, limit):
+    """The action entry that commands torque ``tau_i`` [N·m] through ``AnymalTorque-v0.step``: ``tau_i / limit``
+    rounded to float32 (the action space's dtype) and clipped to [-1, 1], as float64."""
+    return min(max(np.float64(np.float32(tau_i / limit)), -1.0), 1.0)
+
+
+@njit(cache=True)
 def _rounded_torques_into_ctrl(tau, limit, actuator_perm, ctrl):
     """``ctrl[actuator_perm] = float32_torque_action(tau, limit) * limit`` (quad_env.torque_env; controller order →
-    MuJoCo's actuators): ``tau / limit`` rounded to float32, clipped to [-1, 1], times ``limit`` [N·m]."""
+    MuJoCo's actuators) [N·m]."""
     for i in range(tau.shape[0]):
-        ctrl[actuator_perm[i]] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0) * limit
+        ctrl[actuator_perm[i]] = float32_action_entry(tau[i], limit) * limit
 
 
 @njit(cache=True)
@@ -354,8 +355,7 @@ class Simulation:
     def robot_state(self) -> RobotState:
         """Base pose, base twist, joint positions and velocities in the controller's conventions
         (:meth:`EngineMap.robot_state` of ``data``, read through the live views)."""
-        q, v, finite = state_to_pin(self._qpos, self._qvel, self.map.joint_perm)
-        return RobotState.trusted(q, v, self.data.time, finite)
+        return self.map.state_of(self._qpos, self._qvel, self.data.time)
 
     def _ground_under_base(self) -> tuple[np.ndarray, np.ndarray]:
         """The terrain's tangent plane under the base origin: (point (3), normal (3))."""

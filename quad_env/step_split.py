@@ -194,15 +194,9 @@ def _lean_pass(u, action, seconds: float) -> dict[str, float]:
     reset untimed."""
     acc: dict[str, float] = defaultdict(float)
     mj_step = mujoco.mj_step
-
-    def reset() -> None:
-        before = acc["mj_step"]
-        u.reset()
-        acc["mj_step"] = before  # a reset's physics is not a timed step's
-
     mujoco.mj_step = _timed(acc, "mj_step", mj_step)
     try:
-        steps, ticks, total = _timed_steps(u, action, seconds, reset)
+        steps, ticks, total = _timed_steps(u, action, seconds, u.reset)  # a reset runs mj_forward, no mj_step
     finally:
         mujoco.mj_step = mj_step
     return {"steps": steps, "ticks": ticks, "tick_us": 1e6 * total / ticks, "mj_step_us_per_tick": 1e6 * acc["mj_step"] / ticks}

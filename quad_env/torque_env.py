@@ -17,7 +17,7 @@ from controllers.checks import all_finite
 from controllers.state import RobotState
 from quad_env.observations import TORQUE_OBSERVATION_BLOCKS, gravity_in_base, observation_structure
 from quad_env.scene import CAMERAS, ScenarioConfig, make_scenario, scenario_from
-from quad_env.simulation import FallThresholds, Simulation
+from quad_env.simulation import FallThresholds, Simulation, float32_action_entry
 
 
 def validate_action(action: Any, size: int) -> np.ndarray:
@@ -43,7 +43,7 @@ def float32_torque_action(tau: np.ndarray, limit: float) -> np.ndarray:
     ``tau / limit`` rounded to float32 (the action space's dtype) and clipped to [-1, 1], as float64."""
     a = np.empty(tau.shape[0])
     for i in range(tau.shape[0]):
-        a[i] = min(max(np.float64(np.float32(tau[i] / limit)), -1.0), 1.0)
+        a[i] = float32_action_entry(tau[i], limit)
     return a
 
 
