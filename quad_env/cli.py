@@ -161,6 +161,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="quad-train run folders of --experiment learning (the residual vs from-scratch comparison)")
     p.add_argument("--episodes", type=int, default=20,
                    help="held-out episodes for --policy (per run), and the baseline's for --experiment learning")
+    p.add_argument("--first-seed", type=int, default=None,
+                   help="with --policy: the episodes' seeds are FIRST_SEED + i (default 20000, the held-out set; "
+                   "30000: a validation set for choosing a warm start or a constant action)")
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--jobs", type=int, default=None,
@@ -238,6 +241,9 @@ def main(argv: list[str] | None = None) -> int:
         print("quad-eval: error: --constant-action applies to --policy (a constant action beside the runs)",
               file=sys.stderr)
         return 2
+    if args.first_seed is not None and args.policy is None:
+        print("quad-eval: error: --first-seed applies to --policy (the seeds of its episodes)", file=sys.stderr)
+        return 2
     if args.experiment == "learning":  # the training package's command, as a separate process (as --policy)
         if not args.runs:
             print("quad-eval: error: --experiment learning needs --runs DIR [DIR ...] (quad-train run folders)",
@@ -250,7 +256,8 @@ def main(argv: list[str] | None = None) -> int:
         cmd = [sys.executable, "-m", "training.cli", "evaluate", "--policy", *map(str, args.policy), "--task", args.task,
                "--episodes", str(args.episodes), "--out", str(args.out)] + (["--no-progress"] if args.no_progress else []) + (
                ["--jobs", str(args.jobs)] if args.jobs is not None else []) + (
-               ["--constant-action", args.constant_action] if args.constant_action is not None else [])
+               ["--constant-action", args.constant_action] if args.constant_action is not None else []) + (
+               ["--first-seed", str(args.first_seed)] if args.first_seed is not None else [])
         return subprocess.call(cmd)
     from quad_env.experiments import friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk
     from quad_env.report import write_report

@@ -294,8 +294,39 @@ def test_a_shipped_run_of_the_command_ramp_table_evaluates_with_a_constant_of_it
     assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
 
 
+def test_validation_seeds_are_other_episodes_than_the_held_out_ones_and_record_their_floor_friction(tmp_path):
+    from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED, evaluate
+
+    runs = _shipped_runs("learning_residual_trot_held")[:1]
+    held_out = evaluate(runs, "velocity_hard", 1, tmp_path / "held", progress=False)
+    val = evaluate(runs, "velocity_hard", 1, tmp_path / "val", progress=False, first_seed=VALIDATION_SEED)
+    assert held_out["episode_seeds"] == [HELD_OUT_SEED] and val["episode_seeds"] == [VALIDATION_SEED]
+    mu_held, mu_val = held_out["baseline"]["per_episode"]["floor_mu"], val["baseline"]["per_episode"]["floor_mu"]
+    assert mu_held != mu_val  # another world
+    assert all(0.25 <= m <= 0.8 for m in mu_held + mu_val)  # velocity_hard's floor friction range
+    assert held_out["runs"][0]["per_episode"]["floor_mu"] == mu_held  # the run plays the baseline's worlds
+    bins = val["baseline"]["falls_by_floor_mu"]
+    assert [b["floor_mu_max"] for b in bins] == [0.35, 0.5, None]
+    assert sum(b["episodes"] for b in bins) == 1 and sum(b["falls"] for b in bins) == val["baseline"]["falls"]
+
+
+def test_falls_by_floor_friction_count_each_episode_in_its_bin():
+    from training.evaluate import falls_by_floor_mu
+
+    eps = [{"floor_mu": mu, "fell": fell, "velocity_error_mps": err}
+           for mu, fell, err in ((0.26, True, 0.2), (0.34, False, 0.1), (0.35, False, 0.05), (0.79, True, 0.3))]
+    bins = falls_by_floor_mu(eps)
+    assert [(b["episodes"], b["falls"]) for b in bins] == [(2, 1), (1, 0), (1, 1)]
+    assert bins[0]["mean_velocity_error_mps"] == pytest.approx(0.15) and bins[1]["floor_mu_min"] == 0.35
+    assert falls_by_floor_mu(eps, (0.2,))[0] == {"floor_mu_min": 0.0, "floor_mu_max": 0.2, "episodes": 0, "falls": 0,
+                                                 "mean_velocity_error_mps": None}
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--constant-action", "period=-1"], "--constant-action applies to --policy"),
+    (["--first-seed", "30000"], "--first-seed applies to --policy"),
+    (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--first-seed", "-1"],
+     "--first-seed must be an integer >= 0, got -1"),
     (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "stride=1"],
      "--constant-action: unknown knob 'stride' of the trot action table"),
     (["--policy", str(SHIPPED / "learning_residual_trot_held" / "seed_0"), "--constant-action", "command_accel=1"],

@@ -30,6 +30,9 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
                    help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method")
     p.add_argument("--task", default="hard", help="task of the residual env (quad_env.tasks)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
+    p.add_argument("--first-seed", type=int, default=20000,
+                   help="the episodes' seeds are FIRST_SEED + i: 20000 the held-out set results are reported on; "
+                   "30000 a validation set, for choosing a warm start or a constant action without those episodes")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=1, help="processes: the runs and the baseline are rolled out in "
@@ -41,6 +44,14 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
     return p
 
 
+def _falls_by_mu_line(bins: list[dict]) -> str:
+    """``falls_by_floor_mu`` as one line: "μ 0.00-0.35 3/15, μ 0.35-0.50 1/25, μ ≥ 0.50 0/60"."""
+    def label(b):
+        return f"μ ≥ {b['floor_mu_min']:.2f}" if b["floor_mu_max"] is None else \
+            f"μ {b['floor_mu_min']:.2f}-{b['floor_mu_max']:.2f}"
+    return ", ".join(f"{label(b)} {b['falls']}/{b['episodes']}" for b in bins)
+
+
 def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval") -> int:
     """``quad-policy-eval``: prints the policy's and the baseline's figures and the success-rate difference."""
     args = evaluate_parser(prog).parse_args(argv)
@@ -48,7 +59,7 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
 
     try:
         r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs,
-                     constant_action=args.constant_action)
+                     constant_action=args.constant_action, first_seed=args.first_seed)
     except (ValueError, FileNotFoundError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
@@ -63,6 +74,8 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
               f"falls={x['falls']}/{x['episodes']} per episode: torque saturation "
               f"{x['torque_saturation_ticks_per_episode']:.0f} ticks, friction-cone edge "
               f"{x['friction_cone_violation_ticks_per_episode']:.0f} ticks; qp_failures={x['qp_failures']}")
+        if x.get("falls_by_floor_mu"):
+            print(f"{'':9} falls by floor μ: {_falls_by_mu_line(x['falls_by_floor_mu'])}")
     lo, hi = r["success_rate_difference_ci95"]
     print(f"success-rate difference {r['success_rate_difference']:+.2f} (95 % CI {lo:+.2f} … {hi:+.2f}); "
           f"wrote {args.out}/policy_eval.json")

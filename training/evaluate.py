@@ -13,6 +13,14 @@ import numpy as np
 HELD_OUT_SEED = 20_000
 """Evaluation seeds are ``20_000 + i``: disjoint from training (``seed + rank``) and EvalCallback seeds."""
 
+VALIDATION_SEED = 30_000
+"""A second set, ``30_000 + i`` (``quad-eval --first-seed 30000``): for choosing a warm start or a constant action
+without looking at the held-out episodes a result is reported on."""
+
+FLOOR_MU_BINS = (0.35, 0.5)
+"""Edges [-] of the floor friction bins of ``falls_by_floor_mu``: the trot told μ 0.5 holds down to μ ≈ 0.35
+(docs/results/envelope.json), and above 0.5 the floor grips more than the QP assumes."""
+
 BASELINE = {"env_id": "quad_env/AnymalResidual-v0", "zero_action": True}
 """The baseline is the residual env of the run's gait at zero action (the analytic controller); a from-scratch
 joint-PD run is compared with the analytic trot (``gait="trot"``)."""
@@ -23,6 +31,7 @@ def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
 
     obs, info = env.reset(seed=seed)
     command = info.get("command_mps", 0.0)
+    floor_mu = getattr(info.get("scenario"), "floor_mu", None)  # the world's friction, which the controller is not told
     data = env.unwrapped.data  # MuJoCo's data, as Gymnasium's MuJoCo envs expose it
     x0, t0 = float(data.qpos[0]), float(data.time)
     ret, slip, failures, fell, sat, cone = 0.0, 0.0, 0, False, 0, 0
@@ -50,7 +59,7 @@ def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
     policy_dt = env.unwrapped.ticks_per_step * env.unwrapped.torque_env.scenario.control_dt_s
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
             "velocity_error_mps": error, "torque_saturation_ticks": sat, "friction_cone_violation_ticks": cone,
-            "success": success, "simulated_s": float(data.time) - t0,
+            "success": success, "simulated_s": float(data.time) - t0, "floor_mu": floor_mu,
             "stride_velocity_error_mps": stride_velocity_error(np.array(errors), max(1, round(STRIDE_S / policy_dt)))}
 
 
@@ -74,6 +83,20 @@ def mean_ci95(x: list[float]) -> list[float]:
     return [float(a.mean() - half), float(a.mean() + half)]
 
 
+def falls_by_floor_mu(eps: list[dict[str, Any]], edges: tuple[float, ...] = FLOOR_MU_BINS) -> list[dict[str, Any]]:
+    """Episodes, falls and mean velocity error [m/s] per bin of the floor's friction coefficient (bins split at
+    ``edges``; the first from 0, the last open); empty bins are listed with ``episodes`` 0 and no error."""
+    bounds = [0.0, *edges, math.inf]
+    out = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        inside = [e for e in eps if lo <= e["floor_mu"] < hi]
+        out.append({"floor_mu_min": lo, "floor_mu_max": None if math.isinf(hi) else hi, "episodes": len(inside),
+                    "falls": int(sum(e["fell"] for e in inside)),
+                    "mean_velocity_error_mps": float(np.mean([e["velocity_error_mps"] for e in inside]))
+                    if inside else None})
+    return out
+
+
 def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
     """The figures of a set of episodes, with 95 % intervals."""
     wins = int(sum(e["success"] for e in eps))
@@ -86,7 +109,9 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
     upright = [e["velocity_error_mps"] for e in eps if not e["fell"]]
     fallen_err = sum(e["velocity_error_mps"] for e in eps if e["fell"])
     total_err = sum(err)
+    by_mu = falls_by_floor_mu(eps) if all(e.get("floor_mu") is not None for e in eps) else None
     return {
+        "falls_by_floor_mu": by_mu,
         "success_rate": wins / len(eps),
         "success_rate_ci95": wilson_ci95(wins, len(eps)),
         "mean_velocity_error_mps": float(np.mean(err)),
@@ -180,13 +205,15 @@ def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: b
 
 
 def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True,
-             jobs: int = 1, constant_action: str | dict[str, float] | None = None) -> dict[str, Any]:
+             jobs: int = 1, constant_action: str | dict[str, float] | None = None,
+             first_seed: int = HELD_OUT_SEED) -> dict[str, Any]:
     """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: each run (seed) and all of them pooled against the
     zero-action baseline, on the same held-out seeds. ``jobs`` processes run the runs and the baseline (each one's
     episodes in seed order in one env), with the same figures for any number. ``constant_action`` ({knob: value} or
     ``"knob=value,..."``, :mod:`training.named_action`, knobs of the runs' gait) adds the baseline's env at that
     constant action, no learning: block ``constant_action``, paired against the baseline
-    (``paired_constant_vs_baseline``) and the runs paired against it (``paired_runs_vs_constant``)."""
+    (``paired_constant_vs_baseline``) and the runs paired against it (``paired_runs_vs_constant``). The episodes'
+    seeds are ``first_seed + i``: the held-out set by default, :data:`VALIDATION_SEED` for choosing an action."""
     from quad_env.tasks import task_by_name
     from quad_env.velocity_rewards import DEFAULT_REWARD
     from training.paired import paired_comparison
@@ -198,6 +225,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
     if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
         raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    if not (isinstance(first_seed, int) and not isinstance(first_seed, bool) and first_seed >= 0):
+        raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
     velocity_task = task_by_name(task).velocity
     runs = [load_run(d) for d in dirs]
     gaits = {("trot" if r["env_id"].endswith("AnymalJointPD-v0") else r["env_kwargs"].get("gait", "walk")) for r in runs}
@@ -216,7 +245,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     reward = runs[0]["env_kwargs"].get("velocity_reward", DEFAULT_REWARD)
     table = runs[0]["env_kwargs"].get("action_table")
     held = runs[0]["env_kwargs"].get("held_knobs") or {}
-    seeds = [HELD_OUT_SEED + i for i in range(episodes)]
+    seeds = [first_seed + i for i in range(episodes)]
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
@@ -275,7 +304,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     for block, eps in zip(blocks, done, strict=True):
         block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
                                 "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
-                                "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps]}
+                                "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps],
+                                "floor_mu": [e["floor_mu"] for e in eps]}
     out.mkdir(parents=True, exist_ok=True)
     (out / "policy_eval.json").write_text(json.dumps(result, indent=2, sort_keys=True))
     _plot(result, out)
