@@ -49,6 +49,8 @@ envelope: setup
 # make learning REWARD=precise TABLE=trot_wide INIT=period=-0.75,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_wide.
 # HOLD=NAME=V,... holds those knobs of the residual's table (quad-train --hold-knobs), e.g. the shipped held run: the
 # line above with HOLD=torso_dx=0,torso_dy=0,torso_dz=0,torso_droll=0,torso_dpitch=0 LEARN=results/learning_held.
+# The shipped run with the QP told μ 0.33 at the start: REWARD=precise TABLE=trot_wide_accel
+# INIT=period=-0.75,swing_apex=-1,torso_stiffness=1,command_accel=0.5,qp_mu=-0.6 and that HOLD, LEARN=results/learning_mu.
 STEPS ?= 300000
 REWARD ?= legged_gym
 INIT ?=

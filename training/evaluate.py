@@ -325,8 +325,9 @@ def _plot(result: dict[str, Any], out: Path) -> None:
         labels.append("constant action")
         rows.append(result["constant_action"])
         colors.append("tab:orange")
-    fig, ax = plt.subplots(1, 4, figsize=(15, 3.6))
-    for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "fall_rate",
+    by_mu = result["baseline"].get("falls_by_floor_mu")
+    fig, ax = plt.subplots(1, 5 if by_mu else 4, figsize=(19 if by_mu else 15, 3.6))
+    for axis, key, label in zip(ax[:4], ("success_rate", "mean_velocity_error_mps", "fall_rate",
                                       "friction_cone_violation_ticks_per_episode"),
                                 ("success rate", "velocity error [m/s]", "fall rate", "friction-cone violation ticks / episode"),
                                 strict=True):
@@ -338,7 +339,30 @@ def _plot(result: dict[str, Any], out: Path) -> None:
             axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
         axis.set_title(label)
         axis.tick_params(axis="x", rotation=45)
+    if by_mu:  # the fall rate per floor friction bin: pooled runs, baseline (and the constant action)
+        _plot_falls_by_floor_mu(ax[4], [(name, result[key], c) for name, key, c in (
+            ("pooled", "policy", "navy"), ("baseline", "baseline", "tab:gray"),
+            ("constant action", "constant_action", "tab:orange")) if key in result])
+    first = result["episode_seeds"][0] if result.get("episode_seeds") else HELD_OUT_SEED
+    which = "held-out" if first == HELD_OUT_SEED else f"(seeds from {first})"
     fig.suptitle(f"Trained policies vs {result['baseline_controller']}, task '{result['task']}', "
-                 f"{result['episodes_per_run']} held-out episodes per run", y=1.04)  # above the panels' titles
+                 f"{result['episodes_per_run']} {which} episodes per run", y=1.04)  # above the panels' titles
     fig.savefig(out / "policy_eval.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
+
+
+def _plot_falls_by_floor_mu(axis, blocks: list[tuple[str, dict[str, Any], str]]) -> None:
+    """Grouped bars: the fall rate of each block (name, summary, colour) per floor friction bin, under each bin the
+    episodes of one run (the baseline's: every run plays the same seeds)."""
+    bins = dict((name, block) for name, block, _ in blocks)["baseline"]["falls_by_floor_mu"]
+    names = [f"μ < {b['floor_mu_max']:.2f}" if b["floor_mu_min"] == 0 else
+             f"μ ≥ {b['floor_mu_min']:.2f}" if b["floor_mu_max"] is None else
+             f"{b['floor_mu_min']:.2f} ≤ μ < {b['floor_mu_max']:.2f}" for b in bins]
+    width = 0.8 / len(blocks)
+    for k, (name, block, color) in enumerate(blocks):
+        rates = [b["falls"] / b["episodes"] if b["episodes"] else 0.0 for b in block["falls_by_floor_mu"]]
+        axis.bar(np.arange(len(bins)) + (k - (len(blocks) - 1) / 2) * width, rates, width, color=color, label=name)
+    axis.set_xticks(np.arange(len(bins)), [f"{n}\n({b['episodes']} ep. a run)" for n, b in zip(names, bins, strict=True)],
+                    fontsize=8)
+    axis.set_title("fall rate by floor friction")
+    axis.legend(fontsize=7)
