@@ -294,6 +294,18 @@ def test_a_shipped_run_of_the_command_ramp_table_evaluates_with_a_constant_of_it
     assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
 
 
+def test_the_shipped_run_warm_started_with_the_qp_told_a_lower_mu_evaluates_and_records_its_floors(tmp_path):
+    from training.evaluate import evaluate, load_run
+
+    runs = _shipped_runs("learning_residual_trot_mu")
+    assert len(runs) == 3
+    assert load_run(runs[0])["init_action"]["qp_mu"] == -0.6  # μ0 · 2^-0.6 = 0.33 at the start
+    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False,
+                 constant_action="period=-0.75,swing_apex=-1,torso_stiffness=1,command_accel=0.5,qp_mu=-0.6")
+    assert r["constant_action"]["action"]["qp_mu"] == -0.6
+    assert r["runs"][0]["episodes"] == 1 and len(r["baseline"]["falls_by_floor_mu"]) == 3
+
+
 def test_validation_seeds_are_other_episodes_than_the_held_out_ones_and_record_their_floor_friction(tmp_path):
     from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED, evaluate
 
