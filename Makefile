@@ -51,6 +51,8 @@ envelope: setup
 # line above with HOLD=torso_dx=0,torso_dy=0,torso_dz=0,torso_droll=0,torso_dpitch=0 LEARN=results/learning_held.
 # The shipped run with the QP told μ 0.33 at the start: REWARD=precise TABLE=trot_wide_accel
 # INIT=period=-0.75,swing_apex=-1,torso_stiffness=1,command_accel=0.5,qp_mu=-0.6 and that HOLD, LEARN=results/learning_mu.
+# With μ and the ramp held too (the shipped learning_residual_trot_mu_held): INIT=period=-0.75,swing_apex=-1,torso_stiffness=1
+# HOLD=torso_dx=0,torso_dy=0,torso_dz=0,torso_droll=0,torso_dpitch=0,qp_mu=-0.6,command_accel=0.5.
 STEPS ?= 300000
 REWARD ?= legged_gym
 INIT ?=
