@@ -306,6 +306,17 @@ def test_the_shipped_run_warm_started_with_the_qp_told_a_lower_mu_evaluates_and_
     assert r["runs"][0]["episodes"] == 1 and len(r["baseline"]["falls_by_floor_mu"]) == 3
 
 
+def test_the_shipped_run_with_mu_and_the_ramp_held_acts_on_five_knobs_and_evaluates(tmp_path):
+    from training.evaluate import evaluate, load_run
+
+    runs = _shipped_runs("learning_residual_trot_mu_held")
+    assert len(runs) == 3
+    held = load_run(runs[0])["env_kwargs"]["held_knobs"]
+    assert held["qp_mu"] == -0.6 and held["command_accel"] == 0.5 and len(held) == 7  # 12 knobs, 5 the policy's
+    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False)
+    assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
+
+
 def test_validation_seeds_are_other_episodes_than_the_held_out_ones_and_record_their_floor_friction(tmp_path):
     from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED, evaluate
 
