@@ -21,6 +21,8 @@ COMMANDS = {
 
 
 def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
+    from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED
+
     p = argparse.ArgumentParser(
         prog=prog, description="Evaluate trained policies (quad-train run folders: residual or from-scratch; several "
         "seeds are reported each and pooled, with 95 %% intervals) against the analytic controller (the residual env at "
@@ -30,9 +32,10 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
                    help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method")
     p.add_argument("--task", default="hard", help="task of the residual env (quad_env.tasks)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
-    p.add_argument("--first-seed", type=int, default=20000,
-                   help="the episodes' seeds are FIRST_SEED + i: 20000 the held-out set results are reported on; "
-                   "30000 a validation set, for choosing a warm start or a constant action without those episodes")
+    p.add_argument("--first-seed", type=int, default=HELD_OUT_SEED,
+                   help=f"the episodes' seeds are FIRST_SEED + i: {HELD_OUT_SEED} the held-out set results are reported "
+                   f"on; {VALIDATION_SEED} a validation set, for choosing a warm start or a constant action without "
+                   "those episodes")
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=1, help="processes: the runs and the baseline are rolled out in "
@@ -45,11 +48,10 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
 
 
 def _falls_by_mu_line(bins: list[dict]) -> str:
-    """``falls_by_floor_mu`` as one line: "μ 0.00-0.35 3/15, μ 0.35-0.50 1/25, μ ≥ 0.50 0/60"."""
-    def label(b):
-        return f"μ ≥ {b['floor_mu_min']:.2f}" if b["floor_mu_max"] is None else \
-            f"μ {b['floor_mu_min']:.2f}-{b['floor_mu_max']:.2f}"
-    return ", ".join(f"{label(b)} {b['falls']}/{b['episodes']}" for b in bins)
+    """``falls_by_floor_mu`` as one line: "μ < 0.35 3/15, 0.35 ≤ μ < 0.50 1/25, μ ≥ 0.50 0/60"."""
+    from training.evaluate import floor_mu_bin_label
+
+    return ", ".join(f"{floor_mu_bin_label(b)} {b['falls']}/{b['episodes']}" for b in bins)
 
 
 def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval") -> int:

@@ -97,6 +97,15 @@ def falls_by_floor_mu(eps: list[dict[str, Any]], edges: tuple[float, ...] = FLOO
     return out
 
 
+def floor_mu_bin_label(b: dict[str, Any]) -> str:
+    """A ``falls_by_floor_mu`` bin as text: "μ < 0.35", "0.35 ≤ μ < 0.50", "μ ≥ 0.50"."""
+    if b["floor_mu_max"] is None:
+        return f"μ ≥ {b['floor_mu_min']:.2f}"
+    if b["floor_mu_min"] == 0:
+        return f"μ < {b['floor_mu_max']:.2f}"
+    return f"{b['floor_mu_min']:.2f} ≤ μ < {b['floor_mu_max']:.2f}"
+
+
 def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
     """The figures of a set of episodes, with 95 % intervals."""
     wins = int(sum(e["success"] for e in eps))
@@ -340,10 +349,10 @@ def _plot(result: dict[str, Any], out: Path) -> None:
         axis.set_title(label)
         axis.tick_params(axis="x", rotation=45)
     if by_mu:  # the fall rate per floor friction bin: pooled runs, baseline (and the constant action)
-        _plot_falls_by_floor_mu(ax[4], [(name, result[key], c) for name, key, c in (
+        _plot_falls_by_floor_mu(ax[4], by_mu, [(name, result[key], c) for name, key, c in (
             ("pooled", "policy", "navy"), ("baseline", "baseline", "tab:gray"),
             ("constant action", "constant_action", "tab:orange")) if key in result])
-    first = result["episode_seeds"][0] if result.get("episode_seeds") else HELD_OUT_SEED
+    first = result["episode_seeds"][0]
     which = "held-out" if first == HELD_OUT_SEED else f"(seeds from {first})"
     fig.suptitle(f"Trained policies vs {result['baseline_controller']}, task '{result['task']}', "
                  f"{result['episodes_per_run']} {which} episodes per run", y=1.04)  # above the panels' titles
@@ -351,13 +360,10 @@ def _plot(result: dict[str, Any], out: Path) -> None:
     plt.close(fig)
 
 
-def _plot_falls_by_floor_mu(axis, blocks: list[tuple[str, dict[str, Any], str]]) -> None:
+def _plot_falls_by_floor_mu(axis, bins: list[dict[str, Any]], blocks: list[tuple[str, dict[str, Any], str]]) -> None:
     """Grouped bars: the fall rate of each block (name, summary, colour) per floor friction bin, under each bin the
-    episodes of one run (the baseline's: every run plays the same seeds)."""
-    bins = dict((name, block) for name, block, _ in blocks)["baseline"]["falls_by_floor_mu"]
-    names = [f"μ < {b['floor_mu_max']:.2f}" if b["floor_mu_min"] == 0 else
-             f"μ ≥ {b['floor_mu_min']:.2f}" if b["floor_mu_max"] is None else
-             f"{b['floor_mu_min']:.2f} ≤ μ < {b['floor_mu_max']:.2f}" for b in bins]
+    episodes of one run (``bins``: the baseline's; every run plays the same seeds)."""
+    names = [floor_mu_bin_label(b) for b in bins]
     width = 0.8 / len(blocks)
     for k, (name, block, color) in enumerate(blocks):
         rates = [b["falls"] / b["episodes"] if b["episodes"] else 0.0 for b in block["falls_by_floor_mu"]]
