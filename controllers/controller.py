@@ -159,6 +159,11 @@ class ImpedanceQPController:
         return rows
 
     @property
+    def mu(self) -> float:
+        """The friction coefficient the QP is told [-] (QPConfig.mu, or as set by :meth:`set_adjustments`)."""
+        return self.config.qp.mu if self._adjustments[2] is None else self._adjustments[2]
+
+    @property
     def pyramid_mu(self) -> float:
         """The friction coefficient of the pyramid rows in use (QPConfig.pyramid_mu, or as set by
         :meth:`set_adjustments`)."""

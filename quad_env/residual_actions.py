@@ -165,12 +165,17 @@ def _torso_adjust(a: np.ndarray, body_frame: bool):
     return adjust
 
 
-def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base_config) -> None:
+def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base_config,
+                 mu_cap: float | None = None) -> None:
     """Set the adjustments of the clipped action ``a`` (meaning: ``table``) on the controller, the gait and the
     loop's reference map; ``base_config`` is the gait's configuration at reset (the trot's period, apex, gain and
-    load ramps are offsets from it)."""
+    load ramps are offsets from it). ``mu_cap`` [-]: the most μ the QP is told, whatever the action
+    (:mod:`controllers.friction_estimate`; None: no cap)."""
     mu0 = controller.config.qp.mu  # MU0 unless the episode told the controller another μ
-    controller.set_adjustments(2.0 ** a[5], 2.0 ** a[6], None if a[8] == 0.0 else mu0 * 2.0 ** a[8])
+    mu = None if a[8] == 0.0 else mu0 * 2.0 ** a[8]
+    if mu_cap is not None and (mu0 if mu is None else mu) > mu_cap:
+        mu = mu_cap
+    controller.set_adjustments(2.0 ** a[5], 2.0 ** a[6], mu)
     if table.gait == "walk":
         gait.apex_m = base_config.apex_m + APEX_OFFSET_M * a[7]
         loop.adjust = _torso_adjust(a, body_frame=False)

@@ -53,6 +53,13 @@ cone), ``velocity_error_mps`` (‖v_xy − v_cmd‖, heading frame), its vector 
 episode's running ``mean_velocity_error_mps`` (from 1 s: ``velocity_error_counted``), ``fell``. The reward:
 ``velocity_reward=`` ``legged_gym`` (default) or ``precise`` (:mod:`quad_env.velocity_rewards`).
 
+## Friction estimate (``friction_estimate=True``; off by default)
+Once the gait walks, every step's measured contact forces and contact-point velocities of the loaded feet bound the
+floor's μ from below (:mod:`controllers.friction_estimate`); from the first slide of a loaded foot (on the cone's edge,
+where the bound is μ itself) the QP is told at most 0.9 μ̂ from the next action on, whatever the ``qp_mu`` knob asks.
+``info`` gains ``floor_mu_lower_bound`` and ``foot_slid``; every step's ``info["qp_mu"]`` is the μ the QP was told.
+On a floor with 0.9 μ above the told μ it changes nothing, bit for bit (test).
+
 ## Sim-to-real knobs (off by default; :mod:`quad_env.sim_to_real`)
 ``observation_noise``, ``action_delay_ticks``, ``state_noise`` (noise on the state the controller reads).
 
@@ -79,6 +86,7 @@ from gymnasium.utils import EzPickle
 
 from controllers.config import ControllerConfig
 from controllers.controller import ImpedanceQPController
+from controllers.friction_estimate import FloorFrictionEstimate
 from controllers.gait import StaticWalkGait, WalkConfig
 from controllers.reference import Reference
 from controllers.robot import default_robot_model
@@ -141,9 +149,13 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                  render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track", gait: str = "walk",
                  observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0,
                  velocity_reward: str = velocity_rewards.DEFAULT_REWARD, action_table: str | None = None,
-                 held_knobs: dict[str, float] | None = None) -> None:
+                 held_knobs: dict[str, float] | None = None, friction_estimate: bool = False) -> None:
         EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, gait,
-                          observation_noise, action_delay_ticks, state_noise, velocity_reward, action_table, held_knobs)
+                          observation_noise, action_delay_ticks, state_noise, velocity_reward, action_table, held_knobs,
+                          friction_estimate)
+        if not isinstance(friction_estimate, bool):
+            raise ValueError(f"friction_estimate must be True or False, got {friction_estimate!r}")
+        self.friction_estimate = FloorFrictionEstimate() if friction_estimate else None
         if gait not in GAITS:
             raise ValueError(f"unknown gait {gait!r}; expected one of {list(GAITS)}")
         self.gait_name = gait
@@ -249,6 +261,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self._clipped = 0
         self._err_sum, self._err_n = 0.0, 0
         self._failure_run = 0
+        if self.friction_estimate is not None:
+            self.friction_estimate.reset()
         self._failures_at_reset = self.controller.qp_failures
         self._last_ref = self._gait.reference(state.t, state)
         self._last_out = None
@@ -266,8 +280,10 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                                                                                     self.np_random):
             self._gait.set_command(*self.commands.command)
         delay = self.sim_to_real.action_delay_ticks
+        estimate = self.friction_estimate
+        mu_cap = None if estimate is None else estimate.cap()
         if delay == 0:
-            apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
+            apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config, mu_cap)
         limit = self.torque_env.scenario.motor_torque_limit_Nm
         dt = self.torque_env.scenario.control_dt_s
         n_max = self.ticks_per_step
@@ -285,7 +301,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for k in range(n_max):
             if delay and k == delay:  # the delayed action takes effect
-                apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
+                apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config,
+                             mu_cap)
             _, ref, out, (terminated, truncated) = loop.tick(apply)
             row = stance_rows.get(ref.stance)
             if row is None:
@@ -301,13 +318,18 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                 break
         self._last_ref, self._last_out = ref, out
         if delay == n_max and not (terminated or truncated):
-            apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config)
+            apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config, mu_cap)
         # Per-step statistics of the n ticks run, in one compiled pass each.
         mean_cost, failures, torque_saturated, friction_active, slip_max, slip_sum = policy_step_summary(
             costs[:n], failed[:n], taus[:n], forces[:n], stance[:n], foot_vel[:n], self._last_ref.normals, limit,
             self.controller.pyramid_mu)
-        sat_ticks, cone_ticks, _, _ = measured_step_safety(taus[:n], measured[:n], foot_vel[:n], sim.foot_ground_normals(),
+        ground_normals = sim.foot_ground_normals()
+        sat_ticks, cone_ticks, _, _ = measured_step_safety(taus[:n], measured[:n], foot_vel[:n], ground_normals,
                                                            limit, self.torque_env.scenario.floor_mu)
+        if estimate is not None and sim.time - self._t_reset > self.walk_start_s:
+            # The evidence of this step's ticks once the gait walks (the feet settling after the reset's drop slide
+            # inside the cone); its cap takes effect at the next action.
+            estimate.update(measured[:n], foot_vel[:n], ground_normals)
         state = self.torque_env.robot_state()
         R = base_rotation(state)
         v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(R, sim.data.qvel[:3],
@@ -365,7 +387,11 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "fell": bool(terminated),
             "lost_control": bool(terminated and self._lost_after and self._failure_run >= self._lost_after),
             "consecutive_qp_failures": self._failure_run,
+            "qp_mu": self.controller.mu,
         }
+        if estimate is not None:
+            info["floor_mu_lower_bound"] = estimate.mu_lower_bound
+            info["foot_slid"] = estimate.slid
         return self._observation(state, R), reward, bool(terminated), bool(truncated), info
 
     @property

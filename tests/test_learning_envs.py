@@ -27,7 +27,9 @@ JOINT_PD = "quad_env/AnymalJointPD-v0"
                                             (RESIDUAL, {"gait": "trot", "task": "velocity",
                                                         "action_table": "trot_wide_accel"}),
                                             (RESIDUAL, {"gait": "trot", "task": "velocity",
-                                                        "held_knobs": {"torso_dx": 0.0, "period": -0.5}})])
+                                                        "held_knobs": {"torso_dx": 0.0, "period": -0.5}}),
+                                            (RESIDUAL, {"gait": "trot", "task": "velocity_hard",
+                                                        "friction_estimate": True})])
 def test_gymnasium_and_sb3_env_checkers_pass(env_id, kwargs):
     check_env(gym.make(env_id, **kwargs).unwrapped, skip_render_check=True)
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")

@@ -360,3 +360,21 @@ def test_a_bad_constant_action_exits_2_naming_it(argv, message, capfd, tmp_path)
 
     assert quad_eval_main([*argv, "--out", str(tmp_path)]) == 2
     assert message in capfd.readouterr().err
+
+
+def test_runs_with_and_without_the_friction_estimate_are_refused_one_baseline_and_their_constant_keeps_it(tmp_path):
+    from training.evaluate import evaluate
+
+    dirs = []
+    for fe in (False, True):
+        run = tmp_path / f"fe_{fe}"
+        shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+        meta = json.loads((run / "run.json").read_text())
+        meta["env_kwargs"] = {**meta["env_kwargs"], **({"friction_estimate": True} if fe else {})}
+        (run / "run.json").write_text(json.dumps(meta))
+        dirs.append(run)
+    with pytest.raises(ValueError, match=r"different friction estimates.*\['False', 'True'\]"):
+        evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
+    result = evaluate(dirs[1:], "velocity_hard", 1, tmp_path / "eval", progress=False, constant_action="qp_mu=0")
+    assert result["constant_action"]["friction_estimate"] is True  # the runs' prior: their env at the constant
+    assert result["runs"][0]["env_kwargs"]["friction_estimate"] is True

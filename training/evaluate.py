@@ -242,10 +242,12 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     if len(gaits) > 1:
         raise ValueError(f"--policy runs of different gaits cannot share one baseline: {sorted(gaits)}")
     gait = gaits.pop()
-    # The runs share their reward (success and error would compare, the returns would not), their action table and
-    # their held knobs (the constant action would mean one thing for some runs and another for the rest).
+    # The runs share their reward (success and error would compare, the returns would not), their action table, their
+    # held knobs and their friction estimate (the constant action would mean one thing for some runs and another for
+    # the rest).
     for key, default, what in (("velocity_reward", DEFAULT_REWARD, "velocity rewards"),
-                               ("action_table", None, "action tables"), ("held_knobs", None, "held knobs")):
+                               ("action_table", None, "action tables"), ("held_knobs", None, "held knobs"),
+                               ("friction_estimate", False, "friction estimates")):
         values = {json.dumps(r["env_kwargs"].get(key, default), sort_keys=True): r["env_kwargs"].get(key, default)
                   for r in runs}  # held knobs compare as sets, whatever order a run.json lists them in
         if len(values) > 1:
@@ -254,6 +256,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     reward = runs[0]["env_kwargs"].get("velocity_reward", DEFAULT_REWARD)
     table = runs[0]["env_kwargs"].get("action_table")
     held = runs[0]["env_kwargs"].get("held_knobs") or {}
+    friction_estimate = bool(runs[0]["env_kwargs"].get("friction_estimate", False))
     seeds = [first_seed + i for i in range(episodes)]
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
@@ -276,7 +279,9 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         if clash:
             raise ValueError(f"--constant-action sets {clash}, which the runs hold at "
                              f"{ {k: held[k] for k in clash} }")
-        units.append((BASELINE["env_id"], base_kwargs, None, None,
+        # The constant is the runs' prior: their env, friction estimate included, at that action.
+        constant_kwargs = {**base_kwargs, "friction_estimate": True} if friction_estimate else base_kwargs
+        units.append((BASELINE["env_id"], constant_kwargs, None, None,
                       [float(x) for x in named_action_vector({**held, **constant_action}, gait, table=table)]))
     units.append((BASELINE["env_id"], base_kwargs, None, None, None))
     names = [d.name for d in dirs] + (["constant action"] if constant_action is not None else []) + ["baseline"]
@@ -305,7 +310,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result["paired"] = paired_comparison(done[:-1], base)
     blocks = [*result["runs"], result["baseline"]]
     if constant_eps is not None:
-        result["constant_action"] = {"action": {**held, **constant_action}, **summary(constant_eps)}
+        result["constant_action"] = {"action": {**held, **constant_action}, **summary(constant_eps),
+                                     **({"friction_estimate": True} if friction_estimate else {})}
         result["paired_constant_vs_baseline"] = paired_comparison([constant_eps], base)
         result["paired_runs_vs_constant"] = paired_comparison(done[:-1], constant_eps)
         blocks.append(result["constant_action"])

@@ -47,10 +47,10 @@ def env_id_of(env: str) -> str:
 
 
 def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_table: str | None = None,
-               held_knobs: dict[str, float] | None = None) -> dict[str, Any]:
+               held_knobs: dict[str, float] | None = None, friction_estimate: bool = False) -> dict[str, Any]:
     """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward, action
-    table or held knob); the default reward and table and no held knobs are left out, so that the runs made before
-    the choice existed keep their keywords."""
+    table or held knob); the default reward and table, no held knobs and no friction estimate are left out, so that
+    the runs made before the choice existed keep their keywords."""
     from quad_env.residual_actions import check_held_knobs, table_of
     from quad_env.velocity_rewards import DEFAULT_REWARD, check_reward
 
@@ -74,6 +74,10 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
         if env != "residual":
             raise ValueError("--hold-knobs applies to --env residual (the joint-PD policy has no knobs)")
         kwargs["held_knobs"] = check_held_knobs(held_knobs, gait, action_table)
+    if friction_estimate:
+        if env != "residual":
+            raise ValueError("--friction-estimate applies to --env residual (it caps the μ the controller's QP is told)")
+        kwargs["friction_estimate"] = True
     return kwargs
 
 
@@ -241,7 +245,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
           init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None,
           action_table: str | None = None, init_log_std: dict[str, float] | None = None,
-          held_knobs: dict[str, float] | None = None) -> Path:
+          held_knobs: dict[str, float] | None = None, friction_estimate: bool = False) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
@@ -251,7 +255,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     (:mod:`quad_env.residual_actions`; None: the gait's own table). ``init_log_std`` ({knob: log std}) sets the new
     PPO policy's initial exploration noise of those knobs (the others keep the config's ``log_std_init``).
     ``held_knobs`` ({knob: action value}) holds those knobs of the residual's table fixed, so that the policy acts on
-    the others only (the env's ``held_knobs=``; recorded in run.json env_kwargs).
+    the others only (the env's ``held_knobs=``; recorded in run.json env_kwargs). ``friction_estimate`` caps the μ
+    the residual's QP is told by the floor's μ measured from sliding feet (the env's ``friction_estimate=``,
+    :mod:`controllers.friction_estimate`; recorded in run.json env_kwargs).
     ``hyperparams`` ({dotted key: value}, :mod:`training.hyperparams`) replace entries of the task's hyperparameter
     file for a new run."""
     import time
@@ -272,12 +278,13 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     check_new_run_options(init_action, hyperparams, algo, env, resume, init_log_std)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
-    kwargs = env_kwargs(env, gait, velocity_reward, action_table, held_knobs)
+    kwargs = env_kwargs(env, gait, velocity_reward, action_table, held_knobs, friction_estimate)
     cfg = load_config(task, env)
     earlier_run = json.loads((resume / "run.json").read_text()) if resume is not None and (resume / "run.json").is_file() else {}
     if earlier_run and earlier_run.get("env_kwargs", {}) != kwargs:
         raise ValueError(f"--resume {resume}: the run trained with env keywords {earlier_run.get('env_kwargs', {})}, "
-                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward, --action-table and --hold-knobs)")
+                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward, --action-table, --hold-knobs "
+                         "and --friction-estimate)")
     if hyperparams or earlier_run.get("hyperparams"):  # a resumed run's config: the one its first session trained with
         from training.hyperparams import apply_hyperparams
 
@@ -441,6 +448,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="hold these knobs of the residual's action table at a fixed action value in [-1, 1] (e.g. "
                         "torso_dx=0,torso_dy=0 keeps the torso reference the analytic one); the policy acts on the "
                         "others only. Recorded in run.json env_kwargs held_knobs")
+    p.add_argument("--friction-estimate", action="store_true",
+                   help="residual env: once a loaded foot slides, tell the QP at most 0.9 x the floor's friction "
+                        "coefficient measured from the feet's contact forces (controllers/friction_estimate.py); off "
+                        "by default. Recorded in run.json env_kwargs friction_estimate")
     p.add_argument("--init-action", default=None, metavar="NAME=V,...",
                    help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
                         "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
@@ -480,7 +491,7 @@ def main(argv: list[str] | None = None) -> int:
             from training.named_action import parse_named_action
 
             held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
-        env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs)
+        env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs, args.friction_estimate)
         init_action = None
         if args.init_action is not None:
             from training.named_action import named_action_vector, parse_named_action
@@ -522,7 +533,8 @@ def main(argv: list[str] | None = None) -> int:
                              gait=args.gait, n_steps=args.n_steps, resume=args.resume,
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
                              init_action=init_action, hyperparams=hyperparams, action_table=args.action_table,
-                             init_log_std=init_log_std, held_knobs=held_knobs)
+                             init_log_std=init_log_std, held_knobs=held_knobs,
+                             friction_estimate=args.friction_estimate)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -533,7 +545,7 @@ def main(argv: list[str] | None = None) -> int:
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
               args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std,
-              held_knobs)
+              held_knobs, args.friction_estimate)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
