@@ -252,6 +252,8 @@ def test_the_learning_comparison_keeps_runs_of_another_velocity_reward_apart_fro
     assert method_of({**wide, "init_log_std": {"torso_dx": -3.0}}).endswith("trot_wide table, per-knob noise")
     held = {**wide, "env_kwargs": {**wide["env_kwargs"], "held_knobs": {"torso_dx": 0.0, "torso_dy": 0.0}}}
     assert method_of(held).endswith("trot_wide table, 2 knobs held")
+    estimated = {**held, "env_kwargs": {**held["env_kwargs"], "friction_estimate": True}}
+    assert method_of(estimated).endswith("2 knobs held, friction estimate")
 
 
 def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_does_not(tmp_path):

@@ -34,6 +34,7 @@ def method_of(run: dict[str, Any]) -> str:
     suffix += f", {kwargs['action_table']} table" if kwargs.get("action_table") else ""
     suffix += ", per-knob noise" if run.get("init_log_std") else ""
     suffix += f", {len(kwargs['held_knobs'])} knobs held" if kwargs.get("held_knobs") else ""
+    suffix += ", friction estimate" if kwargs.get("friction_estimate") else ""
     suffix += "".join(f", {k}={v}" for k, v in sorted(run.get("hyperparams", {}).items()))
     if run.get("env_id", "").endswith("AnymalJointPD-v0"):
         return "joint PD, from scratch" + suffix
