@@ -53,16 +53,20 @@ envelope: setup
 # INIT=period=-0.75,swing_apex=-1,torso_stiffness=1,command_accel=0.5,qp_mu=-0.6 and that HOLD, LEARN=results/learning_mu.
 # With μ and the ramp held too (the shipped learning_residual_trot_mu_held): INIT=period=-0.75,swing_apex=-1,torso_stiffness=1
 # HOLD=torso_dx=0,torso_dy=0,torso_dz=0,torso_droll=0,torso_dpitch=0,qp_mu=-0.6,command_accel=0.5.
+# FRICTION=1 trains over the residual's friction estimate (quad-train --friction-estimate); the shipped
+# learning_residual_trot_friction: that INIT, HOLD=...,qp_mu=0,command_accel=0.5 and FRICTION=1.
 STEPS ?= 300000
 REWARD ?= legged_gym
 INIT ?=
 TABLE ?=
 HOLD ?=
+FRICTION ?=
 LEARN ?= results/learning
 learning: setup
 	$(BIN)/quad-train --env residual --gait trot --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) $(if $(INIT),--init-action $(INIT)) \
-	  $(if $(TABLE),--action-table $(TABLE)) $(if $(HOLD),--hold-knobs $(HOLD)) --out $(LEARN)/residual_trot
+	  $(if $(TABLE),--action-table $(TABLE)) $(if $(HOLD),--hold-knobs $(HOLD)) $(if $(FRICTION),--friction-estimate) \
+	  --out $(LEARN)/residual_trot
 	$(BIN)/quad-train --env joint_pd --task velocity_hard --seeds 0,1,2 --jobs 2 --backend $(BACKEND) \
 	  --timesteps $(STEPS) --n-envs 1 --velocity-reward $(REWARD) --out $(LEARN)/joint_pd
 	$(BIN)/quad-eval --policy $(LEARN)/residual_trot/seed_* --task velocity_hard --episodes 20 --out $(LEARN)/residual_trot

@@ -380,3 +380,20 @@ def test_runs_with_and_without_the_friction_estimate_are_refused_one_baseline_an
     result = evaluate(dirs[1:], "velocity_hard", 1, tmp_path / "eval", progress=False, constant_action="qp_mu=0")
     assert result["constant_action"]["friction_estimate"] is True  # the runs' prior: their env at the constant
     assert result["runs"][0]["env_kwargs"]["friction_estimate"] is True
+
+
+def test_the_shipped_run_over_the_friction_estimate_evaluates_with_the_estimate_and_its_baseline_without(tmp_path):
+    from training.evaluate import evaluate, load_run
+
+    runs = _shipped_runs("learning_residual_trot_friction")
+    assert len(runs) == 3
+    kwargs = load_run(runs[0])["env_kwargs"]
+    assert kwargs["friction_estimate"] is True and kwargs["held_knobs"]["qp_mu"] == 0.0  # told 0.5, capped by μ̂
+    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False,
+                 constant_action="period=-0.75,swing_apex=-1,torso_stiffness=1")
+    assert r["runs"][0]["episodes"] == 1 and r["constant_action"]["friction_estimate"] is True
+    # The baseline is the analytic trot without the estimate: the same first episode as the shipped held run's baseline.
+    shipped = json.loads((runs[0].parent.parent / "learning_residual_trot_mu_held" / "eval_100" /
+                          "policy_eval.json").read_text())
+    assert r["baseline"]["per_episode"]["velocity_error_mps"][0] == \
+        shipped["baseline"]["per_episode"]["velocity_error_mps"][0]
