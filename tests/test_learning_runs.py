@@ -90,6 +90,15 @@ def _shipped_runs(kind: str) -> list[Path]:
     return sorted(p for p in (SHIPPED / kind).glob("seed_*") if (p / "model.zip").exists())
 
 
+def _shipped_run_with(run: Path, env_kwargs: dict) -> Path:
+    """A copy, at ``run``, of the first shipped residual-trot run with ``env_kwargs`` added to its run.json's."""
+    shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
+    meta = json.loads((run / "run.json").read_text())
+    meta["env_kwargs"] = {**meta["env_kwargs"], **env_kwargs}
+    (run / "run.json").write_text(json.dumps(meta))
+    return run
+
+
 def test_a_policy_folder_without_its_vecnormalize_file_is_refused_naming_the_file(tmp_path):
     from training.evaluate import evaluate
 
@@ -176,14 +185,8 @@ def test_quad_train_trains_a_policy_over_the_free_knobs_starting_at_the_warm_sta
 def test_runs_with_different_held_knobs_are_refused_one_baseline_and_a_constant_cannot_move_a_held_knob(tmp_path):
     from training.evaluate import evaluate
 
-    dirs = []
-    for held in ({}, {"torso_dx": 0.0}):
-        run = tmp_path / f"held_{len(held)}"
-        shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
-        meta = json.loads((run / "run.json").read_text())
-        meta["env_kwargs"] = {**meta["env_kwargs"], **({"held_knobs": held} if held else {})}
-        (run / "run.json").write_text(json.dumps(meta))
-        dirs.append(run)
+    dirs = [_shipped_run_with(tmp_path / f"held_{len(held)}", {"held_knobs": held} if held else {})
+            for held in ({}, {"torso_dx": 0.0})]
     with pytest.raises(ValueError, match=r"different held knobs.*\['None', \"\{'torso_dx': 0.0\}\"\]"):
         evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
     with pytest.raises(ValueError, match=r"--constant-action sets \['torso_dx'\], which the runs hold at"):
@@ -367,14 +370,7 @@ def test_a_bad_constant_action_exits_2_naming_it(argv, message, capfd, tmp_path)
 def test_runs_with_and_without_the_friction_estimate_are_refused_one_baseline_and_their_constant_keeps_it(tmp_path):
     from training.evaluate import evaluate
 
-    dirs = []
-    for fe in (False, True):
-        run = tmp_path / f"fe_{fe}"
-        shutil.copytree(_shipped_runs("learning_residual_trot")[0], run)
-        meta = json.loads((run / "run.json").read_text())
-        meta["env_kwargs"] = {**meta["env_kwargs"], **({"friction_estimate": True} if fe else {})}
-        (run / "run.json").write_text(json.dumps(meta))
-        dirs.append(run)
+    dirs = [_shipped_run_with(tmp_path / f"fe_{fe}", {"friction_estimate": True} if fe else {}) for fe in (False, True)]
     with pytest.raises(ValueError, match=r"different friction estimates.*\['False', 'True'\]"):
         evaluate(dirs, "velocity_hard", 1, tmp_path / "eval", progress=False)
     result = evaluate(dirs[1:], "velocity_hard", 1, tmp_path / "eval", progress=False, constant_action="qp_mu=0")

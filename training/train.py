@@ -290,6 +290,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
 
         cfg = apply_hyperparams(cfg, algo, hyperparams or earlier_run["hyperparams"])
     torch.set_num_threads(1)  # one core per run; the same numbers whatever runs beside it (backends, seeds)
+    # SB3 builds a torch Normal for every rollout step; checking its arguments each time costs 60-110 µs a step (~15 %
+    # of SB3's main-process share). The check only raises on bad arguments: a run's weights are the same to the bit.
+    torch.distributions.Distribution.set_default_validate_args(False)
     env_rate = env_steps_per_s(task, env, kwargs)
     vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, kwargs, n_envs, worker_spin_s=spin_s)
     wall0 = time.perf_counter()
