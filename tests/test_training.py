@@ -26,6 +26,10 @@ def test_train_checkpoint_resume_and_evaluate(tmp_path):
     meta = json.loads((run / "run.json").read_text())
     assert meta["timesteps"] == 1024
     assert meta["vec_env_steps_per_s"] > 0 and 0 < meta["policy_over_vec_env"] < 2  # training is the env plus PPO
+    parts = meta["time_split_s"]  # the vector env's own share: what is left once the main process and the update go
+    assert meta["policy_over_own_vec_env"] == pytest.approx(1.0 - (parts["main_process_s"] + parts["update_s"]) /
+                                                            parts["learn_s"])
+    assert 0 < meta["policy_over_own_vec_env"] < 1
     split = meta["time_split_s"]  # this session's 512 steps, one env: every round is that env's step
     assert split["rounds"] == 512 and split["env_compute_s"] > 0 and split["lockstep_idle_s"] == 0
     assert split["transport_s"] >= 0 and split["main_process_s"] > 0 and split["update_s"] > 0

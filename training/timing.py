@@ -121,6 +121,16 @@ def time_split(learn_s: float, rollout_s: float, steps: StepTimes) -> dict[str, 
     return {**split, "env_compute_per_env_s": [float(x) for x in steps.env_s], "rounds": steps.rounds}
 
 
+def own_vec_env_share(split: dict[str, Any]) -> float | None:
+    """The vector env's own share of ``learn_s`` [-]: env compute + lockstep idle + transport, the main process's wait
+    for it. That is training's rate over the rate of the same vector env stepping the same actions with nothing
+    between its rounds (``run.json`` ``policy_over_own_vec_env``); None without measured time."""
+    total = split["learn_s"]
+    if total <= 0:
+        return None
+    return (split["env_compute_s"] + split["lockstep_idle_s"] + split["transport_s"]) / total
+
+
 def describe(split: dict[str, Any]) -> str:
     """One line: each part's share of ``learn_s``."""
     total = split["learn_s"]

@@ -315,7 +315,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         (out / "eval").mkdir(parents=True, exist_ok=True)
         (out / "eval" / f"earlier_{start_step}.json").write_text(json.dumps(prior_evals))
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
-    from training.timing import RolloutTimes, StepTimer, StepTimes, describe, time_split
+    from training.timing import RolloutTimes, StepTimer, StepTimes, describe, own_vec_env_share, time_split
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
     step_times = StepTimes(make_vec_env(make_env_fn(task, env, kwargs), n_envs=n_envs,
@@ -389,6 +389,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
            # This session's own kind of vector env (n_envs, zero action), and this session's training rate over it.
            "vec_env_steps_per_s": vec_rate,
            "policy_over_vec_env": (int(model.num_timesteps) - done) / learn_s / vec_rate if learn_s > 0 else None,
+           # The same ratio against the vector env as it ran in this session, stepping the actions PPO played
+           # (exploring ones cost more than zero): its share of model.learn (training/timing.py).
+           "policy_over_own_vec_env": own_vec_env_share(split),
            # This session's model.learn time in five measured parts (training/timing.py).
            "time_split_s": split,
            "wall_s": sum(s["wall_s"] for s in sessions),
