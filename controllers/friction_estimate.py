@@ -14,7 +14,8 @@ on the cone's edge, where r = μ. Hence
 
 and the QP may be told ``min(μ_told, margin · μ̂)`` once a foot has slid (before that, μ̂ bounds μ from below only,
 and says nothing against the told value). The samples are the contact forces and contact-point velocities of the feet
-(force sensing or estimation and leg odometry on a robot; the simulation's here). A foot counts as loaded above
+(force sensing or estimation and leg odometry on a robot; the simulation's here), split about the ground normal by
+the caller (``quad_env.metrics.normal_and_tangential`` and ``tangential_speeds``). A foot counts as loaded above
 ``min_normal_N`` and as sliding above ``slip_speed_mps`` of tangential speed.
 """
 
@@ -51,21 +52,17 @@ class FrictionEstimateConfig:
             raise ValueError(f"FrictionEstimateConfig.margin must be in (0, 1], got {self.margin!r}")
 
 
-def contact_friction_evidence(forces: np.ndarray, velocities: np.ndarray, normals: np.ndarray,
+def contact_friction_evidence(fn: np.ndarray, ft: np.ndarray, vt: np.ndarray,
                               config: FrictionEstimateConfig) -> tuple[float, bool]:
     """The evidence of T ticks: ``(r_max, slid)``.
 
     Args:
-        forces: (T×4×3) contact force on each foot [N] (world); velocities: (T×4×3) its contact point's velocity
-            [m/s]; normals: (4×3) the unit ground normal under each foot.
+        fn, ft: (T×4) normal component and tangential magnitude of each foot's contact force [N]; vt: (T×4) the
+            tangential speed of its contact point [m/s] (all about the ground normal under the foot).
 
     Returns the largest ratio ‖f_t‖ / f_n of a loaded foot [-] (0 when none is loaded), a lower bound of the floor's
     μ, and whether a loaded foot slid (its tangential speed above ``slip_speed_mps``).
     """
-    fn = np.einsum("tic,ic->ti", forces, normals)
-    ft = np.linalg.norm(forces - fn[..., None] * normals, axis=-1)
-    vn = np.einsum("tic,ic->ti", velocities, normals)
-    vt = np.linalg.norm(velocities - vn[..., None] * normals, axis=-1)
     loaded = fn > config.min_normal_N
     if not loaded.any():
         return 0.0, False
@@ -85,9 +82,9 @@ class FloorFrictionEstimate:
         self.mu_lower_bound = 0.0  # μ̂ [-]
         self.slid = False
 
-    def update(self, forces: np.ndarray, velocities: np.ndarray, normals: np.ndarray) -> None:
+    def update(self, fn: np.ndarray, ft: np.ndarray, vt: np.ndarray) -> None:
         """Take the evidence of T more ticks (arrays as :func:`contact_friction_evidence`'s)."""
-        r_max, slid = contact_friction_evidence(forces, velocities, normals, self.config)
+        r_max, slid = contact_friction_evidence(fn, ft, vt, self.config)
         self.mu_lower_bound = max(self.mu_lower_bound, r_max)
         self.slid = self.slid or slid
 

@@ -94,7 +94,7 @@ from controllers.robots import DEFAULT_ROBOT
 from quad_env import rewards, velocity_rewards
 from quad_env.command_schedule import CommandSchedule
 from quad_env.loop import ControlLoop
-from quad_env.metrics import policy_step_summary
+from quad_env.metrics import normal_and_tangential, policy_step_summary, tangential_speeds
 from quad_env.observations import base_rotation
 from quad_env.residual_actions import ACTION_NAMES, apply_action, check_held_knobs, free_knobs, table_of
 from quad_env.safety import measured_step_safety
@@ -329,7 +329,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         if estimate is not None and sim.time - self._t_reset > self.walk_start_s:
             # The evidence of this step's ticks once the gait walks (the feet settling after the reset's drop slide
             # inside the cone); its cap takes effect at the next action.
-            estimate.update(measured[:n], foot_vel[:n], ground_normals)
+            estimate.update(*normal_and_tangential(measured[:n], ground_normals),
+                            tangential_speeds(foot_vel[:n], ground_normals))
         state = self.torque_env.robot_state()
         R = base_rotation(state)
         v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(R, sim.data.qvel[:3],

@@ -8,8 +8,14 @@ import pytest
 
 import quad_env  # noqa: F401
 from controllers.friction_estimate import FloorFrictionEstimate, FrictionEstimateConfig, contact_friction_evidence
+from quad_env.metrics import normal_and_tangential, tangential_speeds
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
+
+
+def _split(forces: np.ndarray, velocities: np.ndarray, normals: np.ndarray = UP):
+    """(fn, ft, vt) of T ticks of forces and contact-point velocities, split about ``normals`` as the env splits them."""
+    return *normal_and_tangential(forces, normals), tangential_speeds(velocities, normals)
 
 
 def _ticks(force_by_foot: dict[int, tuple], velocity_by_foot: dict[int, tuple] | None = None, T: int = 2):
@@ -18,27 +24,27 @@ def _ticks(force_by_foot: dict[int, tuple], velocity_by_foot: dict[int, tuple] |
         forces[:, i] = f
     for i, v in (velocity_by_foot or {}).items():
         velocities[:, i] = v
-    return forces, velocities
+    return _split(forces, velocities)
 
 
 def test_a_loaded_foot_sliding_on_the_cone_edge_reveals_the_floor_mu_and_caps_the_qp_below_it():
-    forces, velocities = _ticks({0: (24.0, 18.0, 100.0), 1: (5.0, 0.0, 200.0)}, {0: (0.3, 0.0, 0.0)})
-    assert contact_friction_evidence(forces, velocities, UP, FrictionEstimateConfig()) == (pytest.approx(0.3), True)
+    evidence = _ticks({0: (24.0, 18.0, 100.0), 1: (5.0, 0.0, 200.0)}, {0: (0.3, 0.0, 0.0)})
+    assert contact_friction_evidence(*evidence, FrictionEstimateConfig()) == (pytest.approx(0.3), True)
     est = FloorFrictionEstimate()
-    est.update(forces, velocities, UP)
+    est.update(*evidence)
     assert est.mu_lower_bound == pytest.approx(0.3) and est.cap() == pytest.approx(0.9 * 0.3)
 
 
 def test_feet_that_hold_bound_mu_from_below_but_do_not_cap_the_qp():
-    forces, velocities = _ticks({0: (30.0, 0.0, 100.0)}, {0: (0.05, 0.0, 0.0)})  # creeping below the slide speed
+    evidence = _ticks({0: (30.0, 0.0, 100.0)}, {0: (0.05, 0.0, 0.0)})  # creeping below the slide speed
     est = FloorFrictionEstimate()
-    est.update(forces, velocities, UP)
+    est.update(*evidence)
     assert est.mu_lower_bound == pytest.approx(0.3) and not est.slid and est.cap() is None
 
 
 def test_an_unloaded_foot_is_no_evidence_even_when_it_drags_on_the_cone_edge():
-    forces, velocities = _ticks({2: (8.0, 0.0, 10.0)}, {2: (0.5, 0.0, 0.0)})  # a foot lifting off: 10 N < 20 N
-    assert contact_friction_evidence(forces, velocities, UP, FrictionEstimateConfig()) == (0.0, False)
+    evidence = _ticks({2: (8.0, 0.0, 10.0)}, {2: (0.5, 0.0, 0.0)})  # a foot lifting off: 10 N < 20 N
+    assert contact_friction_evidence(*evidence, FrictionEstimateConfig()) == (0.0, False)
 
 
 def test_the_ratio_is_taken_about_the_ground_normal_on_a_slope():
@@ -47,16 +53,16 @@ def test_the_ratio_is_taken_about_the_ground_normal_on_a_slope():
     t = np.array([np.cos(0.3), 0.0, -np.sin(0.3)])  # in the slope's plane
     forces = np.zeros((1, 4, 3))
     forces[0, 0] = 100.0 * n + 40.0 * t
-    r, slid = contact_friction_evidence(forces, np.zeros((1, 4, 3)), normals, FrictionEstimateConfig())
+    r, slid = contact_friction_evidence(*_split(forces, np.zeros((1, 4, 3)), normals), FrictionEstimateConfig())
     assert r == pytest.approx(0.4) and not slid
 
 
 def test_the_estimate_only_grows_and_the_cap_never_tells_less_than_mu_min():
     est = FloorFrictionEstimate(FrictionEstimateConfig(mu_min=0.15))
-    est.update(*_ticks({0: (5.0, 0.0, 100.0)}, {0: (0.5, 0.0, 0.0)}), UP)
+    est.update(*_ticks({0: (5.0, 0.0, 100.0)}, {0: (0.5, 0.0, 0.0)}))
     assert est.cap() == 0.15  # 0.9 * 0.05 is below mu_min
-    est.update(*_ticks({0: (40.0, 0.0, 100.0)}), UP)
-    est.update(*_ticks({0: (10.0, 0.0, 100.0)}), UP)
+    est.update(*_ticks({0: (40.0, 0.0, 100.0)}))
+    est.update(*_ticks({0: (10.0, 0.0, 100.0)}))
     assert est.mu_lower_bound == pytest.approx(0.4) and est.cap() == pytest.approx(0.36)
     est.reset()
     assert est.mu_lower_bound == 0.0 and est.cap() is None
