@@ -59,9 +59,11 @@ def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | N
         raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
     if kwargs.get("worker_spin_s") is None:  # runs at once share the CPUs: spin only where every env has one
         from quad_env.vector import default_spin_s
+        from training.grouped_vec_env import worker_processes
 
         kwargs = {**kwargs, "worker_spin_s": 0.0 if ray_address is not None else
-                  default_spin_s(min(jobs, len(seeds)) * max(int(kwargs.get("n_envs", 2)), 1))}
+                  default_spin_s(min(jobs, len(seeds)) * max(worker_processes(int(kwargs.get("n_envs", 2)),
+                                                                               int(kwargs.get("envs_per_worker", 1))), 1))}
     if backend == "ray":
         import ray
 

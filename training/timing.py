@@ -4,10 +4,10 @@ stable-baselines3 steps its vector env in lockstep: the main process computes th
 processes, and waits until every env has stepped. A session's time in ``model.learn`` then splits into five parts,
 measured, that add up to it:
 
-- ``env_compute_s``: the mean over the envs of the wall time each spent in its own steps and resets (the env's
-  work: controller ticks, physics, rewards);
-- ``lockstep_idle_s``: each round lasts as long as its slowest env, so the others wait:
-  Σ over rounds of the slowest env's step, less ``env_compute_s``;
+- ``env_compute_s``: the mean over the worker processes of the wall time each spent in its envs' steps and resets
+  (the envs' work: controller ticks, physics, rewards; with one env per worker, the mean over the envs);
+- ``lockstep_idle_s``: each round lasts as long as its slowest worker, so the others wait:
+  Σ over rounds of the slowest worker's steps, less ``env_compute_s``;
 - ``transport_s``: the rest of the main process's wait for the vector env: pipes, pickling, the processes'
   wake-ups, SB3's ``Monitor`` (for one env in a ``DummyVecEnv``: only the wrappers);
 - ``main_process_s``: the rest of the rollouts: the policy's forward pass, ``VecNormalize``, the rollout buffer
@@ -60,15 +60,18 @@ class StepTimer(gym.Wrapper):
 
 class StepTimes(VecEnvWrapper):
     """Sums, in the main process, the wait for each vector-env step (``wait_s``), each env's own seconds
-    (``env_s``, from :class:`StepTimer`) and each round's slowest env (``round_max_s``). Resets outside a step
-    (the first one) are not counted."""
+    (``env_s``, from :class:`StepTimer`), each worker process's (``worker_s``: the envs it holds, one after the other;
+    ``venv.envs_per_worker``, 1 where the vector env has no such attribute) and each round's slowest worker
+    (``round_max_s``). Resets outside a step (the first one) are not counted."""
 
     def __init__(self, venv) -> None:
         super().__init__(venv)
+        self.envs_per_worker = int(getattr(venv, "envs_per_worker", 1))
         self.rounds = 0
         self.wait_s = 0.0
         self.round_max_s = 0.0
         self.env_s = np.zeros(self.num_envs)
+        self.worker_s = np.zeros(self.num_envs // self.envs_per_worker)
         self._t0 = 0.0
 
     def reset(self):
@@ -83,7 +86,9 @@ class StepTimes(VecEnvWrapper):
         self.wait_s += perf_counter() - self._t0
         t = np.array([info.get(STEP_TIME_KEY, 0.0) for info in infos])
         self.env_s += t
-        self.round_max_s += float(t.max())
+        per_worker = t.reshape(-1, self.envs_per_worker).sum(axis=1)
+        self.worker_s += per_worker
+        self.round_max_s += float(per_worker.max())
         self.rounds += 1
         return obs, rewards, dones, infos
 
@@ -110,15 +115,17 @@ PARTS = ("env_compute_s", "lockstep_idle_s", "transport_s", "main_process_s", "u
 
 
 def time_split(learn_s: float, rollout_s: float, steps: StepTimes) -> dict[str, Any]:
-    """The five parts of ``learn_s`` (module docstring), with each env's own seconds and the rounds counted."""
-    env_compute = float(steps.env_s.mean())
+    """The five parts of ``learn_s`` (module docstring), with each env's own seconds, the envs per worker and the
+    rounds counted."""
+    env_compute = float(steps.worker_s.mean())
     split = {"learn_s": learn_s,
              "env_compute_s": env_compute,
              "lockstep_idle_s": steps.round_max_s - env_compute,
              "transport_s": steps.wait_s - steps.round_max_s,
              "main_process_s": rollout_s - steps.wait_s,
              "update_s": learn_s - rollout_s}
-    return {**split, "env_compute_per_env_s": [float(x) for x in steps.env_s], "rounds": steps.rounds}
+    return {**split, "env_compute_per_env_s": [float(x) for x in steps.env_s],
+            "envs_per_worker": steps.envs_per_worker, "rounds": steps.rounds}
 
 
 def own_vec_env_share(split: dict[str, Any]) -> float | None:

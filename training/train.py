@@ -36,7 +36,8 @@ def load_config(task: str, env: str = "residual") -> dict[str, Any]:
 
 ENVS = {"residual": "quad_env/AnymalResidual-v0", "joint_pd": "quad_env/AnymalJointPD-v0"}
 ENV_STEPS_MEASURED = 300
-"""Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``)."""
+"""Zero-action steps of one env timed before training (``run.json`` ``env_steps_per_s``), and rounds of the run's vector
+env (``vec_env_steps_per_s``)."""
 
 
 def env_id_of(env: str) -> str:
@@ -118,27 +119,48 @@ def env_steps_per_s(task: str, env: str, kwargs: dict[str, Any] | None = None, s
     return rate
 
 
+def vec_env_class(n_envs: int, envs_per_worker: int = 1, spin_s: float | None = None) -> tuple[type, dict | None]:
+    """The vector env of a run of ``n_envs`` envs and its keywords: a ``DummyVecEnv`` for one env (stepped in the main
+    process); else worker processes that poll for ``spin_s`` [s] before they block (None: their default), one env each
+    (:class:`training.vec_env.SpinningSubprocVecEnv`) or ``envs_per_worker`` each
+    (:class:`training.grouped_vec_env.GroupedSubprocVecEnv`). The envs step the same either way."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from quad_env.vector import default_spin_s
+    from training.grouped_vec_env import GroupedSubprocVecEnv, worker_processes
+    from training.vec_env import SpinningSubprocVecEnv
+
+    workers = worker_processes(n_envs, envs_per_worker)
+    if workers == 0:
+        return DummyVecEnv, None
+    if envs_per_worker == 1:
+        return SpinningSubprocVecEnv, {"spin_s": spin_s}
+    return GroupedSubprocVecEnv, {"envs_per_worker": envs_per_worker,
+                                  "spin_s": default_spin_s(workers) if spin_s is None else spin_s}
+
+
 def vec_env_steps_per_s(task: str, env: str, kwargs: dict[str, Any] | None, n_envs: int,
-                        steps: int = ENV_STEPS_MEASURED, seed: int = 0, worker_spin_s: float | None = None) -> float:
-    """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in a
-    :class:`training.vec_env.SpinningSubprocVecEnv` (``worker_spin_s``; None: its default), the run's own kind of
-    vector env, built apart from the training's so that its episodes are untouched; wall clock, resets included, after
-    one warm-up step. (A one-env run's vector env is :func:`env_steps_per_s`'s env.)"""
+                        steps: int = ENV_STEPS_MEASURED, seed: int = 0, worker_spin_s: float | None = None,
+                        envs_per_worker: int = 1) -> float:
+    """Zero-action policy steps per second (all envs counted) of ``n_envs`` > 1 envs in the run's own kind of vector
+    env (:func:`vec_env_class`: ``envs_per_worker`` to a worker process, workers spinning for ``worker_spin_s``;
+    None: their default), built apart from the training's so that its episodes are untouched; ``steps`` rounds (every
+    env steps ``steps`` times: on this VM a shorter yardstick swung 380-730 steps/s between runs of one setting),
+    wall clock, resets included, after one warm-up step. (A one-env run's vector env is :func:`env_steps_per_s`'s
+    env.)"""
     import time
 
     import numpy as np
     from stable_baselines3.common.env_util import make_vec_env
 
-    from training.vec_env import SpinningSubprocVecEnv
-
+    cls, cls_kwargs = vec_env_class(n_envs, envs_per_worker, worker_spin_s)
     venv = make_vec_env(make_env_fn(task, env, kwargs), n_envs=n_envs, seed=seed,
-                        vec_env_cls=SpinningSubprocVecEnv,
-                        vec_env_kwargs={"spin_s": worker_spin_s})
+                        vec_env_cls=cls, vec_env_kwargs=cls_kwargs)
     try:
         venv.reset()
         zero = np.zeros((n_envs, *venv.action_space.shape), dtype=np.float32)
         venv.step(zero)
-        rounds = max(1, steps // n_envs)
+        rounds = max(1, steps)
         t0 = time.perf_counter()
         for _ in range(rounds):
             venv.step(zero)  # finished envs reset themselves
@@ -245,7 +267,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           worker_spin_s: float | None = None, velocity_reward: str = "legged_gym",
           init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None,
           action_table: str | None = None, init_log_std: dict[str, float] | None = None,
-          held_knobs: dict[str, float] | None = None, friction_estimate: bool = False) -> Path:
+          held_knobs: dict[str, float] | None = None, friction_estimate: bool = False,
+          envs_per_worker: int = 1) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
@@ -257,7 +280,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     ``held_knobs`` ({knob: action value}) holds those knobs of the residual's table fixed, so that the policy acts on
     the others only (the env's ``held_knobs=``; recorded in run.json env_kwargs). ``friction_estimate`` caps the μ
     the residual's QP is told by the floor's μ measured from sliding feet (the env's ``friction_estimate=``,
-    :mod:`controllers.friction_estimate`; recorded in run.json env_kwargs).
+    :mod:`controllers.friction_estimate`; recorded in run.json env_kwargs). ``envs_per_worker`` > 1 puts that many of
+    the ``n_envs`` envs in each worker process (:mod:`training.grouped_vec_env`: fewer, larger lockstep rounds; the
+    envs and so the training are the same).
     ``hyperparams`` ({dotted key: value}, :mod:`training.hyperparams`) replace entries of the task's hyperparameter
     file for a new run."""
     import time
@@ -269,15 +294,16 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from quad_env.vector import check_spin_s, default_spin_s
-    from training.vec_env import SpinningSubprocVecEnv
+    from training.grouped_vec_env import worker_processes
 
     if algo not in ("ppo", "sac"):
         raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be > 0, got {timesteps}, {n_envs}")
+    workers = worker_processes(n_envs, envs_per_worker)  # ValueError unless envs_per_worker divides n_envs
     check_new_run_options(init_action, hyperparams, algo, env, resume, init_log_std)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
-    spin_s = (default_spin_s(n_envs) if given_spin_s is None else given_spin_s) if n_envs > 1 else 0.0
+    spin_s = (default_spin_s(workers) if given_spin_s is None else given_spin_s) if workers else 0.0
     kwargs = env_kwargs(env, gait, velocity_reward, action_table, held_knobs, friction_estimate)
     cfg = load_config(task, env)
     earlier_run = json.loads((resume / "run.json").read_text()) if resume is not None and (resume / "run.json").is_file() else {}
@@ -294,7 +320,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     # of SB3's main-process share). The check only raises on bad arguments: a run's weights are the same to the bit.
     torch.distributions.Distribution.set_default_validate_args(False)
     env_rate = env_steps_per_s(task, env, kwargs)
-    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, kwargs, n_envs, worker_spin_s=spin_s)
+    vec_rate = env_rate if n_envs == 1 else vec_env_steps_per_s(task, env, kwargs, n_envs, worker_spin_s=spin_s,
+                                                                envs_per_worker=envs_per_worker)
     wall0 = time.perf_counter()
     if n_steps is not None:  # PPO's rollout length per env (smoke runs of a few hundred steps)
         if not (isinstance(n_steps, int) and n_steps >= 2):
@@ -305,7 +332,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     if eval_every is not None:
         cfg["eval_every_steps"] = int(eval_every)
     out.mkdir(parents=True, exist_ok=True)
-    vec_cls, vec_kwargs = (SpinningSubprocVecEnv, {"spin_s": spin_s}) if n_envs > 1 else (DummyVecEnv, None)
+    vec_cls, vec_kwargs = vec_env_class(n_envs, envs_per_worker, spin_s)
     checkpoint = latest_checkpoint(resume) if resume is not None else None
     if resume is not None and checkpoint is None:
         raise ValueError(f"--resume {resume}: no complete checkpoint under {resume / 'checkpoints'}")
@@ -369,7 +396,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
                 reset_num_timesteps=checkpoint is None, tb_log_name=f"{algo}_{task}")
     learn_s = time.perf_counter() - learn0
     split = time_split(learn_s, rollout_times.rollout_s, step_times)
-    print(f"quad-train: where the time went ({n_envs} env{'s' if n_envs > 1 else ''}): {describe(split)}", file=sys.stderr)
+    where = f"{n_envs} env{'s' if n_envs > 1 else ''}" + (f" in {workers} processes" if envs_per_worker > 1 else "")
+    print(f"quad-train: where the time went ({where}): {describe(split)}", file=sys.stderr)
     model.save(str(out / "model.zip"))
     venv.save(str(out / "vecnormalize.pkl"))
     venv.close()
@@ -381,7 +409,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
                             "wall_s": time.perf_counter() - wall0, "learn_s": learn_s}]
     learn_total = sum(s["learn_s"] for s in sessions) if all(s["learn_s"] for s in sessions) else None
     run = {"task": task, "algo": algo, "env": env, "env_id": ENVS[env], "env_kwargs": kwargs,
-           "timesteps": int(model.num_timesteps), "n_envs": n_envs, "worker_spin_s": spin_s, "seed": seed,
+           "timesteps": int(model.num_timesteps), "n_envs": n_envs, "envs_per_worker": envs_per_worker,
+           "worker_processes": workers, "worker_spin_s": spin_s, "seed": seed,
            "config": cfg,
            # Whole run (every session): policy steps over the time spent in model.learn.
            "policy_steps_per_s": int(model.num_timesteps) / learn_total if learn_total else None,
@@ -473,6 +502,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
     p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
+    p.add_argument("--envs-per-worker", type=int, default=1, metavar="K",
+                   help="envs per worker process (must divide --n-envs): e.g. --n-envs 4 --envs-per-worker 2 steps 4 "
+                        "envs in 2 processes, so that each lockstep round (one policy pass, one message per process) "
+                        "serves more steps; the envs, and so the training, are the same (training/grouped_vec_env.py). "
+                        "Recorded in run.json envs_per_worker")
     p.add_argument("--worker-spin-s", type=float, default=None, metavar="S",
                    help="how long each env worker polls for its next command before it sleeps [s]; on VMs whose idle "
                         "vCPUs sleep this keeps the workers fast (quad_env/vector.py). Default: 0.05 while every env "
@@ -520,6 +554,11 @@ def main(argv: list[str] | None = None) -> int:
         check_new_run_options(init_action, hyperparams, args.algo, args.env, args.resume, init_log_std)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
+        from training.grouped_vec_env import check_envs_per_worker
+
+        if args.n_envs < 1:
+            raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
+        check_envs_per_worker(args.n_envs, args.envs_per_worker)
         if args.worker_spin_s is not None:
             from quad_env.vector import check_spin_s
 
@@ -540,7 +579,7 @@ def main(argv: list[str] | None = None) -> int:
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
                              init_action=init_action, hyperparams=hyperparams, action_table=args.action_table,
                              init_log_std=init_log_std, held_knobs=held_knobs,
-                             friction_estimate=args.friction_estimate)
+                             friction_estimate=args.friction_estimate, envs_per_worker=args.envs_per_worker)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -551,7 +590,7 @@ def main(argv: list[str] | None = None) -> int:
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
               args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std,
-              held_knobs, args.friction_estimate)
+              held_knobs, args.friction_estimate, envs_per_worker=args.envs_per_worker)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
