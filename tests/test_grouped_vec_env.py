@@ -155,3 +155,35 @@ def test_a_run_with_two_envs_to_a_process_trains_the_same_weights_as_one_env_to_
     assert (runs[1]["worker_processes"], runs[2]["worker_processes"]) == (4, 2)
     assert runs[2]["envs_per_worker"] == runs[2]["time_split_s"]["envs_per_worker"] == 2
     assert runs[2]["time_split_s"]["rounds"] == 16 and runs[2]["vec_env_steps_per_s"] > 0
+
+
+def test_vector_env_layouts_parse_as_processes_by_envs_and_anything_else_is_refused_by_name(capsys):
+    from training.train import main
+    from training.vec_bench import parse_layouts
+
+    assert parse_layouts("2x1, 2x2,1X4") == [(2, 1), (2, 2), (1, 4)]
+    for bad in ("2", "2x", "0x2", "2x-1", "axb", "2x2x2"):
+        with pytest.raises(ValueError, match="expected PxK"):
+            parse_layouts(bad)
+    with pytest.raises(ValueError, match="twice"):
+        parse_layouts("2x1,2x1")
+    assert main(["--bench-vec-envs", "2x", "--gait", "trot", "--task", "velocity"]) == 2
+    assert "'2x': expected PxK" in capsys.readouterr().err
+
+
+def test_the_vector_env_bench_times_every_layout_against_one_env_in_the_same_rounds(tmp_path, capsys):
+    from training.train import main
+
+    assert main(["--bench-vec-envs", "1x1,1x2", "--gait", "trot", "--task", "velocity", "--bench-seconds", "0.05",
+                 "--bench-repeats", "2", "--out", str(tmp_path)]) == 0
+    bench = json.loads((tmp_path / "vec_bench.json").read_text())
+    assert bench["ppo_initial_action_std"] == pytest.approx(np.exp(-1.0))  # velocity.json's log_std_init
+    for kind in ("zero_action", "ppo_initial_noise"):
+        section = bench["layouts"][kind]
+        assert section["one_env_steps_per_s"] > 0
+        for key, envs in (("1x1", 1), ("1x2", 2)):
+            row = section[key]
+            assert row["n_envs"] == envs and len(row["steps_per_s"]) == 2 and row["over_one_env_median"] > 0
+            lo, hi = row["over_one_env_range"]
+            assert lo <= row["over_one_env_median"] <= hi
+    assert "1x2 (2 envs in 1 process)" in capsys.readouterr().out

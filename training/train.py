@@ -524,6 +524,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint-every", type=int, default=None, help="override the config's checkpoint interval [steps]")
     p.add_argument("--eval-every", type=int, default=None, help="override the config's evaluation interval [steps]")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--bench-vec-envs", default=None, metavar="PxK,...",
+                   help="train nothing: time the run's env (--env, --gait, --task and the env keywords) as vector envs "
+                        "of P worker processes holding K envs each (e.g. 2x1,2x2,2x4; 1x1 is one env in this process) "
+                        "against one env alone, in alternating chunks, at zero action and at PPO's initial noise; "
+                        "prints the ratios and writes OUT/vec_bench.json (training/vec_bench.py)")
+    p.add_argument("--bench-seconds", type=float, default=2.0, metavar="S", help="--bench-vec-envs: seconds a chunk")
+    p.add_argument("--bench-repeats", type=int, default=3, metavar="N", help="--bench-vec-envs: alternating rounds")
     args = p.parse_args(argv)
     try:
         held_knobs = None
@@ -563,6 +570,19 @@ def main(argv: list[str] | None = None) -> int:
             from quad_env.vector import check_spin_s
 
             check_spin_s(args.worker_spin_s, "--worker-spin-s")
+        if args.bench_vec_envs is not None:
+            import numpy as np
+
+            from training.vec_bench import parse_layouts, run_bench
+
+            layouts = parse_layouts(args.bench_vec_envs)
+            log_std = load_config(args.task, args.env)[args.algo].get("policy_kwargs", {}).get("log_std_init", 0.0)
+            run_bench(args.out, task=args.task, env=args.env,
+                      kwargs=env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
+                                        args.friction_estimate),
+                      layouts=layouts, action_std=float(np.exp(log_std)), seconds=args.bench_seconds,
+                      repeats=args.bench_repeats)
+            return 0
         if args.seeds is not None:
             from training.seeds import parse_seeds, run_seeds, seed_dir
 
