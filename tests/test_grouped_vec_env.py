@@ -180,10 +180,12 @@ def test_the_vector_env_bench_times_every_layout_against_one_env_in_the_same_rou
     assert bench["ppo_initial_action_std"] == pytest.approx(np.exp(-1.0))  # velocity.json's log_std_init
     for kind in ("zero_action", "ppo_initial_noise"):
         section = bench["layouts"][kind]
-        assert section["one_env_steps_per_s"] > 0
+        assert section["one_env_steps_per_s"] > 0 and section["independent_processes"] == 1  # the most workers asked
+        assert section["independent_steps_per_s_median"] > 0
         for key, envs in (("1x1", 1), ("1x2", 2)):
             row = section[key]
             assert row["n_envs"] == envs and len(row["steps_per_s"]) == 2 and row["over_one_env_median"] > 0
+            assert row["over_independent_median"] > 0
             lo, hi = row["over_one_env_range"]
             assert lo <= row["over_one_env_median"] <= hi
     assert "1x2 (2 envs in 1 process)" in capsys.readouterr().out

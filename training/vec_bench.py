@@ -4,7 +4,10 @@ Each layout ``PxK`` is ``P`` worker processes holding ``K`` envs each (``--n-env
 one env stepped in this process, SB3's ``DummyVecEnv``). Every layout and one env alone (the baseline, a ``gym.make``
 env stepped in this process) step the run's own env (task, gait, keywords) in alternating chunks of ``seconds``, so
 that this VM's swings (2× within minutes) hit all of them alike; each chunk's rate is divided by the one-env chunk
-of the same round. Two kinds of actions: zero (the analytic controller) and Gaussian with PPO's initial standard
+of the same round. The machine's own ceiling is timed in the same rounds: ``P`` independent processes (the most
+worker processes of the layouts), each stepping its own env with no messages and no lockstep, started together; each
+layout with that many processes is also divided by their summed rate (a vector env cannot beat it: what is left is
+the lockstep's and the messages' cost). Two kinds of actions: zero (the analytic controller) and Gaussian with PPO's initial standard
 deviation (``exp(log_std_init)`` of the task's config, clipped to the action box), which cost more (the QP meets its
 bounds, gains and timing move every step).
 """
@@ -47,6 +50,65 @@ def _timed_chunk(step: Callable[[np.ndarray], Any], actions: list[np.ndarray], p
     return k * per_step / (time.perf_counter() - t0)
 
 
+def _independent_worker(env_fn, seed: int, conn) -> None:
+    """One independent stepper: on ``(seconds, actions, start)`` it waits for the wall clock ``start`` (so that all
+    of them run at once), steps its env over ``actions`` for ``seconds`` and answers its steps per second; None ends
+    it."""
+    env = env_fn.var()
+    env.reset(seed=seed)
+    while True:
+        msg = conn.recv()
+        if msg is None:
+            break
+        seconds, actions, start = msg
+        while time.time() < start:
+            pass
+
+        def step(action: np.ndarray) -> None:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+
+        conn.send(_timed_chunk(step, actions, 1, seconds))
+    env.close()
+    conn.close()
+
+
+class IndependentSteppers:
+    """``n`` processes, each with its own env (seeds ``seed + i``), that step at the same time when asked."""
+
+    def __init__(self, env_fn: Callable, n: int, seed: int = 0) -> None:
+        import multiprocessing as mp
+
+        from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
+
+        ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+        self.conns, self.processes = [], []
+        for i in range(n):
+            parent, child = ctx.Pipe()
+            process = ctx.Process(target=_independent_worker, args=(CloudpickleWrapper(env_fn), seed + i, child),
+                                  daemon=True)
+            process.start()
+            child.close()
+            self.conns.append(parent)
+            self.processes.append(process)
+
+    def rate(self, actions: list[np.ndarray], seconds: float, lead_s: float = 0.2) -> float:
+        """Summed steps per second of all of them stepping ``actions`` for ``seconds``, started ``lead_s`` from now."""
+        start = time.time() + lead_s
+        for conn in self.conns:
+            conn.send((seconds, actions, start))
+        return float(sum(conn.recv() for conn in self.conns))
+
+    def close(self) -> None:
+        for conn in self.conns:
+            conn.send(None)
+        for process in self.processes:
+            process.join()
+        for conn in self.conns:
+            conn.close()
+
+
 def bench_vec_envs(task: str, env: str, kwargs: dict[str, Any], layouts: list[tuple[int, int]], action_std: float,
                    seconds: float = 2.0, repeats: int = 3, seed: int = 0) -> dict[str, Any]:
     """Rates and ratios over one env of every layout (module docstring); all envs stay built through the rounds."""
@@ -66,6 +128,8 @@ def bench_vec_envs(task: str, env: str, kwargs: dict[str, Any], layouts: list[tu
             one.reset()
 
     venvs = {}
+    independent_n = max(workers for workers, _ in layouts)
+    independent = IndependentSteppers(fn, independent_n, seed)
     try:
         for workers, k in layouts:
             cls, cls_kwargs = vec_env_class(workers * k, k)
@@ -83,26 +147,35 @@ def bench_vec_envs(task: str, env: str, kwargs: dict[str, Any], layouts: list[tu
             for name in kinds:
                 rates[name].setdefault("one_env", []).append(
                     _timed_chunk(step_one, [a[0] for a in draws[(name, 1)]], 1, seconds))
+                rates[name].setdefault("independent", []).append(
+                    independent.rate([a[0] for a in draws[(name, 1)]], seconds))
                 for (workers, k), venv in venvs.items():
                     n = workers * k
                     rates[name].setdefault(f"{workers}x{k}", []).append(
                         _timed_chunk(venv.step, draws[(name, n)], n, seconds))
     finally:
         one.close()
+        independent.close()
         for venv in venvs.values():
             venv.close()
     out: dict[str, Any] = {"task": task, "env": env, "env_kwargs": kwargs, "seconds_per_chunk": seconds,
                            "repeats": repeats, "ppo_initial_action_std": float(action_std), "layouts": {}}
     for name, by_layout in rates.items():
-        base = np.array(by_layout["one_env"])
-        section = {"one_env_steps_per_s": float(np.median(base))}
+        base, ceiling = np.array(by_layout["one_env"]), np.array(by_layout["independent"])
+        section = {"one_env_steps_per_s": float(np.median(base)),
+                   "independent_processes": independent_n,
+                   "independent_steps_per_s_median": float(np.median(ceiling)),
+                   "independent_over_one_env_median": float(np.median(ceiling / base)),
+                   "independent_over_one_env_range": [float(np.min(ceiling / base)), float(np.max(ceiling / base))]}
         for (workers, k) in layouts:
             r = np.array(by_layout[f"{workers}x{k}"])
-            section[f"{workers}x{k}"] = {"worker_processes": workers, "envs_per_worker": k, "n_envs": workers * k,
-                                         "steps_per_s": [float(x) for x in r],
-                                         "steps_per_s_median": float(np.median(r)),
-                                         "over_one_env_median": float(np.median(r / base)),
-                                         "over_one_env_range": [float(np.min(r / base)), float(np.max(r / base))]}
+            row = {"worker_processes": workers, "envs_per_worker": k, "n_envs": workers * k,
+                   "steps_per_s": [float(x) for x in r], "steps_per_s_median": float(np.median(r)),
+                   "over_one_env_median": float(np.median(r / base)),
+                   "over_one_env_range": [float(np.min(r / base)), float(np.max(r / base))]}
+            if workers == independent_n:
+                row["over_independent_median"] = float(np.median(r / ceiling))
+            section[f"{workers}x{k}"] = row
         out["layouts"][name] = section
     return out
 
@@ -113,14 +186,19 @@ def describe(result: dict[str, Any]) -> str:
              f"{result['seconds_per_chunk']:g} s chunks; ratios over one env alone in the same round"]
     for name, section in result["layouts"].items():
         label = "zero action" if name == "zero_action" else f"Gaussian actions, std {result['ppo_initial_action_std']:.2f}"
-        lines.append(f"  {label}: one env {section['one_env_steps_per_s']:.0f} steps/s")
+        lo, hi = section["independent_over_one_env_range"]
+        lines.append(f"  {label}: one env {section['one_env_steps_per_s']:.0f} steps/s; "
+                     f"{section['independent_processes']} independent processes {section['independent_steps_per_s_median']:.0f}"
+                     f" ({section['independent_over_one_env_median']:.2f}x one env [{lo:.2f}, {hi:.2f}]: the ceiling)")
         for key, row in section.items():
-            if key == "one_env_steps_per_s":
+            if not isinstance(row, dict):
                 continue
             lo, hi = row["over_one_env_range"]
+            ceiling = (f", {row['over_independent_median']:.2f}x the independent processes"
+                       if "over_independent_median" in row else "")
             lines.append(f"    {key:>5} ({row['n_envs']} envs in {row['worker_processes']} process"
                          f"{'es' if row['worker_processes'] > 1 else ''}): {row['steps_per_s_median']:.0f} steps/s, "
-                         f"{row['over_one_env_median']:.2f}x one env [{lo:.2f}, {hi:.2f}]")
+                         f"{row['over_one_env_median']:.2f}x one env [{lo:.2f}, {hi:.2f}]{ceiling}")
     return "\n".join(lines)
 
 
