@@ -3,7 +3,8 @@
 ``AnymalJointPD-v0``). ``--seeds 0,1,2`` trains one run per seed (``DIR/seed_<s>/``) as processes or Ray tasks
 (:mod:`training.seeds`).
 
-Vectorised envs (``SubprocVecEnv`` for several, ``DummyVecEnv`` for one), ``VecNormalize`` saved with
+Vectorised envs (``SubprocVecEnv`` for several, one env or ``--envs-per-worker`` envs to a process; ``DummyVecEnv`` for
+one), ``VecNormalize`` saved with
 the model, ``CheckpointCallback`` (a resumed run loses at most one checkpoint interval),
 ``EvalCallback`` on held-out seeds, TensorBoard logs. Hyperparameters: ``training/configs/<task>.json``.
 """
