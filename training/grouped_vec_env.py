@@ -18,6 +18,7 @@ training on them (tests). Workers wait for their next command on a :class:`quad_
 from __future__ import annotations
 
 import multiprocessing as mp
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -200,6 +201,8 @@ class GroupedSubprocVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
+            warnings.warn(f"The render mode is {self.render_mode}, but this method assumes it is `rgb_array` to obtain "
+                          "images.", stacklevel=2)  # as SB3's SubprocVecEnv
             return [None] * self.num_envs
         return self._ask(None, lambda local: ("render", local))
 
