@@ -71,8 +71,12 @@ class StepTimes(VecEnvWrapper):
         self.wait_s = 0.0
         self.round_max_s = 0.0
         self.env_s = np.zeros(self.num_envs)
-        self.worker_s = np.zeros(self.num_envs // self.envs_per_worker)
         self._t0 = 0.0
+
+    @property
+    def worker_s(self) -> np.ndarray:
+        """Each worker process's seconds: the sum of its envs' ``env_s``."""
+        return self.env_s.reshape(-1, self.envs_per_worker).sum(axis=1)
 
     def reset(self):
         return self.venv.reset()
@@ -86,9 +90,7 @@ class StepTimes(VecEnvWrapper):
         self.wait_s += perf_counter() - self._t0
         t = np.array([info.get(STEP_TIME_KEY, 0.0) for info in infos])
         self.env_s += t
-        per_worker = t.reshape(-1, self.envs_per_worker).sum(axis=1)
-        self.worker_s += per_worker
-        self.round_max_s += float(per_worker.max())
+        self.round_max_s += float(t.reshape(-1, self.envs_per_worker).sum(axis=1).max())
         self.rounds += 1
         return obs, rewards, dones, infos
 
