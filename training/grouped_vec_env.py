@@ -17,7 +17,7 @@ training on them (tests). Workers wait for their next command on a :class:`quad_
 
 from __future__ import annotations
 
-import multiprocessing as mp
+import functools
 import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -26,7 +26,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv, VecEnvIndices
 
-from quad_env.vector import SpinningConnection, check_spin_s
+from quad_env.vector import SpinningConnection, check_spin_s, default_spin_s
+from training.vec_env import start_workers
 
 
 def check_envs_per_worker(n_envs: int, envs_per_worker: int) -> int:
@@ -117,31 +118,21 @@ def _group_worker(spin_s: float, remote, parent_remote, env_fns: CloudpickleWrap
 
 class GroupedSubprocVecEnv(VecEnv):
     """``n`` envs in ``n / envs_per_worker`` worker processes (module docstring), workers polling their pipe for up
-    to ``spin_s`` [s] before they block (0: block at once, as SB3's). Same start method rule as SB3 (forkserver
-    where available, else spawn)."""
+    to ``spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s` of the number of processes; 0:
+    block at once, as SB3's). Same start method rule as SB3 (:func:`training.vec_env.start_workers`)."""
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]], envs_per_worker: int = 2, start_method: str | None = None,
-                 spin_s: float = 0.0) -> None:
+                 spin_s: float | None = None) -> None:
         from stable_baselines3.common.vec_env.subproc_vec_env import _stack_obs
 
         self._stack_obs = _stack_obs
-        self.envs_per_worker = check_envs_per_worker(len(env_fns), envs_per_worker)
-        self.spin_s = check_spin_s(spin_s)
+        k = self.envs_per_worker = check_envs_per_worker(len(env_fns), envs_per_worker)
+        groups = [CloudpickleWrapper(env_fns[i:i + k]) for i in range(0, len(env_fns), k)]
+        self.spin_s = default_spin_s(len(groups)) if spin_s is None else check_spin_s(spin_s)
         self.waiting = False
         self.closed = False
-        if start_method is None:
-            start_method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-        ctx = mp.get_context(start_method)
-        k = self.envs_per_worker
-        groups = [env_fns[i:i + k] for i in range(0, len(env_fns), k)]
-        self.remotes, self.work_remotes = zip(*[ctx.Pipe() for _ in groups], strict=True)
-        self.processes = []
-        for work_remote, remote, fns in zip(self.work_remotes, self.remotes, groups, strict=True):
-            process = ctx.Process(target=_group_worker, args=(self.spin_s, work_remote, remote, CloudpickleWrapper(fns)),
-                                  daemon=True)  # a crashed main process leaves no workers behind
-            process.start()
-            self.processes.append(process)
-            work_remote.close()
+        self.remotes, self.processes = start_workers(functools.partial(_group_worker, self.spin_s), groups,
+                                                     start_method)
         self.remotes[0].send(("get_spaces", None))
         observation_space, action_space = self.remotes[0].recv()
         super().__init__(len(env_fns), observation_space, action_space)

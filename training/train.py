@@ -127,17 +127,14 @@ def vec_env_class(n_envs: int, envs_per_worker: int = 1, spin_s: float | None = 
     (:class:`training.grouped_vec_env.GroupedSubprocVecEnv`). The envs step the same either way."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    from quad_env.vector import default_spin_s
     from training.grouped_vec_env import GroupedSubprocVecEnv, worker_processes
     from training.vec_env import SpinningSubprocVecEnv
 
-    workers = worker_processes(n_envs, envs_per_worker)
-    if workers == 0:
+    if worker_processes(n_envs, envs_per_worker) == 0:
         return DummyVecEnv, None
     if envs_per_worker == 1:
         return SpinningSubprocVecEnv, {"spin_s": spin_s}
-    return GroupedSubprocVecEnv, {"envs_per_worker": envs_per_worker,
-                                  "spin_s": default_spin_s(workers) if spin_s is None else spin_s}
+    return GroupedSubprocVecEnv, {"envs_per_worker": envs_per_worker, "spin_s": spin_s}
 
 
 def vec_env_steps_per_s(task: str, env: str, kwargs: dict[str, Any] | None, n_envs: int,

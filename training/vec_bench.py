@@ -50,10 +50,12 @@ def _timed_chunk(step: Callable[[np.ndarray], Any], actions: list[np.ndarray], p
     return k * per_step / (time.perf_counter() - t0)
 
 
-def _independent_worker(env_fn, seed: int, conn) -> None:
-    """One independent stepper: on ``(seconds, actions, start)`` it waits for the wall clock ``start`` (so that all
-    of them run at once), steps its env over ``actions`` for ``seconds`` and answers its steps per second; None ends
-    it."""
+def _independent_worker(conn, parent_conn, payload) -> None:
+    """One independent stepper of the env ``payload`` = (its maker, its seed): on ``(seconds, actions, start)`` it
+    waits for the wall clock ``start`` (so that all of them run at once), steps its env over ``actions`` for
+    ``seconds`` and answers its steps per second; None ends it."""
+    parent_conn.close()
+    env_fn, seed = payload
     env = env_fn.var()
     env.reset(seed=seed)
     while True:
@@ -78,20 +80,12 @@ class IndependentSteppers:
     """``n`` processes, each with its own env (seeds ``seed + i``), that step at the same time when asked."""
 
     def __init__(self, env_fn: Callable, n: int, seed: int = 0) -> None:
-        import multiprocessing as mp
-
         from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
-        ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
-        self.conns, self.processes = [], []
-        for i in range(n):
-            parent, child = ctx.Pipe()
-            process = ctx.Process(target=_independent_worker, args=(CloudpickleWrapper(env_fn), seed + i, child),
-                                  daemon=True)
-            process.start()
-            child.close()
-            self.conns.append(parent)
-            self.processes.append(process)
+        from training.vec_env import start_workers
+
+        self.conns, self.processes = start_workers(_independent_worker,
+                                                   [(CloudpickleWrapper(env_fn), seed + i) for i in range(n)])
 
     def rate(self, actions: list[np.ndarray], seconds: float, lead_s: float = 0.2) -> float:
         """Summed steps per second of all of them stepping ``actions`` for ``seconds``, started ``lead_s`` from now."""
