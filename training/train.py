@@ -269,9 +269,9 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           envs_per_worker: int = 1) -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
-    With ``n_envs`` > 1 the envs step in a :class:`training.vec_env.SpinningSubprocVecEnv` whose workers poll for
-    ``worker_spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s`; 0: SB3's own wait); the
-    results do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
+    With ``n_envs`` > 1 the envs step in worker processes (:func:`vec_env_class`) that poll for ``worker_spin_s`` [s]
+    before they block (None: :func:`quad_env.vector.default_spin_s` of the processes; 0: SB3's own wait); the results
+    do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
     the residual env at that mean action instead of zero. ``action_table`` names what the residual's action means
     (:mod:`quad_env.residual_actions`; None: the gait's own table). ``init_log_std`` ({knob: log std}) sets the new
     PPO policy's initial exploration noise of those knobs (the others keep the config's ``log_std_init``).
@@ -536,7 +536,8 @@ def main(argv: list[str] | None = None) -> int:
             from training.named_action import parse_named_action
 
             held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
-        env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs, args.friction_estimate)
+        kwargs = env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
+                            args.friction_estimate)  # a bad env, gait, reward, table or knob fails here
         init_action = None
         if args.init_action is not None:
             from training.named_action import named_action_vector, parse_named_action
@@ -575,10 +576,8 @@ def main(argv: list[str] | None = None) -> int:
 
             layouts = parse_layouts(args.bench_vec_envs)
             log_std = load_config(args.task, args.env)[args.algo].get("policy_kwargs", {}).get("log_std_init", 0.0)
-            run_bench(args.out, task=args.task, env=args.env,
-                      kwargs=env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
-                                        args.friction_estimate),
-                      layouts=layouts, action_std=float(np.exp(log_std)), seconds=args.bench_seconds,
+            run_bench(args.out, task=args.task, env=args.env, kwargs=kwargs, layouts=layouts,
+                      action_std=float(np.exp(log_std)), seconds=args.bench_seconds,
                       repeats=args.bench_repeats)
             return 0
         if args.seeds is not None:
