@@ -41,7 +41,7 @@ envelope: setup
 # STEPS policy steps per seed, seeds 0-2, two runs at a time on this machine (BACKEND=ray: Ray tasks), then
 # their evaluation on 20 held-out episodes each and the comparison. The documented runs: STEPS=300000, several hours
 # on 2 cores (a residual trot run makes 50-100 policy steps/s here; see docs/results/learning*/seed_*/run.json).
-# REWARD=precise trains both methods on the precise velocity reward (quad_env/velocity_rewards.py); give it its own
+# REWARD=precise trains both methods on the precise velocity reward (quad_env/envs/velocity_rewards.py); give it its own
 # LEARN folder (make learning REWARD=precise LEARN=results/learning_precise). INIT=NAME=V,... warm-starts the residual
 # policy at that mean action (quad-train --init-action; the joint PD starts at its nominal stand as always), e.g.
 # make learning REWARD=precise INIT=period=-1,swing_apex=-1,torso_stiffness=1 LEARN=results/learning_warm.

@@ -5,9 +5,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
-    from controllers.controller import ControlOutput
     from controllers.reference import Reference
     from controllers.state import RobotState
+    from controllers.wbc.pc import ControlOutput
 
 
 class Controller(Protocol):

@@ -7,7 +7,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from controllers.checks import all_finite
+from controllers.dynamics.checks import all_finite
 
 MIN_STANCE_FEET = 2
 """The fewest stance feet a reference may have (the compiled tick's ``MIN_STANCE_FEET``): a trot's diagonal pair."""

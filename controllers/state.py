@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.checks import all_finite
+from controllers.dynamics.checks import all_finite
 
 
 def _readonly(x: np.ndarray, size: int | None, name: str) -> np.ndarray:
@@ -26,7 +26,7 @@ class RobotState:
 
     Attributes:
         q: nq = 7 + n entries: base position in world [m], base quaternion (x, y, z, w), n joint angles
-            [rad] in the robot spec's joint order (:data:`controllers.legs.JOINT_NAMES` for ANYmal: 19).
+            [rad] in the robot spec's joint order (:data:`controllers.robots.legs.JOINT_NAMES` for ANYmal: 19).
         v: nv = 6 + n entries: base linear velocity in the base frame [m/s], base angular velocity in the
             base frame [rad/s], n joint velocities [rad/s] (18 for ANYmal).
         t: simulated time [s].

@@ -3,7 +3,7 @@
 The driver (standalone evaluation), the residual env (a policy's step of 8 ticks) and the benchmark all run
 their ticks through :class:`ControlLoop`; they differ only in how the torques reach the physics (``apply``):
 through the Gymnasium env's ``step`` (its wrappers, observation and info) or straight into the simulation
-(:meth:`quad_env.torque_env.AnymalTorqueEnv.apply_torques`, the same rounding and clipping, no observation).
+(:meth:`quad_env.envs.torque_env.AnymalTorqueEnv.apply_torques`, the same rounding and clipping, no observation).
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from collections.abc import Callable
 from typing import Any, NamedTuple, Protocol
 
 from controllers.contracts import Controller, Gait
-from controllers.controller import ControlOutput
 from controllers.reference import Reference
 from controllers.state import RobotState
 from controllers.terrain.friction import check_friction_holds
+from controllers.wbc.pc import ControlOutput
 
 
 class StateSource(Protocol):

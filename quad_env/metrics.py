@@ -1,4 +1,4 @@
-"""Metrics of a rollout, as pure functions of a :class:`~quad_env.driver.RolloutLog`."""
+"""Metrics of a rollout, as pure functions of a :class:`~quad_env.eval.driver.RolloutLog`."""
 
 from __future__ import annotations
 

@@ -11,9 +11,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.robot import RobotModel, load_robot_model
-from quad_env.conventions import EngineMap
-from quad_env.model import robot_mjspec
+from controllers.dynamics.model import RobotModel, load_robot_model
+from quad_env.sim.conventions import EngineMap
+from quad_env.sim.model import robot_mjspec
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import quad_env  # noqa: F401
-from quad_env.scene import Push, ScenarioConfig, make_scenario
+from quad_env.sim.scene import Push, ScenarioConfig, make_scenario
 
 ENV_ID = "quad_env/AnymalTorque-v0"
 
@@ -83,7 +83,7 @@ def test_unknown_reset_option_is_rejected(env):
 
 
 def test_bad_render_mode_is_rejected():
-    from quad_env.torque_env import AnymalTorqueEnv
+    from quad_env.envs.torque_env import AnymalTorqueEnv
 
     with pytest.raises(ValueError, match="render_mode must be None or one of"):
         AnymalTorqueEnv(render_mode="ascii")
@@ -91,7 +91,8 @@ def test_bad_render_mode_is_rejected():
 
 @pytest.mark.parametrize("bad", [(0.0, 0.0), (0.0, np.nan, 0.0), "floor"])
 def test_a_gait_told_a_malformed_ground_point_names_it(robot, bad):
-    from controllers.gait import StandGait, StaticWalkGait
+    from controllers.gaits.stand import StandGait
+    from controllers.gaits.static_walk import StaticWalkGait
 
     for gait in (StandGait, StaticWalkGait):
         with pytest.raises(ValueError, match="ground_point must be a finite 3-vector"):

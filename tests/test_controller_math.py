@@ -6,11 +6,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.impedance import impedance_task, svd_safe_inverse, torso_motion_space_inertia
-from controllers.projection import constraint_inertia, project, projector
+from controllers.dynamics.terms import compute_terms
 from controllers.state import RobotState
-from controllers.terms import compute_terms
-from controllers.underactuation import (
+from controllers.wbc.impedance import impedance_task, svd_safe_inverse, torso_motion_space_inertia
+from controllers.wbc.projection import constraint_inertia, project, projector
+from controllers.wbc.underactuation import (
     minimum_norm_actuated_torque,
     motion_space_actuation,
     selection_matrix,
@@ -165,7 +165,7 @@ def test_contact_jacobian_and_drift_match_finite_differences(robot, seed):
 
 
 def test_compiled_rotation_logarithm_equals_pinocchios_log3_near_zero_and_pi_too():
-    from controllers.impedance import log3_nb
+    from controllers.wbc.impedance import log3_nb
 
     rng = np.random.default_rng(7)
     angles = [*rng.uniform(0.0, np.pi, 100), 0.0, 1e-9, 1e-5, 1e-4, 2e-4, np.pi - 2e-3, np.pi - 1e-3, np.pi - 1e-5]
@@ -198,7 +198,7 @@ def test_svd_safe_inverse_equals_the_eigendecomposition_pseudo_inverse_at_every_
 
 
 def test_triangular_and_cholesky_solves_equal_numpys_also_on_transposed_views():
-    from controllers.linalg import (
+    from controllers.dynamics.linalg import (
         cho_solve_inplace,
         cho_solve_nb,
         cholesky_nb,

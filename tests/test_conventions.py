@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_env.conventions import quat_wxyz_to_xyzw, quat_xyzw_to_wxyz, rotation_from_wxyz
+from quad_env.sim.conventions import quat_wxyz_to_xyzw, quat_xyzw_to_wxyz, rotation_from_wxyz
 
 
 @pytest.mark.parametrize("seed", range(10))

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from quad_env.envelope.bisect import BELOW_RANGE, Bisection
-from quad_env.envelope.rollout import RolloutSpec
+from quad_env.eval.envelope.bisect import BELOW_RANGE, Bisection
+from quad_env.eval.envelope.rollout import RolloutSpec
 
 REDUCED = ["--experiment", "envelope", "--rows", "pc_stand,pc_walk", "--limits", "push,mu", "--directions", "left",
            "--envelope-seeds", "2", "--need", "2", "--bisect-steps", "1", "--rollout-s", "4", "--no-progress"]
@@ -82,7 +82,7 @@ def _numbers(path):
 
 @pytest.mark.slow
 def test_the_reduced_envelope_gives_identical_numbers_on_one_or_two_workers_and_on_ray(tmp_path):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     results = {}
     for name, extra in (("local1", ["--jobs", "1"]), ("local2", ["--jobs", "2"]),
@@ -101,13 +101,13 @@ def test_the_reduced_envelope_gives_identical_numbers_on_one_or_two_workers_and_
 
 @pytest.mark.slow
 def test_a_killed_sweep_resumes_from_its_cache_and_reruns_no_finished_rollout(tmp_path):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     full = tmp_path / "full"
     assert quad_eval([*REDUCED, "--jobs", "1", "--out", str(full)]) == 0
     total = json.loads((full / "envelope.json").read_text())["rollouts"]
     cut = tmp_path / "cut"
-    proc = subprocess.Popen([sys.executable, "-m", "quad_env.cli", *REDUCED, "--jobs", "1", "--out", str(cut)],
+    proc = subprocess.Popen([sys.executable, "-m", "quad_env.eval.cli", *REDUCED, "--jobs", "1", "--out", str(cut)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     cache = cut / "envelope_cache.jsonl"
     deadline = time.time() + 300
@@ -131,14 +131,14 @@ def test_a_killed_sweep_resumes_from_its_cache_and_reruns_no_finished_rollout(tm
     (["--ray-address", "127.0.0.1:6379"], "needs --backend ray"),
 ])
 def test_bad_envelope_input_is_refused_naming_it(args, message, tmp_path, capsys):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     assert quad_eval(["--experiment", "envelope", *args, "--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
 
 
 def test_an_unknown_backend_is_refused_by_the_parser(tmp_path, capsys):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     with pytest.raises(SystemExit):
         quad_eval(["--experiment", "envelope", "--backend", "slurm", "--out", str(tmp_path)])
@@ -146,7 +146,7 @@ def test_an_unknown_backend_is_refused_by_the_parser(tmp_path, capsys):
 
 
 def test_an_unreachable_ray_address_fails_clearly_within_30_s(tmp_path, capsys):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     t0 = time.perf_counter()
     code = quad_eval([*REDUCED, "--backend", "ray", "--ray-address", "10.255.255.1:6379", "--out", str(tmp_path)])
@@ -160,7 +160,7 @@ def test_a_ray_address_where_something_other_than_a_ray_head_listens_is_refused_
     import http.server
     import threading
 
-    from quad_env.envelope.backends import check_ray_address
+    from quad_env.eval.envelope.backends import check_ray_address
 
     server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
     threading.Thread(target=server.serve_forever, daemon=True).start()
@@ -184,7 +184,7 @@ def test_the_ray_address_probe_lets_a_running_ray_head_through():
     import tempfile
     from pathlib import Path
 
-    from quad_env.envelope.backends import check_ray_address
+    from quad_env.eval.envelope.backends import check_ray_address
 
     ray_cli = shutil.which("ray", path=str(Path(sys.executable).parent))
     with socket.socket() as s:  # a free port for the head's GCS

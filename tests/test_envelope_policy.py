@@ -12,20 +12,18 @@ import numpy as np
 import pytest
 
 import quad_env  # noqa: F401
-from controllers.config import EstimationConfig
-from controllers.trot import TrotConfig, TrotGait, trot_controller_config
-from quad_env.cli import main as quad_eval
-from quad_env.driver import run_controller
-from quad_env.envelope.rollout import POLICY_PREFIX, RolloutSpec, run_rollout
-from quad_env.experiments.common import (
+from controllers.gaits.trot import TrotConfig, TrotGait, trot_controller_config
+from controllers.wbc.config import ControllerConfig, EstimationConfig
+from quad_env.eval.cli import main as quad_eval
+from quad_env.eval.driver import run_controller
+from quad_env.eval.envelope.rollout import POLICY_PREFIX, RolloutSpec, run_rollout
+from quad_env.eval.experiments.common import (
     Settings,
-    default_controller_config,
     make_controller,
     make_env,
-    make_trot_controller,
     robot,
 )
-from quad_env.scene import Push, ScenarioConfig
+from quad_env.sim.scene import Push, ScenarioConfig
 
 SHIPPED = Path(__file__).resolve().parents[1] / "docs" / "results" / "learning_residual_trot" / "seed_0"
 WORLDS = {
@@ -52,9 +50,9 @@ def test_zero_action_residual_trot_reset_into_a_world_is_the_pc_trot_of_that_wor
         np.testing.assert_array_equal(info["command"], command)  # held: no resampling
     settings = Settings(progress=False, controller_mu=mu)
     if compensation_on is None:
-        controller = make_trot_controller(settings)
+        controller = make_controller(settings, gait="trot")
     else:
-        config = dataclasses.replace(trot_controller_config(default_controller_config()),
+        config = dataclasses.replace(trot_controller_config(ControllerConfig()),
                                      estimation=EstimationConfig(compensation_on_s=compensation_on))
         controller = make_controller(settings, config)
     torque_env = make_env(scenario)

@@ -10,11 +10,11 @@ import sys
 import numpy as np
 import pytest
 
-from quad_env.cli import main as quad_eval
-from quad_env.driver import run_controller
-from quad_env.experiments import push, stand, walk
-from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait, walk_gait
-from quad_env.scene import ScenarioConfig
+from quad_env.eval.cli import main as quad_eval
+from quad_env.eval.driver import run_controller
+from quad_env.eval.experiments import push, stand, walk
+from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
+from quad_env.sim.scene import ScenarioConfig
 
 G = 9.81
 
@@ -23,7 +23,7 @@ def test_predicted_contact_forces_match_mujoco_while_standing():
     scenario = ScenarioConfig()
     env = make_env(scenario)
     settings = Settings(progress=False)
-    log = run_controller(env, make_controller(settings), stand_gait(scenario), 2.0, 0, False)
+    log = run_controller(env, make_controller(settings), make_gait(Settings(), scenario, "stand"), 2.0, 0, False)
     weight = env.sim.robot_mass_kg * G
     settled = log.t > 1.0
     err = np.abs(log.contact_predicted[settled] - log.contact_measured[settled]).max()
@@ -91,7 +91,7 @@ def test_the_gait_never_calls_an_airborne_foot_a_stance_foot(seed):
     millimetres take tens of milliseconds."""
     settings = Settings(progress=False)
     scenario = ScenarioConfig(floor_mu=0.22)
-    gait = walk_gait(settings, scenario)
+    gait = make_gait(settings, scenario)
     log = run_controller(make_env(scenario), make_controller(settings), gait, 4.0, seed, False)
     stance = log.stance.astype(bool)
     fn = log.contact_measured[..., 2]
@@ -138,7 +138,7 @@ def test_quad_eval_refuses_an_experiment_it_cannot_measure_and_says_why(tmp_path
 
 
 def test_rollouts_in_two_processes_give_the_same_results_as_in_one(tmp_path):
-    from quad_env.experiments import friction_sweep
+    from quad_env.eval.experiments import friction_sweep
 
     one = friction_sweep.run(Settings(duration_s=0.5, progress=False), tmp_path / "one")
     two = friction_sweep.run(Settings(duration_s=0.5, progress=False, jobs=2), tmp_path / "two")
@@ -171,7 +171,7 @@ def test_the_papers_regulariser_is_minimum_torque_alone_and_every_json_and_repor
 
 
 def test_the_ice_experiment_runs_its_own_regularisers_whatever_the_setting(monkeypatch, tmp_path):
-    from quad_env.experiments import ice
+    from quad_env.eval.experiments import ice
 
     seen = []
 
@@ -202,12 +202,12 @@ def test_quad_eval_all_with_the_hqp_skips_only_the_payload_and_the_slope(tmp_pat
 def test_same_seed_gives_the_same_json_bit_for_bit(tmp_path, experiment, controller):
     """Two runs of the command in separate processes write identical JSON (timings aside).
 
-    This holds because the controllers load proxsuite's SSE2 build (``controllers.solver_backend``):
+    This holds because the controllers load proxsuite's SSE2 build (``controllers.wbc.solver_backend``):
     its AVX builds gave a different last bit from run to run, depending on heap alignment.
     """
     texts = []
     for out in (tmp_path / "a", tmp_path / "b"):
-        cmd = [sys.executable, "-m", "quad_env.cli", "--experiment", experiment, "--controller", controller,
+        cmd = [sys.executable, "-m", "quad_env.eval.cli", "--experiment", experiment, "--controller", controller,
                "--duration", "1", "--seed", "3", "--out", str(out), "--no-progress"]
         subprocess.run(cmd, check=True, capture_output=True)
         result = json.loads((out / f"{experiment}.json").read_text())
@@ -239,7 +239,7 @@ def test_the_env_time_limit_ends_a_run_without_calling_it_a_fall():
 
     env = gym.make("quad_env/AnymalTorque-v0", max_episode_steps=200)  # 0.5 s
     scenario = env.unwrapped.scenario
-    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario), 1.0, 0,
+    log = run_controller(env, make_controller(Settings(progress=False)), make_gait(Settings(), scenario, "stand"), 1.0, 0,
                          False)
     assert not log.fell and log.fall_time_s is None and not log.diverged
     assert log.time_limit_reached and log.end_time_s == pytest.approx(0.5)

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 import quad_env  # noqa: F401
-from controllers.config import ControllerConfig
-from controllers.controller import ImpedanceQPController
+from controllers.dynamics.terms import compute_terms
 from controllers.reference import Reference
 from controllers.state import RobotState
-from controllers.terms import compute_terms
-from quad_env.torque_env import float32_torque_action
+from controllers.wbc.config import ControllerConfig
+from controllers.wbc.pc import ImpedanceQPController
+from quad_env.envs.torque_env import float32_torque_action
 
 
 def _trotting_env(steps: int = 30):
@@ -34,7 +34,7 @@ def test_the_combined_foot_read_gives_the_contact_forces_and_the_foot_velocities
 
 
 def _twin_sims(env):
-    from quad_env.simulation import Simulation
+    from quad_env.sim.simulation import Simulation
 
     sim = env.torque_env.sim
     twin = Simulation(sim.scenario, sim.falls)
@@ -119,7 +119,7 @@ def test_the_residual_observation_is_the_concatenation_of_its_blocks():
     env = _trotting_env(12)
     state = env.torque_env.robot_state()
     obs = env._observation(state)
-    from quad_env.observations import gravity_in_base
+    from quad_env.envs.observations import gravity_in_base
 
     out, phase = env._last_out, env._gait.phase(state.t)
     expected = np.concatenate([
@@ -133,8 +133,8 @@ def test_the_residual_observation_is_the_concatenation_of_its_blocks():
 
 @pytest.mark.parametrize("full_form", [False, True])
 def test_the_fused_torso_error_and_estimate_equal_eq_26_of_the_torso_errors(full_form):
-    from controllers.estimation import disturbance_estimate, torso_errors_and_estimate_into
-    from controllers.impedance import torso_errors
+    from controllers.wbc.estimation import disturbance_estimate, torso_errors_and_estimate_into
+    from controllers.wbc.impedance import torso_errors
 
     rng = np.random.default_rng(3)
     R = np.linalg.qr(rng.normal(size=(3, 3)))[0]

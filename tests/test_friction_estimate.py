@@ -1,4 +1,4 @@
-"""The floor's friction from sliding feet (controllers/friction_estimate.py) and the residual env's cap on the QP's μ."""
+"""The floor's friction from sliding feet (controllers/wbc/friction_estimate.py) and the residual env's cap on the QP's μ."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import quad_env  # noqa: F401
-from controllers.friction_estimate import FloorFrictionEstimate, FrictionEstimateConfig, contact_friction_evidence
+from controllers.wbc.friction_estimate import FloorFrictionEstimate, FrictionEstimateConfig, contact_friction_evidence
 from quad_env.metrics import normal_and_tangential, tangential_speeds
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))

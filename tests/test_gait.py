@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.gait import StaticWalkGait, WalkConfig
-from controllers.legs import LEGS
+from controllers.gaits.static_walk import StaticWalkGait, WalkConfig
+from controllers.robots.legs import LEGS
 from controllers.state import RobotState
 
 DT = 1e-5
@@ -83,7 +83,7 @@ def test_a_leg_is_unloaded_to_one_newton_before_lift_off_and_bounds_stay_ordered
 
 
 def test_a_packed_reference_is_read_only_and_refuses_nan_naming_the_field(robot):
-    from controllers.walk_reference import PACKED_FIELDS
+    from controllers.gaits.walk_reference import PACKED_FIELDS
 
     gait = _gait(robot, WalkConfig())
     ref = gait.reference(1.3)
@@ -110,7 +110,7 @@ def test_a_torso_offset_changes_only_the_torso_pose_of_the_reference(robot):
 
 
 def test_a_packed_reference_shares_the_base_fields_and_refuses_a_stance_of_one_foot(robot):
-    from controllers.walk_reference import PACKED_FIELDS
+    from controllers.gaits.walk_reference import PACKED_FIELDS
 
     ref = _gait(robot, WalkConfig()).reference(1.3)
     buffer = np.zeros(65)
@@ -133,7 +133,7 @@ def test_a_command_outside_the_measured_walking_envelope_is_refused_naming_it(co
 
 
 def test_the_envelopes_corners_are_accepted():
-    from controllers.gait import WALK_ENVELOPE
+    from controllers.gaits.static_walk import WALK_ENVELOPE
 
     e = WALK_ENVELOPE
     for vx, vy, w in ((e.vx_forward_mps, 0, 0), (-e.vx_backward_mps, 0, 0), (0, e.vy_mps, 0),

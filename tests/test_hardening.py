@@ -9,11 +9,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import quad_env  # noqa: F401
-from controllers.config import ControllerConfig, QPConfig
-from controllers.controller import ImpedanceQPController
+from controllers.dynamics.terms import compute_terms
 from controllers.reference import Reference
 from controllers.state import RobotState
-from controllers.terms import compute_terms
+from controllers.wbc.config import ControllerConfig, QPConfig
+from controllers.wbc.pc import ImpedanceQPController
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
 
@@ -136,7 +136,7 @@ def test_swing_foot_commanded_out_of_reach_gives_finite_bounded_torques(robot):
 
 
 def test_short_soak_counts_no_nan_and_no_escaping_exception():
-    from quad_env.bench import soak
+    from quad_env.eval.bench import soak
 
     r = soak(0.1, seed=1, progress=False)  # 6 s of wall time across every task
     assert r["steps"] > 0 and r["episodes"] >= 1
@@ -199,7 +199,7 @@ def test_varying_mu_does_not_grow_the_controller_caches(robot):
 def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
     import json
 
-    from quad_env.bench import main
+    from quad_env.eval.bench import main
 
     assert main(["--env", "--controller", "--repeats", "1", "--seconds", "0.2", "--out", str(tmp_path)]) == 0
     bench = json.loads((tmp_path / "bench.json").read_text())
@@ -230,7 +230,7 @@ def test_the_in_situ_step_split_accounts_for_the_whole_residual_trot_step_and_ti
     ``mj_step(nstep)`` call (a part that missed MuJoCo would read 0 calls), and ``mujoco.mj_step`` is restored."""
     import mujoco
 
-    from quad_env.step_split import PARTS, residual_trot_step_split
+    from quad_env.eval.step_split import PARTS, residual_trot_step_split
 
     before = mujoco.mj_step
     split = residual_trot_step_split(seconds=0.2)

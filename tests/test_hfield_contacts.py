@@ -7,10 +7,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from quad_env.bench import BENCH_TERRAIN
-from quad_env.hfield_contacts import HFIELD, SPHERE, exclude_duplicate_sphere_contacts, geom_kinds, step_merging_sphere_contacts
-from quad_env.scene import ScenarioConfig
-from quad_env.simulation import Simulation
+from quad_env.eval.bench import BENCH_TERRAIN
+from quad_env.sim.hfield_contacts import HFIELD, SPHERE, exclude_duplicate_sphere_contacts, geom_kinds, step_merging_sphere_contacts
+from quad_env.sim.scene import ScenarioConfig
+from quad_env.sim.simulation import Simulation
 
 
 def _standing_rough_sim() -> Simulation:
@@ -54,12 +54,12 @@ def test_of_a_spheres_contacts_with_a_height_field_only_the_deepest_stays_active
 
 
 def test_on_a_height_field_each_foot_has_at_most_one_active_contact_and_the_feet_carry_the_robot():
-    from quad_env.driver import run_controller
-    from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+    from quad_env.eval.driver import run_controller
+    from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
 
     scenario = ScenarioConfig(terrain=dict(BENCH_TERRAIN))
     env = make_env(scenario)
-    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario), 2.0, 0, False)
+    log = run_controller(env, make_controller(Settings(progress=False)), make_gait(Settings(), scenario, "stand"), 2.0, 0, False)
     sim = env.sim
     d = sim.data
     active = [i for i in range(d.ncon) if d.contact.exclude[i] == 0 and d.contact.efc_address[i] >= 0]

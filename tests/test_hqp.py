@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.hqp import HQPController
-from controllers.qp import contact_rows
+from controllers.dynamics.terms import compute_terms
 from controllers.reference import Reference
 from controllers.state import RobotState
-from controllers.terms import compute_terms
-from quad_env.experiments import walk
-from quad_env.experiments.common import Settings
+from controllers.wbc.hqp import HQPController
+from controllers.wbc.qp import contact_rows
+from quad_env.eval.experiments import walk
+from quad_env.eval.experiments.common import Settings
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
 
@@ -84,9 +84,9 @@ def test_hqp_thirty_second_static_walk(tmp_path, floor_mu):
 def test_experiments_build_the_hqp_from_its_own_config_and_refuse_the_wrong_kind():
     import dataclasses
 
-    from controllers.config import ControllerConfig
-    from controllers.hqp import HQPConfig
-    from quad_env.experiments.common import make_controller
+    from controllers.wbc.config import ControllerConfig
+    from controllers.wbc.hqp import HQPConfig
+    from quad_env.eval.experiments.common import make_controller
 
     settings = Settings(controller="hqp", controller_mu=0.4)
     hqp = make_controller(settings, dataclasses.replace(HQPConfig(), friction_margin=0.8))

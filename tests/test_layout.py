@@ -46,12 +46,12 @@ def test_no_module_outside_controllers_robots_names_an_anymal_link():
 
 
 def test_no_experiment_passes_one_ground_normal_to_the_metrics():
-    for path in (ROOT / "quad_env" / "experiments").glob("*.py"):
+    for path in (ROOT / "quad_env" / "eval" / "experiments").glob("*.py"):
         assert "scenario.ground_normal" not in path.read_text(), path.name
 
 
 def test_quad_eval_help_lists_every_command():
-    out = subprocess.run([sys.executable, "-m", "quad_env.cli", "--help"], capture_output=True, text=True, check=True).stdout
+    out = subprocess.run([sys.executable, "-m", "quad_env.eval.cli", "--help"], capture_output=True, text=True, check=True).stdout
     for command in ("quad-eval", "quad-bench", "quad-train", "quad-policy-eval", "--robot", "anymal_c"):
         assert command in out
 

@@ -10,13 +10,13 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import quad_env  # noqa: F401
-from controllers.trot import TROT_ENVELOPE, TrotConfig, TrotGait
-from quad_env.driver import run_controller
-from quad_env.experiments.common import Settings, make_env, make_trot_controller, robot
-from quad_env.joint_pd_env import PD_TABLE
-from quad_env.safety import measured_step_safety
-from quad_env.scene import ScenarioConfig
-from quad_env.tasks import TASKS, sample_velocity_command
+from controllers.gaits.trot import TROT_ENVELOPE, TrotConfig, TrotGait
+from quad_env.envs.joint_pd_env import PD_TABLE
+from quad_env.envs.safety import measured_step_safety
+from quad_env.envs.tasks import TASKS, sample_velocity_command
+from quad_env.eval.driver import run_controller
+from quad_env.eval.experiments.common import Settings, make_controller, make_env, robot
+from quad_env.sim.scene import ScenarioConfig
 
 RESIDUAL = "quad_env/AnymalResidual-v0"
 JOINT_PD = "quad_env/AnymalJointPD-v0"
@@ -47,7 +47,7 @@ def test_zero_action_residual_trot_is_the_analytic_trot_bit_for_bit():
     vx, vy, yaw = info["command"]
     torque_env = make_env(ScenarioConfig())
     gait = TrotGait(robot(), TrotConfig(vx_mps=vx, vy_mps=vy, yaw_rate_radps=yaw), terrain=ScenarioConfig().ground)
-    run_controller(torque_env, make_trot_controller(Settings(progress=False)), gait, 60 * 8 / 400, 5, False)
+    run_controller(torque_env, make_controller(Settings(progress=False), gait="trot"), gait, 60 * 8 / 400, 5, False)
     np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
 
 
@@ -305,7 +305,7 @@ def test_the_precise_reward_is_the_legged_gym_reward_plus_a_fine_tracking_kernel
         env_id, kwargs, n):
     import math
 
-    from quad_env import velocity_rewards as vr
+    from quad_env.envs import velocity_rewards as vr
 
     rng = np.random.default_rng(2)
     actions = [rng.uniform(-0.5, 0.5, n).astype(np.float32) for _ in range(40)]
@@ -365,7 +365,7 @@ def test_joint_pd_env_pickles_and_same_seed_gives_the_same_rollout():
 
 
 def test_the_stride_mean_error_keeps_a_velocity_bias_and_drops_a_sway_at_the_stride_frequency():
-    from quad_env.velocity_rewards import stride_velocity_error
+    from quad_env.envs.velocity_rewards import stride_velocity_error
 
     window = 30  # 0.6 s of 50 Hz steps
     t = np.arange(300)

@@ -229,7 +229,7 @@ def test_the_learning_comparison_reads_the_shipped_runs_and_says_when_each_metho
 
 
 def test_quad_eval_learning_plays_as_many_baseline_episodes_as_episodes_asks(tmp_path):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     runs = [str(p) for p in _shipped_runs("learning_residual_trot")[:1]]
     assert quad_eval(["--experiment", "learning", "--runs", *runs, "--episodes", "2", "--out", str(tmp_path)]) == 0
@@ -361,7 +361,7 @@ def test_falls_by_floor_friction_count_each_episode_in_its_bin():
      "--constant-action: unknown knob 'command_accel' of the trot action table"),
 ])
 def test_a_bad_constant_action_exits_2_naming_it(argv, message, capfd, tmp_path):
-    from quad_env.cli import main as quad_eval_main
+    from quad_env.eval.cli import main as quad_eval_main
 
     assert quad_eval_main([*argv, "--out", str(tmp_path)]) == 2
     assert message in capfd.readouterr().err

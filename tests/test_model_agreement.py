@@ -1,6 +1,6 @@
 """Pinocchio and MuJoCo, loaded from the same URDF, describe the same robot.
 
-Every comparison goes through ``quad_env.conventions.EngineMap``; a map with a wrong joint order or a
+Every comparison goes through ``quad_env.sim.conventions.EngineMap``; a map with a wrong joint order or a
 wrong quaternion convention must make them disagree.
 """
 
@@ -13,8 +13,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.legs import LEGS
-from quad_env.conventions import EngineMap
+from controllers.robots.legs import LEGS
+from quad_env.sim.conventions import EngineMap
 from tests.conftest import random_configuration
 
 SEEDS = range(12)

@@ -7,12 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from quad_env.driver import run_controller
-from quad_env.experiments import friction_sweep, ice, payload
-from quad_env.experiments.common import Settings, make_controller, make_env
+from quad_env.eval.driver import run_controller
+from quad_env.eval.experiments import friction_sweep, ice, payload
+from quad_env.eval.experiments.common import Settings, make_controller, make_env
+from quad_env.eval.report import write_report
 from quad_env.metrics import walked
-from quad_env.report import write_report
-from quad_env.scene import ScenarioConfig
+from quad_env.sim.scene import ScenarioConfig
 
 
 def _write(path, name, data):
@@ -230,7 +230,7 @@ def test_early_swing_flags_the_first_share_of_each_run_of_ticks_with_a_leg_out_o
 
 
 def test_timing_writes_table_1s_comparisons_and_the_report_judges_a_and_b_only(tmp_path):
-    from quad_env.experiments import timing
+    from quad_env.eval.experiments import timing
 
     r = timing.run(Settings(progress=False), tmp_path)
     assert set(r["table1"]) == set(timing.PHASES) and (tmp_path / "timing.png").exists()
@@ -276,11 +276,11 @@ def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use
     uphill walk: 0.03 with the load-weighted tangential term, 0.28 with the uniform one (measured)."""
     import dataclasses
 
-    from controllers.config import ControllerConfig
-    from quad_env.driver import run_controller
-    from quad_env.experiments.common import make_controller, make_env, walk_gait
+    from controllers.wbc.config import ControllerConfig
+    from quad_env.eval.driver import run_controller
+    from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
     from quad_env.metrics import normal_and_tangential
-    from quad_env.scene import ScenarioConfig
+    from quad_env.sim.scene import ScenarioConfig
 
     scenario = ScenarioConfig(floor_mu=0.8, slope_deg=20.0)
     base = ControllerConfig()
@@ -288,7 +288,7 @@ def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use
     cfg = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid="diamond"))
     settings = Settings(controller_mu=0.7, progress=False)
     log = run_controller(make_env(scenario, reset_noise_scale=0.0), make_controller(settings, cfg),
-                         walk_gait(settings, scenario), 4.0, 0, False)
+                         make_gait(settings, scenario), 4.0, 0, False)
     assert not log.fell
     fn, ft = normal_and_tangential(log.contact_predicted, scenario.ground_normal)
     loaded = log.stance & (fn > 20.0)
@@ -299,7 +299,7 @@ def test_load_weighted_regulariser_gives_every_stance_foot_the_same_friction_use
 
 @pytest.mark.slow
 def test_slope_climbs_of_the_paper(tmp_path):
-    from quad_env.experiments import slope
+    from quad_env.eval.experiments import slope
 
     r = slope.run(Settings(progress=False), tmp_path)
     assert r["slope_deg"] == 30.0 and r["floor_mu"] == 0.8
@@ -314,7 +314,7 @@ def test_slope_climbs_of_the_paper(tmp_path):
 def test_with_the_papers_own_regulariser_the_payload_slope_and_sweep_claims_hold_too(tmp_path):
     """This project's tangential penalty is not what makes these experiments pass: minimum torque alone
     (the paper's controller as published) passes them as well (README, "The paper's regulariser")."""
-    from quad_env.experiments import slope
+    from quad_env.eval.experiments import slope
 
     settings = Settings(regulariser="paper", progress=False, jobs=2)
     for module in (payload, slope, friction_sweep):
@@ -326,7 +326,7 @@ def test_with_the_papers_own_regulariser_the_payload_slope_and_sweep_claims_hold
 
 def _envelope_points():
     """The six corners of the walk's command envelope (reset seeds 0-4) and the midpoints of its edges (seed 3)."""
-    from controllers.gait import WALK_ENVELOPE
+    from controllers.gaits.static_walk import WALK_ENVELOPE
 
     return [(c, seed) for c in WALK_ENVELOPE.corners() for seed in range(5)] + [(m, 3) for m in WALK_ENVELOPE.edge_midpoints()]
 
@@ -334,8 +334,8 @@ def _envelope_points():
 @pytest.mark.slow
 @pytest.mark.parametrize("command,seed", _envelope_points())
 def test_the_static_walk_holds_every_corner_of_the_commands_it_accepts_for_20_s(command, seed):
-    from controllers.gait import StaticWalkGait, WalkConfig
-    from quad_env.experiments.common import robot
+    from controllers.gaits.static_walk import StaticWalkGait, WalkConfig
+    from quad_env.eval.experiments.common import robot
 
     scenario = ScenarioConfig()
     gait = StaticWalkGait(robot(), WalkConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
@@ -347,7 +347,7 @@ def test_the_static_walk_holds_every_corner_of_the_commands_it_accepts_for_20_s(
 @pytest.mark.slow
 def test_anymal_c_passes_the_stand_push_and_walk_claims_with_the_gain_rule(tmp_path):
     """quad-eval --robot anymal_c: its gains are ANYmal B's × m/m_B (ControllerConfig.for_robot), nothing tuned."""
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     assert quad_eval(["--robot", "anymal_c", "--experiment", "all", "--out", str(tmp_path), "--no-progress"]) == 0
     push = json.loads((tmp_path / "push.json").read_text())

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quad_env.experiments import walk
-from quad_env.experiments.common import Settings
-from quad_env.scene import ScenarioConfig
+from quad_env.eval.experiments import walk
+from quad_env.eval.experiments.common import Settings
+from quad_env.sim.scene import ScenarioConfig
 
 
 def test_the_default_physics_step_is_two_steps_per_control_tick():

@@ -7,12 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from controllers.config import ControllerConfig, QPConfig
-from controllers.controller import ImpedanceQPController
-from controllers.qp import contact_rows
+from controllers.dynamics.terms import compute_terms
 from controllers.reference import Reference
 from controllers.state import RobotState
-from controllers.terms import compute_terms
+from controllers.wbc.config import ControllerConfig, QPConfig
+from controllers.wbc.pc import ImpedanceQPController
+from controllers.wbc.qp import contact_rows
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
 
@@ -95,7 +95,7 @@ def test_inner_pyramid_is_the_outer_one_shrunk_by_sqrt2():
 
 
 def test_diamond_pyramid_admits_mu_along_the_tangent_axes_and_mu_over_sqrt2_on_the_diagonals():
-    from controllers.qp import tangent_basis
+    from controllers.wbc.qp import tangent_basis
 
     n = np.array([np.sin(0.5), 0.0, np.cos(0.5)])  # a tilted plane
     t1, t2 = tangent_basis(n)
@@ -115,7 +115,7 @@ def test_diamond_pyramid_admits_mu_along_the_tangent_axes_and_mu_over_sqrt2_on_t
 def _random_qp(rng, n_in=20, active=False):
     """A strictly convex QP in 12 variables with ``l ≤ C x`` rows and box bounds; with ``active`` the
     unconstrained minimiser is cut off by a row."""
-    from controllers.qp import INF, QPProblem
+    from controllers.wbc.qp import INF, QPProblem
 
     B = rng.normal(size=(12, 12))
     H = B @ B.T / 12 + np.eye(12)  # well conditioned: proxsuite's residual tolerance bounds its solution error
@@ -130,7 +130,7 @@ def _random_qp(rng, n_in=20, active=False):
 
 
 def test_a_feasible_unconstrained_minimiser_is_the_qp_solution_without_calling_proxsuite():
-    from controllers.qp import UNCONSTRAINED, TorqueQPSolver
+    from controllers.wbc.qp import UNCONSTRAINED, TorqueQPSolver
 
     rng = np.random.default_rng(3)
     first, plain = TorqueQPSolver(), TorqueQPSolver(unconstrained_first=False)
@@ -146,7 +146,7 @@ def test_a_feasible_unconstrained_minimiser_is_the_qp_solution_without_calling_p
 
 def test_an_active_constraint_goes_to_proxsuite_and_matches_goldfarb_idnani():
     quadprog = pytest.importorskip("quadprog")
-    from controllers.qp import TorqueQPSolver
+    from controllers.wbc.qp import TorqueQPSolver
 
     rng = np.random.default_rng(4)
     for _ in range(20):
@@ -161,7 +161,7 @@ def test_an_active_constraint_goes_to_proxsuite_and_matches_goldfarb_idnani():
 
 
 def test_the_unconstrained_step_refuses_an_indefinite_hessian_and_nan():
-    from controllers.qp import unconstrained_minimiser
+    from controllers.wbc.qp import unconstrained_minimiser
 
     rng = np.random.default_rng(5)
     p = _random_qp(rng)
@@ -181,7 +181,7 @@ def test_tick_like_sequences_with_shape_changes_and_shortcuts_solve_like_a_fresh
     and one swing) and between a free and an active row: warm starts and skipped proxsuite calls must
     not change the answer."""
     quadprog = pytest.importorskip("quadprog")
-    from controllers.qp import UNCONSTRAINED, TorqueQPSolver
+    from controllers.wbc.qp import UNCONSTRAINED, TorqueQPSolver
 
     rng = np.random.default_rng(6)
     bases = {n: _random_qp(rng, n_in=n) for n in (15, 20)}
@@ -212,7 +212,7 @@ def test_proxsuite_starts_cold_after_ticks_it_did_not_solve():
     a warm start from proxsuite's stale result (multipliers of rows no longer active) answered "solved"
     4.5e-2 off the optimum on this sequence, a cold start 2.5e-3 (measured)."""
     quadprog = pytest.importorskip("quadprog")
-    from controllers.qp import TorqueQPSolver
+    from controllers.wbc.qp import TorqueQPSolver
 
     worst = 0.0
     for seed in range(30):
@@ -234,7 +234,7 @@ def test_proxsuite_starts_cold_after_ticks_it_did_not_solve():
 def test_after_a_failed_qp_the_next_ones_get_the_lower_bound_until_one_is_solved():
     """A falling robot's QPs are infeasible: each spent the whole bound (1000 iterations for the trot, 75-270 ms).
     While the previous problem failed the bound is ``max_iter_after_failure``; a solved problem restores it."""
-    from controllers.qp import TorqueQPSolver
+    from controllers.wbc.qp import TorqueQPSolver
 
     rng = np.random.default_rng(0)
     feasible = _random_qp(rng)
@@ -253,14 +253,14 @@ def test_after_a_failed_qp_the_next_ones_get_the_lower_bound_until_one_is_solved
 
 @pytest.mark.slow
 def test_a_falling_exploring_trot_is_the_same_with_the_lowered_bound_after_a_failure(monkeypatch):
-    """The trot's bound while its last QP failed (controllers.trot.TROT_QP_MAX_ITER_AFTER_FAILURE, 50) only cuts
+    """The trot's bound while its last QP failed (controllers.gaits.trot.TROT_QP_MAX_ITER_AFTER_FAILURE, 50) only cuts
     short infeasible QPs: an exploring velocity_extreme episode that falls and recovers from fallbacks on the way is
     bit-identical with the bound at 200."""
     import logging
 
     import gymnasium as gym
 
-    import controllers.trot as trot
+    import controllers.gaits.trot as trot
     import quad_env  # noqa: F401
 
     logging.getLogger("quad_env").setLevel(logging.ERROR)

@@ -10,9 +10,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import quad_env  # noqa: F401
-from quad_env.driver import run_controller
-from quad_env.experiments.common import Settings, make_controller, make_env, walk_gait
-from quad_env.scene import ScenarioConfig
+from quad_env.eval.driver import run_controller
+from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
+from quad_env.sim.scene import ScenarioConfig
 
 ENV_ID = "quad_env/AnymalResidual-v0"
 
@@ -35,7 +35,7 @@ def test_zero_action_is_the_analytic_controller_bit_for_bit():
 
     settings = Settings(progress=False)
     torque_env = make_env(ScenarioConfig())
-    run_controller(torque_env, make_controller(settings), walk_gait(settings, ScenarioConfig()), 40 * 8 / 400, 11, False)
+    run_controller(torque_env, make_controller(settings), make_gait(settings, ScenarioConfig()), 40 * 8 / 400, 11, False)
     np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
 
 
@@ -109,7 +109,7 @@ def test_slope_task_walks_uphill_on_a_randomised_incline_told_to_the_controller(
 
 def test_per_step_penalties_are_bounded_so_a_fall_never_pays():
     """A catastrophic step costs at most the clipped penalties; the fall term is charged once."""
-    from quad_env import rewards
+    from quad_env.envs import rewards
 
     worst = rewards.weighted({"alive": 0.0, "velocity_tracking": 0.0, "torso_error": rewards.torso_error(np.full(3, 5.0)),
                               "qp_cost": rewards.qp_cost(1e6), "slip": rewards.slip(40.0), "action_rate": 0.0,

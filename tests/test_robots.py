@@ -8,11 +8,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from controllers.config import ControllerConfig
-from controllers.robot import default_robot_model
+from controllers.dynamics.model import default_robot_model
 from controllers.robots import ANYMAL_B, ROBOTS, gain_scale, robot_spec
-from quad_env.conventions import EngineMap
-from quad_env.model import robot_mjspec
+from controllers.wbc.config import ControllerConfig
+from quad_env.sim.conventions import EngineMap
+from quad_env.sim.model import robot_mjspec
 from tests.conftest import random_configuration
 
 NAMES = sorted(ROBOTS)
@@ -122,7 +122,7 @@ def test_an_unknown_robot_is_refused_naming_the_accepted_ones():
     import gymnasium as gym
 
     import quad_env  # noqa: F401
-    from quad_env.scene import ScenarioConfig
+    from quad_env.sim.scene import ScenarioConfig
 
     for make in (lambda: robot_spec("go1"), lambda: ScenarioConfig(robot="go1"),
                  lambda: gym.make("quad_env/AnymalTorque-v0", robot="go1")):

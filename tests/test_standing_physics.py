@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.legs import nominal_joint_vector
-from quad_env.scene import Push, ScenarioConfig
-from quad_env.simulation import Simulation
+from controllers.robots.legs import nominal_joint_vector
+from quad_env.sim.scene import Push, ScenarioConfig
+from quad_env.sim.simulation import Simulation
 
 G = 9.81
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from controllers.terrain import Terrain, TerrainQueryError, plane
-from quad_env.scene import ScenarioConfig, add_terrain_geom
+from quad_env.sim.scene import ScenarioConfig, add_terrain_geom
 
 
 def _world_of(terrain) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -249,16 +249,16 @@ def test_a_malformed_terrain_is_refused_naming_the_value(spec, message):
 
 
 def test_a_height_field_steeper_than_the_controllers_friction_is_refused_before_a_run():
-    from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+    from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
     from quad_env.loop import ControlLoop
 
     steep = ScenarioConfig(terrain={"kind": "heightfield", "amplitude_m": 0.08, "wavelength_m": 0.4})
     assert steep.ground.max_gradient > 0.5  # 43° at its steepest
     env = make_env(steep)
     with pytest.raises(ValueError, match=r"amplitude_m 0.08 m .* steeper than the controller's friction μ 0.5"):
-        ControlLoop(env.unwrapped, make_controller(Settings(progress=False, controller_mu=0.5)), stand_gait(steep))
+        ControlLoop(env.unwrapped, make_controller(Settings(progress=False, controller_mu=0.5)), make_gait(Settings(), steep, "stand"))
     gentle = ScenarioConfig(terrain={"kind": "heightfield", "amplitude_m": 0.03})
-    ControlLoop(make_env(gentle).unwrapped, make_controller(Settings(progress=False)), stand_gait(gentle))
+    ControlLoop(make_env(gentle).unwrapped, make_controller(Settings(progress=False)), make_gait(Settings(), gentle, "stand"))
 
 
 def test_a_slope_and_a_terrain_together_are_refused():
@@ -272,12 +272,12 @@ def test_a_slope_and_a_terrain_together_are_refused():
 def test_the_robot_stands_where_the_reset_puts_it_on_every_terrain(spec):
     """The reset stands the robot on the terrain under the origin; standing 3 s there, it keeps its height and the
     feet carry its weight (Σ f_z = m g)."""
-    from quad_env.driver import run_controller
-    from quad_env.experiments.common import Settings, make_controller, make_env, stand_gait
+    from quad_env.eval.driver import run_controller
+    from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
 
     scenario = ScenarioConfig(terrain=spec)
     env = make_env(scenario)
-    log = run_controller(env, make_controller(Settings(progress=False)), stand_gait(scenario), 3.0, 0, False)
+    log = run_controller(env, make_controller(Settings(progress=False)), make_gait(Settings(), scenario, "stand"), 3.0, 0, False)
     ground = scenario.ground.height(0.0, 0.0)
     assert not log.fell
     assert log.base_pos[-1, 2] - ground == pytest.approx(0.47, abs=0.02)

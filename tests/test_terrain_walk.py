@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 
-from controllers.gait import TERRAIN_EDGE_MARGIN_M, StaticWalkGait, WalkConfig
+from controllers.gaits.geometry import TERRAIN_EDGE_MARGIN_M
+from controllers.gaits.static_walk import StaticWalkGait, WalkConfig
 from controllers.state import RobotState
 from controllers.terrain import blocks, safe_foothold_of, stairs
-from quad_env.experiments.terrain import STAIRS, TerrainJob, swing_collisions
+from quad_env.eval.experiments.terrain import STAIRS, TerrainJob, swing_collisions
 
 
 def _standing(robot, terrain, gait):
@@ -54,7 +55,7 @@ def test_a_swing_over_a_riser_keeps_its_foot_above_the_step(robot):
 
 
 def _trot(robot, terrain, vx):
-    from controllers.trot import TrotConfig, TrotGait
+    from controllers.gaits.trot import TrotConfig, TrotGait
 
     return _standing(robot, terrain, TrotGait(robot, TrotConfig(vx_mps=vx), terrain=terrain))
 
@@ -124,7 +125,7 @@ def test_swing_collisions_count_contacts_in_the_middle_of_a_swing_only():
 
 
 def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     assert quad_eval(["--experiment", "terrain", "--duration", "1.5", "--jobs", "2", "--no-progress",
                       "--out", str(tmp_path)]) == 0
@@ -142,7 +143,7 @@ def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("direction", ["up", "down"])
 def test_the_static_walk_climbs_and_descends_six_10_cm_stairs_without_a_fall_or_a_swing_collision(direction):
-    from quad_env.experiments.common import Settings
+    from quad_env.eval.experiments.common import Settings
 
     _, m = TerrainJob(Settings(progress=False), direction, {**STAIRS, "rise_m": 0.1, "direction": direction}, "walk",
                       0.1, 30.0)()
@@ -154,8 +155,8 @@ def test_the_static_walk_climbs_and_descends_six_10_cm_stairs_without_a_fall_or_
 def test_the_static_walk_climbs_six_15_cm_stairs_lower_and_slower_without_a_fall():
     """The anchor of the terrain issue: legged_gym trains risers up to 21 cm. 15 × 30 cm stairs are a 27° flight; the
     walk climbs all six with its torso 0.40 m above its footholds at 0.07 m/s (at 0.48 m and 0.1 m/s it fell)."""
-    from quad_env.experiments.common import Settings
-    from quad_env.experiments.terrain import STEEP_STAIRS_HEIGHT_M, STEEP_STAIRS_S, STEEP_STAIRS_VX_MPS
+    from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.terrain import STEEP_STAIRS_HEIGHT_M, STEEP_STAIRS_S, STEEP_STAIRS_VX_MPS
 
     log, m = TerrainJob(Settings(progress=False), "up15", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk",
                         STEEP_STAIRS_VX_MPS, STEEP_STAIRS_S, None, STEEP_STAIRS_HEIGHT_M)()
@@ -169,7 +170,7 @@ def test_the_static_walk_climbs_six_15_cm_stairs_lower_and_slower_without_a_fall
                                                          ({"kind": "heightfield", "amplitude_m": 0.03}, "trot", 0.5, 20.0),
                                                          ({"kind": "blocks", "height_m": 0.05}, "trot", 0.4, 20.0)])
 def test_rough_ground_and_blocks_are_crossed_without_a_fall(terrain, gait, vx, duration):
-    from quad_env.experiments.common import Settings
+    from quad_env.eval.experiments.common import Settings
 
     _, m = TerrainJob(Settings(progress=False), "rough", terrain, gait, vx, duration)()
     assert not m["fell"] and m["progress_ratio"] >= 0.8
@@ -178,8 +179,8 @@ def test_rough_ground_and_blocks_are_crossed_without_a_fall(terrain, gait, vx, d
 
 @pytest.mark.slow
 def test_the_static_walk_goes_up_over_a_platform_and_down_a_composite_course():
-    from quad_env.experiments.common import Settings
-    from quad_env.experiments.terrain import COURSE
+    from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.terrain import COURSE
 
     _, m = TerrainJob(Settings(progress=False), "course", COURSE, "walk", 0.1, 40.0)()
     assert not m["fell"] and m["progress_ratio"] >= 0.9

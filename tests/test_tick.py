@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.config import ControllerConfig
-from controllers.impedance import orientation_error
-from controllers.qp import stance_rows
+from controllers.dynamics.terms import compute_terms
 from controllers.state import RobotState
-from controllers.terms import compute_terms
-from controllers.tick import FORM_CODES, TickInputs, fused_tick
-from controllers.tick_reference import reference_tick
+from controllers.wbc.config import ControllerConfig
+from controllers.wbc.impedance import orientation_error
+from controllers.wbc.qp import stance_rows
+from controllers.wbc.tick import FORM_CODES, TickInputs, fused_tick
+from controllers.wbc.tick_reference import reference_tick
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
 STANCES = [

@@ -115,7 +115,7 @@ def test_the_cameras_follow_the_robot_and_see_it_from_where_they_say():
     except Exception as exc:  # pragma: no cover - depends on the machine's GL stack
         pytest.skip(f"offscreen OpenGL unavailable: {exc}")
     env.close()
-    from quad_env.scene import CAMERAS
+    from quad_env.sim.scene import CAMERAS
 
     for camera in CAMERAS:
         env = gym.make(ENV_ID, render_mode="rgb_array", width=160, height=120, camera=camera)
@@ -151,8 +151,8 @@ def test_an_unknown_camera_and_a_human_viewer_without_a_display_are_refused(monk
 def test_foot_slip_velocity_is_mujocos_own_object_velocity_at_the_contact_point():
     import mujoco
 
-    from quad_env.scene import ScenarioConfig
-    from quad_env.simulation import Simulation
+    from quad_env.sim.scene import ScenarioConfig
+    from quad_env.sim.simulation import Simulation
 
     sim = Simulation(ScenarioConfig(slope_deg=10.0))
     rng = np.random.default_rng(3)
@@ -174,8 +174,8 @@ def test_foot_slip_velocity_is_mujocos_own_object_velocity_at_the_contact_point(
 def test_fall_check_tilt_equals_the_angle_between_the_base_z_axis_and_the_normal():
     import mujoco
 
-    from quad_env.scene import ScenarioConfig
-    from quad_env.simulation import Simulation
+    from quad_env.sim.scene import ScenarioConfig
+    from quad_env.sim.simulation import Simulation
 
     sim = Simulation(ScenarioConfig(slope_deg=20.0))
     rng = np.random.default_rng(1)
@@ -190,7 +190,7 @@ def test_fall_check_tilt_equals_the_angle_between_the_base_z_axis_and_the_normal
 
 
 def test_the_float32_torque_action_is_what_the_env_makes_of_a_float32_action():
-    from quad_env.torque_env import float32_torque_action
+    from quad_env.envs.torque_env import float32_torque_action
 
     rng = np.random.default_rng(5)
     tau = np.r_[rng.normal(0.0, 30.0, 2000), [40.0, -40.0, 1e6, -1e6, 0.0, 40.0000001, 1e-30]]

@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from controllers.dynamics.terms import compute_terms, compute_terms_pinocchio
+from controllers.dynamics.tree_dynamics import tree_parameters
 from controllers.state import RobotState
-from controllers.terms import compute_terms, compute_terms_pinocchio
-from controllers.tree_dynamics import tree_parameters
 from tests.conftest import random_configuration
 
 SEEDS = range(10)

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from controllers.gaits.trot import PAIRS, TrotConfig, TrotGait
 from controllers.state import RobotState
-from controllers.trot import PAIRS, TrotConfig, TrotGait
-from quad_env.scene import ScenarioConfig
+from quad_env.sim.scene import ScenarioConfig
 from tests import trot_trace
 
 DT = 1.0 / 400.0
@@ -101,7 +101,7 @@ def test_a_descending_swing_foot_that_met_the_ground_early_is_not_pulled_back_up
     high = gait.reference(t_mid)
     q = np.array(robot.nominal_q)
     q[2] = robot.spec.standing_height_m - 0.03  # every foot 3 cm lower than standing: below the swing reference
-    from controllers.gait import foot_contact_points
+    from controllers.gaits.geometry import foot_contact_points
 
     feet = foot_contact_points(robot, q, np.array([0.0, 0.0, 1.0]))
     low = gait.reference(t_mid + DT, RobotState(q=q, v=np.zeros(18), t=t_mid + DT))
@@ -129,7 +129,7 @@ def test_a_duty_factor_without_a_four_foot_phase_for_the_ramps_is_refused(duty, 
 
 def _envelope_points():
     """The trot envelope's six corners (reset seeds 0-2) and the midpoints of its edges (seed 0)."""
-    from controllers.trot import TROT_ENVELOPE
+    from controllers.gaits.trot import TROT_ENVELOPE
 
     return [(c, seed) for c in TROT_ENVELOPE.corners() for seed in range(3)] + [(m, 0) for m in TROT_ENVELOPE.edge_midpoints()]
 
@@ -137,14 +137,14 @@ def _envelope_points():
 @pytest.mark.slow
 @pytest.mark.parametrize("command,seed", _envelope_points())
 def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_speed(command, seed):
-    from quad_env.driver import run_controller
-    from quad_env.experiments.common import Settings, make_env, make_trot_controller, robot
-    from quad_env.experiments.trot import trot_metrics, yaw_angles
+    from quad_env.eval.driver import run_controller
+    from quad_env.eval.experiments.common import Settings, make_controller, make_env, robot
+    from quad_env.eval.experiments.trot import trot_metrics, yaw_angles
 
     scenario = ScenarioConfig()
     gait = TrotGait(robot(), TrotConfig(vx_mps=command[0], vy_mps=command[1], yaw_rate_radps=command[2]),
                     terrain=scenario.ground)
-    log = run_controller(make_env(scenario), make_trot_controller(Settings(progress=False)), gait, 10.0, seed, False)
+    log = run_controller(make_env(scenario), make_controller(Settings(progress=False), gait="trot"), gait, 10.0, seed, False)
     assert not log.fell and int(np.sum(log.qp_failed)) == 0
     slip = trot_metrics(log, command, gait.config.period_s, scenario.control_dt_s)["max_stance_slip_speed_mps"]
     assert slip < 0.1, f"stance slip {slip:.3f} m/s after the first 20 ms of a stance (the trot issue's bound: 0.1)"
@@ -161,7 +161,7 @@ def test_the_trot_holds_every_corner_of_its_envelope_for_10_s_at_the_commanded_s
 def test_quad_eval_walks_with_the_trot_and_refuses_a_command_outside_its_envelope(tmp_path, capsys):
     import json
 
-    from quad_env.cli import main as quad_eval
+    from quad_env.eval.cli import main as quad_eval
 
     args = ["--experiment", "walk", "--gait", "trot", "--no-progress", "--out", str(tmp_path)]
     assert quad_eval([*args, "--command-vx", "0.9", "--command-vy", "0.3"]) == 2
@@ -172,13 +172,13 @@ def test_quad_eval_walks_with_the_trot_and_refuses_a_command_outside_its_envelop
     assert result["gait"] == "trot" and not result["fell"] and result["qp_failures"] == 0
     assert (result["command_vx_mps"], result["command_vy_mps"], result["yaw_rate_radps"]) == (0.5, 0.1, 0.2)
     with pytest.raises(ValueError, match="gait must be one of"):
-        from quad_env.experiments.common import Settings
+        from quad_env.eval.experiments.common import Settings
 
         Settings(gait="gallop")
 
 
 def test_a_gait_schedule_hands_over_only_where_every_foot_is_down(robot):
-    from controllers.schedule import GaitSchedule, Phase
+    from controllers.gaits.schedule import GaitSchedule, Phase
 
     phases = [Phase("stand", 0.5), Phase("trot", 2.5, vx_mps=0.4), Phase("walk", 1.0, vx_mps=0.1), Phase("stand", 1.0)]
     schedule = GaitSchedule(robot, phases, terrain=ScenarioConfig().ground)
@@ -204,7 +204,7 @@ def test_a_gait_schedule_hands_over_only_where_every_foot_is_down(robot):
                                           (("trot", 1.0, 1.5), "envelope"), (("walk", 1.0, math.nan), "finite"),
                                           (("stand", 1.0, 0.1), "no command")])
 def test_a_phase_with_a_bad_gait_duration_or_command_is_refused(phase, match):
-    from controllers.schedule import Phase
+    from controllers.gaits.schedule import Phase
 
     with pytest.raises(ValueError, match=match):
         Phase(*phase)
@@ -212,8 +212,8 @@ def test_a_phase_with_a_bad_gait_duration_or_command_is_refused(phase, match):
 
 @pytest.mark.slow
 def test_stand_walk_stand_trot_stand_in_one_40_s_run_without_a_fall_or_a_qp_failure_at_a_switch():
-    from quad_env.experiments.common import Settings
-    from quad_env.experiments.trot import SWITCHING, TrotJob
+    from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.trot import SWITCHING, TrotJob
 
     duration = sum(d for _, d, _ in SWITCHING)
     _, m = TrotJob(Settings(progress=False), "switching", 1.0, (0.0, 0.0, 0.0), duration)()

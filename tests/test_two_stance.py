@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.controller import ImpedanceQPController
+from controllers.dynamics.terms import compute_terms_pinocchio
 from controllers.reference import Reference
 from controllers.state import RobotState
-from controllers.terms import compute_terms_pinocchio
+from controllers.wbc.pc import ImpedanceQPController
 
 UP = np.tile([0.0, 0.0, 1.0], (4, 1))
 DIAGONALS = [(True, False, False, True), (False, True, True, False)]
@@ -77,8 +77,8 @@ def test_both_swing_legs_follow_their_impedance_law_exactly_in_two_stance(robot,
 
 def test_two_stance_leaves_one_unactuated_motion_direction(robot):
     """rank(Jcb) = 5 for two point feet: the motion-space actuation A = Zᵀ Sᵀ (12×12) has rank 11."""
-    from controllers.projection import project
-    from controllers.underactuation import MotionSpaceActuation, actuation_rank
+    from controllers.wbc.projection import project
+    from controllers.wbc.underactuation import MotionSpaceActuation, actuation_rank
 
     _, terms, _, _ = _two_stance_tick(robot, DIAGONALS[0], 0)
     Jc = terms.foot_jac[[0, 3]].reshape(-1, 18)
@@ -92,7 +92,7 @@ def test_two_stance_leaves_one_unactuated_motion_direction(robot):
 def test_the_rank_one_pseudo_inverse_equals_the_eigendecomposition_and_refuses_a_larger_rank_loss():
     """(24) with a diagonal pair: A = Zᵀ Sᵀ loses exactly one rank; the inverse-iteration shortcut must give the
     eigendecomposition's A⁺ and null direction, and hand a matrix that lost two ranks back to it."""
-    from controllers.tick import _rank_deficient_pinv, _rank_one_deficient_pinv
+    from controllers.wbc.tick import _rank_deficient_pinv, _rank_one_deficient_pinv
 
     rng = np.random.default_rng(3)
     U, S, Vt = np.linalg.svd(rng.normal(size=(12, 12)))

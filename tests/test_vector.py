@@ -1,4 +1,4 @@
-"""Spin-waiting vector-env workers (quad_env/vector.py, training/vec_env.py): the same steps as the libraries' own
+"""Spin-waiting vector-env workers (quad_env/envs/vector.py, training/vec_env.py): the same steps as the libraries' own
 workers, only the wait differs."""
 
 import multiprocessing as mp
@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from quad_env.vector import DEFAULT_SPIN_S, SpinningConnection, default_spin_s, spinning_async_worker
+from quad_env.envs.vector import DEFAULT_SPIN_S, SpinningConnection, default_spin_s, spinning_async_worker
 
 
 def test_a_spinning_connection_delivers_every_message_in_order_whether_it_arrives_during_or_after_the_spin():
@@ -52,7 +52,7 @@ def test_gymnasium_async_envs_with_spinning_workers_step_exactly_like_gymnasiums
     import gymnasium as gym
 
     import quad_env  # noqa: F401
-    from quad_env.vector import make_vec
+    from quad_env.envs.vector import make_vec
 
     kwargs = dict(gait="trot", task="velocity")
     probe = gym.make("quad_env/AnymalResidual-v0", **kwargs)

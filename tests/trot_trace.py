@@ -1,8 +1,8 @@
-"""A fixed, open-loop drive of :class:`controllers.trot.TrotGait` on a plane: synthetic measured states, command
+"""A fixed, open-loop drive of :class:`controllers.gaits.trot.TrotGait` on a plane: synthetic measured states, command
 changes, period / apex / feedback-gain residuals and a stop, and the references the gait returns, packed per tick.
 
 ``tests/data/trot_reference_trace.npz`` holds this drive's output as computed by the NumPy implementation of the
-trot's reference that the compiled kernel (:mod:`controllers.trot_reference`) replaced; ``test_trot.py`` replays the
+trot's reference that the compiled kernel (:mod:`controllers.gaits.trot_reference`) replaced; ``test_trot.py`` replays the
 drive and compares. Regenerate it only for an intended change of the trot's rules: ``python -m tests.trot_trace``.
 """
 
@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from controllers.robot import RobotModel
+from controllers.dynamics.model import RobotModel
+from controllers.gaits.trot import TrotConfig, TrotGait
 from controllers.state import RobotState
 from controllers.terrain import plane
-from controllers.trot import TrotConfig, TrotGait
 
 TRACE_PATH = Path(__file__).parent / "data" / "trot_reference_trace.npz"
 DT = 1.0 / 400.0
@@ -86,7 +86,7 @@ def drive(robot: RobotModel, slope: bool) -> np.ndarray:
 
 
 def main() -> None:
-    from controllers.robot import load_robot_model
+    from controllers.dynamics.model import load_robot_model
 
     robot = load_robot_model()
     TRACE_PATH.parent.mkdir(exist_ok=True)

@@ -30,7 +30,7 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--policy", type=Path, nargs="+", required=True,
                    help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method")
-    p.add_argument("--task", default="hard", help="task of the residual env (quad_env.tasks)")
+    p.add_argument("--task", default="hard", help="task of the residual env (quad_env.envs.tasks)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
     p.add_argument("--first-seed", type=int, default=HELD_OUT_SEED,
                    help=f"the episodes' seeds are FIRST_SEED + i: {HELD_OUT_SEED} the held-out set results are reported "
@@ -42,7 +42,7 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
                    "parallel, each one's episodes in seed order in its own env (the same JSON for any number)")
     p.add_argument("--constant-action", default=None, metavar="NAME=V,...",
                    help="also play the baseline's env at this constant action (knobs of the action table, "
-                        "quad_env/residual_actions.py, in [-1, 1]; no learning) on the same seeds: policy_eval.json "
+                        "quad_env/envs/residual_actions.py, in [-1, 1]; no learning) on the same seeds: policy_eval.json "
                         "constant_action, paired_constant_vs_baseline and paired_runs_vs_constant")
     return p
 

@@ -10,6 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from controllers.gaits.registry import DEFAULT_GAIT
+from quad_env.envs.joint_pd_env import BASELINE_GAIT
+
 HELD_OUT_SEED = 20_000
 """Evaluation seeds are ``20_000 + i``: disjoint from training (``seed + rank``) and EvalCallback seeds."""
 
@@ -27,7 +30,7 @@ joint-PD run is compared with the analytic trot (``gait="trot"``)."""
 
 
 def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
-    from quad_env.velocity_rewards import STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
+    from quad_env.envs.velocity_rewards import STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
 
     obs, info = env.reset(seed=seed)
     command = info.get("command_mps", 0.0)
@@ -150,7 +153,7 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
 
 def load_run(policy_dir: Path) -> dict[str, Any]:
     """A run folder's model, VecNormalize statistics and env; ``ValueError`` naming a missing file."""
-    from quad_env.policy_io import require_policy_files
+    from quad_env.eval.policy_io import require_policy_files
 
     policy_dir = Path(policy_dir)
     require_policy_files(policy_dir)
@@ -163,8 +166,8 @@ def load_run(policy_dir: Path) -> dict[str, Any]:
 
 def policy_function(policy_dir: Path, run: dict[str, Any], task: str):
     """The run's deterministic policy: an observation of its env → the mean action, through its VecNormalize
-    (:func:`quad_env.policy_io.load_policy`; ``task`` is not needed to load it)."""
-    from quad_env.policy_io import load_policy
+    (:func:`quad_env.eval.policy_io.load_policy`; ``task`` is not needed to load it)."""
+    from quad_env.eval.policy_io import load_policy
 
     return load_policy(Path(policy_dir), run["algo"])
 
@@ -223,8 +226,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     constant action, no learning: block ``constant_action``, paired against the baseline
     (``paired_constant_vs_baseline``) and the runs paired against it (``paired_runs_vs_constant``). The episodes'
     seeds are ``first_seed + i``: the held-out set by default, :data:`VALIDATION_SEED` for choosing an action."""
-    from quad_env.tasks import task_by_name
-    from quad_env.velocity_rewards import DEFAULT_REWARD
+    from quad_env.envs.tasks import task_by_name
+    from quad_env.envs.velocity_rewards import DEFAULT_REWARD
     from training.paired import paired_comparison
 
     dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
@@ -238,7 +241,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
     velocity_task = task_by_name(task).velocity
     runs = [load_run(d) for d in dirs]
-    gaits = {("trot" if r["env_id"].endswith("AnymalJointPD-v0") else r["env_kwargs"].get("gait", "walk")) for r in runs}
+    gaits = {(BASELINE_GAIT if r["env_id"].endswith("AnymalJointPD-v0") else r["env_kwargs"].get("gait", DEFAULT_GAIT))
+             for r in runs}
     if len(gaits) > 1:
         raise ValueError(f"--policy runs of different gaits cannot share one baseline: {sorted(gaits)}")
     gait = gaits.pop()
@@ -261,7 +265,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
-    base_kwargs = {"gait": gait} if gait != "walk" else {}
+    base_kwargs = {"gait": gait} if gait != DEFAULT_GAIT else {}
     if reward != DEFAULT_REWARD:  # the baseline's return under the runs' reward
         base_kwargs["velocity_reward"] = reward
     if table is not None:  # zero action is the analytic controller in every table; the constant action is the runs'

@@ -11,7 +11,7 @@ per-step share of everything between the rounds.
 What stays. Env ``i`` is env ``i % k`` of worker ``i // k``; it is built, seeded (``seed + i``), stepped and reset
 exactly as in SB3's ``SubprocVecEnv`` of the same ``n`` envs (the same auto-reset, ``terminal_observation``,
 ``TimeLimit.truncated`` and ``reset_infos``), so the observations, rewards and episodes are the same, and so is
-training on them (tests). Workers wait for their next command on a :class:`quad_env.vector.SpinningConnection`
+training on them (tests). Workers wait for their next command on a :class:`quad_env.envs.vector.SpinningConnection`
 (``spin_s``), as :class:`training.vec_env.SpinningSubprocVecEnv`'s do.
 """
 
@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv, VecEnvIndices
 
-from quad_env.vector import SpinningConnection, check_spin_s, default_spin_s
+from quad_env.envs.vector import SpinningConnection, check_spin_s, default_spin_s
 from training.vec_env import start_workers
 
 
@@ -118,7 +118,7 @@ def _group_worker(spin_s: float, remote, parent_remote, env_fns: CloudpickleWrap
 
 class GroupedSubprocVecEnv(VecEnv):
     """``n`` envs in ``n / envs_per_worker`` worker processes (module docstring), workers polling their pipe for up
-    to ``spin_s`` [s] before they block (None: :func:`quad_env.vector.default_spin_s` of the number of processes; 0:
+    to ``spin_s`` [s] before they block (None: :func:`quad_env.envs.vector.default_spin_s` of the number of processes; 0:
     block at once, as SB3's). Same start method rule as SB3 (:func:`training.vec_env.start_workers`)."""
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]], envs_per_worker: int = 2, start_method: str | None = None,

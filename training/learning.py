@@ -19,6 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from controllers.gaits.registry import DEFAULT_GAIT
+from quad_env.envs.joint_pd_env import BASELINE_GAIT
+
 WINDOW_STEPS = 20_000
 GRID_STEPS = 10_000
 BASELINE_EPISODES = 20
@@ -26,7 +29,7 @@ BASELINE_EPISODES = 20
 
 def method_of(run: dict[str, Any]) -> str:
     """A run's method label (with its velocity reward when not the default legged_gym one, and a warm start)."""
-    from quad_env.velocity_rewards import DEFAULT_REWARD
+    from quad_env.envs.velocity_rewards import DEFAULT_REWARD
 
     kwargs = run.get("env_kwargs", {})
     reward = kwargs.get("velocity_reward", DEFAULT_REWARD)
@@ -38,12 +41,12 @@ def method_of(run: dict[str, Any]) -> str:
     suffix += "".join(f", {k}={v}" for k, v in sorted(run.get("hyperparams", {}).items()))
     if run.get("env_id", "").endswith("AnymalJointPD-v0"):
         return "joint PD, from scratch" + suffix
-    return f"residual {kwargs.get('gait', 'walk')}" + suffix
+    return f"residual {kwargs.get('gait', DEFAULT_GAIT)}" + suffix
 
 
 def run_curve(run_dir: Path, grid: np.ndarray) -> dict[str, Any]:
     """Success rate, mean velocity error and wall time of one run at the grid's policy steps."""
-    from quad_env.velocity_rewards import SUCCESS_VELOCITY_ERROR_MPS
+    from quad_env.envs.velocity_rewards import SUCCESS_VELOCITY_ERROR_MPS
     from training.curve import read_monitor
 
     ep = read_monitor(run_dir)
@@ -70,15 +73,15 @@ def _band(curves: list[list[float | None]]) -> tuple[list, list, list]:
                 [None if not o else float(v) for v, o in zip(a.max(axis=0), ok, strict=True)])
 
 
-def baseline(task: str, episodes: int, gait: str = "trot") -> dict[str, Any]:
+def baseline(task: str, episodes: int, gait: str = BASELINE_GAIT) -> dict[str, Any]:
     """The zero-action controller (``AnymalResidual-v0(gait=...)``) on the held-out seeds of the evaluation."""
     import gymnasium as gym
 
     import quad_env  # noqa: F401
-    from quad_env.tasks import task_by_name
+    from quad_env.envs.tasks import task_by_name
     from training.evaluate import HELD_OUT_SEED, _episode, summary
 
-    env = gym.make("quad_env/AnymalResidual-v0", task=task, **({"gait": gait} if gait != "walk" else {}))
+    env = gym.make("quad_env/AnymalResidual-v0", task=task, **({"gait": gait} if gait != DEFAULT_GAIT else {}))
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     eps = [_episode(env, lambda obs: zero, HELD_OUT_SEED + i, task_by_name(task).velocity) for i in range(episodes)]
     env.close()

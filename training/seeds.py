@@ -16,7 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from quad_env.envelope.backends import BACKENDS, RAY_CONNECT_TIMEOUT_S, check_ray_address
+from quad_env.eval.envelope.backends import BACKENDS, RAY_CONNECT_TIMEOUT_S, check_ray_address
 from quad_env.processes import die_with_parent, parent_args
 
 
@@ -58,7 +58,7 @@ def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | N
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
     if kwargs.get("worker_spin_s") is None:  # runs at once share the CPUs: spin only where every env has one
-        from quad_env.vector import default_spin_s
+        from quad_env.envs.vector import default_spin_s
         from training.grouped_vec_env import worker_processes
 
         kwargs = {**kwargs, "worker_spin_s": 0.0 if ray_address is not None else

@@ -18,6 +18,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from controllers.gaits.registry import DEFAULT_GAIT, GAITS, gait_entry
+from quad_env.envs.residual_actions import check_held_knobs, gait_tables, table_of
+from quad_env.envs.velocity_rewards import DEFAULT_REWARD, check_reward
+
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 EVAL_SEED_OFFSET = 10_000
 """Evaluation episodes use seeds ``seed + 10_000 + i``: never seen in training."""
@@ -53,24 +57,23 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
     """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward, action
     table or held knob); the default reward and table, no held knobs and no friction estimate are left out, so that
     the runs made before the choice existed keep their keywords."""
-    from quad_env.residual_actions import check_held_knobs, table_of
-    from quad_env.velocity_rewards import DEFAULT_REWARD, check_reward
-
     env_id_of(env)
-    if gait not in ("walk", "trot"):
-        raise ValueError(f"unknown gait {gait!r}; expected 'walk' or 'trot'")
-    if env == "joint_pd" and gait != "walk":
+    residual_gaits = [name for name in GAITS if gait_tables(name)]
+    if gait not in residual_gaits:
+        raise ValueError(f"unknown gait {gait!r}; expected one of {residual_gaits}")
+    if env == "joint_pd" and gait != DEFAULT_GAIT:
         raise ValueError("--gait applies to --env residual only (the joint-PD policy has no gait under it)")
     check_reward(velocity_reward)
-    if velocity_reward != DEFAULT_REWARD and env == "residual" and gait != "trot":
-        raise ValueError("--velocity-reward applies to the velocity tasks: --gait trot or --env joint_pd")
-    kwargs: dict[str, Any] = {"gait": gait} if env == "residual" and gait != "walk" else {}
+    if velocity_reward != DEFAULT_REWARD and env == "residual" and not gait_entry(gait).tracks_velocity_commands:
+        able = [name for name in residual_gaits if gait_entry(name).tracks_velocity_commands]
+        raise ValueError(f"--velocity-reward applies to the velocity tasks: --gait {' or '.join(able)}, or --env joint_pd")
+    kwargs: dict[str, Any] = {"gait": gait} if env == "residual" and gait != DEFAULT_GAIT else {}
     if velocity_reward != DEFAULT_REWARD:
         kwargs["velocity_reward"] = velocity_reward
     if action_table is not None:
         if env != "residual":
             raise ValueError("--action-table applies to --env residual (the joint-PD policy has no action table)")
-        if table_of(gait, action_table).name != gait:
+        if table_of(gait, action_table).name != gait_entry(gait).action_table:
             kwargs["action_table"] = action_table
     if held_knobs:
         if env != "residual":
@@ -270,15 +273,15 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in worker processes (:func:`vec_env_class`) that poll for ``worker_spin_s`` [s]
-    before they block (None: :func:`quad_env.vector.default_spin_s` of the processes; 0: SB3's own wait); the results
+    before they block (None: :func:`quad_env.envs.vector.default_spin_s` of the processes; 0: SB3's own wait); the results
     do not depend on it. ``init_action`` ({knob: value}, :mod:`training.named_action`) starts a new PPO run of
     the residual env at that mean action instead of zero. ``action_table`` names what the residual's action means
-    (:mod:`quad_env.residual_actions`; None: the gait's own table). ``init_log_std`` ({knob: log std}) sets the new
+    (:mod:`quad_env.envs.residual_actions`; None: the gait's own table). ``init_log_std`` ({knob: log std}) sets the new
     PPO policy's initial exploration noise of those knobs (the others keep the config's ``log_std_init``).
     ``held_knobs`` ({knob: action value}) holds those knobs of the residual's table fixed, so that the policy acts on
     the others only (the env's ``held_knobs=``; recorded in run.json env_kwargs). ``friction_estimate`` caps the μ
     the residual's QP is told by the floor's μ measured from sliding feet (the env's ``friction_estimate=``,
-    :mod:`controllers.friction_estimate`; recorded in run.json env_kwargs). ``envs_per_worker`` > 1 puts that many of
+    :mod:`controllers.wbc.friction_estimate`; recorded in run.json env_kwargs). ``envs_per_worker`` > 1 puts that many of
     the ``n_envs`` envs in each worker process (:mod:`training.grouped_vec_env`: fewer, larger lockstep rounds; the
     envs and so the training are the same).
     ``hyperparams`` ({dotted key: value}, :mod:`training.hyperparams`) replace entries of the task's hyperparameter
@@ -291,7 +294,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from quad_env.vector import check_spin_s, default_spin_s
+    from quad_env.envs.vector import check_spin_s, default_spin_s
     from training.grouped_vec_env import worker_processes
 
     if algo not in ("ppo", "sac"):
@@ -464,15 +467,15 @@ def main(argv: list[str] | None = None) -> int:
         "running cluster).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--task", default="mixed", help="task of quad_env.tasks (flat, payload, friction, push, hard, slope, "
+    p.add_argument("--task", default="mixed", help="task of quad_env.envs.tasks (flat, payload, friction, push, hard, slope, "
                    "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
     p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
     p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
     p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
-                   help="reward of the velocity tasks (quad_env.velocity_rewards): legged_gym (the default, the shipped "
+                   help="reward of the velocity tasks (quad_env.envs.velocity_rewards): legged_gym (the default, the shipped "
                         "comparison) or precise (plus a fine tracking kernel and a friction-cone penalty)")
     p.add_argument("--action-table", default=None, metavar="NAME",
-                   help="what the residual's action means (quad_env/residual_actions.py): the gait's own table (the "
+                   help="what the residual's action means (quad_env/envs/residual_actions.py): the gait's own table (the "
                         "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
                         "following a shorter period) or trot_wide_accel (trot_wide and a twelfth knob, command_accel: "
                         "the rate limits at which the reference follows a new command, 1 m/s^2 x 4^a). Recorded in "
@@ -483,11 +486,11 @@ def main(argv: list[str] | None = None) -> int:
                         "others only. Recorded in run.json env_kwargs held_knobs")
     p.add_argument("--friction-estimate", action="store_true",
                    help="residual env: once a loaded foot slides, tell the QP at most 0.9 x the floor's friction "
-                        "coefficient measured from the feet's contact forces (controllers/friction_estimate.py); off "
+                        "coefficient measured from the feet's contact forces (controllers/wbc/friction_estimate.py); off "
                         "by default. Recorded in run.json env_kwargs friction_estimate")
     p.add_argument("--init-action", default=None, metavar="NAME=V,...",
                    help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
-                        "(quad_env/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
+                        "(quad_env/envs/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
                         "the others start at zero. Recorded in run.json init_action")
     p.add_argument("--init-log-std", default=None, metavar="NAME=V,...",
                    help="PPO's initial log standard deviation of the named knobs (residual env; the others keep the "
@@ -507,7 +510,7 @@ def main(argv: list[str] | None = None) -> int:
                         "Recorded in run.json envs_per_worker")
     p.add_argument("--worker-spin-s", type=float, default=None, metavar="S",
                    help="how long each env worker polls for its next command before it sleeps [s]; on VMs whose idle "
-                        "vCPUs sleep this keeps the workers fast (quad_env/vector.py). Default: 0.05 while every env "
+                        "vCPUs sleep this keeps the workers fast (quad_env/envs/vector.py). Default: 0.05 while every env "
                         "of the runs at once has a CPU, else 0 (never spin)")
     p.add_argument("--out", type=Path, default=Path("results/train"), help="run folder (with --seeds: their parent)")
     p.add_argument("--resume", type=Path, default=None, help="continue the run in this folder from its last checkpoint "
@@ -566,7 +569,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
         check_envs_per_worker(args.n_envs, args.envs_per_worker)
         if args.worker_spin_s is not None:
-            from quad_env.vector import check_spin_s
+            from quad_env.envs.vector import check_spin_s
 
             check_spin_s(args.worker_spin_s, "--worker-spin-s")
         if args.bench_vec_envs is not None:

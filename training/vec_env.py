@@ -1,5 +1,5 @@
-"""stable-baselines3's ``SubprocVecEnv`` with spin-waiting workers (see :mod:`quad_env.vector` for why and the
-measurements): each worker runs SB3's own worker loop on a :class:`quad_env.vector.SpinningConnection` of its pipe."""
+"""stable-baselines3's ``SubprocVecEnv`` with spin-waiting workers (see :mod:`quad_env.envs.vector` for why and the
+measurements): each worker runs SB3's own worker loop on a :class:`quad_env.envs.vector.SpinningConnection` of its pipe."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import gymnasium as gym
 from stable_baselines3.common.vec_env import SubprocVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper, VecEnv
 
-from quad_env.vector import SpinningConnection, check_spin_s, default_spin_s
+from quad_env.envs.vector import SpinningConnection, check_spin_s, default_spin_s
 
 
 def _spinning_worker(spin_s: float, remote, parent_remote, env_fn_wrapper) -> None:
@@ -41,7 +41,7 @@ def start_workers(target: Callable, payloads: list, start_method: str | None = N
 
 class SpinningSubprocVecEnv(SubprocVecEnv):
     """``SubprocVecEnv`` whose workers poll their pipe for up to ``spin_s`` [s] before they block (None:
-    :func:`quad_env.vector.default_spin_s` of the number of envs; 0: SB3's behaviour). Same start method rule as
+    :func:`quad_env.envs.vector.default_spin_s` of the number of envs; 0: SB3's behaviour). Same start method rule as
     SB3 (forkserver where available, else spawn); everything but the workers' wait is SB3's."""
 
     def __init__(self, env_fns: list[Callable[[], gym.Env]], start_method: str | None = None,

@@ -1,0 +1,1 @@
+"""Gaits: stand, static walk, trot; their schedules, swing profiles, footholds and command envelopes."""

@@ -1,0 +1,555 @@
+"""A trot: diagonal leg pairs swing in turn, footholds from the Raibert heuristic, commands (vx, vy, yaw rate).
+
+The schedule (period T, duty factor β = the share of T a foot is in stance): the pair LF + RH lifts at the cycle's
+start, LH + RF half a period later; each swings (1 − β) T. With β > ½ every lift-off and touchdown falls inside a
+short four-foot phase of (β − ½) T, in which the leg about to lift is unloaded by ramping its normal-force bound
+to zero, and a landed leg is loaded by ramping it up (the paper's normal-force bounds (30)).
+
+* Torso: the heading frame follows the commanded yaw rate; the commanded body velocity (heading frame) is
+  rate-limited (``accel_mps2``, ``yaw_accel_radps2``) and integrated into the torso's reference position, which is
+  kept within ``max_position_lead_m`` of the measured torso (no wind-up when the body lags); height and the
+  roll/pitch references are constant.
+* Footholds (Raibert with velocity feedback and the centrifugal term), replanned at every tick of the swing:
+  p = p_hip + v T_st / 2 + k (v − v_cmd) + (h / 2g) (v × ω_cmd), with p_hip the hip's nominal foot position at
+  touchdown (the heading rotated by the yaw command over the rest of the swing), v the measured horizontal base
+  velocity, k = ``feedback_gain_s`` and the offset from the hip clipped to ``max_step_m``.
+* Swing: from where the foot lifted off to the foothold, a quintic blend in the plane over the first
+  ``horizontal_share`` of the swing and a 64 s³(1 − s)³ bump of ``apex_m`` along the normal over all of it: zero
+  velocity and acceleration at lift-off and touchdown; the target ends ``touchdown_depth_m`` below the ground. In
+  the descending half a foot that is below its reference (it met the ground early: the bump's last 10 % are
+  within 5 mm of it) gets its own height as the reference, with no velocity or acceleration along the normal:
+  the swing impedance does not pull a landed foot back up (pulled up, it bounced and skidded at 0.2–0.8 m/s
+  in the first 40 ms of its stance, measured).
+
+On a plane (the flat floor, a slope) the trot plans on it. On any other terrain (stairs, blocks, height fields,
+composites: ``terrain_aware``) it plans on the terrain itself (:mod:`controllers.gaits.trot_terrain`): each foothold is
+moved to the nearest point ``TERRAIN_EDGE_MARGIN_M`` + the foot radius from an edge and put on the surface (and
+frozen from ``TERRAIN_FREEZE_SHARE`` of the swing, so the foot descends onto one spot), the swing reaches the new
+level early going up and late going down, its apex is raised to clear the ground under its path, the early-touchdown
+rule holds a foot only where it touches the ground, the torso's height and pitch follow the support (the stance feet
+and the swing footholds) through a first-order filter of ``TERRAIN_LEVEL_TAU_S``, and each foot gets the terrain's
+normal at its foothold.
+
+On a plane the reference is one compiled call (:mod:`controllers.gaits.trot_reference`, 0.13 ms a tick against 0.8 ms in
+NumPy, measured in the residual trot env); the gait's mutable state is one vector that kernel advances in place.
+The terrain path stays in NumPy (its terrain queries are Python), bit for bit as before.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from controllers.dynamics.model import RobotModel
+from controllers.gaits.commands import CommandEnvelope
+from controllers.gaits.geometry import (
+    TERRAIN_EDGE_MARGIN_M,
+    foot_contact_points,
+    ground_plane_of,
+    height_along_normal,
+    rot_z,
+    terrain_rotation,
+)
+from controllers.gaits.trajectories import bump, swing_profile
+from controllers.gaits.trot_reference import (
+    MEM_FEET,
+    MEM_LIFTOFF,
+    MEM_POS,
+    MEM_SIZE,
+    MEM_STOPPED_AT,
+    MEM_SWINGING,
+    MEM_T0,
+    MEM_T_LAST,
+    MEM_VEL_CMD,
+    MEM_YAW,
+    P_SIZE,
+    PAIR_OFFSET_SHARE,
+    feet_needed,
+    leg_swing_time,
+    stance_force_bound,
+    trot_plane_reference,
+)
+from controllers.gaits.trot_terrain import clearing_apex, foothold_on, level_mode, rot_y, support_level_and_pitch
+from controllers.gaits.walk_reference import PACKED_FIELDS
+from controllers.reference import Reference
+from controllers.state import RobotState
+from controllers.terrain import Terrain
+from controllers.wbc.config import ControllerConfig
+
+PAIRS = ((True, False, False, True), (False, True, True, False))
+"""Which legs (LF, LH, RF, RH) swing in the first and the second half of a cycle: LF + RH, then LH + RF."""
+
+GRAVITY = 9.81
+
+TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=1.0, vx_backward_mps=1.0, vy_mps=0.4, yaw_rate_radps=1.0,
+                                measured="ANYmal B, floor μ 1, 10 s, no fall, no QP failure and stance slip under "
+                                         "0.1 m/s on reset seeds 0-2, with trot_controller_config's gains")
+"""The commands this trot was measured to hold: its six corners (±1 m/s, ±0.4 m/s sideways, ±1 rad/s in place) on
+reset seeds 0–2 and the midpoints of its edges on seed 0 (30 runs; the slow tests trot them): no fall, no QP failure,
+stance slip ≤ 0.021 m/s, mean velocity within 0.1 m/s of the command (sideways 0.4 m/s gives 0.30)."""
+
+
+TROT_VERTICAL_STIFFNESS_SCALE = 3.0
+TROT_VERTICAL_DAMPING_SCALE = 1.8
+"""The trot's torso impedance along world z against the standing gains (ANYmal B: 3000 N/m and 450 N·s/m for 1000 and
+250). With the standing gains a 1 m/s trot bounced: the torso rose 1 → 11 cm above its reference within 0.6 s, all
+four feet left the floor and it fell at 2.2 s; at 1.5× it still fell, at 2× it held (mean 0.89 m/s), at 3× it holds
+at 0.91 m/s (measured, 20 s). Higher damping alone (400 N·s/m on every axis) did not hold."""
+
+
+TERRAIN_FREEZE_SHARE = 0.6
+"""On terrain a swing's foothold is replanned until this share of the swing, then held (the foot descends onto it)."""
+TERRAIN_LEVEL_TAU_S = 0.15
+"""On terrain the torso's height and pitch references follow the support's through a first-order filter of this
+time constant [s]."""
+TERRAIN_TOUCH_M = 0.01
+"""On terrain the early-touchdown rule holds a descending foot only within this height of the ground under it [m]."""
+
+
+TROT_QP_MAX_ITER = 1000
+"""The trot's QP iteration bound: a few two-stance QPs need more than the default 200 (4 fallbacks in the 40 s
+stand → walk → stand → trot → stand run at 200, 1 at 400, none at 1000; measured)."""
+
+
+TROT_QP_MAX_ITER_AFTER_FAILURE = 50
+"""The trot's bound while the previous tick's QP failed. A falling trot's QPs are infeasible (violations 3.6-403 at
+the bound) and each cost 75-270 ms at 1000 iterations, 9-47 ms at 200; in exploring training episodes on
+velocity_extreme 28 of 781 policy steps, all with fallbacks, took 89 % of the time at 1000 (measured). The QPs
+solved right after a failure needed at most 27 (inner) iterations (26 of them in 60 s of exploring episodes each of
+velocity_hard and velocity_extreme), so 50 keeps every one of them solved: the same exploring episodes are
+bit-identical at 200 and at 50, and 1.20x (velocity_hard) and 1.78x (velocity_extreme) faster at 50. The default
+bound of the first failure is kept."""
+
+
+def trot_controller_config(config: ControllerConfig) -> ControllerConfig:
+    """``config`` with the torso's vertical stiffness and damping scaled for trotting (the scales above), the QP's
+    iteration bound raised to :data:`TROT_QP_MAX_ITER` and, after a failed QP, :data:`TROT_QP_MAX_ITER_AFTER_FAILURE`."""
+    t = config.torso
+    K = (*t.K_lin_N_per_m[:2], t.K_lin_N_per_m[2] * TROT_VERTICAL_STIFFNESS_SCALE)
+    D = (*t.D_lin_Ns_per_m[:2], t.D_lin_Ns_per_m[2] * TROT_VERTICAL_DAMPING_SCALE)
+    return dataclasses.replace(config, torso=dataclasses.replace(t, K_lin_N_per_m=K, D_lin_Ns_per_m=D),
+                               qp=dataclasses.replace(config.qp, max_iter=max(config.qp.max_iter, TROT_QP_MAX_ITER),
+                                                      max_iter_after_failure=TROT_QP_MAX_ITER_AFTER_FAILURE))
+
+
+@dataclass(frozen=True)
+class TrotConfig:
+    """A trot. Speeds in the heading frame.
+
+    Attributes:
+        vx_mps, vy_mps, yaw_rate_radps: the command [m/s, rad/s] (``TrotGait.set_command`` changes it).
+        period_s: one cycle, both pairs swinging once [s] (ANYmal-class trots: 0.6–0.7 s).
+        duty: share of the period a foot is in stance, in (0.5, 0.8) (ANYmal-class: 0.5–0.6).
+        height_m: base height above flat ground [m], None for the robot's standing height.
+        start_s: standing time before the first lift-off [s].
+        apex_m: swing apex along the normal [m].
+        horizontal_share: share of the swing in which the foot's motion along the ground reaches the foothold; it
+            then only descends (a foot that lands early lands without sliding).
+        feedback_gain_s: k of the Raibert foothold's velocity feedback [s].
+        max_step_m: the foothold's largest offset from the hip's nominal position, per axis [m].
+        accel_mps2, yaw_accel_radps2: rate limits of the commanded velocity and yaw rate.
+        max_position_lead_m: how far the torso's reference position may run ahead of the measured torso [m].
+        unload_s: the normal-force ramp before lift-off and after touchdown [s] (inside the four-foot phase).
+        touchdown_depth_m: the swing target ends this far below the ground [m].
+        f_min_N, f_max_N: the normal-force bounds of a loaded stance foot [N]. A leading foot is unloaded by the
+            torso's acceleration towards it; 20 N keeps it from skidding (at 10 N: 0.28–0.84 m/s stance slip on
+            the trot experiment's runs, measured).
+        beyond_envelope: accept commands outside :data:`TROT_ENVELOPE` (for the experiments that measure it).
+    """
+
+    vx_mps: float = 0.0
+    vy_mps: float = 0.0
+    yaw_rate_radps: float = 0.0
+    period_s: float = 0.6
+    duty: float = 0.6
+    height_m: float | None = None
+    start_s: float = 0.5
+    apex_m: float = 0.1
+    horizontal_share: float = 0.85
+    feedback_gain_s: float = 0.05
+    max_step_m: float = 0.3
+    accel_mps2: float = 1.0
+    yaw_accel_radps2: float = 2.0
+    max_position_lead_m: float = 0.05
+    unload_s: float = 0.025
+    touchdown_depth_m: float = 0.002
+    f_min_N: float = 20.0
+    f_max_N: float = 1000.0
+    beyond_envelope: bool = False
+
+    def __post_init__(self) -> None:
+        if self.beyond_envelope:  # measuring past the envelope (quad-eval --experiment trot): finite is enough
+            for name in ("vx_mps", "vy_mps", "yaw_rate_radps"):
+                if not math.isfinite(getattr(self, name)):
+                    raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
+        else:
+            TROT_ENVELOPE.check("trot", self.vx_mps, self.vy_mps, self.yaw_rate_radps)
+        if not (math.isfinite(self.period_s) and 0.2 <= self.period_s <= 2.0):
+            raise ValueError(f"period_s must be in [0.2, 2] s, got {self.period_s}")
+        if not (math.isfinite(self.duty) and 0.5 < self.duty < 0.8):
+            raise ValueError(f"duty must be in (0.5, 0.8): above 0.5 so that a four-foot phase of (duty − 0.5)·period "
+                             f"separates the pairs' swings, got {self.duty}")
+        if not (math.isfinite(self.horizontal_share) and 0.5 <= self.horizontal_share <= 1.0):
+            raise ValueError(f"horizontal_share must be in [0.5, 1], got {self.horizontal_share}")
+        if not 0 < 2 * self.unload_s <= (self.duty - 0.5) * self.period_s + 1e-12:
+            raise ValueError(f"unload_s {self.unload_s} s must fit twice into the four-foot phase of "
+                             f"{(self.duty - 0.5) * self.period_s:.3f} s (duty − 0.5)·period")
+
+    @property
+    def swing_s(self) -> float:
+        return (1.0 - self.duty) * self.period_s
+
+    @property
+    def stance_s(self) -> float:
+        return self.duty * self.period_s
+
+
+class _MemField:
+    """A named field of a :class:`TrotGait`'s state vector ``_mem``: reading gives a view of shape ``shape`` (a float
+    for a scalar field), assigning writes into the vector (so the compiled kernel and the NumPy terrain path share it)."""
+
+    def __init__(self, start: int, shape: tuple[int, ...] = ()) -> None:
+        self.start, self.shape = start, shape
+        self.stop = start + int(np.prod(shape))
+
+    def __get__(self, gait, owner=None):
+        if gait is None:
+            return self
+        if not self.shape:
+            return float(gait._mem[self.start])
+        return gait._mem[self.start:self.stop].reshape(self.shape)
+
+    def __set__(self, gait, value) -> None:
+        if self.shape:
+            self.__get__(gait)[...] = value
+        else:
+            gait._mem[self.start] = value
+
+
+class TrotGait:
+    """The trot of the module docstring; a :class:`controllers.contracts.Gait`."""
+
+    def __init__(self, robot: RobotModel, config: TrotConfig | None = None, terrain: Terrain | None = None) -> None:
+        self.robot = robot
+        self.config = config or TrotConfig()
+        self.terrain = terrain
+        self.terrain_aware = terrain is not None and not terrain.constant_tangent_plane
+        """Whether the trot plans on the terrain itself (see the module docstring) or on its tangent plane."""
+        self.normal, ground_point = ground_plane_of(terrain, (0.0, 0.0, 1.0), None)
+        self.ground_point = np.zeros(3) if ground_point is None else ground_point
+        self.Rt = terrain_rotation(self.normal)
+        self._normals = np.tile(self.normal, (4, 1))
+        h = robot.spec.standing_height_m if self.config.height_m is None else self.config.height_m
+        self._height = height_along_normal(h, self.normal)
+        self.command = np.array([self.config.vx_mps, self.config.vy_mps, self.config.yaw_rate_radps])
+        self._mem = np.zeros(MEM_SIZE)
+        """The gait's mutable state, one vector (layout ``controllers.gaits.trot_reference.MEM_*``): on a plane the compiled
+        kernel advances it in place; the properties below name its fields for the terrain path and the methods."""
+        self._mem[MEM_STOPPED_AT] = np.nan
+        self._params_of: TrotConfig | None = None  # the config self._params was packed from
+        self._params = np.zeros(P_SIZE)
+        # The fields the plane's reference never changes (normals; torso_angacc zero); the kernel packs the others.
+        self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
+                                              normals=self._normals)
+        self._no_feet = np.zeros((4, 3))
+        self._ready = False
+        self._stop_requested = False
+        self._stopped_at = None
+
+    # --- the state vector's fields (see _MemField) ---------------------------------------------
+    _vel_cmd = _MemField(MEM_VEL_CMD, (3,))
+    _yaw = _MemField(MEM_YAW)
+    _pos = _MemField(MEM_POS, (3,))
+    _t_last = _MemField(MEM_T_LAST)
+    _t0 = _MemField(MEM_T0)
+    _feet = _MemField(MEM_FEET, (4, 3))
+    _liftoff = _MemField(MEM_LIFTOFF, (4, 3))
+    _swinging = _MemField(MEM_SWINGING, (4,))
+    """Whether each leg is in its swing (1.0 / 0.0)."""
+
+    @property
+    def _stopped_at(self) -> float | None:
+        t = self._mem[MEM_STOPPED_AT]
+        return None if np.isnan(t) else float(t)
+
+    @_stopped_at.setter
+    def _stopped_at(self, value: float | None) -> None:
+        self._mem[MEM_STOPPED_AT] = np.nan if value is None else value
+
+    # --- commands ------------------------------------------------------------------------------
+    def set_command(self, vx_mps: float, vy_mps: float, yaw_rate_radps: float) -> None:
+        """A new command (heading frame), reached at the configured rate limits."""
+        TrotConfig(vx_mps=vx_mps, vy_mps=vy_mps, yaw_rate_radps=yaw_rate_radps,
+                   beyond_envelope=self.config.beyond_envelope)  # validation
+        self.command = np.array([vx_mps, vy_mps, yaw_rate_radps], dtype=float)
+
+    def set_timing(self, period_s: float, apex_m: float, feedback_gain_s: float, unload_s: float | None = None,
+                   accel: tuple[float, float] | None = None) -> None:
+        """Change the cycle period [s], the swing apex [m], the foothold feedback gain k [s], unless None the load
+        ramps ``unload_s`` [s] and the command's rate limits ``accel`` = (accel_mps2 [m/s²], yaw_accel_radps2
+        [rad/s²]) (a residual policy's adjustments); values equal to the current ones change nothing.
+        A new period keeps the cycle's phase: the clock's origin moves so that every leg's swing progress
+        s = t_swing / T_swing is continuous (a swing in flight finishes at the new speed). ``ValueError`` (from
+        :class:`TrotConfig`) for a period, apex, gain or ramp it refuses (ramps that do not fit the four-foot phase)."""
+        c = self.config
+        unload_s = c.unload_s if unload_s is None else float(unload_s)
+        accel_mps2, yaw_accel_radps2 = (c.accel_mps2, c.yaw_accel_radps2) if accel is None else map(float, accel)
+        if (period_s == c.period_s and apex_m == c.apex_m and feedback_gain_s == c.feedback_gain_s
+                and unload_s == c.unload_s and accel_mps2 == c.accel_mps2 and yaw_accel_radps2 == c.yaw_accel_radps2):
+            return
+        if not (math.isfinite(feedback_gain_s) and feedback_gain_s >= 0):
+            raise ValueError(f"feedback_gain_s must be a finite number >= 0 s, got {feedback_gain_s}")
+        if not (math.isfinite(apex_m) and apex_m > 0):
+            raise ValueError(f"apex_m must be a finite number > 0 m, got {apex_m}")
+        for name, value in (("accel_mps2", accel_mps2), ("yaw_accel_radps2", yaw_accel_radps2)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a finite number > 0, got {value}")
+        new = dataclasses.replace(c, period_s=float(period_s), apex_m=float(apex_m),
+                                  feedback_gain_s=float(feedback_gain_s), unload_s=unload_s, accel_mps2=accel_mps2,
+                                  yaw_accel_radps2=yaw_accel_radps2)
+        if self._ready and period_s != c.period_s:
+            tc = self._t_last - self._t0 - c.start_s  # time into the trot at the latest reference
+            if tc > 0:  # re-anchor the clock: tc' / T' = tc / T
+                self._t0 = self._t_last - c.start_s - tc * new.period_s / c.period_s
+        self.config = new
+
+    def stop(self) -> None:
+        """Stop back to a stand: the command goes to zero (at the rate limits), and at the first four-foot phase
+        after the commanded velocity has reached zero every foot stays down (:attr:`stopped` turns True; the
+        torso then holds its reference). A stopped trot does not start again: reset it, or use a new gait."""
+        self.command = np.zeros(3)
+        self._stop_requested = True
+
+    @property
+    def stopping(self) -> bool:
+        """Whether :meth:`stop` has been called."""
+        return self._stop_requested
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the trot has stopped back to a stand (see :meth:`stop`)."""
+        return self._stopped_at is not None
+
+    # --- planning ------------------------------------------------------------------------------
+    def reset(self, state: RobotState) -> None:
+        """Stand where the robot is; the nominal foot offsets in the heading frame come from the nominal posture."""
+        q = np.array(self.robot.nominal_q)
+        feet_nominal = foot_contact_points(self.robot, q, np.array([0.0, 0.0, 1.0]))
+        self._hip_offsets = feet_nominal[:, :2] - q[:2]  # foot under each hip, heading frame [m]
+        R0 = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+        self._yaw = math.atan2(R0[1, 0], R0[0, 0])
+        feet = foot_contact_points(self.robot, state.q, self.normal)
+        centre = feet.mean(axis=0)
+        centre = centre - self.normal * (self.normal @ (centre - self.ground_point))
+        self._pos = centre + self._height * self.normal  # torso reference position (world)
+        self._vel_cmd = np.zeros(3)  # rate-limited (vx, vy, yaw rate), heading frame
+        self._t_last = state.t
+        self._t0 = state.t
+        self._feet = feet.copy()  # where each foot stands (world)
+        self._liftoff = feet.copy()
+        self._swinging = np.zeros(4, dtype=bool)
+        if self.terrain_aware:
+            self._goal = feet.copy()  # each swing's foothold (world), held once frozen
+            self._apex = np.full(4, self.config.apex_m)
+            self._level = support_level_and_pitch(feet, self._yaw)[0]  # the torso starts level
+            self._pitch = 0.0
+        self._stop_requested = False
+        self._stopped_at = None
+        self._ready = True
+
+    def phase(self, t: float) -> float:
+        """Cycle phase in [0, 1) (0 at the first pair's lift-off); 0 while standing."""
+        tc = t - self._t0 - self.config.start_s
+        return 0.0 if tc < 0 else (tc / self.config.period_s) % 1.0
+
+    def _leg_swing_s(self, t: float, leg: int) -> float | None:
+        """How long leg ``leg`` has been swinging at ``t`` [s], or None when it is in stance."""
+        c = self.config
+        ts = leg_swing_time(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s, c.swing_s)
+        return None if ts < 0 else ts
+
+    def _force_bound(self, t: float, leg: int) -> float:
+        """The normal-force bound of a stance leg: ramped to 0 before its lift-off, up after its touchdown [N]."""
+        c = self.config
+        return stance_force_bound(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s, c.swing_s,
+                                  c.unload_s, c.f_max_N)
+
+    # --- the reference ---------------------------------------------------------------------------
+    def reference(self, t: float, state: RobotState | None = None) -> Reference:
+        """The reference at ``t`` [s]; ``state`` (needed once trotting) gives the measured body velocity for the
+        footholds and the torso position the reference may not run ahead of."""
+        if not self._ready:
+            raise RuntimeError("call reset(state) before reference(t)")
+        if not self.terrain_aware:
+            return self._plane_reference(t, state)
+        return self._terrain_reference(t, state)
+
+    def _plane_reference(self, t: float, state: RobotState | None) -> Reference:
+        """:meth:`reference` on a plane: one call of the compiled :func:`controllers.gaits.trot_reference.trot_plane_reference`
+        (the measured feet read by Pinocchio only at a lift-off or in a swing's descending half)."""
+        if self._params_of is not self.config:
+            self._params = plane_params(self.config, self._height)
+            self._params_of = self.config
+        P, mem = self._params, self._mem
+        if state is None:
+            buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
+                                                self.command, self._stop_requested, t, False, self._no_feet[0],
+                                                self._no_feet[0], self._no_feet[0], self._no_feet)
+        else:
+            q = state.q  # RobotState's arrays are float64 ndarrays
+            feet = (foot_contact_points(self.robot, q, self.normal) if feet_needed(mem, P, t) else self._no_feet)
+            buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
+                                                self.command, self._stop_requested, t, True, q[:3], q[3:7],
+                                                state.v[:3], feet)
+        return self._packed_base.with_packed(_STANCE_OF_CODE[code], buffer, PACKED_FIELDS)
+
+    def _terrain_reference(self, t: float, state: RobotState | None) -> Reference:
+        """:meth:`reference` on terrain (stairs, blocks, height fields): planned in Python, with terrain queries."""
+        c = self.config
+        dt = max(0.0, t - self._t_last)
+        self._t_last = t
+        trotting = t - self._t0 >= c.start_s
+        target = self.command if trotting else np.zeros(3)
+        lim = np.array([c.accel_mps2, c.accel_mps2, c.yaw_accel_radps2]) * dt
+        acc_cmd = np.clip(target - self._vel_cmd, -lim, lim) / dt if dt > 0 else np.zeros(3)
+        self._vel_cmd = self._vel_cmd + acc_cmd * dt
+        self._yaw += self._vel_cmd[2] * dt
+        Rh = self.Rt @ rot_z(self._yaw)  # heading frame in world (z along the normal)
+        v_w = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
+        a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + cross3(Rh[:, 2] * self._vel_cmd[2], v_w)
+        self._pos = self._pos + v_w * dt
+        base = None if state is None else np.array(state.q[:3])
+        if base is not None:  # the reference never runs more than max_position_lead_m ahead of the torso
+            lead = self._pos - base
+            lead -= self.normal * (self.normal @ lead)
+            n = np.linalg.norm(lead)
+            if n > c.max_position_lead_m:
+                self._pos = self._pos - lead * (1.0 - c.max_position_lead_m / n)
+        # height and pitch follow the support (stance feet, swing footholds)
+        support = np.where(self._swinging[:, None], self._goal, self._feet)
+        level, pitch = support_level_and_pitch(support, self._yaw)
+        gain = min(1.0, dt / TERRAIN_LEVEL_TAU_S)
+        level_rate = (level - self._level) / TERRAIN_LEVEL_TAU_S
+        pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
+        self._level += gain * (level - self._level)
+        self._pitch += gain * (pitch - self._pitch)
+        self._pos[2] = self._level + self._height
+        v_w = v_w + np.array([0.0, 0.0, level_rate])
+        stance = [True, True, True, True]
+        foot_pos = np.zeros((4, 3))
+        foot_vel = np.zeros((4, 3))
+        foot_acc = np.zeros((4, 3))
+        f_max = np.empty(4)
+        v_meas = v_w if state is None else _world_base_velocity(state)
+        feet_now = None  # the feet's contact points, computed when a descending swing foot needs them
+        if (self._stop_requested and self._stopped_at is None and not np.any(self._vel_cmd)
+                and not any(self._swinging) and all(self._leg_swing_s(t, leg) is None for leg in range(4))):
+            self._stopped_at = t
+        stopped = self._stopped_at is not None
+        for leg in range(4):
+            ts = None if stopped else self._leg_swing_s(t, leg)
+            if ts is None and stopped:
+                f_max[leg] = c.f_max_N
+                continue
+            if ts is None:
+                if self._swinging[leg]:  # touched down: it stands where it landed
+                    self._swinging[leg] = False
+                    self._feet[leg] = self._goal[leg]
+                f_max[leg] = self._force_bound(t, leg)
+                continue
+            if not self._swinging[leg]:  # lift-off: the swing starts where the foot is
+                self._swinging[leg] = True
+                if state is not None:
+                    self._liftoff[leg] = foot_contact_points(self.robot, state.q, self.normal)[leg]
+                else:
+                    self._liftoff[leg] = self._feet[leg]
+                self._apex[leg] = c.apex_m
+            stance[leg] = False
+            f_max[leg] = 0.0
+            s = ts / c.swing_s
+            p0 = self._liftoff[leg]
+            T = c.swing_s
+            if s < TERRAIN_FREEZE_SHARE:
+                xy = self._foothold(leg, Rh, v_meas, c.swing_s - ts)[:2]
+                self._goal[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
+            goal = self._goal[leg]
+            rise = goal[2] - p0[2]
+            mode = level_mode(rise)
+            self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
+                                                                 c.apex_m, self.robot.foot_radius))
+            apex = self._apex[leg]
+            b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
+            d = goal - p0
+            d[2] = 0.0
+            up = np.array([0.0, 0.0, rise])
+            h, dh, ddh = bump(s)
+            z = (apex + c.touchdown_depth_m) * h - c.touchdown_depth_m * b
+            dz = ((apex + c.touchdown_depth_m) * dh - c.touchdown_depth_m * db) / T
+            ddz = ((apex + c.touchdown_depth_m) * ddh - c.touchdown_depth_m * ddb) / (T * T)
+            foot_pos[leg] = p0 + b * d + z * self.normal
+            foot_vel[leg] = db / T * d + dz * self.normal
+            foot_acc[leg] = ddb / (T * T) * d + ddz * self.normal
+            # the level change from lift-off to foothold
+            foot_pos[leg] += bz * up
+            foot_vel[leg] += dbz / T * up
+            foot_acc[leg] += ddbz / (T * T) * up
+            if s > 0.5 and state is not None:  # descending: a foot below its reference (landed early) stays there
+                if feet_now is None:
+                    feet_now = foot_contact_points(self.robot, state.q, self.normal)
+                actual = self.normal @ (feet_now[leg] - self.ground_point)
+                zr = self.normal @ (foot_pos[leg] - self.ground_point)
+                touching = self.terrain.height_above(feet_now[leg][None, :])[0] < TERRAIN_TOUCH_M
+                if actual < zr and touching:
+                    foot_pos[leg] += (actual - zr) * self.normal
+                    foot_vel[leg] -= (self.normal @ foot_vel[leg]) * self.normal
+                    foot_acc[leg] -= (self.normal @ foot_acc[leg]) * self.normal
+        f_min = np.minimum(np.full(4, c.f_min_N), f_max)
+        w_ref = Rh[:, 2] * self._vel_cmd[2]
+        R_ref = Rh @ rot_y(self._pitch)
+        w_ref = w_ref + Rh[:, 1] * pitch_rate
+        support = np.where(self._swinging[:, None], self._goal, self._feet)
+        normals = self.terrain.heights_and_normals(support[:, :2])[1]
+        return Reference.trusted(tuple(stance), torso_pos=self._pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,
+                                 torso_acc=a_w, torso_angvel=w_ref, foot_pos=foot_pos, foot_vel=foot_vel,
+                                 foot_acc=foot_acc, normals=normals, f_min_N=f_min, f_max_N=f_max)
+
+    def _foothold(self, leg: int, Rh: np.ndarray, v_meas: np.ndarray, time_to_touchdown: float) -> np.ndarray:
+        """The Raibert foothold of ``leg`` (world, on the ground plane) for a touchdown ``time_to_touchdown`` from
+        now, from the torso reference's heading ``Rh`` and the measured base velocity ``v_meas`` (world)."""
+        c = self.config
+        v_cmd = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
+        yaw_ahead = self._vel_cmd[2] * time_to_touchdown
+        R_td = Rh @ rot_z(yaw_ahead)
+        hip = self._pos + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
+        v = v_meas - self.normal * (self.normal @ v_meas)
+        w = Rh[:, 2] * self._vel_cmd[2]
+        offset = v * c.stance_s / 2 + c.feedback_gain_s * (v - v_cmd) + (self._height / (2 * GRAVITY)) * cross3(v, w)
+        offset = np.clip(offset, -c.max_step_m, c.max_step_m)
+        p = hip + offset
+        return p - self.normal * (self.normal @ (p - self.ground_point))
+
+
+_STANCE_OF_CODE = tuple(tuple(bool(code >> leg & 1) for leg in range(4)) for code in range(16))
+"""The stance flags of :func:`controllers.gaits.trot_reference.trot_plane_reference`'s 4-bit code."""
+
+
+def plane_params(c: TrotConfig, height_along_normal_m: float) -> np.ndarray:
+    """``c`` packed for :func:`controllers.gaits.trot_reference.trot_plane_reference` (layout ``P_*`` there)."""
+    return np.array([c.period_s, c.swing_s, c.stance_s, c.start_s, c.apex_m, c.horizontal_share, c.feedback_gain_s,
+                     c.max_step_m, c.accel_mps2, c.yaw_accel_radps2, c.max_position_lead_m, c.unload_s,
+                     c.touchdown_depth_m, c.f_min_N, c.f_max_N, height_along_normal_m], dtype=float)
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors: ``np.cross``'s arithmetic, bit for bit, without its axis handling (5 µs → 1 µs)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _world_base_velocity(state: RobotState) -> np.ndarray:
+    """The base origin's linear velocity in world [m/s] (Pinocchio's v is in the base frame)."""
+    R = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+    return R @ state.v[:3]

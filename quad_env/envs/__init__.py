@@ -1,0 +1,1 @@
+"""The Gymnasium envs (torque, residual, joint PD), their observations, rewards, tasks and vector workers."""

@@ -1,0 +1,1 @@
+"""Standalone evaluation: quad-eval (experiments, envelope, report), quad-bench, the rollout driver."""
