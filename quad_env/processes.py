@@ -8,6 +8,7 @@ from :func:`parent_args`) asks Linux to send the worker SIGTERM when its parent 
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 
@@ -23,7 +24,6 @@ def parent_args() -> tuple[int]:
 def die_with_parent(parent_pid: int) -> None:
     """Linux: this process gets SIGTERM when its parent ends; if the parent (pid ``parent_pid``) has already ended,
     this process ends now. Elsewhere (no ``libc.so.6``) nothing happens."""
-    import ctypes
 
     try:
         libc = ctypes.CDLL("libc.so.6", use_errno=True)

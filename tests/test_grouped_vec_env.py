@@ -102,7 +102,7 @@ def test_envs_per_worker_must_be_a_whole_number_that_divides_n_envs():
 
 
 def test_quad_train_refuses_envs_per_worker_that_does_not_divide_n_envs(capsys):
-    from training.train import main
+    from training.train_cli import main
 
     assert main(["--n-envs", "4", "--envs-per-worker", "3", "--timesteps", "8", "--no-progress"]) == 2
     assert "envs_per_worker 3 must divide n_envs 4" in capsys.readouterr().err
@@ -158,7 +158,7 @@ def test_a_run_with_two_envs_to_a_process_trains_the_same_weights_as_one_env_to_
 
 
 def test_vector_env_layouts_parse_as_processes_by_envs_and_anything_else_is_refused_by_name(capsys):
-    from training.train import main
+    from training.train_cli import main
     from training.vec_bench import parse_layouts
 
     assert parse_layouts("2x1, 2x2,1X4") == [(2, 1), (2, 2), (1, 4)]
@@ -172,7 +172,7 @@ def test_vector_env_layouts_parse_as_processes_by_envs_and_anything_else_is_refu
 
 
 def test_the_vector_env_bench_times_every_layout_against_one_env_in_the_same_rounds(tmp_path, capsys):
-    from training.train import main
+    from training.train_cli import main
 
     assert main(["--bench-vec-envs", "1x1,1x2", "--gait", "trot", "--task", "velocity", "--bench-seconds", "0.05",
                  "--bench-repeats", "2", "--out", str(tmp_path)]) == 0

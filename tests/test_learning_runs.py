@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from training.train import main as quad_train  # noqa: E402
+from training.train_cli import main as quad_train  # noqa: E402
 
 SHIPPED = Path(__file__).resolve().parents[1] / "docs" / "results"
 TINY = ["--env", "joint_pd", "--task", "velocity", "--seeds", "0,1", "--timesteps", "256", "--n-steps", "128",

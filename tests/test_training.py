@@ -75,7 +75,7 @@ def test_killed_training_resumes_from_its_last_checkpoint(tmp_path):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     run = tmp_path / "run"
-    cmd = [sys.executable, "-m", "training.train", "--task", "flat", "--timesteps", "100000", "--n-envs", "1",
+    cmd = [sys.executable, "-m", "training.train_cli", "--task", "flat", "--timesteps", "100000", "--n-envs", "1",
            "--out", str(run), "--checkpoint-every", "256", "--eval-every", "1000000", "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:

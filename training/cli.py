@@ -13,6 +13,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED, evaluate, floor_mu_bin_label
+from training.learning import run
+from training.train_cli import main as train_main
+
 COMMANDS = {
     "learning": "the learning comparison of quad-train runs (residual vs from scratch); see `learning --help`",
     "train": "train a residual policy (PPO or SAC) over the impedance + QP controller; see `train --help`",
@@ -21,7 +25,6 @@ COMMANDS = {
 
 
 def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
-    from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED
 
     p = argparse.ArgumentParser(
         prog=prog, description="Evaluate trained policies (quad-train run folders: residual or from-scratch; several "
@@ -49,7 +52,6 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
 
 def _falls_by_mu_line(bins: list[dict]) -> str:
     """``falls_by_floor_mu`` as one line: "μ < 0.35 3/15, 0.35 ≤ μ < 0.50 1/25, μ ≥ 0.50 0/60"."""
-    from training.evaluate import floor_mu_bin_label
 
     return ", ".join(f"{floor_mu_bin_label(b)} {b['falls']}/{b['episodes']}" for b in bins)
 
@@ -57,7 +59,6 @@ def _falls_by_mu_line(bins: list[dict]) -> str:
 def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval") -> int:
     """``quad-policy-eval``: prints the policy's and the baseline's figures and the success-rate difference."""
     args = evaluate_parser(prog).parse_args(argv)
-    from training.evaluate import evaluate
 
     try:
         r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs,
@@ -108,7 +109,6 @@ def learning_main(argv: list[str] | None = None, prog: str = "python -m training
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--baseline-episodes", type=int, default=20, help="held-out episodes of the zero-action trot")
     args = p.parse_args(argv)
-    from training.learning import run
 
     try:
         r = run(args.runs, args.out, args.baseline_episodes)
@@ -139,7 +139,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     args = p.parse_args(argv[:1])
     if args.command == "train":
-        from training.train import main as train_main
 
         return train_main(argv[1:])
     if args.command == "learning":

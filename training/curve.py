@@ -12,6 +12,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 
@@ -101,10 +103,8 @@ def _rolling(x: np.ndarray, n: int) -> np.ndarray:
 
 def learning_curve(run_dir: Path, window: int = 50) -> dict[str, Any]:
     """Write ``learning_curve.png`` / ``.json`` for ``run_dir``; returns the JSON content."""
-    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     ep = read_monitor(run_dir)
     result: dict[str, Any] = {

@@ -5,13 +5,26 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from tqdm import tqdm
 
 from controllers.gaits.registry import DEFAULT_GAIT
 from quad_env.envs.joint_pd_env import BASELINE_GAIT
+from quad_env.envs.tasks import task_by_name
+from quad_env.envs.velocity_rewards import DEFAULT_REWARD, STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
+from quad_env.eval.policy_io import load_policy, require_policy_files
+from quad_env.processes import die_with_parent, parent_args
+from training.named_action import named_action_vector, parse_named_action
+from training.paired import paired_comparison
+from training.stats import mean_ci95
 
 HELD_OUT_SEED = 20_000
 """Evaluation seeds are ``20_000 + i``: disjoint from training (``seed + rank``) and EvalCallback seeds."""
@@ -30,7 +43,6 @@ joint-PD run is compared with the analytic trot (``gait="trot"``)."""
 
 
 def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
-    from quad_env.envs.velocity_rewards import STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
 
     obs, info = env.reset(seed=seed)
     command = info.get("command_mps", 0.0)
@@ -75,15 +87,6 @@ def wilson_ci95(successes: int, n: int) -> list[float]:
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return [max(0.0, centre - half), min(1.0, centre + half)]
-
-
-def mean_ci95(x: list[float]) -> list[float]:
-    """Normal-approximation 95 % interval of a mean."""
-    a = np.asarray(x, dtype=float)
-    if a.size < 2:
-        return [float(a.mean()), float(a.mean())] if a.size else [0.0, 0.0]
-    half = 1.96 * a.std(ddof=1) / math.sqrt(a.size)
-    return [float(a.mean() - half), float(a.mean() + half)]
 
 
 def falls_by_floor_mu(eps: list[dict[str, Any]], edges: tuple[float, ...] = FLOOR_MU_BINS) -> list[dict[str, Any]]:
@@ -153,7 +156,6 @@ def summary(eps: list[dict[str, Any]]) -> dict[str, Any]:
 
 def load_run(policy_dir: Path) -> dict[str, Any]:
     """A run folder's model, VecNormalize statistics and env; ``ValueError`` naming a missing file."""
-    from quad_env.eval.policy_io import require_policy_files
 
     policy_dir = Path(policy_dir)
     require_policy_files(policy_dir)
@@ -167,7 +169,6 @@ def load_run(policy_dir: Path) -> dict[str, Any]:
 def policy_function(policy_dir: Path, run: dict[str, Any], task: str):
     """The run's deterministic policy: an observation of its env → the mean action, through its VecNormalize
     (:func:`quad_env.eval.policy_io.load_policy`; ``task`` is not needed to load it)."""
-    from quad_env.eval.policy_io import load_policy
 
     return load_policy(Path(policy_dir), run["algo"])
 
@@ -178,10 +179,7 @@ def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, al
     """The held-out episodes ``seeds`` of one run (``policy_dir``, its deterministic policy) or, with ``policy_dir``
     None, of the baseline at the action ``constant`` (None: zero, the analytic controller), one after another in one
     env of ``env_id`` on ``task``."""
-    import gymnasium as gym
-    from tqdm import tqdm
 
-    import quad_env  # noqa: F401
 
     env = gym.make(env_id, task=task, **env_kwargs)
     if policy_dir is None:
@@ -199,12 +197,8 @@ def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, al
 
 def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: bool) -> list[list[dict]]:
     """:func:`rollouts` of every unit in a pool of ``jobs`` processes (each dies with this one); results in unit order."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from tqdm import tqdm
 
-    from quad_env.processes import die_with_parent, parent_args
 
     with ProcessPoolExecutor(max_workers=min(jobs, len(units)), mp_context=multiprocessing.get_context("spawn"),
                              initializer=die_with_parent, initargs=parent_args()) as pool:
@@ -226,9 +220,6 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     constant action, no learning: block ``constant_action``, paired against the baseline
     (``paired_constant_vs_baseline``) and the runs paired against it (``paired_runs_vs_constant``). The episodes'
     seeds are ``first_seed + i``: the held-out set by default, :data:`VALIDATION_SEED` for choosing an action."""
-    from quad_env.envs.tasks import task_by_name
-    from quad_env.envs.velocity_rewards import DEFAULT_REWARD
-    from training.paired import paired_comparison
 
     dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
     if not dirs:
@@ -274,7 +265,6 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     # figures are the same however many processes run the units.
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]
     if constant_action is not None:
-        from training.named_action import named_action_vector, parse_named_action
 
         if isinstance(constant_action, str):
             constant_action = parse_named_action(constant_action, gait, "--constant-action", table=table)
@@ -332,10 +322,8 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
 
 
 def _plot(result: dict[str, Any], out: Path) -> None:
-    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     labels = [f"seed {r['seed']}" for r in result["runs"]] + ["pooled", "baseline"]
     rows = result["runs"] + [result["policy"], result["baseline"]]

@@ -17,10 +17,17 @@ import json
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 
 from controllers.gaits.registry import DEFAULT_GAIT
 from quad_env.envs.joint_pd_env import BASELINE_GAIT
+from quad_env.envs.tasks import task_by_name
+from quad_env.envs.velocity_rewards import DEFAULT_REWARD, SUCCESS_VELOCITY_ERROR_MPS
+from training.curve import read_monitor
+from training.evaluate import HELD_OUT_SEED, _episode, summary
 
 WINDOW_STEPS = 20_000
 GRID_STEPS = 10_000
@@ -29,7 +36,6 @@ BASELINE_EPISODES = 20
 
 def method_of(run: dict[str, Any]) -> str:
     """A run's method label (with its velocity reward when not the default legged_gym one, and a warm start)."""
-    from quad_env.envs.velocity_rewards import DEFAULT_REWARD
 
     kwargs = run.get("env_kwargs", {})
     reward = kwargs.get("velocity_reward", DEFAULT_REWARD)
@@ -46,8 +52,6 @@ def method_of(run: dict[str, Any]) -> str:
 
 def run_curve(run_dir: Path, grid: np.ndarray) -> dict[str, Any]:
     """Success rate, mean velocity error and wall time of one run at the grid's policy steps."""
-    from quad_env.envs.velocity_rewards import SUCCESS_VELOCITY_ERROR_MPS
-    from training.curve import read_monitor
 
     ep = read_monitor(run_dir)
     step, wall, fell, err = ep["step"], ep["wall_s"], ep["fell"].astype(bool), ep["velocity_error"]
@@ -75,11 +79,7 @@ def _band(curves: list[list[float | None]]) -> tuple[list, list, list]:
 
 def baseline(task: str, episodes: int, gait: str = BASELINE_GAIT) -> dict[str, Any]:
     """The zero-action controller (``AnymalResidual-v0(gait=...)``) on the held-out seeds of the evaluation."""
-    import gymnasium as gym
 
-    import quad_env  # noqa: F401
-    from quad_env.envs.tasks import task_by_name
-    from training.evaluate import HELD_OUT_SEED, _episode, summary
 
     env = gym.make("quad_env/AnymalResidual-v0", task=task, **({"gait": gait} if gait != DEFAULT_GAIT else {}))
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
@@ -140,10 +140,8 @@ def _eval_row(path: Path) -> dict[str, Any] | None:
 
 
 def _plot(result: dict[str, Any], out: Path) -> None:
-    import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
     grid = np.array(result["grid_steps"])

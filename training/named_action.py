@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from quad_env.envs.residual_actions import ACTION_NAMES, check_knob_names, free_knobs, knob_names, table_of
+
 
 def parse_named_action(text: str, gait: str, flag: str = "--init-action",
                        bounds: tuple[float, float, str] = (-1.0, 1.0, "actions"),
@@ -23,7 +25,6 @@ def parse_named_action(text: str, gait: str, flag: str = "--init-action",
     """``"name=value,..."`` → {name: value}, in the order of the action table (``table`` of ``gait``; None: the
     gait's own); ``ValueError`` (naming ``flag``) for an unknown knob, a repeated one, or a value that is not a number
     in ``bounds`` (low, high, what the values are)."""
-    from quad_env.envs.residual_actions import ACTION_NAMES, table_of
 
     if gait not in ACTION_NAMES:
         raise ValueError(f"unknown gait {gait!r}; expected one of {list(ACTION_NAMES)}")
@@ -64,7 +65,6 @@ def _table_names(named: dict[str, float], gait: str, held: dict[str, float] | No
                  flag: str = "--init-action", table: str | None = None) -> tuple[str, ...]:
     """The knobs the policy acts on in the action table (``table`` of ``gait``) with ``held`` held; ``ValueError``
     naming the knobs of ``named`` the table does not have, or those held."""
-    from quad_env.envs.residual_actions import check_knob_names, free_knobs, knob_names
 
     check_knob_names(named, gait, table=table)
     names = knob_names(gait, table)
@@ -96,7 +96,6 @@ def set_initial_log_std(model: Any, log_std: dict[str, float], gait: str, held: 
     ``log_std_init``. PPO then trains every entry as usual."""
     import torch
 
-    from quad_env.envs.residual_actions import table_of
 
     names = _table_names(log_std, gait, held, "--init-log-std", table)
     param = model.policy.log_std

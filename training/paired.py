@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from training.evaluate import mean_ci95
+from training.stats import mean_ci95
 
 BOOTSTRAP_RESAMPLES = 10_000
 """Resamples of the seeds for the interval of the relative velocity-error reduction (a ratio of means)."""

@@ -16,8 +16,11 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from quad_env.envs.vector import default_spin_s
 from quad_env.eval.envelope.backends import BACKENDS, RAY_CONNECT_TIMEOUT_S, check_ray_address
 from quad_env.processes import die_with_parent, parent_args
+from training.grouped_vec_env import worker_processes
+from training.train import train
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -39,7 +42,6 @@ def seed_dir(out: Path, seed: int) -> Path:
 
 def _train_one(seed: int, out: str, kwargs: dict[str, Any], progress: bool = False) -> str:
     logging.getLogger("quad_env").setLevel(logging.ERROR)  # parallel runs: the fallback counts are in info and Monitor
-    from training.train import train
 
     if kwargs.get("resume") is not None:  # --resume PARENT with --seeds: each seed continues PARENT/seed_<s>
         kwargs = {**kwargs, "resume": seed_dir(Path(kwargs["resume"]), seed)}
@@ -58,8 +60,6 @@ def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | N
     if not (isinstance(jobs, int) and jobs >= 1):
         raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
     if kwargs.get("worker_spin_s") is None:  # runs at once share the CPUs: spin only where every env has one
-        from quad_env.envs.vector import default_spin_s
-        from training.grouped_vec_env import worker_processes
 
         kwargs = {**kwargs, "worker_spin_s": 0.0 if ray_address is not None else
                   default_spin_s(min(jobs, len(seeds)) * max(worker_processes(int(kwargs.get("n_envs", 2)),

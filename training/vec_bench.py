@@ -22,6 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from training.train import make_env_fn, vec_env_class
+from training.vec_env import start_workers
+
 CHUNK_ACTIONS = 64
 """Distinct action rows a chunk cycles through (drawn once per layout from the bench's seed)."""
 
@@ -82,7 +85,6 @@ class IndependentSteppers:
     def __init__(self, env_fn: Callable, n: int, seed: int = 0) -> None:
         from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
 
-        from training.vec_env import start_workers
 
         self.conns, self.processes = start_workers(_independent_worker,
                                                    [(CloudpickleWrapper(env_fn), seed + i) for i in range(n)])
@@ -108,7 +110,6 @@ def bench_vec_envs(task: str, env: str, kwargs: dict[str, Any], layouts: list[tu
     """Rates and ratios over one env of every layout (module docstring); all envs stay built through the rounds."""
     from stable_baselines3.common.env_util import make_vec_env
 
-    from training.train import make_env_fn, vec_env_class
 
     if not (seconds > 0 and isinstance(repeats, int) and repeats >= 1):
         raise ValueError(f"seconds must be > 0 and repeats an integer >= 1, got {seconds!r}, {repeats!r}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -34,7 +35,6 @@ class CommandEnvelope:
 
     def edge_midpoints(self) -> list[tuple[float, float, float]]:
         """The midpoints of the twelve edges joining corners of different axes."""
-        import itertools
 
         return [tuple(0.5 * (x + y) for x, y in zip(a, b, strict=True))
                 for a, b in itertools.combinations(self.corners(), 2)

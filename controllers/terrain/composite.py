@@ -18,7 +18,10 @@ from typing import Any
 import numpy as np
 
 from controllers.terrain.base import TerrainGeom
+from controllers.terrain.kinds import LEAF_KINDS, build_terrain, describe_terrain
 from controllers.terrain.graph import GraphTerrain, up_normals
+from controllers.terrain.heightfield import Heightfield
+from controllers.terrain.plane import Plane
 
 FLOOR = "floor"
 
@@ -51,7 +54,6 @@ class Composite(GraphTerrain):
     name = "composite"
 
     def __post_init__(self) -> None:
-        from controllers.terrain.factory import make_terrain
 
         if not (math.isfinite(self.half_extent_m) and self.half_extent_m > 0):
             raise ValueError(f"composite half_extent_m must be a finite number > 0 m, got {self.half_extent_m!r}")
@@ -61,9 +63,11 @@ class Composite(GraphTerrain):
         parts, terrains, regions = [], [], []
         for i, raw in enumerate(self.parts):
             part = raw if isinstance(raw, Part) else _part_from(raw, i)
-            terrain = make_terrain(part.terrain)
-            if isinstance(terrain, Composite):
+            nested = isinstance(part.terrain, Composite) or (isinstance(part.terrain, dict)
+                                                              and part.terrain.get("kind") == "composite")
+            if nested:
                 raise ValueError(f"composite part {i}: a composite inside a composite is not supported")
+            terrain = build_terrain(part.terrain, LEAF_KINDS)
             region = _region(terrain, part.region_m, i, self.half_extent_m)
             _check_part(terrain, region, i)
             parts.append(Part(terrain=terrain, region_m=region))
@@ -163,9 +167,8 @@ class Composite(GraphTerrain):
 
     def describe_parts(self) -> list[dict[str, Any]]:
         """The parts as dicts (for JSON outputs)."""
-        from controllers.terrain.factory import describe
 
-        return [{"terrain": describe(p.terrain), "region_m": [list(r) for r in p.region_m]} for p in self.parts]
+        return [{"terrain": describe_terrain(p.terrain, LEAF_KINDS), "region_m": [list(r) for r in p.region_m]} for p in self.parts]
 
 
 def _part_from(raw: Any, i: int) -> Part:
@@ -175,7 +178,6 @@ def _part_from(raw: Any, i: int) -> Part:
 
 
 def _region(terrain, region_m, i: int, half_extent_m: float) -> tuple[tuple[float, float], tuple[float, float]]:
-    from controllers.terrain.heightfield import Heightfield
 
     if region_m is None:
         if not isinstance(terrain, Heightfield):
@@ -200,8 +202,6 @@ def _region(terrain, region_m, i: int, half_extent_m: float) -> tuple[tuple[floa
 
 def _check_part(terrain, region, i: int) -> None:
     """A part must not dip below the floor, and a height field's region must be its grid."""
-    from controllers.terrain.heightfield import Heightfield
-    from controllers.terrain.plane import Plane
 
     if isinstance(terrain, Plane):
         if not np.allclose(terrain.normal_w, (0.0, 0.0, 1.0), atol=1e-12):
@@ -221,7 +221,6 @@ def _check_part(terrain, region, i: int) -> None:
 
 def _part_geoms(terrain, region: np.ndarray) -> list[TerrainGeom]:
     """A part's own geoms for a composite: its floor plane dropped (the composite has one), a platform as a box."""
-    from controllers.terrain.plane import Plane
 
     if isinstance(terrain, Plane):
         top = float(terrain.point[2])

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 
+from controllers.terrain.composite import Composite
+from controllers.terrain.heightfield import Heightfield
+
 
 def height_fields_of(terrain) -> list:
     """The height fields in ``terrain`` (itself, or a composite's parts)."""
-    from controllers.terrain.composite import Composite
-    from controllers.terrain.heightfield import Heightfield
 
     if isinstance(terrain, Heightfield):
         return [terrain]

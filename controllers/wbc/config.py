@@ -13,6 +13,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from controllers.robots import gain_scale
+
 QPForm = Literal["hard", "tradeoff", "swing_nullspace"]
 """(36) hard equality, (37) trade-off, (38) trade-off in the swing legs' null space (default)."""
 
@@ -190,7 +192,6 @@ class ControllerConfig:
         """The defaults (sized for ANYmal B, as the paper's) for another robot (a ``RobotModel``): every
         impedance gain times m / m_B (the RobotSpec gain rule: the same natural frequencies and damping
         ratios), the robot's motor torque limit; ``changes`` replace further fields."""
-        from controllers.robots import gain_scale
 
         k = gain_scale(robot.mass)
         base = cls()

@@ -9,7 +9,8 @@ reward and fall rule as the residual trot (``AnymalResidual-v0(gait="trot")``), 
 * observation (48, legged_gym's blocks without the height scan): base_lin_vel_b 3 [m/s], base_ang_vel_b 3 [rad/s],
   gravity_b 3, command 3 (vx, vy [m/s], yaw rate [rad/s]), joint_pos 12 (q − q_nominal [rad]), joint_vel 12 [rad/s],
   last_action 12 — none of the controller's terms (gait phase, impedance error, disturbance);
-* reward :mod:`quad_env.envs.velocity_rewards` (the residual trot's, ``velocity_reward=`` as its); safety figures of :mod:`quad_env.envs.safety` in
+* reward :mod:`quad_env.envs.velocity_rewards` (the residual trot's, ``velocity_reward=`` as its);
+  safety figures of :mod:`quad_env.envs.safety` in
   ``info`` (``torque_saturation_ticks``, ``friction_cone_violation_ticks``, ``fell``) and the velocity error
   (``velocity_error_mps``, its vector ``velocity_error_vector_mps``, ``velocity_error_counted`` from 1 s);
 * episode end: a fall (``AnymalTorque-v0``'s thresholds) terminates, 500 policy steps (10 s) truncate.

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.gaits.trot import TROT_ENVELOPE as E
 from quad_env.sim.scene import Push
 
 
@@ -103,7 +104,6 @@ def sample_velocity_command(task: Task, rng: np.random.Generator) -> tuple[float
     """A (vx [m/s], vy [m/s], yaw rate [rad/s]) command of a velocity task: zero with probability
     ``zero_command_probability``, else uniform in the box of the trot envelope's corners, scaled back onto
     ``command_share`` of the envelope's diamond where it lies outside (:class:`controllers.gaits.commands.CommandEnvelope`)."""
-    from controllers.gaits.trot import TROT_ENVELOPE as E
 
     stand = rng.uniform() < task.zero_command_probability
     c = rng.uniform(-1.0, 1.0, 3) * np.array([E.vx_forward_mps, E.vy_mps, E.yaw_rate_radps])

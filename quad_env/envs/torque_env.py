@@ -11,6 +11,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
+from mujoco import viewer
 from numba import njit
 
 from controllers.dynamics.checks import all_finite
@@ -215,7 +216,6 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         follow the robot); ``human``: MuJoCo's interactive viewer, synchronised with the simulation."""
         if self.render_mode == "human":
             if self._viewer is None:
-                from mujoco import viewer
 
                 self._viewer = viewer.launch_passive(self.sim.model, self.sim.data)
             self._viewer.sync()

@@ -27,6 +27,9 @@ import time
 from multiprocessing.connection import Connection
 from typing import Any
 
+import gymnasium as gym
+from gymnasium.vector.async_vector_env import _async_worker
+
 DEFAULT_SPIN_S = 0.05
 """How long a waiting worker polls its pipe before it blocks [s]: longer than a PPO step's work in the main process
 (~2 ms) and than a 2-env round's imbalance (median 2 ms), short against a PPO update (seconds), after which the
@@ -73,7 +76,6 @@ class SpinningConnection:
 def _spinning_async_worker(spin_s: float, index: int, env_fn, pipe: Connection, parent_pipe: Connection,
                            *rest: Any) -> None:
     """Gymnasium's own ``AsyncVectorEnv`` worker on a :class:`SpinningConnection` of its pipe."""
-    from gymnasium.vector.async_vector_env import _async_worker
 
     _async_worker(index, env_fn, SpinningConnection(pipe, spin_s), parent_pipe, *rest)
 
@@ -87,7 +89,6 @@ def spinning_async_worker(spin_s: float = DEFAULT_SPIN_S):
 def make_vec(env_id: str, num_envs: int, spin_s: float | None = None, **kwargs: Any):
     """``gym.make_vec(env_id, num_envs, vectorization_mode="async", **kwargs)`` with spin-waiting workers
     (``spin_s`` [s]; None: :func:`default_spin_s`; 0: Gymnasium's own worker)."""
-    import gymnasium as gym
 
     spin = default_spin_s(num_envs) if spin_s is None else spin_s
     vector_kwargs = dict(kwargs.pop("vector_kwargs", None) or {})

@@ -15,12 +15,20 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
+import pinocchio as pin
+from tqdm import tqdm
 
+from controllers.gaits.registry import gait_entry
 from controllers.wbc.registry import CONTROLLERS
+from quad_env.envs.tasks import TASKS
 from quad_env.envs.vector import DEFAULT_SPIN_S, make_vec
+from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
 from quad_env.eval.step_split import residual_trot_step_split
+from quad_env.loop import ControlLoop
+from quad_env.sim.scene import ScenarioConfig
 
 
 def _rate(fn, seconds: float, batch: int) -> float:
@@ -58,9 +66,7 @@ def bench_env(seconds: float = 3.0) -> dict[str, Any]:
     """``AnymalTorque-v0`` and ``AnymalResidual-v0`` steps per second (zero action, flat floor), the torque env
     on the ±3 cm height field of :data:`BENCH_TERRAIN` and, as the baseline, raw ``mj_step`` per second from
     states of the walk (feet in contact, as in the envs)."""
-    import gymnasium as gym
 
-    import quad_env  # noqa: F401
 
     env = gym.make("quad_env/AnymalTorque-v0")
     torque_rate = _rate(_zero_action_stepper(env), seconds, 50)
@@ -119,9 +125,7 @@ def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
     vectorization_mode="async")`` (policy steps of both envs counted), with the one-env rate measured beside it; the
     same vector env with spin-waiting workers (:func:`quad_env.envs.vector.make_vec`); and the in-situ split of a
     residual-trot step (:mod:`quad_env.eval.step_split`)."""
-    import gymnasium as gym
 
-    import quad_env  # noqa: F401
 
     trot = gym.make("quad_env/AnymalResidual-v0", gait="trot", task=LEARNING_TASK)
     trot_rate = _rate(_zero_action_stepper(trot), seconds, 5)
@@ -152,10 +156,6 @@ def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
 def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
     """States and references of a fixed rollout on a flat floor, for timing: ``gait`` at its nominal forward speed
     (the static walk's 0.1 m/s, the trot's 0.5 m/s)."""
-    from controllers.gaits.registry import gait_entry
-    from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
-    from quad_env.loop import ControlLoop
-    from quad_env.sim.scene import ScenarioConfig
 
     vx = gait_entry(gait).nominal_command[0]
     settings = Settings(progress=False, gait=gait, command_vx_mps=vx)
@@ -264,9 +264,7 @@ def table1_claims(result: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 def bench_controller(repeats: int = 3, seed: int = 0) -> dict[str, Any]:
     """Tick times of the proposed controller (P.C.) and the HQP per gait phase on one recorded walk."""
-    import pinocchio as pin
 
-    from quad_env.eval.experiments.common import Settings, make_controller
 
     samples = record_walk(seed=seed)
     phases = {
@@ -332,11 +330,7 @@ def soak(minutes: float, seed: int = 0, progress: bool = True) -> dict[str, Any]
     Counts steps, episodes, falls, QP fallbacks, non-finite observations or rewards, uncaught exceptions
     and divergences, and the resident-memory growth after a warm-up (the first 10 % of the time).
     """
-    import gymnasium as gym
-    from tqdm import tqdm
 
-    import quad_env  # noqa: F401
-    from quad_env.envs.tasks import TASKS
 
     rng = np.random.default_rng(seed)
     envs = {name: gym.make("quad_env/AnymalResidual-v0", task=name, **({"gait": "trot"} if task.velocity else {}))

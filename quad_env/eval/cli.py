@@ -22,8 +22,9 @@ from controllers.robots import DEFAULT_ROBOT, ROBOTS
 from controllers.wbc.registry import CONTROLLERS, DEFAULT_CONTROLLER, REGULARISERS
 from quad_env.eval.envelope.backends import BACKENDS
 from quad_env.eval.envelope.limits import FAMILIES, SweepSettings
-from quad_env.eval.envelope.rollout import DIRECTIONS_DEG
+from quad_env.eval.envelope.rollout import DIRECTIONS_DEG, POLICY_PREFIX
 from quad_env.eval.envelope.rollout import ROWS as ENVELOPE_ROWS
+from quad_env.eval.experiments import envelope
 from quad_env.eval.experiments.common import PUSH_DIRECTIONS, Settings
 from quad_env.eval.experiments.registry import EXPERIMENTS
 from quad_env.eval.report import write_report
@@ -68,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
                    help="the robot (controllers.robots): anymal_b, the paper's, runs every experiment; anymal_c runs "
-                   f"{', '.join(n for n, e in EXPERIMENTS.items() if e.runs_on('anymal_c'))} with the gains of the mass-scaling rule (RobotSpec)")
+                   f"{', '.join(n for n, e in EXPERIMENTS.items() if e.runs_on('anymal_c'))} with the gains of the "
+                   "mass-scaling rule (RobotSpec)")
     p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default per experiment)")
     p.add_argument("--push-N", type=float, default=30.0, help="push magnitude [N]")
@@ -136,8 +138,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _envelope(args) -> int:
-    from quad_env.eval.envelope.rollout import POLICY_PREFIX
-    from quad_env.eval.experiments import envelope
 
     try:
         policies = tuple(f"{POLICY_PREFIX}{d}" for d in (args.policy or ()))

@@ -48,7 +48,7 @@ def differences(old: Any, new: Any, path: str = "", rtol: float = 0.0) -> Iterat
     elif isinstance(old, list) and isinstance(new, list):
         if len(old) != len(new):
             yield f"{path}: {len(old)} entries before, {len(new)} now"
-        for i, (a, b) in enumerate(zip(old, new)):
+        for i, (a, b) in enumerate(zip(old, new, strict=False)):  # a length difference is reported above
             yield from differences(a, b, f"{path}[{i}]", rtol)
     elif _is_number(old) and _is_number(new):
         if not (old == new or (rtol > 0 and math.isclose(old, new, rel_tol=rtol))):

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import imageio.v2 as imageio
 import numpy as np
 from tqdm import tqdm
 
@@ -113,7 +114,6 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
             break
     bar.close()
     if video_path is not None and frames:
-        import imageio.v2 as imageio
 
         Path(video_path).parent.mkdir(parents=True, exist_ok=True)
         imageio.mimsave(str(video_path), frames, fps=video_fps, macro_block_size=8)

@@ -27,6 +27,7 @@ import time
 from collections import defaultdict
 from typing import Any
 
+import gymnasium as gym
 import mujoco
 import numpy as np
 
@@ -65,9 +66,7 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
     as users run it over its physics. The split's own wrappers make its ratio a few per cent higher.
     ``mujoco.mj_step`` is restored afterwards.
     """
-    import gymnasium as gym
 
-    import quad_env  # noqa: F401
 
     env = gym.make("quad_env/AnymalResidual-v0", gait="trot", task=task)
     u = env.unwrapped

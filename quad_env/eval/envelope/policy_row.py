@@ -23,6 +23,7 @@ import numpy as np
 
 from controllers.gaits.registry import DEFAULT_GAIT, gait_entry
 from quad_env.envs.residual_env import AnymalResidualEnv
+from quad_env.eval.policy_io import load_policy
 from quad_env.odometry import Odometer
 
 RESIDUAL_ENV_ID = "quad_env/AnymalResidual-v0"
@@ -61,7 +62,6 @@ def _policy(policy_dir: str, digest: str):
     """The deterministic policy obs → action of the run (one per process and digest)."""
     import torch
 
-    from quad_env.eval.policy_io import load_policy
 
     torch.set_num_threads(1)  # one core per rollout worker
     return load_policy(Path(policy_dir), _run_json(policy_dir).get("algo", "ppo"))

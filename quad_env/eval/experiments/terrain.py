@@ -35,6 +35,7 @@ from quad_env.eval.experiments.common import (  # noqa: E402
     video_path,
     write_json,
 )
+from quad_env.eval.experiments.trot import frame_strip
 from quad_env.eval.experiments.walk import run_jobs  # noqa: E402
 from quad_env.metrics import settled_stance_slip_speeds  # noqa: E402
 
@@ -73,6 +74,8 @@ SWING_WINDOW = (0.1, 0.9)
 """A leg touching the terrain between these shares of its swing counts as a swing collision (before them it is
 still lifting off, after them landing)."""
 PC_ONLY = "the terrain experiment runs the proposed controller"
+CLIMBING_GAIT = "walk"
+"""The gait whose stair climb the rise scan measures (its rows also report the torso height above the footholds)."""
 
 
 @dataclass(frozen=True)
@@ -160,14 +163,14 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         steps = m.pop("_steps")
         row = {"name": job.name, "terrain": describe(scenario_for(pc, terrain=job.terrain).ground), "gait": job.gait,
                "command_vx_mps": job.vx_mps, **m}
-        if job.gait == "walk":
+        if job.gait == CLIMBING_GAIT:
             row["torso_height_m"] = job.height_m or robot(settings.robot).spec.standing_height_m
         runs.append(row)
         logs[job.name] = (log, steps, job)
     by_rise = {}
     for row in runs:
         t = row["terrain"]
-        if row["gait"] == "walk" and t["kind"] == "stairs" and t["direction"] == "up":
+        if row["gait"] == CLIMBING_GAIT and t["kind"] == "stairs" and t["direction"] == "up":
             by_rise[round(t["rise_m"], 3)] = not row["fell"]
     climbed = None
     for rise in sorted(by_rise):
@@ -183,7 +186,6 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     write_json(out, "terrain", result)
     _plot(logs, out)
     if settings.video:
-        from quad_env.eval.experiments.trot import frame_strip
 
         frame_strip(out / "terrain_walk_stairs_up_10cm.mp4", out, (6.0, 12.0, 18.0, 24.0), name="terrain_frames",
                     title="The static walk up six 10 cm stairs (ANYmal B, the P.C., 0.1 m/s)")

@@ -16,10 +16,13 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
+import imageio.v2 as imageio
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.gaits.schedule import GaitSchedule, Phase
 from controllers.gaits.trot import TROT_ENVELOPE  # noqa: E402
+from controllers.robots.legs import LEGS
 from quad_env.eval.driver import run_controller  # noqa: E402
 from quad_env.eval.experiments.common import (  # noqa: E402
     Settings,
@@ -113,7 +116,6 @@ class TrotJob:
 
     def _switching(self):
         """The 40 s run of :data:`SWITCHING` (the trot's controller gains throughout)."""
-        from controllers.gaits.schedule import GaitSchedule, Phase
 
         scenario = scenario_for(self.settings)
         phases = [Phase(g, d, *cmd) for g, d, cmd in SWITCHING]
@@ -260,7 +262,6 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
 def frame_strip(video: Path, out: Path, times_s=(3.0, 3.15, 3.3, 3.45), fps: float = 25.0, name: str = "trot_frames",
                 title: str = "Trot at 1 m/s (ANYmal B, the P.C.), a quarter cycle apart") -> None:
     """``<name>.png``: frames of ``video`` at ``times_s`` side by side (default: one trot cycle of 0.6 s)."""
-    import imageio.v2 as imageio
 
     if not video.exists():
         return
@@ -282,7 +283,6 @@ LEG_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 
 def plot_footholds(logs: dict[str, Any], out: Path, robot_name: str) -> None:
     """Top view of each run: the torso's path and every touchdown, coloured per leg (``trot_footholds.png``)."""
-    from controllers.robots.legs import LEGS
 
     fig, axes = plt.subplots(1, max(1, len(logs)), figsize=(4.2 * max(1, len(logs)), 4.4))
     for ax, (name, log) in zip(np.atleast_1d(axes), logs.items(), strict=False):

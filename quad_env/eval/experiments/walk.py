@@ -12,8 +12,13 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+import pinocchio as pin
+from tqdm.auto import tqdm
 
 from controllers.gaits.geometry import foot_contact_points  # noqa: E402
 from controllers.gaits.registry import gait_entry  # noqa: E402
@@ -102,7 +107,6 @@ def cop_minus_com_in_hind_swings(q, forces, stance, normals, robot_name: str = "
     ice experiment's light-load slip). Args: q (T×19), forces (T×4×3) [N], stance (T×4) flags, the
     ground normal under each foot (T×4×3). None unless the ground is one flat floor.
     """
-    import pinocchio as pin
 
     normal = uniform_normal(normals)
     if normal is None or abs(normal[2] - 1.0) > 1e-9:
@@ -214,10 +218,7 @@ def run_jobs(jobs: list[RolloutJob], workers: int = 1, desc: str = "rollouts") -
     workers = min(workers, len(jobs))
     if workers <= 1:
         return [job() for job in jobs]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from tqdm.auto import tqdm
 
     quiet = [dataclasses.replace(job, settings=dataclasses.replace(job.settings, progress=False)) for job in jobs]
     results: list = [None] * len(jobs)
@@ -268,7 +269,8 @@ def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
     ax[2].set_ylabel("x [m]")
     ax[2].set_xlabel("time [s]")
     ax[2].legend()
-    fig.suptitle(f"{gait_entry(settings.gait).label} ({settings.controller}) at ({settings.command_vx_mps} m/s, {settings.command_vy_mps} m/s, "
+    fig.suptitle(f"{gait_entry(settings.gait).label} ({settings.controller}) at ({settings.command_vx_mps} m/s, "
+                 f"{settings.command_vy_mps} m/s, "
                  f"{settings.yaw_rate_radps} rad/s), floor μ = {settings.floor_mu}, "
                  f"controller μ = {settings.controller_mu}")
     savefig(fig, out, name)

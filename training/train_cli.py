@@ -1,0 +1,180 @@
+"""``quad-train``: the command line of :func:`training.train.train` (one run, several seeds, the vector-env bench).
+
+``quad-train --help`` explains every option.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from quad_env.envs.vector import check_spin_s
+from training.grouped_vec_env import check_envs_per_worker
+from training.hyperparams import apply_hyperparams, parse_hyperparams
+from training.named_action import LOG_STD_BOUNDS, named_action_vector, parse_named_action
+from training.seeds import parse_seeds, run_seeds, seed_dir
+from training.train import check_new_run_options, env_kwargs, load_config, train
+from training.vec_bench import parse_layouts, run_bench
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="quad-train",
+        description="Train a policy with stable-baselines3: a residual over the impedance + QP controller "
+        "(--env residual: AnymalResidual-v0 over the static walk or, --gait trot, the trot) or from scratch "
+        "(--env joint_pd: AnymalJointPD-v0, joint-position offsets under PD). Saves DIR/model.zip, DIR/vecnormalize.pkl, "
+        "DIR/run.json (policy_steps_per_s, env_steps_per_s, metrics), checkpoints, evaluations, TensorBoard logs and "
+        "DIR/learning_curve.png. run.json's time_split_s says where the training time went (the envs' own steps, "
+        "waiting in lockstep for the slowest env, transport, the main process, the PPO update). With --seeds, one run "
+        "per seed in DIR/seed_<s>/, as processes (--backend local) or Ray tasks (--backend ray; --ray-address joins a "
+        "running cluster).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--task", default="mixed", help="task of quad_env.envs.tasks (flat, payload, friction, push, hard, slope, "
+                   "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
+    p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
+    p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
+    p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
+                   help="reward of the velocity tasks (quad_env.envs.velocity_rewards): legged_gym (the default, the shipped "
+                        "comparison) or precise (plus a fine tracking kernel and a friction-cone penalty)")
+    p.add_argument("--action-table", default=None, metavar="NAME",
+                   help="what the residual's action means (quad_env/envs/residual_actions.py): the gait's own table (the "
+                        "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
+                        "following a shorter period) or trot_wide_accel (trot_wide and a twelfth knob, command_accel: "
+                        "the rate limits at which the reference follows a new command, 1 m/s^2 x 4^a). Recorded in "
+                        "run.json env_kwargs")
+    p.add_argument("--hold-knobs", default=None, metavar="NAME=V,...",
+                   help="hold these knobs of the residual's action table at a fixed action value in [-1, 1] (e.g. "
+                        "torso_dx=0,torso_dy=0 keeps the torso reference the analytic one); the policy acts on the "
+                        "others only. Recorded in run.json env_kwargs held_knobs")
+    p.add_argument("--friction-estimate", action="store_true",
+                   help="residual env: once a loaded foot slides, tell the QP at most 0.9 x the floor's friction "
+                        "coefficient measured from the feet's contact forces (controllers/wbc/friction_estimate.py); off "
+                        "by default. Recorded in run.json env_kwargs friction_estimate")
+    p.add_argument("--init-action", default=None, metavar="NAME=V,...",
+                   help="warm start (PPO, residual env): the policy's initial mean action, knobs of the action table "
+                        "(quad_env/envs/residual_actions.py) in [-1, 1], e.g. period=-1,swing_apex=-1,torso_stiffness=1; "
+                        "the others start at zero. Recorded in run.json init_action")
+    p.add_argument("--init-log-std", default=None, metavar="NAME=V,...",
+                   help="PPO's initial log standard deviation of the named knobs (residual env; the others keep the "
+                        "config's log_std_init), in [-5, 1], e.g. torso_dx=-3,torso_dy=-3 for a nearly still torso "
+                        "offset. Recorded in run.json init_log_std")
+    p.add_argument("--hyperparams", nargs="+", default=None, metavar="KEY=VALUE",
+                   help="replace entries of the task's hyperparameter file (training/configs/<task>.json) for a new "
+                        "run, dotted for nested ones, values as JSON, e.g. policy_kwargs.log_std_init=-2 "
+                        "learning_rate=1e-4; recorded in run.json hyperparams and config")
+    p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
+    p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
+    p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
+    p.add_argument("--envs-per-worker", type=int, default=1, metavar="K",
+                   help="envs per worker process (must divide --n-envs): e.g. --n-envs 4 --envs-per-worker 2 steps 4 "
+                        "envs in 2 processes, so that each lockstep round (one policy pass, one message per process) "
+                        "serves more steps; the envs, and so the training, are the same (training/grouped_vec_env.py). "
+                        "Recorded in run.json envs_per_worker")
+    p.add_argument("--worker-spin-s", type=float, default=None, metavar="S",
+                   help="how long each env worker polls for its next command before it sleeps [s]; on VMs whose idle "
+                        "vCPUs sleep this keeps the workers fast (quad_env/envs/vector.py). Default: 0.05 while every env "
+                        "of the runs at once has a CPU, else 0 (never spin)")
+    p.add_argument("--out", type=Path, default=Path("results/train"), help="run folder (with --seeds: their parent)")
+    p.add_argument("--resume", type=Path, default=None, help="continue the run in this folder from its last checkpoint "
+                   "or its final model (a finished or shipped run) up to --timesteps; with --seeds, the folder holding "
+                   "seed_<s>/")
+    p.add_argument("--seed", type=int, default=0, help="seed of a single run")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds: one run per seed, DIR/seed_<s>/")
+    p.add_argument("--backend", default="local", help="where --seeds runs go: local (processes) or ray (tasks)")
+    p.add_argument("--ray-address", default=None, help="HOST:PORT of a running Ray cluster (default: start one here)")
+    p.add_argument("--jobs", type=int, default=None, help="runs at a time (default: one per seed, at most the cores)")
+    p.add_argument("--n-steps", type=int, default=None, help="override PPO's rollout length per env (smoke runs)")
+    p.add_argument("--checkpoint-every", type=int, default=None, help="override the config's checkpoint interval [steps]")
+    p.add_argument("--eval-every", type=int, default=None, help="override the config's evaluation interval [steps]")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--bench-vec-envs", default=None, metavar="PxK,...",
+                   help="train nothing: time the run's env (--env, --gait, --task and the env keywords) as vector envs "
+                        "of P worker processes holding K envs each (e.g. 2x1,2x2,2x4; 1x1 is one env in this process) "
+                        "against one env alone, in alternating chunks, at zero action and at PPO's initial noise; "
+                        "prints the ratios and writes OUT/vec_bench.json (training/vec_bench.py)")
+    p.add_argument("--bench-seconds", type=float, default=2.0, metavar="S", help="--bench-vec-envs: seconds a chunk")
+    p.add_argument("--bench-repeats", type=int, default=3, metavar="N", help="--bench-vec-envs: alternating rounds")
+    args = p.parse_args(argv)
+    try:
+        held_knobs = None
+        if args.hold_knobs is not None:
+
+            held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
+        kwargs = env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
+                            args.friction_estimate)  # a bad env, gait, reward, table or knob fails here
+        init_action = None
+        if args.init_action is not None:
+
+            init_action = parse_named_action(args.init_action, args.gait, table=args.action_table)
+            named_action_vector(init_action, args.gait, held_knobs, table=args.action_table)  # a held knob fails here
+        init_log_std = None
+        if args.init_log_std is not None:
+
+            init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS,
+                                              args.action_table)
+            named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std", args.action_table)
+        hyperparams = None
+        if args.hyperparams is not None:
+
+            hyperparams = parse_hyperparams(args.hyperparams)
+            apply_hyperparams(load_config(args.task, args.env), args.algo, hyperparams)  # a bad key fails here
+        check_new_run_options(init_action, hyperparams, args.algo, args.env, args.resume, init_log_std)
+        if args.backend not in ("local", "ray"):
+            raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
+
+        if args.n_envs < 1:
+            raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
+        check_envs_per_worker(args.n_envs, args.envs_per_worker)
+        if args.worker_spin_s is not None:
+
+            check_spin_s(args.worker_spin_s, "--worker-spin-s")
+        if args.bench_vec_envs is not None:
+
+
+            layouts = parse_layouts(args.bench_vec_envs)
+            log_std = load_config(args.task, args.env)[args.algo].get("policy_kwargs", {}).get("log_std_init", 0.0)
+            run_bench(args.out, task=args.task, env=args.env, kwargs=kwargs, layouts=layouts,
+                      action_std=float(np.exp(log_std)), seconds=args.bench_seconds,
+                      repeats=args.bench_repeats)
+            return 0
+        if args.seeds is not None:
+
+            seeds = parse_seeds(args.seeds)
+            if args.resume is not None:
+                missing = [str(seed_dir(args.resume, s)) for s in seeds if not seed_dir(args.resume, s).is_dir()]
+                if missing:
+                    raise ValueError(f"--resume {args.resume} with --seeds continues each seed's folder; missing: "
+                                     f"{', '.join(missing)}")
+            dirs = run_seeds(seeds, args.out, args.backend, args.jobs, args.ray_address,
+                             progress=not args.no_progress, task=args.task, algo=args.algo, timesteps=args.timesteps, n_envs=args.n_envs,
+                             checkpoint_every=args.checkpoint_every, eval_every=args.eval_every, env=args.env,
+                             gait=args.gait, n_steps=args.n_steps, resume=args.resume,
+                             worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
+                             init_action=init_action, hyperparams=hyperparams, action_table=args.action_table,
+                             init_log_std=init_log_std, held_knobs=held_knobs,
+                             friction_estimate=args.friction_estimate, envs_per_worker=args.envs_per_worker)
+            for d in dirs:
+                run = json.loads((d / "run.json").read_text())
+                print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
+                      f"(env alone {run['env_steps_per_s']:.0f}/s)")
+            return 0
+        if args.ray_address is not None or args.backend != "local":
+            raise ValueError("--backend and --ray-address apply to --seeds")
+        train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
+              not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
+              args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std,
+              held_knobs, args.friction_estimate, envs_per_worker=args.envs_per_worker)
+    except ValueError as exc:
+        print(f"quad-train: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}/model.zip and vecnormalize.pkl")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
