@@ -22,6 +22,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
+import quad_env  # noqa: F401  (registers the envs)
 from controllers.gaits.registry import DEFAULT_GAIT
 from quad_env.envs.joint_pd_env import BASELINE_GAIT
 from quad_env.envs.tasks import task_by_name

@@ -11,6 +11,7 @@ the model, ``CheckpointCallback`` (a resumed run loses at most one checkpoint in
 
 from __future__ import annotations
 
+import functools
 import json
 import pickle
 import re
@@ -23,6 +24,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+import quad_env  # noqa: F401  (registers the envs)
 from controllers.gaits.registry import DEFAULT_GAIT, GAITS, gait_entry
 from quad_env.envs.residual_actions import check_held_knobs, gait_tables, table_of
 from quad_env.envs.vector import check_spin_s, default_spin_s
@@ -101,15 +103,13 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
 def make_env_fn(task: str, env: str = "residual", kwargs: dict[str, Any] | None = None):
     """A function that makes one env ``env`` on ``task`` with the ``gym.make`` keywords ``kwargs`` (from
     :func:`env_kwargs`; None: the env's defaults)."""
-    env_id = env_id_of(env)
-    kwargs = dict(kwargs or {})
-
-    def _make():
+    return functools.partial(make_env, env_id_of(env), task, dict(kwargs or {}))
 
 
-        return gym.make(env_id, task=task, **kwargs)
-
-    return _make
+def make_env(env_id: str, task: str, kwargs: dict[str, Any]) -> gym.Env:
+    """``gym.make(env_id, task=task, **kwargs)``; a module-level function, so that a worker process that unpickles it
+    imports this module and with it ``quad_env`` (which registers the envs)."""
+    return gym.make(env_id, task=task, **kwargs)
 
 
 def env_steps_per_s(task: str, env: str, kwargs: dict[str, Any] | None = None, steps: int = ENV_STEPS_MEASURED,

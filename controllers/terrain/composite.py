@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from controllers.terrain.base import TerrainGeom
-from controllers.terrain.kinds import LEAF_KINDS, build_terrain, describe_terrain
 from controllers.terrain.graph import GraphTerrain, up_normals
 from controllers.terrain.heightfield import Heightfield
+from controllers.terrain.kinds import LEAF_KINDS, build_terrain, describe_terrain
 from controllers.terrain.plane import Plane
 
 FLOOR = "floor"

@@ -21,6 +21,7 @@ import numpy as np
 import pinocchio as pin
 from tqdm import tqdm
 
+import quad_env  # noqa: F401  (registers the envs)
 from controllers.gaits.registry import gait_entry
 from controllers.wbc.registry import CONTROLLERS
 from quad_env.envs.tasks import TASKS

@@ -31,6 +31,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+import quad_env  # noqa: F401  (registers the envs)
+
 PARTS = ("mj_step", "controller_terms", "controller_algebra", "controller_qp", "controller_glue", "gait_reference",
          "robot_state", "simulation_glue", "contact_reads", "env_rest")
 """The parts of :func:`residual_trot_step_split`, in its output's order."""

@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 
 from controllers.factory import controller_config
-from controllers.gaits.registry import gait_entry
+from controllers.gaits.registry import GAITS, gait_entry
 from controllers.terrain import plane
 from controllers.wbc.config import ControllerConfig, EstimationConfig
+from controllers.wbc.registry import CONTROLLERS
 from quad_env.eval.envelope.policy_row import policy_digest, policy_gait, run_policy_rollout
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait, robot
 from quad_env.loop import ControlLoop
@@ -34,7 +35,8 @@ ROWS = {
     "hqp_walk": ("hqp", "walk"),
     "hqp_trot": ("hqp", "trot"),
 }
-"""Row name → (controller, gait)."""
+"""The default rows (``--rows``): row name → (controller, gait). Any registered controller and gait make a row
+``<controller>_<gait>`` (:func:`row_kind`)."""
 RESIDUAL_ROW = "residual"
 """The controller of a ``policy:DIR`` row (:func:`row_kind`): a residual policy acting on the P.C."""
 POLICY_PREFIX = "policy:"
@@ -43,10 +45,14 @@ on the P.C. in the same worlds (:mod:`quad_env.eval.envelope.policy_row`)."""
 
 
 def row_kind(row: str) -> tuple[str, str]:
-    """(controller, gait) of a row: a key of :data:`ROWS`, or ``("residual", the run's gait)`` for ``policy:DIR``;
-    ``ValueError`` naming an unknown row or a folder that is not a residual run."""
+    """(controller, gait) of a row: ``<controller>_<gait>`` of a registered controller and gait (:data:`ROWS` lists the
+    default ones), or ``("residual", the run's gait)`` for ``policy:DIR``; ``ValueError`` naming an unknown row or a
+    folder that is not a residual run."""
     if row in ROWS:
         return ROWS[row]
+    controller, _, gait = row.partition("_") if isinstance(row, str) else ("", "", "")
+    if controller in CONTROLLERS and gait in GAITS:
+        return controller, gait
     if isinstance(row, str) and row.startswith(POLICY_PREFIX):
         return RESIDUAL_ROW, policy_gait(row[len(POLICY_PREFIX):])
     raise ValueError(f"unknown row {row!r}: an envelope row is one of {sorted(ROWS)} or {POLICY_PREFIX}DIR (a "
@@ -154,7 +160,7 @@ def _scenario(spec: RolloutSpec):
 
 
 def _controller_and_gait(spec: RolloutSpec, scenario):
-    kind, gait_name = ROWS[spec.row]
+    kind, gait_name = row_kind(spec.row)
     vx, vy, wz = spec.command or gait_entry(gait_name).nominal_command
     settings = Settings(controller=kind, controller_mu=spec.controller_mu, progress=False, command_vx_mps=vx,
                         command_vy_mps=vy, yaw_rate_radps=wz)
