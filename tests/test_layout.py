@@ -70,7 +70,7 @@ OPTIONAL_DEPENDENCIES = {"stable_baselines3", "torch", "tensorboard", "rich", "r
 FLOORS = (
     ("controllers",),
     ("quad_env.sim",),
-    ("quad_env.loop", "quad_env.metrics", "quad_env.odometry", "quad_env.processes"),
+    ("quad_env.loop", "quad_env.metrics", "quad_env.odometry", "quad_env.outputs", "quad_env.processes"),
     ("quad_env", "quad_env.envs"),
     ("quad_env.eval",),
     ("training",),

@@ -32,7 +32,8 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
         "zero action) on the same held-out seeds; writes OUT/policy_eval.json and policy_eval.png.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--policy", type=Path, nargs="+", required=True,
-                   help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method")
+                   help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method; "
+                   "model.zip and vecnormalize.pkl are unpickled: load only folders you trust")
     p.add_argument("--task", default="hard", help="task of the residual env (quad_env.envs.tasks)")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
     p.add_argument("--first-seed", type=int, default=HELD_OUT_SEED,

@@ -16,6 +16,8 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 
+from quad_env.outputs import write_json_atomic
+
 
 def _monitor_rows(run_dir: Path) -> list[tuple]:
     """Every episode of the run's Monitor logs, ordered by wall time: (end time [s, epoch], return, length [steps],
@@ -140,5 +142,5 @@ def learning_curve(run_dir: Path, window: int = 50) -> dict[str, Any]:
     fig.tight_layout()
     fig.savefig(run_dir / "learning_curve.png", dpi=110)
     plt.close(fig)
-    (run_dir / "learning_curve.json").write_text(json.dumps(result))
+    write_json_atomic(run_dir / "learning_curve.json", result)
     return result

@@ -22,6 +22,7 @@ from quad_env.envs.joint_pd_env import BASELINE_GAIT
 from quad_env.envs.tasks import task_by_name
 from quad_env.envs.velocity_rewards import DEFAULT_REWARD, STRIDE_S, SUCCESS_VELOCITY_ERROR_MPS, stride_velocity_error
 from quad_env.eval.policy_io import load_policy, require_policy_files
+from quad_env.outputs import check_output_folder, write_json_atomic
 from quad_env.processes import die_with_parent, parent_args
 from training.named_action import named_action_vector, parse_named_action
 from training.paired import paired_comparison
@@ -232,7 +233,10 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     if not (isinstance(first_seed, int) and not isinstance(first_seed, bool) and first_seed >= 0):
         raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
     velocity_task = task_by_name(task).velocity
+    check_output_folder(out)
     runs = [load_run(d) for d in dirs]
+    for d, r in zip(dirs, runs, strict=True):  # a truncated or mismatched file fails here, before any rollout
+        load_policy(d, r["algo"])
     gaits = {(BASELINE_GAIT if r["env_id"].endswith("AnymalJointPD-v0") else r["env_kwargs"].get("gait", DEFAULT_GAIT))
              for r in runs}
     if len(gaits) > 1:
@@ -317,7 +321,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
                                 "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps],
                                 "floor_mu": [e["floor_mu"] for e in eps]}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "policy_eval.json").write_text(json.dumps(result, indent=2, sort_keys=True))
+    write_json_atomic(out / "policy_eval.json", result, indent=2, sort_keys=True)
     _plot(result, out)
     return result
 

@@ -27,6 +27,7 @@ from controllers.gaits.registry import DEFAULT_GAIT
 from quad_env.envs.joint_pd_env import BASELINE_GAIT
 from quad_env.envs.tasks import task_by_name
 from quad_env.envs.velocity_rewards import DEFAULT_REWARD, SUCCESS_VELOCITY_ERROR_MPS
+from quad_env.outputs import write_json_atomic
 from training.curve import read_monitor
 from training.evaluate import HELD_OUT_SEED, _episode, summary
 
@@ -126,7 +127,7 @@ def run(run_dirs: list[Path], out: Path, baseline_episodes: int = BASELINE_EPISO
               "baseline": {"controller": "AnymalResidual-v0(gait='trot') at zero action", **base},
               "methods": methods}
     out.mkdir(parents=True, exist_ok=True)
-    (out / "learning.json").write_text(json.dumps(result, indent=2))
+    write_json_atomic(out / "learning.json", result, indent=2)
     _plot(result, out)
     return result
 

@@ -27,8 +27,10 @@ import numpy as np
 import quad_env  # noqa: F401  (registers the envs)
 from controllers.gaits.registry import DEFAULT_GAIT, GAITS, gait_entry
 from quad_env.envs.residual_actions import check_held_knobs, gait_tables, table_of
+from quad_env.envs.tasks import task_by_name
 from quad_env.envs.vector import check_spin_s, default_spin_s
 from quad_env.envs.velocity_rewards import DEFAULT_REWARD, check_reward
+from quad_env.outputs import write_json_atomic
 from training.curve import learning_curve, monitor_sessions
 from training.grouped_vec_env import GroupedSubprocVecEnv, worker_processes
 from training.hyperparams import apply_hyperparams
@@ -44,6 +46,7 @@ EVAL_SEED_OFFSET = 10_000
 def load_config(task: str, env: str = "residual") -> dict[str, Any]:
     """Hyperparameters of ``task`` (``training/configs/<task>.json``); its ``env_overrides[env]`` entries replace the
     algorithms' keys of that name (the from-scratch policy explores with a wider initial noise)."""
+    task_by_name(task)  # ValueError naming the tasks, before a path is built from the name
     path = CONFIG_DIR / f"{task}.json"
     if not path.exists():
         raise ValueError(f"no hyperparameter file {path}; tasks with one: {sorted(p.stem for p in CONFIG_DIR.glob('*.json'))}")
@@ -337,7 +340,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     sessions, prior_evals = earlier_sessions(resume, start_step) if checkpoint is not None else ([], {})
     if prior_evals.get("eval_step"):
         (out / "eval").mkdir(parents=True, exist_ok=True)
-        (out / "eval" / f"earlier_{start_step}.json").write_text(json.dumps(prior_evals))
+        write_json_atomic(out / "eval" / f"earlier_{start_step}.json", prior_evals)
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
@@ -428,7 +431,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     run.update({k: earlier_run[k] for k in ("hyperparams", "init_action", "init_log_std") if k in earlier_run})
     if len(sessions) > 1:  # a resumed run: each session's steps and times
         run["sessions"] = sessions
-    (out / "run.json").write_text(json.dumps(run, indent=2))
+    write_json_atomic(out / "run.json", run, indent=2)
     return out
 
 

@@ -14,7 +14,6 @@ bounds, gains and timing move every step).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from quad_env.outputs import write_json_atomic
 from training.train import make_env_fn, vec_env_class
 from training.vec_env import start_workers
 
@@ -202,7 +202,7 @@ def run_bench(out: Path, **kwargs: Any) -> Path:
     result = bench_vec_envs(**kwargs)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "vec_bench.json"
-    path.write_text(json.dumps(result, indent=2))
+    write_json_atomic(path, result, indent=2)
     print(describe(result))
     print(f"wrote {path}")
     return path

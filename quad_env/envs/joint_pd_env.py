@@ -69,6 +69,8 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
+        if isinstance(policy_hz, bool) or not isinstance(policy_hz, (int, float)) or not policy_hz > 0:
+            raise ValueError(f"policy_hz must be a rate > 0 Hz that divides the 400 Hz control rate, got {policy_hz!r}")
         ticks = self.torque_env.scenario.control_hz / policy_hz
         if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")

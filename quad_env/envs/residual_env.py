@@ -174,6 +174,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
+        if isinstance(policy_hz, bool) or not isinstance(policy_hz, (int, float)) or not policy_hz > 0:
+            raise ValueError(f"policy_hz must be a rate > 0 Hz that divides the 400 Hz control rate, got {policy_hz!r}")
         ticks = self.torque_env.scenario.control_hz / policy_hz
         if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")
@@ -400,8 +402,14 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             options["scenario"] = scenario_from(options["scenario"])
         else:
             options.pop("scenario", None)
+        beyond = options.get("beyond_envelope", False)
+        if not isinstance(beyond, (bool, np.bool_)):
+            raise ValueError(f"reset option beyond_envelope must be True or False, got {beyond!r}")
         if "command" in options:
-            c = np.asarray(options["command"], dtype=float).ravel()
+            try:
+                c = np.asarray(options["command"], dtype=float).ravel()
+            except (TypeError, ValueError):
+                c = np.full(0, np.nan)  # refused below, naming the option
             forward_only = self.gait_entry.command_axes == 1
             if forward_only and c.size == 1:
                 c = np.array([c[0], 0.0, 0.0])

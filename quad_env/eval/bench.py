@@ -29,6 +29,7 @@ from quad_env.envs.vector import DEFAULT_SPIN_S, make_vec
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
 from quad_env.eval.step_split import residual_trot_step_split
 from quad_env.loop import ControlLoop
+from quad_env.outputs import write_json_atomic
 from quad_env.sim.scene import ScenarioConfig
 
 
@@ -392,7 +393,7 @@ def write_section(out: Path, name: str, values: dict[str, Any]) -> Path:
     data = json.loads(path.read_text()) if path.exists() else {}
     data[name] = values
     data["machine"] = machine_info()
-    path.write_text(json.dumps(data, indent=2, sort_keys=True))
+    write_json_atomic(path, data, indent=2, sort_keys=True)
     return path
 
 

@@ -28,6 +28,7 @@ from quad_env.eval.experiments import envelope
 from quad_env.eval.experiments.common import PUSH_DIRECTIONS, Settings
 from quad_env.eval.experiments.registry import EXPERIMENTS
 from quad_env.eval.report import write_report
+from quad_env.outputs import check_output_folder
 
 COMMANDS = {
     "quad-eval (python -m quad_env.eval.cli)": "this command: the paper's experiments, standalone (no learning)",
@@ -73,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "mass-scaling rule (RobotSpec)")
     p.add_argument("--seed", type=int, default=0, help="seed of the env's reset noise")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default per experiment)")
-    p.add_argument("--push-N", type=float, default=30.0, help="push magnitude [N]")
+    p.add_argument("--push-N", type=float, default=30.0, help="push magnitude [N], >= 0 (its direction: --push-dir)")
     p.add_argument("--push-dir", default="down", choices=sorted(PUSH_DIRECTIONS), help="push direction (world)")
     p.add_argument("--payload-kg", type=float, default=0.0, help="mass fixed to the torso, unknown to the controller")
     p.add_argument("--floor-mu", type=float, default=1.0, help="floor friction coefficient (simulator)")
@@ -98,7 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", type=Path, nargs="+", default=None,
                    help="evaluate trained policies (quad-train run folders, e.g. three seeds) against the analytic "
                    "controller on held-out seeds instead of running the experiments (writes OUT/policy_eval.json); "
-                   "with --experiment envelope, one envelope row per policy")
+                   "with --experiment envelope, one envelope row per policy. The folders' model.zip and "
+                   "vecnormalize.pkl are unpickled: load only folders you trust")
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
     p.add_argument("--constant-action", default=None, metavar="NAME=V,...",
                    help="with --policy: also play the baseline's env at this constant action (no learning), paired "
@@ -171,9 +173,15 @@ def main(argv: list[str] | None = None) -> int:
             payload_kg=args.payload_kg, floor_mu=args.floor_mu, controller_mu=args.controller_mu,
             slope_deg=args.slope_deg, slope_floor_mu=args.slope_floor_mu, command_vx_mps=args.command_vx,
             command_vy_mps=args.command_vy, yaw_rate_radps=args.yaw_rate, gait=args.gait, controller=args.controller,
-            regulariser=args.regulariser, progress=not args.no_progress, video=args.video, jobs=args.jobs or 1,
+            regulariser=args.regulariser, progress=not args.no_progress, video=args.video,
+            jobs=1 if args.jobs is None else args.jobs,
             robot=args.robot,
         )
+    except ValueError as exc:
+        print(f"quad-eval: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        check_output_folder(args.out)
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
         return 2

@@ -23,6 +23,9 @@ PAYLOAD_BODY = "payload"
 
 
 def _finite(name: str, value: float) -> float:
+    """``value`` as a finite float; ``ValueError`` naming ``name`` and the value otherwise (None, a string, NaN)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value}")
@@ -30,7 +33,10 @@ def _finite(name: str, value: float) -> float:
 
 
 def _vec3(name: str, value: Any) -> tuple[float, float, float]:
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}") from None
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
@@ -120,7 +126,13 @@ class ScenarioConfig:
             raise ValueError(f"payload_start_s must be >= 0 s, got {self.payload_start_s}")
         if _finite("payload_ramp_s", self.payload_ramp_s) < 0:
             raise ValueError(f"payload_ramp_s must be >= 0 s, got {self.payload_ramp_s}")
-        pushes = tuple(p if isinstance(p, Push) else Push(**dict(p)) for p in self.pushes)
+        if isinstance(self.pushes, (str, bytes, Mapping, Push)) or not hasattr(self.pushes, "__iter__"):
+            raise ValueError(f"pushes must be a list of Push (or of dicts of Push's fields), got {self.pushes!r}")
+        try:
+            pushes = tuple(p if isinstance(p, Push) else Push(**dict(p)) for p in self.pushes)
+        except TypeError as exc:
+            raise ValueError(f"pushes must be a list of Push (or of dicts of start_s, duration_s, force_N, "
+                             f"torque_Nm), got {self.pushes!r} ({exc})") from None
         object.__setattr__(self, "pushes", pushes)
         if not _finite("timestep_s", self.timestep_s) > 0:
             raise ValueError(f"timestep_s must be > 0 s, got {self.timestep_s}")

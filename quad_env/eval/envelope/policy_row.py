@@ -67,6 +67,24 @@ def _policy(policy_dir: str, digest: str):
     return load_policy(Path(policy_dir), _run_json(policy_dir).get("algo", "ppo"))
 
 
+def check_policy_row(policy_dir: str) -> None:
+    """Load the policy of ``policy_dir`` and let it act on one observation of its run's env: ``ValueError`` naming the
+    folder for a file that is missing, truncated or of another run, before a sweep starts (a rollout that raises is an
+    error of the sweep, never a fall)."""
+    run = _run_json(str(policy_dir))
+    env = AnymalResidualEnv(task=run["task"], gait=policy_gait(policy_dir))
+    try:
+        obs, _ = env.reset(seed=0)
+        action = _policy(str(policy_dir), policy_digest(policy_dir))(obs)
+    except ValueError as exc:
+        raise ValueError(f"envelope row policy:{policy_dir}: {exc}") from exc
+    finally:
+        env.close()
+    if np.shape(action) != env.action_space.shape:
+        raise ValueError(f"envelope row policy:{policy_dir}: the policy acts with {np.shape(action)} entries, its env "
+                         f"takes {env.action_space.shape}")
+
+
 def run_policy_rollout(spec, scenario, policy_dir: str, compensation_on_s: float) -> dict[str, Any]:
     """:func:`quad_env.eval.envelope.rollout.run_rollout` for a ``policy:DIR`` row (``policy_dir``; compensation (29)
     sampling F̂0 at ``compensation_on_s`` [s] where the spec asks for it): the same result keys."""
@@ -88,8 +106,9 @@ def run_policy_rollout(spec, scenario, policy_dir: str, compensation_on_s: float
     fell_at, diverged, error, lost = None, False, None, False
     longest = 0
     for k in range(n):
+        action = policy(obs)  # a policy that cannot act on its env's observation is an error, never a fall
         try:
-            obs, _, terminated, truncated, info = env.step(policy(obs))
+            obs, _, terminated, truncated, info = env.step(action)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # the controller gave up: a fall
             fell_at, error = float(sim.time), f"{type(exc).__name__}: {exc}"
             break

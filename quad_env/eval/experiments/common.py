@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +21,7 @@ from controllers.robots import DEFAULT_ROBOT, robot_spec
 from controllers.wbc.config import ControllerConfig
 from controllers.wbc.hqp import HQPConfig
 from controllers.wbc.registry import DEFAULT_CONTROLLER, check_regulariser, controller_entry
+from quad_env.outputs import write_json_atomic
 from quad_env.sim.scene import ScenarioConfig
 
 PUSH_DIRECTIONS = {
@@ -63,6 +63,11 @@ class Settings:
         self._check()
 
     def _check(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"seed must be an integer >= 0 (NumPy seeds are non-negative), got {self.seed!r}")
+        if not (math.isfinite(self.push_N) and self.push_N >= 0):
+            raise ValueError(f"push magnitude must be a finite force >= 0 N (its direction is --push-dir), got "
+                             f"{self.push_N!r}")
         if self.push_dir not in PUSH_DIRECTIONS:
             raise ValueError(f"push direction must be one of {sorted(PUSH_DIRECTIONS)}, got {self.push_dir!r}")
         if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
@@ -144,7 +149,7 @@ def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:
     """Write ``out/<name>.json`` (sorted keys, plain floats)."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.json"
-    path.write_text(json.dumps(_plain(result), indent=2, sort_keys=True) + "\n")
+    write_json_atomic(path, _plain(result), indent=2, sort_keys=True)
     return path
 
 

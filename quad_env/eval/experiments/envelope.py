@@ -37,6 +37,7 @@ from quad_env.eval.envelope.limits import (  # noqa: E402
     SweepSettings,
     row_limits,
 )
+from quad_env.eval.envelope.policy_row import check_policy_row  # noqa: E402
 from quad_env.eval.envelope.rollout import (  # noqa: E402
     COMPENSATION_ON_S,
     DIRECTIONS_DEG,
@@ -50,6 +51,7 @@ from quad_env.eval.envelope.rollout import (  # noqa: E402
     row_kind,
 )
 from quad_env.eval.experiments.common import savefig, write_json  # noqa: E402
+from quad_env.outputs import check_output_folder  # noqa: E402
 
 CACHE = "envelope_cache.jsonl"
 KEYS = {"push_impulse_Ns": "directions", "push_impulse_random_phase_Ns": "directions",
@@ -61,37 +63,43 @@ KEYS = {"push_impulse_Ns": "directions", "push_impulse_random_phase_Ns": "direct
 def run(sweep: SweepSettings, out: Path, backend: str = "local", workers: int | None = None,
         ray_address: str | None = None, resume: bool = False, progress: bool = True) -> dict[str, Any]:
     """Sweep ``sweep``; write ``envelope.json``, the plots and the cache into ``out``."""
-    out = Path(out)
+    out = check_output_folder(out)
     workers = workers or os.cpu_count() or 1
+    for row in sweep.rows:  # a broken policy folder stops the sweep here, named (it would otherwise raise in a worker)
+        if row.startswith(POLICY_PREFIX):
+            check_policy_row(row[len(POLICY_PREFIX):])
     limits = {row: row_limits(row, sweep) for row in sweep.rows}
     cache = RolloutCache(out / CACHE, resume)
-    bound = sum(len(b.seeds) * (b.steps + 2) for lim in limits.values() for b in lim.values())
-    bar = tqdm(total=bound, desc="envelope rollouts (bound)", unit="rollout", disable=not progress)
-    t0 = time.perf_counter()
-    used: dict[str, set[str]] = {row: set() for row in sweep.rows}
-    with Runner(backend, workers, cache, ray_address, bar) as runner:
-        while True:
-            active = [(row, b) for row, lim in limits.items() for b in lim.values() if not b.done]
-            if not active:
-                break
-            wanted = [(row, b, b.wanted()) for row, b in active]
-            results = runner.run([s for _, _, specs in wanted for s in specs])
-            for row, b, specs in wanted:
-                used[row].update(s.key for s in specs)
-                b.tell(results)
-    bar.close()
-    rows = [_row_result(row, limits[row], used[row], cache) for row in sweep.rows]
-    result = {
-        "rows": rows,
-        "settings": _settings(sweep),
-        "rollouts": sum(r["rollouts"] for r in rows),
-        "run": {"backend": backend, "workers": workers, "rollouts_run": runner.run_count,
-                "rollouts_from_cache": cache.loaded, "wall_s": time.perf_counter() - t0},
-    }
-    write_json(out, "envelope", result)
-    _plot_push(rows, out)
-    _plot_limits(rows, out)
-    return result
+    try:
+        bound = sum(len(b.seeds) * (b.steps + 2) for lim in limits.values() for b in lim.values())
+        bar = tqdm(total=bound, desc="envelope rollouts (bound)", unit="rollout", disable=not progress)
+        t0 = time.perf_counter()
+        used: dict[str, set[str]] = {row: set() for row in sweep.rows}
+        with Runner(backend, workers, cache, ray_address, bar) as runner:
+            while True:
+                active = [(row, b) for row, lim in limits.items() for b in lim.values() if not b.done]
+                if not active:
+                    break
+                wanted = [(row, b, b.wanted()) for row, b in active]
+                results = runner.run([s for _, _, specs in wanted for s in specs])
+                for row, b, specs in wanted:
+                    used[row].update(s.key for s in specs)
+                    b.tell(results)
+        bar.close()
+        rows = [_row_result(row, limits[row], used[row], cache) for row in sweep.rows]
+        result = {
+            "rows": rows,
+            "settings": _settings(sweep),
+            "rollouts": sum(r["rollouts"] for r in rows),
+            "run": {"backend": backend, "workers": workers, "rollouts_run": runner.run_count,
+                    "rollouts_from_cache": cache.loaded, "wall_s": time.perf_counter() - t0},
+        }
+        write_json(out, "envelope", result)
+        _plot_push(rows, out)
+        _plot_limits(rows, out)
+        return result
+    finally:
+        cache.close()
 
 
 def _row_result(row: str, limits: dict, used: set[str], cache: RolloutCache) -> dict[str, Any]:

@@ -1,0 +1,158 @@
+"""What a new user hit, each as a test: a bad value or a broken file is an exit 2 (or a ValueError) naming it, checked
+before any work; a broken policy is an error of the sweep, never a fall; outputs appear whole; one sweep per folder."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quad_env  # noqa: F401  (registers the envs)
+from quad_env.eval.cli import build_parser
+from quad_env.eval.cli import main as quad_eval
+from quad_env.eval.envelope.cache import RolloutCache
+from quad_env.outputs import write_json_atomic
+from quad_env.sim.scene import ScenarioConfig
+
+SHIPPED = Path(__file__).resolve().parents[1] / "docs" / "results" / "learning_residual_trot" / "seed_0"
+JOINT_PD = Path(__file__).resolve().parents[1] / "docs" / "results" / "learning_joint_pd" / "seed_0"
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--seed", "-1"], "seed"),
+    (["--jobs", "0"], "jobs"),
+    (["--push-N", "-5"], "push magnitude"),
+])
+def test_quad_eval_refuses_a_bad_value_by_name_with_exit_2(argv, named, capsys, tmp_path):
+    assert quad_eval([*argv, "--experiment", "stand", "--no-progress", "--out", str(tmp_path)]) == 2
+    assert named in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # nothing ran
+
+
+def test_quad_eval_refuses_an_out_that_is_a_file_before_running_anything(capsys, tmp_path):
+    out = tmp_path / "results.txt"
+    out.write_text("not a folder")
+    t0 = time.perf_counter()
+    assert quad_eval(["--experiment", "walk", "--no-progress", "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 5.0 and "is a file" in capsys.readouterr().err
+
+
+def _copy_run(src: Path, dst: Path) -> Path:
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("monitor", "*.png", "policy_eval.json"))
+    return dst
+
+
+@pytest.mark.parametrize("name", ["model.zip", "vecnormalize.pkl"])
+def test_a_truncated_policy_file_is_named_with_exit_2_before_any_episode(name, tmp_path, capsys):
+    from training.cli import evaluate_main
+
+    run = _copy_run(SHIPPED, tmp_path / "run")
+    data = (run / name).read_bytes()
+    (run / name).write_bytes(data[: len(data) // 3])
+    assert evaluate_main(["--policy", str(run), "--task", "velocity_hard", "--episodes", "1", "--no-progress",
+                          "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert name in err and "not a readable" in err
+    assert not (tmp_path / "out" / "policy_eval.json").exists()
+
+
+def test_a_vecnormalize_of_another_run_is_refused_naming_both_files(tmp_path):
+    from quad_env.eval.policy_io import load_policy
+
+    run = _copy_run(SHIPPED, tmp_path / "run")
+    shutil.copy(JOINT_PD / "vecnormalize.pkl", run / "vecnormalize.pkl")
+    with pytest.raises(ValueError, match="different runs"):
+        load_policy(run)
+
+
+def test_an_envelope_row_of_a_broken_policy_folder_is_an_error_not_a_fall(tmp_path, capsys):
+    run = _copy_run(SHIPPED, tmp_path / "run")
+    shutil.copy(JOINT_PD / "vecnormalize.pkl", run / "vecnormalize.pkl")
+    out = tmp_path / "envelope"
+    assert quad_eval(["--experiment", "envelope", "--policy", str(run), "--rows", "", "--limits", "payload",
+                      "--envelope-seeds", "1", "--need", "1", "--bisect-steps", "1", "--rollout-s", "1",
+                      "--no-progress", "--out", str(out)]) == 2
+    assert "different runs" in capsys.readouterr().err
+    assert not (out / "envelope.json").exists()
+
+
+def test_a_cache_line_that_is_not_a_cached_rollout_is_named_with_its_line(tmp_path):
+    path = tmp_path / "envelope_cache.jsonl"
+    path.write_text('{"key": "a", "result": {"fell": false}}\n[1, 2]\n{"key": "b", "result": {"fell": true}}\n')
+    with pytest.raises(ValueError, match=r"envelope_cache.jsonl:2 is not a cached rollout"):
+        RolloutCache(path, resume=True)
+
+
+def test_a_second_sweep_keeps_the_first_ones_cache_and_a_concurrent_one_is_refused(tmp_path):
+    path = tmp_path / "envelope_cache.jsonl"
+    first = RolloutCache(path, resume=False)
+    first.add("a", {"fell": False})
+    with pytest.raises(ValueError, match="another sweep is writing"):
+        RolloutCache(path, resume=True)
+    first.close()
+    second = RolloutCache(path, resume=False)  # a fresh sweep: reruns everything, erases nothing
+    second.add("b", {"fell": True})
+    second.close()
+    resumed = RolloutCache(path, resume=True)
+    assert "a" in resumed and "b" in resumed and resumed.loaded == 2
+    resumed.close()
+
+
+def test_a_torn_last_cache_line_is_dropped_and_the_rest_resumes(tmp_path):
+    path = tmp_path / "envelope_cache.jsonl"
+    path.write_text('{"key": "a", "result": {"fell": false}}\n{"key": "b", "res')
+    cache = RolloutCache(path, resume=True)
+    assert cache.loaded == 1 and path.read_text() == '{"key": "a", "result": {"fell": false}}\n'
+    cache.close()
+
+
+def test_a_json_output_is_replaced_whole_or_left_as_it_was(tmp_path):
+    path = tmp_path / "walk.json"
+    write_json_atomic(path, {"fell": False})
+    with pytest.raises(TypeError):
+        write_json_atomic(path, {"fell": object()})  # not serialisable: the old file stays
+    assert json.loads(path.read_text()) == {"fell": False}
+    assert [p.name for p in tmp_path.iterdir()] == ["walk.json"]  # no temporary file left behind
+
+
+@pytest.mark.parametrize("make, named", [
+    (lambda: gym.make("quad_env/AnymalResidual-v0", policy_hz=0), "policy_hz"),
+    (lambda: gym.make("quad_env/AnymalJointPD-v0", policy_hz=0), "policy_hz"),
+    (lambda: gym.make("quad_env/AnymalResidual-v0").unwrapped.reset(options={"beyond_envelope": "yes"}),
+     "beyond_envelope"),
+    (lambda: gym.make("quad_env/AnymalResidual-v0", gait="trot", task="velocity").unwrapped.reset(
+        options={"command": ("a", "b", "c")}), "command"),
+    (lambda: ScenarioConfig(floor_mu=None), "floor_mu"),
+    (lambda: ScenarioConfig(pushes=5), "pushes"),
+    (lambda: ScenarioConfig(pushes=[{"start_s": 1.0, "strength": 2.0}]), "pushes"),
+])
+def test_a_bad_env_setting_is_a_value_error_naming_the_field(make, named):
+    with pytest.raises(ValueError, match=named):
+        make()
+
+
+def test_quad_train_validates_the_task_before_building_a_path_from_it():
+    from training.train import load_config
+
+    with pytest.raises(ValueError, match=r"unknown task '\.\./\.\./etc/passwd'"):
+        load_config("../../etc/passwd")
+
+
+def test_the_policy_option_says_its_folders_are_unpickled():
+    helps = {a.dest: a.help for a in build_parser()._actions}
+    assert "unpickled" in helps["policy"] and "trust" in helps["policy"]
+    from training.cli import evaluate_parser
+
+    assert "trust" in {a.dest: a.help for a in evaluate_parser()._actions}["policy"]
+
+
+def test_zero_action_residual_walk_still_runs_after_the_reset_checks():
+    env = gym.make("quad_env/AnymalResidual-v0")
+    env.reset(seed=0, options={"beyond_envelope": True, "command": 0.1})
+    _, _, terminated, _, _ = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    assert not terminated
