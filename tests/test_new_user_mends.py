@@ -156,3 +156,36 @@ def test_zero_action_residual_walk_still_runs_after_the_reset_checks():
     env.reset(seed=0, options={"beyond_envelope": True, "command": 0.1})
     _, _, terminated, _, _ = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
     assert not terminated
+
+
+def test_a_trot_of_the_walk_experiment_is_judged_by_the_trots_claims_and_reports_its_velocity(tmp_path):
+    from quad_env.eval.report import write_report
+
+    assert quad_eval(["--experiment", "walk", "--gait", "trot", "--command-vx", "1.0", "--duration", "6",
+                      "--no-progress", "--out", str(tmp_path)]) == 0
+    w = json.loads((tmp_path / "walk.json").read_text())
+    assert w["gait"] == "trot" and w["fall_time_s"] is None
+    assert abs(w["mean_velocity"]["vx_mps"] - 1.0) < 0.15 and w["velocity_error_mps"] < 0.15
+    row = next(line for line in write_report(tmp_path).read_text().splitlines() if line.startswith("| walk"))
+    assert "trot: no fall" in row and "PASS" in row and "static walk" not in row
+
+
+def test_a_single_experiment_writes_to_its_own_folder_by_default():
+    from quad_env.eval.cli import DEFAULT_OUT, default_out
+
+    assert default_out("all") == DEFAULT_OUT
+    assert default_out("walk") == DEFAULT_OUT / "walk" and default_out("envelope") == DEFAULT_OUT / "envelope"
+    assert default_out("all", policy=True) == DEFAULT_OUT / "policy"
+
+
+def test_the_eval_comparison_finds_a_moved_number_and_ignores_timings_and_added_keys(tmp_path):
+    from quad_env.eval.compare import compare_folders
+
+    old, new = tmp_path / "old", tmp_path / "new"
+    write_json_atomic(old / "walk.json", {"fell": False, "distance_m": 2.964, "tick_us_median": 30.0, "runs": [1, 2]})
+    write_json_atomic(new / "walk.json", {"fell": False, "distance_m": 2.964, "tick_us_median": 41.0, "runs": [1, 2],
+                                          "mean_velocity": {"vx_mps": 0.1}})
+    assert compare_folders(old, new) == []
+    write_json_atomic(new / "walk.json", {"fell": False, "distance_m": 2.965, "runs": [1]})
+    lines = compare_folders(old, new)
+    assert any("distance_m" in line for line in lines) and any("runs" in line for line in lines)

@@ -30,6 +30,9 @@ from quad_env.eval.experiments.registry import EXPERIMENTS
 from quad_env.eval.report import write_report
 from quad_env.outputs import check_output_folder
 
+DEFAULT_OUT = Path("results/eval")
+"""The full evaluation's folder (``make eval``)."""
+
 COMMANDS = {
     "quad-eval (python -m quad_env.eval.cli)": "this command: the paper's experiments, standalone (no learning)",
     "quad-bench (python -m quad_env.eval.bench)": "throughput of the envs and tick times of both controllers (bench.json)",
@@ -67,7 +70,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "learning (not in all): quad-train runs (--runs DIR...) compared, the residual trot against the "
                    "joint-PD policy from scratch, beside the zero-action trot; "
                    "all: every experiment but the envelope, then DIR/report.md")
-    p.add_argument("--out", type=Path, default=Path("results/eval"), help="output folder")
+    p.add_argument("--out", type=Path, default=None,
+                   help=f"output folder (default: {DEFAULT_OUT} for --experiment all, {DEFAULT_OUT}/<experiment> for one "
+                   f"experiment, {DEFAULT_OUT}/policy for --policy: a single run never overwrites the files and the report "
+                   "of the full evaluation)")
     p.add_argument("--robot", default=DEFAULT_ROBOT, choices=sorted(ROBOTS),
                    help="the robot (controllers.robots): anymal_b, the paper's, runs every experiment; anymal_c runs "
                    f"{', '.join(n for n, e in EXPERIMENTS.items() if e.runs_on('anymal_c'))} with the gains of the "
@@ -160,12 +166,22 @@ def _envelope(args) -> int:
     return 0
 
 
+def default_out(experiment: str, policy: bool = False) -> Path:
+    """Where a run writes without ``--out``: the full evaluation in :data:`DEFAULT_OUT`, anything else in a folder of
+    its own under it."""
+    if policy and experiment != "envelope":
+        return DEFAULT_OUT / "policy"
+    return DEFAULT_OUT if experiment == "all" else DEFAULT_OUT / experiment
+
+
 def _names(text: str) -> tuple[str, ...]:
     return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.out is None:
+        args.out = default_out(args.experiment, args.policy is not None)
     logging.basicConfig(level=logging.WARNING if args.verbose else logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
     try:
         settings = Settings(

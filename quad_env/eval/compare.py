@@ -1,7 +1,8 @@
 """Compare two ``quad-eval`` output folders key by key: ``python -m quad_env.eval.compare OLD NEW``.
 
-Every ``*.json`` of either folder is read and compared as a tree: the same keys, the same list lengths and the same
-values (numbers exactly, unless ``--rtol`` is given). Timings differ between runs by nature and are left out: any
+Every ``*.json`` of either folder is read and compared as a tree: every old key still there, the same list lengths and
+the same values (numbers exactly, unless ``--rtol`` is given); keys the new output adds are not differences (outputs
+add keys, never rename them). Timings differ between runs by nature and are left out: any
 key that ends in ``_us``, ``_s_wall``, ``wall_s``, names a tick time (``tick_us...``) or a ratio of timings
 (``ratio...``, ``...over_pc``), and ``timing.json``'s per-phase sections. Exits 0 when nothing measured moved, 1 with
 one line per difference otherwise, 2 for a folder that does not exist.
@@ -41,8 +42,8 @@ def differences(old: Any, new: Any, path: str = "", rtol: float = 0.0) -> Iterat
             where = f"{path}.{key}" if path else key
             if key not in new:
                 yield f"{where}: only in the old output"
-            elif key not in old:
-                yield f"{where}: only in the new output"
+            elif key not in old:  # an added key moves nothing that was measured
+                continue
             else:
                 yield from differences(old[key], new[key], where, rtol)
     elif isinstance(old, list) and isinstance(new, list):

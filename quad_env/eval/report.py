@@ -7,7 +7,9 @@ from pathlib import Path
 from typing import Any
 
 from controllers.wbc.registry import DEFAULT_CONTROLLER, controller_entry
+from quad_env.eval.experiments.walk import claim as walk_claim
 from quad_env.metrics import walked
+from quad_env.outputs import write_text_atomic
 
 
 def _load(out: Path, name: str) -> dict[str, Any] | None:
@@ -194,10 +196,7 @@ def _push_rows(p: dict[str, Any]) -> list[str]:
 
 
 def _walk_rows(w: dict[str, Any]) -> list[str]:
-    return [_row("walk", "static walk: no fall, ≥ 80 % of the commanded distance, z RMSE < 20 mm, stance slip < 0.05 m/s",
-                 f"{w['distance_m']:.2f} of {w['commanded_distance_m']:.2f} m, z RMSE {1e3 * w['tracking_rmse_m']['z']:.1f} mm, "
-                 f"slip {w['max_stance_slip_speed_mps']:.3f} m/s",
-                 walked(w) and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05, "walk.png")]
+    return [_row("walk", *walk_claim(w), "walk.png")]
 
 
 def _payload_rows(pl: dict[str, Any]) -> list[str]:
@@ -509,6 +508,4 @@ def write_report(out: Path) -> Path:
         *rows(out),
         "",
     ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    return path
+    return write_text_atomic(out / "report.md", "\n".join(lines))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import os
 import re
 from pathlib import Path
@@ -21,7 +22,7 @@ import pinocchio as pin
 from tqdm.auto import tqdm
 
 from controllers.gaits.geometry import foot_contact_points  # noqa: E402
-from controllers.gaits.registry import gait_entry  # noqa: E402
+from controllers.gaits.registry import DEFAULT_GAIT, gait_entry  # noqa: E402
 from controllers.robots.legs import LEGS  # noqa: E402
 from quad_env.eval.driver import run_controller  # noqa: E402
 from quad_env.eval.experiments.common import (  # noqa: E402
@@ -42,10 +43,13 @@ from quad_env.metrics import (  # noqa: E402
     lightly_loaded,
     normal_components,
     rmse,
+    settled_stance_slip_speeds,
     stance_slip_distances,
     stance_slip_speeds,
     uniform_normal,
+    walked,
 )
+from quad_env.odometry import Odometer  # noqa: E402
 from quad_env.processes import die_with_parent  # noqa: E402
 from quad_env.sim.scene import ScenarioConfig  # noqa: E402
 
@@ -249,12 +253,75 @@ def controller_mu_series(settings: Settings, floor_mu: float, controller_mus, du
     return jobs[0].scenario, dict(zip(controller_mus, run_jobs(jobs, settings.jobs, label), strict=True))
 
 
+VELOCITY_FROM_S = 1.0
+"""The walk experiment's mean velocity is measured from this long after its gait starts moving [s]."""
+TROT_VELOCITY_ERROR_MPS = 0.1
+TROT_SLIP_MPS = 0.1
+"""The trot's claims (its measured envelope, ``controllers.gaits.trot.TROT_ENVELOPE``): mean velocity within 0.1 m/s
+of the command, settled stance slip under 0.1 m/s."""
+
+
+def velocity_metrics(log, settings: Settings, start_s: float, dt: float) -> dict[str, Any]:
+    """The mean heading-frame velocity of the rollout from ``start_s`` + :data:`VELOCITY_FROM_S` (vx, vy [m/s], yaw
+    rate [rad/s]; quad_env.odometry), its distance from the command ([m/s], [rad/s]), the fall time and the stance slip
+    after each stance's first 20 ms."""
+    first = int(np.searchsorted(log.t, start_s + VELOCITY_FROM_S)) if len(log.t) else 0
+    odometer = Odometer(start=first)
+    for k in range(len(log.t)):
+        odometer.update(k, float(log.t[k]), log.q[k])
+    moved = first < len(log.t) - 1
+    vx, vy, wz = odometer.mean_velocity()
+    command = (settings.command_vx_mps, settings.command_vy_mps, settings.yaw_rate_radps)
+    settled = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt, from_s=start_s)
+    return {
+        "command": {"vx_mps": command[0], "vy_mps": command[1], "yaw_rate_radps": command[2]},
+        "mean_velocity": {"vx_mps": vx, "vy_mps": vy, "yaw_rate_radps": wz} if moved else None,
+        "velocity_error_mps": float(math.hypot(vx - command[0], vy - command[1])) if moved else None,
+        "yaw_rate_error_radps": float(abs(wz - command[2])) if moved else None,
+        "fall_time_s": log.fall_time_s,
+        "max_settled_stance_slip_speed_mps": float(settled.max()) if settled.size else 0.0,
+    }
+
+
+def _walk_claim(w: dict[str, Any]) -> tuple[str, str, bool]:
+    return ("static walk: no fall, ≥ 80 % of the commanded distance, z RMSE < 20 mm, stance slip < 0.05 m/s",
+            f"{w['distance_m']:.2f} of {w['commanded_distance_m']:.2f} m, z RMSE {1e3 * w['tracking_rmse_m']['z']:.1f} mm, "
+            f"slip {w['max_stance_slip_speed_mps']:.3f} m/s",
+            walked(w) and w["tracking_rmse_m"]["z"] < 0.02 and w["max_stance_slip_speed_mps"] < 0.05)
+
+
+def _trot_claim(w: dict[str, Any]) -> tuple[str, str, bool]:
+    m, err = w.get("mean_velocity"), w.get("velocity_error_mps")
+    measured = ("fell" if w["fell"] else "") if m is None else (
+        f"v = ({m['vx_mps']:.2f}, {m['vy_mps']:.2f}) m/s, {m['yaw_rate_radps']:.2f} rad/s (error {err:.3f} m/s), settled "
+        f"slip {w['max_settled_stance_slip_speed_mps']:.3f} m/s, {w['qp_failures']} QP failures")
+    ok = (not w["fell"] and err is not None and err < TROT_VELOCITY_ERROR_MPS and w["qp_failures"] == 0
+          and w["max_settled_stance_slip_speed_mps"] < TROT_SLIP_MPS)
+    return (f"trot: no fall, no QP failure, mean velocity within {TROT_VELOCITY_ERROR_MPS} m/s of the command (heading "
+            f"frame), settled stance slip < {TROT_SLIP_MPS} m/s", measured, ok)
+
+
+def _no_fall_claim(w: dict[str, Any]) -> tuple[str, str, bool]:
+    return (f"{w['gait']}: no fall", "fell" if w["fell"] else f"{w['distance_m']:.2f} m", not w["fell"])
+
+
+CLAIMS = {"walk": _walk_claim, "trot": _trot_claim}
+"""The claims a walk-experiment run is judged by, per gait (a gait without its own: no fall)."""
+
+
+def claim(result: dict[str, Any]) -> tuple[str, str, bool]:
+    """(claim, measured, held) of a walk-experiment result, by the claims of the gait it ran."""
+    return CLAIMS.get(result.get("gait", DEFAULT_GAIT), _no_fall_claim)(result)
+
+
 def run(settings: Settings, out: Path, name: str = "walk") -> dict[str, Any]:
     """Walk (``settings.gait``: the static walk or the trot) for ``duration_s`` (default 30 s) at the settings'
-    command; write ``<name>.json`` and ``.png``."""
+    command; write ``<name>.json`` and ``.png``. The result has the mean heading-frame velocity, its error and the fall
+    time beside the walking metrics; the report judges it by its gait's claims (:func:`claim`)."""
     duration = settings.duration_s or DEFAULT_DURATION_S
     scenario = scenario_for(settings, floor_mu=settings.floor_mu, payload_kg=settings.payload_kg)
     log, result = rollout(settings, scenario, duration, name, out=out)
+    result.update(velocity_metrics(log, settings, gait_entry(settings.gait).start_s, scenario.control_dt_s))
     write_json(out, name, result)
     err = log.torso_error[:, :3]
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
