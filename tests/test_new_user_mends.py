@@ -189,3 +189,49 @@ def test_the_eval_comparison_finds_a_moved_number_and_ignores_timings_and_added_
     write_json_atomic(new / "walk.json", {"fell": False, "distance_m": 2.965, "runs": [1]})
     lines = compare_folders(old, new)
     assert any("distance_m" in line for line in lines) and any("runs" in line for line in lines)
+
+
+def _slope_walk(scenario):
+    import dataclasses
+
+    from controllers.wbc.config import ControllerConfig
+    from quad_env.eval.experiments.walk import rollout
+    from quad_env.eval.experiments.common import Settings
+
+    base = ControllerConfig()
+    config = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid="diamond"))
+    settings = Settings(progress=False, controller_mu=0.7, floor_mu=0.8)
+    return rollout(settings, scenario, 8.0, "slope", config=config, reset_noise_scale=0.0)
+
+
+def _feet_above_ground_m(scenario):
+    import mujoco
+
+    from quad_env.sim.simulation import FallThresholds, Simulation
+
+    sim = Simulation(scenario, FallThresholds())
+    sim.reset()
+    mujoco.mj_kinematics(sim.model, sim.data)
+    point, normal = (a[0] for a in sim.terrain.local_planes(np.zeros((1, 2))))
+    return (sim.data.site_xpos[sim.foot_center_site_ids] - point) @ normal - sim.foot_radius
+
+
+@pytest.mark.parametrize("normal", [(-0.342, 0.0, 0.940), (0.342, 0.0, 0.940), (0.0, 0.259, 0.966), (0.2, -0.2, 0.959)])
+def test_a_tilted_plane_resets_the_robot_standing_on_it_with_every_foot_just_above_the_ground(normal):
+    from controllers.terrain import plane
+
+    gaps = _feet_above_ground_m(ScenarioConfig(floor_mu=0.8, terrain=plane(point=(0.0, 0.0, 0.0), normal=normal)))
+    assert np.all((gaps > 0.0) & (gaps < 0.002)), gaps  # before: two feet 6 cm inside a 20° plane, two 17 cm above
+
+
+def test_a_twenty_degree_plane_walks_as_the_twenty_degree_slope_does():
+    import math
+
+    from controllers.terrain import plane
+
+    a = math.radians(20.0)
+    slope_log, slope = _slope_walk(ScenarioConfig(floor_mu=0.8, slope_deg=20.0))
+    plane_log, tilted = _slope_walk(ScenarioConfig(floor_mu=0.8, terrain=plane(point=(0.0, 0.0, 0.0),
+                                                                                 normal=(-math.sin(a), 0.0, math.cos(a)))))
+    assert not slope["fell"] and not tilted["fell"]
+    assert abs(plane_log.base_pos[-1, 0] - slope_log.base_pos[-1, 0]) < 0.01

@@ -144,8 +144,43 @@ def test_an_unknown_camera_and_a_human_viewer_without_a_display_are_refused(monk
         gym.make(ENV_ID, camera="drone")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    env = gym.make(ENV_ID, render_mode="human")  # built lazily: Gymnasium's check_env builds every declared mode
+    env.reset(seed=0)
     with pytest.raises(RuntimeError, match="needs a display"):
-        gym.make(ENV_ID, render_mode="human")
+        env.render()
+    env.close()
+
+
+@pytest.mark.parametrize("env_id, kwargs", [(ENV_ID, {}), ("quad_env/AnymalResidual-v0", {}),
+                                            ("quad_env/AnymalJointPD-v0", {})])
+def test_every_env_builds_headless_in_human_mode_and_passes_gymnasiums_checker(env_id, kwargs, monkeypatch):
+    from gymnasium.utils.env_checker import check_env
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    gym.make(env_id, render_mode="human", **kwargs).close()
+    env = gym.make(env_id, **kwargs)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("env_id, policy_hz, fps", [(ENV_ID, None, 400), ("quad_env/AnymalResidual-v0", 25.0, 25.0),
+                                                     ("quad_env/AnymalJointPD-v0", 50.0, 50.0)])
+def test_render_fps_is_the_envs_step_rate(env_id, policy_hz, fps):
+    env = gym.make(env_id, **({} if policy_hz is None else {"policy_hz": policy_hz}))
+    assert env.metadata["render_fps"] == fps
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "quad_env/AnymalResidual-v0", "quad_env/AnymalJointPD-v0"])
+def test_a_deep_copy_of_an_env_is_refused_with_what_to_do_instead(env_id):
+    import copy
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    with pytest.raises(TypeError, match="cannot be deep-copied.*gym.make"):
+        copy.deepcopy(env.unwrapped)
+    env.close()
 
 
 def test_foot_slip_velocity_is_mujocos_own_object_velocity_at_the_contact_point():

@@ -75,6 +75,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
         if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
             raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")
         self.ticks_per_step = round(ticks)
+        self.metadata = {**self.metadata, "render_fps": policy_hz}  # one frame a policy step
         self.sim_to_real = SimToReal(observation_noise, action_delay_ticks, 0.0)
         self.sim_to_real.check(self.ticks_per_step)
         self.render_mode = render_mode

@@ -67,6 +67,12 @@ class OverTorqueEnv:
     def render(self):
         return self.torque_env.render()
 
+    def __deepcopy__(self, memo):
+        raise TypeError(f"{type(self).__name__} cannot be deep-copied: its MuJoCo data, controller and gait states are "
+                        "not copied (a copy would step from a fresh, unreset world). Make another env with gym.make(...) "
+                        "and reset it with the same seed (the episodes are deterministic); pickling rebuilds the env "
+                        "from its arguments")
+
     def close(self) -> None:
         self.torque_env.close()
 
@@ -119,7 +125,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
     rebuilds the world with changed scenario fields.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 400}
 
     def __init__(
         self,
@@ -140,9 +146,6 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         if camera not in CAMERAS:
             raise ValueError(f"camera must be one of {sorted(CAMERAS)}, got {camera!r}")
-        if render_mode == "human" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise RuntimeError("render_mode='human' opens MuJoCo's interactive viewer and needs a display (neither "
-                               "DISPLAY nor WAYLAND_DISPLAY is set); use render_mode='rgb_array' for frames")
         self.camera = camera
         self._viewer = None
         if not (math.isfinite(reset_noise_scale) and reset_noise_scale >= 0):
@@ -155,6 +158,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         self.sim = Simulation(self.scenario, self.falls)
+        self.metadata = {**self.metadata, "render_fps": self.scenario.control_hz}  # one frame a step
         self._renderer: mujoco.Renderer | None = None
         self.observation_structure = observation_structure(TORQUE_OBSERVATION_BLOCKS)
         n_obs = sum(self.observation_structure.values())
@@ -216,6 +220,10 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
         follow the robot); ``human``: MuJoCo's interactive viewer, synchronised with the simulation."""
         if self.render_mode == "human":
             if self._viewer is None:
+                if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+                    raise RuntimeError("render_mode='human' opens MuJoCo's interactive viewer and needs a display "
+                                       "(neither DISPLAY nor WAYLAND_DISPLAY is set); use render_mode='rgb_array' for "
+                                       "frames")
 
                 self._viewer = viewer.launch_passive(self.sim.model, self.sim.data)
             self._viewer.sync()
@@ -229,6 +237,12 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
 
     def close(self) -> None:
         self._close_renderer()
+
+    def __deepcopy__(self, memo):
+        raise TypeError(f"{type(self).__name__} cannot be deep-copied: its MuJoCo data, controller and gait states are "
+                        "not copied (a copy would step from a fresh, unreset world). Make another env with gym.make(...) "
+                        "and reset it with the same seed (the episodes are deterministic); pickling rebuilds the env "
+                        "from its arguments")
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:

@@ -196,18 +196,40 @@ class Simulation:
         self.diverged = False
 
     # --- initial state -------------------------------------------------------------------------
+    def _standing_tilt(self) -> tuple[float, np.ndarray | None]:
+        """(pitch [rad], base quaternion (w, x, y, z) or None) of the standing reset on the ground under the origin.
+
+        The slope of ``slope_deg``: its angle, the base pitched by it (the original reset, unchanged). A tilted
+        :func:`controllers.terrain.plane` of any normal n: the base rotated from world z onto n by the shortest rotation
+        (about z × n), and the pitch the legs turn by atan2(−n_x, n_z) (its part about y). Any other ground (level
+        floors, stairs, blocks, height fields): level, as before."""
+        if self.scenario.slope_deg != 0.0 or not self.terrain.constant_tangent_plane:
+            return math.radians(self.scenario.slope_deg), None
+        n = np.asarray(self.terrain.local_planes(self._origin_xy)[1][0], dtype=float)
+        n = n / np.linalg.norm(n)
+        axis = np.array([-n[1], n[0], 0.0])  # z × n
+        s = float(np.linalg.norm(axis))
+        if s < 1e-12:
+            return 0.0, None
+        angle = math.atan2(s, float(n[2]))
+        axis /= s
+        quat = np.array([math.cos(angle / 2), *(math.sin(angle / 2) * axis)])
+        return math.atan2(-float(n[0]), float(n[2])), quat
+
     def _nominal_standing_qpos(self) -> np.ndarray:
         """The nominal posture; on a slope each leg is turned by the slope angle about its HFE axis,
         so every foot is straight below its HFE axis along gravity (the legs vertical, as a robot
         that walked onto the incline stands; with the legs normal to a 30° slope the CoM lies 0.28 m
-        downhill of the support centre and the hind knees saturate)."""
+        downhill of the support centre and the hind knees saturate). On a tilted plane of any normal the legs turn
+        by its pitch (:meth:`_standing_tilt`)."""
         joints = np.array(self.robot.nominal_joint_vector())
-        joints[1::3] += math.radians(self.scenario.slope_deg)
+        pitch, _ = self._standing_tilt()
+        joints[1::3] += pitch
         return self.standing_qpos(joints)
 
     def standing_qpos(self, joint_positions: np.ndarray) -> np.ndarray:
-        """``qpos`` with the given joint angles (controller order), the base parallel to the ground
-        and the lowest foot sphere 0.5 mm above it."""
+        """``qpos`` with the given joint angles (controller order), the base parallel to the ground under the origin
+        and the lowest foot sphere 0.5 mm above it (along the ground's normal)."""
         q_pin = np.zeros(self.robot.nq)
         q_pin[6] = 1.0
         q_pin[7:] = joint_positions
@@ -220,7 +242,8 @@ class Simulation:
         point, normal = (a[0] for a in self.terrain.local_planes(self._origin_xy))  # the ground under the origin
         qpos = data.qpos.copy()
         qpos[:3] = point + height * normal
-        qpos[3:7] = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0]
+        _, quat = self._standing_tilt()
+        qpos[3:7] = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0] if quat is None else quat
         return qpos
 
     @property
