@@ -195,8 +195,8 @@ def _slope_walk(scenario):
     import dataclasses
 
     from controllers.wbc.config import ControllerConfig
-    from quad_env.eval.experiments.walk import rollout
     from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.walk import rollout
 
     base = ControllerConfig()
     config = dataclasses.replace(base, qp=dataclasses.replace(base.qp, pyramid="diamond"))
