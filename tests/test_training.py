@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
@@ -203,3 +204,26 @@ def test_a_run_that_reaches_its_held_out_evaluation_syncs_the_normalisation_and_
     evals = np.load(run / "eval" / "evaluations.npz")
     assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 4)
     assert json.loads((run / "run.json").read_text())["metrics"]["eval_step"] == [128, 256]
+
+
+@pytest.mark.slow
+def test_a_run_killed_in_its_final_evaluation_resumes_into_that_evaluation(tmp_path):
+    """The checkpoint at an evaluation step is saved before EvalCallback evaluates it: a kill in between (the final
+    evaluation here) used to lose that point, and the resumed run ended with an empty session that never evaluated."""
+    run = tmp_path / "run"
+    kw = dict(seed=0, progress=False, checkpoint_every=256, eval_every=256)
+    train("flat", "ppo", 512, 1, run, **kw)
+    full = json.loads((run / "run.json").read_text())["metrics"]["eval_step"]
+    final = max(full)
+    # What the kill leaves: no run.json, the last evaluation missing from SB3's log, the final checkpoint whole.
+    (run / "run.json").unlink()
+    with np.load(run / "eval" / "evaluations.npz") as e:
+        keep = e["timesteps"] < final
+        np.savez(run / "eval" / "evaluations.npz", timesteps=e["timesteps"][keep], results=e["results"][keep],
+                 ep_lengths=e["ep_lengths"][keep])
+    assert latest_checkpoint(run)[2] == final
+    train("flat", "ppo", final, 1, run, resume=run, **kw)
+    meta = json.loads((run / "run.json").read_text())
+    assert final in meta["metrics"]["eval_step"] and meta["metrics"]["eval_step"] == full
+    assert meta["sessions"][-1]["start_step"] == meta["sessions"][-1]["end_step"] == final
+    assert meta["policy_over_vec_env"] is None  # nothing was learned in that session

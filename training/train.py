@@ -294,7 +294,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize, sync_envs_normalization
 
 
     if algo not in ("ppo", "sac"):
@@ -338,9 +339,6 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
         raise ValueError(f"--resume {resume}: no complete checkpoint under {resume / 'checkpoints'}")
     start_step = 0 if checkpoint is None else checkpoint[2]
     sessions, prior_evals = earlier_sessions(resume, start_step) if checkpoint is not None else ([], {})
-    if prior_evals.get("eval_step"):
-        (out / "eval").mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out / "eval" / f"earlier_{start_step}.json", prior_evals)
     # One Monitor folder per session (named by its start step), so a resumed run keeps the earlier log.
 
     # StepTimer (in each env process) and StepTimes (here) measure where the session's time goes (run.json time_split_s).
@@ -373,13 +371,25 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
             set_initial_log_std(model, init_log_std, gait, held_knobs, action_table)
         done = 0
     eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+    eval_freq = max(1, cfg["eval_every_steps"] // n_envs)
+    if checkpoint is not None and done % (eval_freq * n_envs) == 0 and done not in prior_evals.get("eval_step", []):
+        # The checkpoint is an evaluation point whose evaluation the kill cut short (EvalCallback runs after the
+        # checkpoint's save): evaluate it now, so the resumed run's curve has it (and a run killed in its final
+        # evaluation still ends evaluated).
+        sync_envs_normalization(venv, eval_env)
+        mean_return, _ = evaluate_policy(model, eval_env, n_eval_episodes=cfg["eval_episodes"], deterministic=True)
+        prior_evals = {"eval_step": [*prior_evals.get("eval_step", []), int(done)],
+                       "eval_mean_return": [*prior_evals.get("eval_mean_return", []), float(mean_return)]}
+        print(f"quad-train: evaluated the checkpoint at {done} steps (its evaluation was cut short)", file=sys.stderr)
+    if prior_evals.get("eval_step"):
+        write_json_atomic(out / "eval" / f"earlier_{start_step}.json", prior_evals)
     every = max(1, cfg["checkpoint_every_steps"] // n_envs)
     rollout_times = RolloutTimes()
     callbacks = CallbackList([
         rollout_times,
         CheckpointCallback(save_freq=every, save_path=str(out / "checkpoints"), name_prefix="model",
                            save_vecnormalize=True),
-        EvalCallback(eval_env, n_eval_episodes=cfg["eval_episodes"], eval_freq=max(1, cfg["eval_every_steps"] // n_envs),
+        EvalCallback(eval_env, n_eval_episodes=cfg["eval_episodes"], eval_freq=eval_freq,
                      best_model_save_path=str(out / "best"), log_path=str(out / "eval"), deterministic=True),
     ])
     try:
@@ -413,7 +423,8 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
            "env_steps_per_s": env_rate,
            # This session's own kind of vector env (n_envs, zero action), and this session's training rate over it.
            "vec_env_steps_per_s": vec_rate,
-           "policy_over_vec_env": (int(model.num_timesteps) - done) / learn_s / vec_rate if learn_s > 0 else None,
+           "policy_over_vec_env": ((int(model.num_timesteps) - done) / learn_s / vec_rate
+                                   if learn_s > 0 and int(model.num_timesteps) > done else None),
            # The same ratio against the vector env as it ran in this session, stepping the actions PPO played
            # (exploring ones cost more than zero): its share of model.learn (training/timing.py).
            "policy_over_own_vec_env": own_vec_env_share(split),
