@@ -61,11 +61,6 @@ class RobotState:
         return obj
 
     @property
-    def base_position(self) -> np.ndarray:
-        """Base origin in world [m]."""
-        return self.q[:3]
-
-    @property
     def base_quaternion_xyzw(self) -> np.ndarray:
         """Base orientation as a unit quaternion (x, y, z, w)."""
         return self.q[3:7]

@@ -134,24 +134,16 @@ def _compiled_terms_into(q, v, radius, normals, parents, kinds, idx_q, idx_v, ax
 
 
 def empty_terms(nv: int = 18) -> RobotTerms:
-    """A :class:`RobotTerms` of uninitialised arrays, to be filled by :func:`compute_terms_into`."""
+    """A :class:`RobotTerms` of uninitialised arrays, to be filled by :func:`terms_filler`'s ``fill``."""
     return RobotTerms(M=np.empty((nv, nv)), h=np.empty(nv), foot_pos=np.empty((4, 3)), foot_jac=np.empty((4, 3, nv)),
                       foot_drift=np.empty((4, 3)), foot_pos_jac=np.empty((4, 3, nv)), foot_pos_drift=np.empty((4, 3)),
                       base_pos=np.empty(3), base_rot=np.empty((3, 3)), base_jac=np.empty((6, nv)),
                       base_drift=np.empty(6), base_twist=np.empty(6))
 
 
-def compute_terms_into(robot: RobotModel, state: RobotState, normals: np.ndarray, out: RobotTerms) -> RobotTerms:
-    """:func:`compute_terms` written into the arrays of ``out`` (from :func:`empty_terms`; overwritten and
-    returned): a controller's per-tick workspace, which saves boxing twelve fresh arrays every tick."""
-    _compiled_terms_into(state.q, state.v, robot.foot_radius, normals, *robot.tree.arrays(), out.M, out.h,
-                         out.foot_pos, out.foot_jac, out.foot_drift, out.foot_pos_jac, out.foot_pos_drift, out.base_pos,
-                         out.base_rot, out.base_jac, out.base_drift, out.base_twist)
-    return out
-
-
 def terms_filler(robot: RobotModel, out: RobotTerms) -> Callable[[np.ndarray, np.ndarray, np.ndarray], RobotTerms]:
-    """``fill(q, v, normals)``: :func:`compute_terms_into` of ``robot`` into ``out`` at configuration q and velocity v
+    """``fill(q, v, normals)``: :func:`compute_terms` of ``robot`` written into the arrays of ``out`` at configuration q
+    and velocity v
     (RobotState's conventions) on the terrain ``normals`` (4×3), returning ``out``, with the robot's tree arrays and
     ``out``'s arrays bound once (a controller's per-tick call, without 27 attribute reads a tick)."""
     radius, tree = robot.foot_radius, robot.tree.arrays()

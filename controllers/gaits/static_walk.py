@@ -404,6 +404,3 @@ class StaticWalkGait:
         tau = t - self._t0 - self.config.start_s
         return 0.0 if tau < 0 else (tau / self.config.cycle_s) % 1.0
 
-    def stance_at(self, t: float) -> tuple[bool, ...]:
-        """Stance flags at time t."""
-        return self.reference(t).stance

@@ -63,11 +63,6 @@ class Plane:
         r = self.half_extent_m
         return ((px - r, px + r), (py - r, py + r))
 
-    @property
-    def normal_vector(self) -> np.ndarray:
-        """The unit normal (3), read-only."""
-        return self._n
-
     def height(self, x: float, y: float) -> float:
         check_in_extent(self.extent_m, np.array([x, y]), "plane")
         px, py, pz = self.point

@@ -74,11 +74,6 @@ class Stairs(GraphTerrain):
         """x of each riser [m] (n_steps)."""
         return self.start_x_m + self.tread_m * np.arange(self.n_steps)
 
-    @property
-    def end_x_m(self) -> float:
-        """x where the last tread would end: the top landing (up) or the floor (down) begins at the last riser."""
-        return float(self.riser_x_m[-1])
-
     def level(self, k: np.ndarray) -> np.ndarray:
         """Ground height after ``k`` risers (0 … n_steps) [m]."""
         k = np.asarray(k)

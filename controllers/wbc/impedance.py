@@ -110,10 +110,6 @@ class ImpedanceTask:
     def __init__(self, J, Y, Phi, Lam, e, e_dot, F) -> None:
         self.J, self.Y, self.Phi, self.Lam, self.e, self.e_dot, self.F = J, Y, Phi, Lam, e, e_dot, F
 
-    def Lam_solve(self, b: np.ndarray) -> np.ndarray:
-        """Λc b."""
-        return self.Lam @ b
-
     @property
     def singular(self) -> bool:
         """Whether Λc⁻¹ lost rank (the SVD-safe inverse dropped a direction)."""

@@ -113,12 +113,6 @@ class ProjectedDynamics:
         """The projector P = Z Zᵀ (18×18)."""
         return self.Z @ self.Z.T
 
-    def Ms_solve(self, B: np.ndarray) -> np.ndarray:
-        """Ms⁻¹ B by the Cholesky factor."""
-        B2 = np.ascontiguousarray(B, dtype=float)
-        X = cho_solve_nb(self.Ms_chol, B2.reshape(B2.shape[0], -1))
-        return X.reshape(B2.shape)
-
     def Mc_inv_P(self) -> np.ndarray:
         """Mc⁻¹ P = Z Ms⁻¹ Zᵀ (18×18, symmetric positive semidefinite)."""
         return self.Mc_inv_P_matrix

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from controllers.robots import RobotSpec, robot_spec
-from controllers.terrain import Terrain, TerrainGeom, describe, make_terrain, plane
+from controllers.terrain import Terrain, TerrainGeom, make_terrain, plane
 from quad_env.sim.model import ROBOT_CONTYPE, WORLD_CONTYPE, robot_mjspec
 
 PAYLOAD_BODY = "payload"
@@ -215,13 +215,6 @@ class ScenarioConfig:
                 w[:3] += p.force_N
                 w[3:] += p.torque_Nm
         return w
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (JSON-serialisable; a terrain as the dict that builds it)."""
-        out = dataclasses.asdict(dataclasses.replace(self, terrain=None))
-        out["terrain"] = None if self.terrain is None else describe(self.terrain)
-        return out
-
 
 def make_scenario(base: ScenarioConfig | None = None, **overrides: Any) -> ScenarioConfig:
     """``base`` (default scenario if None) with ``overrides``; an unknown field raises ``ValueError``."""
