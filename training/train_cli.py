@@ -21,7 +21,8 @@ from training.train import check_new_run_options, env_kwargs, load_config, train
 from training.vec_bench import parse_layouts, run_bench
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser (its options and help)."""
     p = argparse.ArgumentParser(
         prog="quad-train",
         description="Train a policy with stable-baselines3: a residual over the impedance + QP controller "
@@ -99,7 +100,11 @@ def main(argv: list[str] | None = None) -> int:
                         "prints the ratios and writes OUT/vec_bench.json (training/vec_bench.py)")
     p.add_argument("--bench-seconds", type=float, default=2.0, metavar="S", help="--bench-vec-envs: seconds a chunk")
     p.add_argument("--bench-repeats", type=int, default=3, metavar="N", help="--bench-vec-envs: alternating rounds")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         held_knobs = None
         if args.hold_knobs is not None:

@@ -397,7 +397,8 @@ def write_section(out: Path, name: str, values: dict[str, Any]) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser (its options and help)."""
     parser = argparse.ArgumentParser(
         prog="quad-bench",
         description="Measure simulation and controller throughput; write DIR/bench.json. Each section "
@@ -414,6 +415,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="passes over the recorded walk (default %(default)s)")
     parser.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder (default %(default)s)")
     parser.add_argument("--seconds", type=float, default=3.0, help="measuring time per item [s] (default %(default)s)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not (args.env or args.controller or args.soak):
         parser.error("choose at least one section: --env, --controller, --soak")

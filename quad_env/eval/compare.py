@@ -76,12 +76,17 @@ def compare_folders(old: Path, new: Path, rtol: float = 0.0) -> list[str]:
     return lines
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser (its options and help)."""
     p = argparse.ArgumentParser(prog="python -m quad_env.eval.compare", description=__doc__.splitlines()[0])
     p.add_argument("old", type=Path, help="the reference output folder (quad-eval --out of the old code)")
     p.add_argument("new", type=Path, help="the output folder to check")
     p.add_argument("--rtol", type=float, default=0.0, help="relative tolerance on numbers (default: exact)")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     for folder in (args.old, args.new):
         if not folder.is_dir():
             print(f"compare: error: {folder} is not a folder", file=sys.stderr)
