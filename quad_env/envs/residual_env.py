@@ -101,7 +101,7 @@ from quad_env.envs.residual_actions import apply_action, check_held_knobs, free_
 from quad_env.envs.safety import measured_step_safety
 from quad_env.envs.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.envs.tasks import sample, task_by_name
-from quad_env.envs.torque_env import AnymalTorqueEnv, OverTorqueEnv, validate_action
+from quad_env.envs.torque_env import AnymalTorqueEnv, OverTorqueEnv, ticks_per_policy_step, validate_action
 from quad_env.loop import ControlLoop
 from quad_env.metrics import normal_and_tangential, policy_step_summary, tangential_speeds
 from quad_env.sim.scene import scenario_from
@@ -174,12 +174,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
-        if isinstance(policy_hz, bool) or not isinstance(policy_hz, (int, float)) or not policy_hz > 0:
-            raise ValueError(f"policy_hz must be a rate > 0 Hz that divides the 400 Hz control rate, got {policy_hz!r}")
-        ticks = self.torque_env.scenario.control_hz / policy_hz
-        if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
-            raise ValueError(f"policy_hz must divide the 400 Hz control rate, got {policy_hz}")
-        self.ticks_per_step = round(ticks)
+        self.ticks_per_step = ticks_per_policy_step(self.torque_env.scenario.control_hz, policy_hz)
         self.metadata = {**self.metadata, "render_fps": policy_hz}  # one frame a policy step
         self.sim_to_real = SimToReal(observation_noise, action_delay_ticks, state_noise)
         self.sim_to_real.check(self.ticks_per_step)

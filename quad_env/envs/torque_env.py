@@ -48,6 +48,18 @@ def float32_torque_action(tau: np.ndarray, limit: float) -> np.ndarray:
     return a
 
 
+def ticks_per_policy_step(control_hz: float, policy_hz: Any) -> int:
+    """Control ticks per policy step of an env over the torque env: ``control_hz / policy_hz`` [-], which must be an
+    integer ≥ 1; ``ValueError`` naming ``policy_hz`` otherwise (0, negative, not a number, not a divisor)."""
+    if isinstance(policy_hz, bool) or not isinstance(policy_hz, (int, float)) or not policy_hz > 0:
+        raise ValueError(f"policy_hz must be a rate > 0 Hz that divides the {control_hz:g} Hz control rate, got "
+                         f"{policy_hz!r}")
+    ticks = control_hz / policy_hz
+    if not (math.isfinite(ticks) and ticks >= 1 and abs(ticks - round(ticks)) < 1e-9):
+        raise ValueError(f"policy_hz must divide the {control_hz:g} Hz control rate, got {policy_hz}")
+    return round(ticks)
+
+
 class OverTorqueEnv:
     """What an env built over an ``AnymalTorqueEnv`` (its ``torque_env``) hands through to it: the MuJoCo model and
     data, rendering and closing. List it before ``gym.Env`` among the bases."""
