@@ -1,7 +1,7 @@
 """What every episode loop measures the same way: the torso's heading, its mean velocity in the heading frame with the
 yaw unwrapped across ±π, and the QP-loss rule (so many consecutive QP fallbacks: the controller has lost the robot).
 
-The envelope's rollouts (the analytic rows and the policy rows) and the residual env read these; the per-step
+The envelope's rollouts (the analytic rows and the policy rows), the walk experiment and the residual env read these; the per-step
 heading-frame velocity of the learning envs' reward is :func:`quad_env.envs.velocity_rewards.heading_velocities`.
 """
 
@@ -73,11 +73,12 @@ class QPLossRule:
         self.run = self.longest = 0
 
     def update(self, failed: bool) -> bool:
-        """Count one tick's QP outcome; True when the controller has lost the robot."""
+        """Count one tick's QP outcome; True when the controller has lost the robot (:attr:`lost`)."""
         self.run = self.run + 1 if failed else 0
         self.longest = max(self.longest, self.run)
-        return bool(self.limit) and self.run >= self.limit
+        return self.lost
 
     @property
     def lost(self) -> bool:
+        """The last :data:`limit` ticks' QPs all failed (never with ``limit`` 0)."""
         return bool(self.limit) and self.run >= self.limit

@@ -25,8 +25,8 @@ import gymnasium as gym
 import numpy as np
 
 import quad_env  # noqa: F401  (registers the envs)
-from controllers.gaits.registry import DEFAULT_GAIT, GAITS, gait_entry
-from quad_env.envs.residual_actions import check_held_knobs, gait_tables, table_of
+from controllers.gaits.registry import DEFAULT_GAIT, gait_entry
+from quad_env.envs.residual_actions import check_held_knobs, residual_gaits, table_of
 from quad_env.envs.tasks import task_by_name
 from quad_env.envs.vector import check_spin_s, default_spin_s
 from quad_env.envs.velocity_rewards import DEFAULT_REWARD, check_reward
@@ -75,15 +75,14 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
     table or held knob); the default reward and table, no held knobs and no friction estimate are left out, so that
     the runs made before the choice existed keep their keywords."""
     env_id_of(env)
-    residual_gaits = [name for name in GAITS if gait_tables(name)]
-    if gait not in residual_gaits:
-        raise ValueError(f"unknown gait {gait!r}; expected one of {residual_gaits}")
+    if gait not in residual_gaits():
+        raise ValueError(f"unknown gait {gait!r}; expected one of {residual_gaits()}")
     if env == "joint_pd" and gait != DEFAULT_GAIT:
         raise ValueError("--gait applies to --env residual only (the joint-PD policy has no gait under it)")
     check_reward(velocity_reward)
     if velocity_reward != DEFAULT_REWARD and env == "residual" and not gait_entry(gait).tracks_velocity_commands:
-        able = [name for name in residual_gaits if gait_entry(name).tracks_velocity_commands]
-        raise ValueError(f"--velocity-reward applies to the velocity tasks: --gait {' or '.join(able)}, or --env joint_pd")
+        raise ValueError(f"--velocity-reward applies to the velocity tasks: --gait {' or '.join(residual_gaits(True))}, "
+                         "or --env joint_pd")
     kwargs: dict[str, Any] = {"gait": gait} if env == "residual" and gait != DEFAULT_GAIT else {}
     if velocity_reward != DEFAULT_REWARD:
         kwargs["velocity_reward"] = velocity_reward

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.gaits.registry import gait_entry
+from controllers.gaits.registry import GAITS, gait_entry
 
 POSITION_OFFSET_M = 0.03
 ANGLE_OFFSET_RAD = 0.1
@@ -107,6 +107,13 @@ def gait_tables(gait: str) -> tuple[str, ...]:
     if default is None:
         return ()
     return tuple(k for k, t in ACTION_TABLES.items() if t.knob_set == ACTION_TABLES[default].knob_set)
+
+
+def residual_gaits(velocity_tasks: bool = False) -> list[str]:
+    """The registered gaits the residual env can run (those with an action table); ``velocity_tasks``: only those that
+    track the velocity tasks' commands."""
+    return [name for name, e in GAITS.items()
+            if gait_tables(name) and (e.tracks_velocity_commands or not velocity_tasks)]
 
 
 def table_of(gait: str, name: str | None = None) -> ActionTable:

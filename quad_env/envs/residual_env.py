@@ -87,7 +87,7 @@ from gymnasium.utils import EzPickle
 
 from controllers.dynamics.model import default_robot_model
 from controllers.factory import controller_config
-from controllers.gaits.registry import DEFAULT_GAIT, GAITS, gait_entry
+from controllers.gaits.registry import DEFAULT_GAIT, gait_entry
 from controllers.reference import Reference
 from controllers.robots import DEFAULT_ROBOT
 from controllers.wbc.config import EstimationConfig
@@ -97,16 +97,19 @@ from controllers.wbc.registry import DEFAULT_CONTROLLER
 from quad_env.envs import rewards, velocity_rewards
 from quad_env.envs.command_schedule import CommandSchedule
 from quad_env.envs.observations import base_rotation
-from quad_env.envs.residual_actions import apply_action, check_held_knobs, free_knobs, gait_tables, table_of
+from quad_env.envs.residual_actions import apply_action, check_held_knobs, free_knobs, residual_gaits, table_of
 from quad_env.envs.safety import measured_step_safety
 from quad_env.envs.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.envs.tasks import sample, task_by_name
 from quad_env.envs.torque_env import AnymalTorqueEnv, OverTorqueEnv, ticks_per_policy_step, validate_action
 from quad_env.loop import ControlLoop
 from quad_env.metrics import normal_and_tangential, policy_step_summary, tangential_speeds
+from quad_env.odometry import QPLossRule
 from quad_env.sim.scene import scenario_from
 
 log = logging.getLogger(__name__)
+
+
 def observation_blocks(gait: str, n_actions: int | None = None) -> tuple[tuple[str, int], ...]:
     """(block, size) of the residual env's observation for ``gait`` (``n_actions``: the policy's knobs; None: the
     gait's whole table)."""
@@ -115,6 +118,7 @@ def observation_blocks(gait: str, n_actions: int | None = None) -> tuple[tuple[s
     return (("gravity_b", 3), ("base_lin_vel_b", 3), ("base_ang_vel_b", 3), ("joint_pos", 12), ("joint_vel", 12),
             ("gait_phase", 2), ("stance", 4), ("command", entry.command_axes), ("impedance_error", 6),
             ("disturbance", 6), ("last_action", n))
+
 
 _STANCE_ROWS: dict[tuple[bool, ...], np.ndarray] = {}
 """A reference's stance tuple as a bool row (read-only), per tuple: the step's per-tick record copies it."""
@@ -150,9 +154,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         if not isinstance(friction_estimate, bool):
             raise ValueError(f"friction_estimate must be True or False, got {friction_estimate!r}")
         self.friction_estimate = FloorFrictionEstimate() if friction_estimate else None
-        residual_gaits = [name for name in GAITS if gait_tables(name)]
-        if gait not in residual_gaits:
-            raise ValueError(f"unknown gait {gait!r}; expected one of {residual_gaits}")
+        if gait not in residual_gaits():
+            raise ValueError(f"unknown gait {gait!r}; expected one of {residual_gaits()}")
         self.gait_name = gait
         self.gait_entry = gait_entry(gait)
         self.action_table = table_of(gait, action_table)
@@ -164,9 +167,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self.task_name = task
         self.task = task_by_name(task)
         if self.task.velocity and not self.gait_entry.tracks_velocity_commands:
-            able = [name for name, e in GAITS.items() if e.tracks_velocity_commands and gait_tables(name)]
             raise ValueError(f"task {task!r} tracks (vx, vy, yaw rate) commands up to 1 m/s, beyond the {gait} gait's "
-                             "envelope; use " + " or ".join(f"gait={name!r}" for name in able))
+                             "envelope; use " + " or ".join(f"gait={name!r}" for name in residual_gaits(True)))
         self.velocity_reward = velocity_rewards.check_reward(velocity_reward)
         if velocity_reward != velocity_rewards.DEFAULT_REWARD and not self.task.velocity:
             raise ValueError(f"velocity_reward={velocity_reward!r} applies to the velocity tasks; task {task!r} has "
@@ -184,7 +186,6 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self.controller = ImpedanceQPController(config, self.robot)
         self.controller.report_fallbacks = False  # one line per episode with its count (step), not one per controller
         self._fixed_command = False
-        self._lost_after = self.gait_entry.lost_after_qp_failures
         self._forward_only = self.gait_entry.command_axes == 1
         self.observation_structure = dict(observation_blocks(gait, len(self.action_names)))
         n_obs = sum(self.observation_structure.values())
@@ -244,7 +245,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         self._last_action = np.zeros(self.action_size)
         self._clipped = 0
         self._err_sum, self._err_n = 0.0, 0
-        self._failure_run = 0
+        self._qp_loss = QPLossRule(self.gait_entry.lost_after_qp_failures)
         if self.friction_estimate is not None:
             self.friction_estimate.reset()
         self._failures_at_reset = self.controller.qp_failures
@@ -281,6 +282,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         terminated = truncated = False
         n = 0
         loop = self._loop
+        qp_loss = self._qp_loss
         stance_rows = _STANCE_ROWS
         apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for k in range(n_max):
@@ -295,8 +297,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, row
             sim.foot_reads_into(measured[n], foot_vel[n])  # contact_forces(), foot_velocities()
             n += 1
-            self._failure_run = self._failure_run + 1 if out.qp_failed else 0
-            if self._lost_after and self._failure_run >= self._lost_after and not truncated:
+            if qp_loss.update(out.qp_failed) and not truncated:
                 terminated = True
             if terminated or truncated:
                 break
@@ -370,8 +371,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "command_mps": self.command_mps,
             "command": command.copy(),
             "fell": bool(terminated),
-            "lost_control": bool(terminated and self._lost_after and self._failure_run >= self._lost_after),
-            "consecutive_qp_failures": self._failure_run,
+            "lost_control": bool(terminated and self._qp_loss.lost),
+            "consecutive_qp_failures": self._qp_loss.run,
             "qp_mu": self.controller.mu,
         }
         if estimate is not None:

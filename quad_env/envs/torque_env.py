@@ -60,6 +60,14 @@ def ticks_per_policy_step(control_hz: float, policy_hz: Any) -> int:
     return round(ticks)
 
 
+def _refuse_deep_copy(self, memo):
+    """Every env's ``__deepcopy__``: a ``TypeError`` saying what to do instead."""
+    raise TypeError(f"{type(self).__name__} cannot be deep-copied: its MuJoCo data, controller and gait states are "
+                    "not copied (a copy would step from a fresh, unreset world). Make another env with gym.make(...) "
+                    "and reset it with the same seed (the episodes are deterministic); pickling rebuilds the env "
+                    "from its arguments")
+
+
 class OverTorqueEnv:
     """What an env built over an ``AnymalTorqueEnv`` (its ``torque_env``) hands through to it: the MuJoCo model and
     data, rendering and closing. List it before ``gym.Env`` among the bases."""
@@ -79,11 +87,7 @@ class OverTorqueEnv:
     def render(self):
         return self.torque_env.render()
 
-    def __deepcopy__(self, memo):
-        raise TypeError(f"{type(self).__name__} cannot be deep-copied: its MuJoCo data, controller and gait states are "
-                        "not copied (a copy would step from a fresh, unreset world). Make another env with gym.make(...) "
-                        "and reset it with the same seed (the episodes are deterministic); pickling rebuilds the env "
-                        "from its arguments")
+    __deepcopy__ = _refuse_deep_copy
 
     def close(self) -> None:
         self.torque_env.close()
@@ -250,11 +254,7 @@ class AnymalTorqueEnv(gym.Env, EzPickle):
     def close(self) -> None:
         self._close_renderer()
 
-    def __deepcopy__(self, memo):
-        raise TypeError(f"{type(self).__name__} cannot be deep-copied: its MuJoCo data, controller and gait states are "
-                        "not copied (a copy would step from a fresh, unreset world). Make another env with gym.make(...) "
-                        "and reset it with the same seed (the episodes are deterministic); pickling rebuilds the env "
-                        "from its arguments")
+    __deepcopy__ = _refuse_deep_copy
 
     def _close_renderer(self) -> None:
         if self._renderer is not None:

@@ -180,6 +180,7 @@ class Simulation:
         self._geom_leg = self._legs_of_geoms()
         self._is_terrain_geom = np.zeros(self.model.ngeom, dtype=bool)
         self._is_terrain_geom[self._floor_ids] = True
+        self._tilt = self._standing_tilt()
         self._nominal_qpos = self._nominal_standing_qpos()
         self._changes = self._change_intervals(scenario)
         self._substeps = scenario.substeps
@@ -223,8 +224,7 @@ class Simulation:
         downhill of the support centre and the hind knees saturate). On a tilted plane of any normal the legs turn
         by its pitch (:meth:`_standing_tilt`)."""
         joints = np.array(self.robot.nominal_joint_vector())
-        pitch, _ = self._standing_tilt()
-        joints[1::3] += pitch
+        joints[1::3] += self._tilt[0]
         return self.standing_qpos(joints)
 
     def standing_qpos(self, joint_positions: np.ndarray) -> np.ndarray:
@@ -242,7 +242,7 @@ class Simulation:
         point, normal = (a[0] for a in self.terrain.local_planes(self._origin_xy))  # the ground under the origin
         qpos = data.qpos.copy()
         qpos[:3] = point + height * normal
-        _, quat = self._standing_tilt()
+        quat = self._tilt[1]
         qpos[3:7] = [math.cos(-angle / 2), 0.0, math.sin(-angle / 2), 0.0] if quat is None else quat
         return qpos
 

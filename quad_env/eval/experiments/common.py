@@ -146,11 +146,8 @@ def make_gait(settings: Settings, scenario: ScenarioConfig, gait: str | None = N
 
 
 def write_json(out: Path, name: str, result: dict[str, Any]) -> Path:
-    """Write ``out/<name>.json`` (sorted keys, plain floats)."""
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{name}.json"
-    write_json_atomic(path, _plain(result), indent=2, sort_keys=True)
-    return path
+    """Write ``out/<name>.json`` (sorted keys, plain floats; atomically)."""
+    return write_json_atomic(out / f"{name}.json", _plain(result), indent=2, sort_keys=True)
 
 
 def _plain(x: Any) -> Any:
@@ -173,6 +170,5 @@ def savefig(fig, out: Path, name: str) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{name}.png"
     fig.savefig(path, dpi=110, bbox_inches="tight")
-
     plt.close(fig)
     return path

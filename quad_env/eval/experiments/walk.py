@@ -264,7 +264,7 @@ of the command, settled stance slip under 0.1 m/s."""
 def velocity_metrics(log, settings: Settings, start_s: float, dt: float) -> dict[str, Any]:
     """The mean heading-frame velocity of the rollout from ``start_s`` + :data:`VELOCITY_FROM_S` (vx, vy [m/s], yaw
     rate [rad/s]; quad_env.odometry), its distance from the command ([m/s], [rad/s]), the fall time and the stance slip
-    after each stance's first 20 ms."""
+    after each stance's first 20 ms (from the reset's settling on, as the trot experiment measures it)."""
     first = int(np.searchsorted(log.t, start_s + VELOCITY_FROM_S)) if len(log.t) else 0
     odometer = Odometer(start=first)
     for k in range(len(log.t)):
@@ -272,7 +272,7 @@ def velocity_metrics(log, settings: Settings, start_s: float, dt: float) -> dict
     moved = first < len(log.t) - 1
     vx, vy, wz = odometer.mean_velocity()
     command = (settings.command_vx_mps, settings.command_vy_mps, settings.yaw_rate_radps)
-    settled = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt, from_s=start_s)
+    settled = settled_stance_slip_speeds(log.t, log.foot_vel, log.stance, log.normals, dt)
     return {
         "command": {"vx_mps": command[0], "vy_mps": command[1], "yaw_rate_radps": command[2]},
         "mean_velocity": {"vx_mps": vx, "vy_mps": vy, "yaw_rate_radps": wz} if moved else None,
