@@ -275,57 +275,26 @@ def test_a_constant_action_of_zero_plays_exactly_the_baseline_and_another_one_do
     assert (tmp_path / "short" / "policy_eval.png").exists()
 
 
-def test_a_shipped_run_with_held_torso_offsets_evaluates_and_its_constant_carries_the_held_values(tmp_path):
-    from training.evaluate import evaluate
+def test_the_shipped_run_with_held_knobs_on_the_ramp_table_evaluates_and_its_constant_carries_the_held_values(tmp_path):
+    from training.evaluate import evaluate, load_run
 
-    runs = _shipped_runs("learning_residual_trot_held")
+    runs = _shipped_runs("learning_residual_trot_friction")
     assert len(runs) == 3
+    run = load_run(runs[0])
+    held = run["env_kwargs"]["held_knobs"]
+    assert run["env_kwargs"]["action_table"] == "trot_wide_accel"  # 12 knobs, 5 of them the policy's
+    assert set(held) == {"torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "qp_mu", "command_accel"}
+    assert run["init_action"] == {"torso_stiffness": 1.0, "swing_apex": -1.0, "period": -0.75}
     r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False, constant_action="period=-0.75")
-    held = r["runs"][0]["env_kwargs"]["held_knobs"]
-    assert set(held) == {"torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch"}
     assert r["constant_action"]["action"] == {**held, "period": -0.75}
     assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
-
-
-def test_a_shipped_run_of_the_command_ramp_table_evaluates_with_a_constant_of_its_twelfth_knob(tmp_path):
-    from training.evaluate import evaluate
-
-    runs = _shipped_runs("learning_residual_trot_accel")
-    assert len(runs) == 3
-    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False, constant_action="command_accel=0.5")
-    kwargs = r["runs"][0]["env_kwargs"]
-    assert kwargs["action_table"] == "trot_wide_accel" and len(kwargs["held_knobs"]) == 5
-    assert r["constant_action"]["action"] == {**kwargs["held_knobs"], "command_accel": 0.5}
-    assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
-
-
-def test_the_shipped_run_warm_started_with_the_qp_told_a_lower_mu_evaluates_and_records_its_floors(tmp_path):
-    from training.evaluate import evaluate, load_run
-
-    runs = _shipped_runs("learning_residual_trot_mu")
-    assert len(runs) == 3
-    assert load_run(runs[0])["init_action"]["qp_mu"] == -0.6  # μ0 · 2^-0.6 = 0.33 at the start
-    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False,
-                 constant_action="period=-0.75,swing_apex=-1,torso_stiffness=1,command_accel=0.5,qp_mu=-0.6")
-    assert r["constant_action"]["action"]["qp_mu"] == -0.6
-    assert r["runs"][0]["episodes"] == 1 and len(r["baseline"]["falls_by_floor_mu"]) == 3
-
-
-def test_the_shipped_run_with_mu_and_the_ramp_held_acts_on_five_knobs_and_evaluates(tmp_path):
-    from training.evaluate import evaluate, load_run
-
-    runs = _shipped_runs("learning_residual_trot_mu_held")
-    assert len(runs) == 3
-    held = load_run(runs[0])["env_kwargs"]["held_knobs"]
-    assert held["qp_mu"] == -0.6 and held["command_accel"] == 0.5 and len(held) == 7  # 12 knobs, 5 the policy's
-    r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False)
-    assert r["runs"][0]["episodes"] == 1 and r["baseline"]["episodes"] == 1
+    assert len(r["baseline"]["falls_by_floor_mu"]) == 3
 
 
 def test_validation_seeds_are_other_episodes_than_the_held_out_ones_and_record_their_floor_friction(tmp_path):
     from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED, evaluate
 
-    runs = _shipped_runs("learning_residual_trot_held")[:1]
+    runs = _shipped_runs("learning_residual_trot")[:1]
     held_out = evaluate(runs, "velocity_hard", 1, tmp_path / "held", progress=False)
     val = evaluate(runs, "velocity_hard", 1, tmp_path / "val", progress=False, first_seed=VALIDATION_SEED)
     assert held_out["episode_seeds"] == [HELD_OUT_SEED] and val["episode_seeds"] == [VALIDATION_SEED]
@@ -357,7 +326,7 @@ def test_falls_by_floor_friction_count_each_episode_in_its_bin():
      "--first-seed must be an integer >= 0, got -1"),
     (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "stride=1"],
      "--constant-action: unknown knob 'stride' of the trot action table"),
-    (["--policy", str(SHIPPED / "learning_residual_trot_held" / "seed_0"), "--constant-action", "command_accel=1"],
+    (["--policy", str(SHIPPED / "learning_residual_trot" / "seed_0"), "--constant-action", "command_accel=1"],
      "--constant-action: unknown knob 'command_accel' of the trot action table"),
 ])
 def test_a_bad_constant_action_exits_2_naming_it(argv, message, capfd, tmp_path):
@@ -388,8 +357,8 @@ def test_the_shipped_run_over_the_friction_estimate_evaluates_with_the_estimate_
     r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False,
                  constant_action="period=-0.75,swing_apex=-1,torso_stiffness=1")
     assert r["runs"][0]["episodes"] == 1 and r["constant_action"]["friction_estimate"] is True
-    # The baseline is the analytic trot without the estimate: the same first episode as the shipped held run's baseline.
-    shipped = json.loads((runs[0].parent.parent / "learning_residual_trot_mu_held" / "eval_100" /
+    # The baseline is the analytic trot without the estimate: the same first episode as the shipped residual trot's.
+    shipped = json.loads((runs[0].parent.parent / "learning_residual_trot" / "eval_100" /
                           "policy_eval.json").read_text())
     assert r["baseline"]["per_episode"]["velocity_error_mps"][0] == \
         shipped["baseline"]["per_episode"]["velocity_error_mps"][0]

@@ -9,13 +9,17 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from quad_env.envs.vector import check_spin_s
+from quad_env.outputs import write_json_atomic
+from training.evaluate import evaluate
 from training.grouped_vec_env import check_envs_per_worker
 from training.hyperparams import apply_hyperparams, parse_hyperparams
 from training.named_action import LOG_STD_BOUNDS, named_action_vector, parse_named_action
+from training.recipe import Recipe, as_defaults, load_recipe, recipe_names
 from training.seeds import parse_seeds, run_seeds, seed_dir
 from training.train import check_new_run_options, env_kwargs, load_config, train
 from training.vec_bench import parse_layouts, run_bench
@@ -35,6 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
         "running cluster).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
+    p.add_argument("--recipe", default=None, metavar="NAME",
+                   help=f"run a shipped recipe (training/recipes/NAME.json: env, task, knobs, PPO settings, steps, "
+                        f"seeds), then its evaluations on held-out seeds (OUT/<folder>/policy_eval.json); an option "
+                        f"given beside it replaces the recipe's (e.g. --timesteps 4096 for a smoke run). Recipes: "
+                        f"{', '.join(recipe_names())}")
+    p.add_argument("--train-only", action="store_true", help="with --recipe: train, skip the recipe's evaluations")
     p.add_argument("--task", default="mixed", help="task of quad_env.envs.tasks (flat, payload, friction, push, hard, slope, "
                    "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
     p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
@@ -103,31 +113,73 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+RECIPE_OPTIONS_EXCLUDED = {"help", "recipe", "train_only"}
+
+
+def recipe_options(parser: argparse.ArgumentParser) -> set[str]:
+    """The options a recipe's ``train`` block may set: every quad-train option but ``--recipe`` itself."""
+    return {a.dest for a in parser._actions} - RECIPE_OPTIONS_EXCLUDED
+
+
+def _with_recipe(parser: argparse.ArgumentParser, argv: list[str] | None) -> tuple[argparse.Namespace, Recipe | None]:
+    """The parsed command line; with ``--recipe NAME`` the recipe's train options become the defaults, so that an
+    option given on the command line replaces the recipe's."""
+    args = parser.parse_args(argv)
+    if args.recipe is None:
+        if args.train_only:
+            raise ValueError("--train-only applies to --recipe")
+        return args, None
+    recipe = load_recipe(args.recipe, recipe_options(parser))
+    parser.set_defaults(**as_defaults(recipe))
+    return parser.parse_args(argv), recipe
+
+
+def _evaluate_recipe(recipe: Recipe, args: argparse.Namespace, dirs: list[Path]) -> None:
+    """The recipe's evaluations of the runs just trained (:func:`training.evaluate.evaluate`), each into
+    ``OUT/<folder>/``, with the recipe's episodes, first seed and constant action."""
+    for e in recipe.evaluations:
+        out = args.out / e.folder
+        result = evaluate(dirs, args.task, e.episodes, out, progress=not args.no_progress, jobs=args.jobs or 1,
+                          constant_action=e.constant_action, first_seed=e.first_seed)
+        print(f"{out}/policy_eval.json: {e.episodes} episodes from seed {e.first_seed}; success "
+              f"{result['policy']['success_rate']:.2f} (runs pooled), zero action {result['baseline']['success_rate']:.2f}")
+
+
+def run_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The run's options parsed and checked (``ValueError`` naming a bad env, gait, reward, table, knob or
+    hyperparameter): ``held_knobs``, ``env_kwargs`` (``gym.make``'s, as ``run.json`` records them), ``init_action``,
+    ``init_log_std``, ``hyperparams`` (None where not given) and ``config``, the PPO/SAC settings the run trains with
+    (the task's file with the hyperparameters applied)."""
+    held_knobs = None
+    if args.hold_knobs is not None:
+        held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
+    kwargs = env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
+                        args.friction_estimate)  # a bad env, gait, reward, table or knob fails here
+    init_action = None
+    if args.init_action is not None:
+        init_action = parse_named_action(args.init_action, args.gait, table=args.action_table)
+        named_action_vector(init_action, args.gait, held_knobs, table=args.action_table)  # a held knob fails here
+    init_log_std = None
+    if args.init_log_std is not None:
+        init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS,
+                                          args.action_table)
+        named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std", args.action_table)
+    hyperparams = None
+    config = load_config(args.task, args.env)
+    if args.hyperparams is not None:
+        hyperparams = parse_hyperparams(args.hyperparams)
+        config = apply_hyperparams(config, args.algo, hyperparams)  # a bad key fails here
+    return {"held_knobs": held_knobs, "env_kwargs": kwargs, "init_action": init_action, "init_log_std": init_log_std,
+            "hyperparams": hyperparams, "config": config}
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
     try:
-        held_knobs = None
-        if args.hold_knobs is not None:
-
-            held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
-        kwargs = env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
-                            args.friction_estimate)  # a bad env, gait, reward, table or knob fails here
-        init_action = None
-        if args.init_action is not None:
-
-            init_action = parse_named_action(args.init_action, args.gait, table=args.action_table)
-            named_action_vector(init_action, args.gait, held_knobs, table=args.action_table)  # a held knob fails here
-        init_log_std = None
-        if args.init_log_std is not None:
-
-            init_log_std = parse_named_action(args.init_log_std, args.gait, "--init-log-std", LOG_STD_BOUNDS,
-                                              args.action_table)
-            named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std", args.action_table)
-        hyperparams = None
-        if args.hyperparams is not None:
-
-            hyperparams = parse_hyperparams(args.hyperparams)
-            apply_hyperparams(load_config(args.task, args.env), args.algo, hyperparams)  # a bad key fails here
+        args, recipe = _with_recipe(parser, argv)
+        o = run_options(args)
+        held_knobs, kwargs, init_action, init_log_std, hyperparams = (
+            o["held_knobs"], o["env_kwargs"], o["init_action"], o["init_log_std"], o["hyperparams"])
         check_new_run_options(init_action, hyperparams, args.algo, args.env, args.resume, init_log_std)
         if args.backend not in ("local", "ray"):
             raise ValueError(f"unknown backend {args.backend!r}; expected 'local' or 'ray'")
@@ -136,11 +188,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--n-envs must be >= 1, got {args.n_envs}")
         check_envs_per_worker(args.n_envs, args.envs_per_worker)
         if args.worker_spin_s is not None:
-
             check_spin_s(args.worker_spin_s, "--worker-spin-s")
         if args.bench_vec_envs is not None:
-
-
             layouts = parse_layouts(args.bench_vec_envs)
             log_std = load_config(args.task, args.env)[args.algo].get("policy_kwargs", {}).get("log_std_init", 0.0)
             run_bench(args.out, task=args.task, env=args.env, kwargs=kwargs, layouts=layouts,
@@ -148,7 +197,6 @@ def main(argv: list[str] | None = None) -> int:
                       repeats=args.bench_repeats)
             return 0
         if args.seeds is not None:
-
             seeds = parse_seeds(args.seeds)
             if args.resume is not None:
                 missing = [str(seed_dir(args.resume, s)) for s in seeds if not seed_dir(args.resume, s).is_dir()]
@@ -167,9 +215,15 @@ def main(argv: list[str] | None = None) -> int:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
                       f"(env alone {run['env_steps_per_s']:.0f}/s)")
+            if recipe is not None:
+                _record_recipe(recipe, args)
+                if not args.train_only:
+                    _evaluate_recipe(recipe, args, dirs)
             return 0
         if args.ray_address is not None or args.backend != "local":
             raise ValueError("--backend and --ray-address apply to --seeds")
+        if recipe is not None:
+            raise ValueError(f"recipe {recipe.name!r} has no seeds: give --seeds")
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
               args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std,
@@ -179,6 +233,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"wrote {args.out}/model.zip and vecnormalize.pkl")
     return 0
+
+
+def _record_recipe(recipe: Recipe, args: argparse.Namespace) -> None:
+    """``OUT/recipe.json``: the recipe's name and every quad-train option the runs were made with (the recipe's and
+    those given beside it)."""
+    used = {k: (str(v) if isinstance(v, Path) else v) for k, v in sorted(vars(args).items())}
+    write_json_atomic(args.out / "recipe.json", {"recipe": recipe.name, "options": used}, indent=2)
 
 
 if __name__ == "__main__":
