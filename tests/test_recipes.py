@@ -11,7 +11,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from training import recipe as recipes  # noqa: E402
-from training.train_cli import _with_recipe, build_parser, main as quad_train, run_options  # noqa: E402
+from training.train_cli import _with_recipe, build_parser, run_options  # noqa: E402
+from training.train_cli import main as quad_train
 
 ROOT = Path(__file__).resolve().parents[1]
 
