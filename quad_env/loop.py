@@ -1,9 +1,10 @@
 """The one control loop: state → reference → torques → physics, one 400 Hz tick at a time.
 
-The driver (standalone evaluation), the residual env (a policy's step of 8 ticks) and the benchmark all run
-their ticks through :class:`ControlLoop`; they differ only in how the torques reach the physics (``apply``):
-through the Gymnasium env's ``step`` (its wrappers, observation and info) or straight into the simulation
-(:meth:`quad_env.envs.torque_env.AnymalTorqueEnv.apply_torques`, the same rounding and clipping, no observation).
+Every tick loop runs :class:`ControlLoop` through the one episode runner, :class:`quad_env.episode.Episode` (the
+driver, the envelope's rollouts, the benchmark, the residual env's policy step of 8 ticks); they differ only in how the
+torques reach the physics (``apply``): through the Gymnasium env's ``step`` (its wrappers, observation and info) or
+straight into the simulation (:meth:`quad_env.envs.torque_env.AnymalTorqueEnv.apply_torques`, the same rounding and
+clipping, no observation).
 """
 
 from __future__ import annotations

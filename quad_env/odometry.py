@@ -1,8 +1,10 @@
 """What every episode loop measures the same way: the torso's heading, its mean velocity in the heading frame with the
 yaw unwrapped across ±π, and the QP-loss rule (so many consecutive QP fallbacks: the controller has lost the robot).
 
-The envelope's rollouts (the analytic rows and the policy rows), the walk experiment and the residual env read these; the per-step
-heading-frame velocity of the learning envs' reward is :func:`quad_env.envs.velocity_rewards.heading_velocities`.
+The episode runner (:mod:`quad_env.episode`: the envelope's rollouts, the driver, the residual env), the envelope's
+policy rows and the walk experiment read these; the learning envs' per-step velocity
+(:func:`quad_env.envs.velocity_rewards.heading_velocities`) and the trot experiment's per-period trace rotate into the
+heading frame with :func:`heading_frame`.
 """
 
 from __future__ import annotations
@@ -23,13 +25,19 @@ def heading_of(q: np.ndarray) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def heading_frame(c, s, x, y):
+    """A world-frame planar vector (x, y) in the heading frame of yaw ψ, given c = cos ψ and s = sin ψ: scalars or
+    arrays alike (the one rotation every heading-frame velocity uses)."""
+    return c * x + s * y, -s * x + c * y
+
+
 def mean_velocity(p0: np.ndarray, yaw0: float, t0: float, q: np.ndarray, yaw: float, t: float) -> list[float]:
     """Mean (vx, vy) [m/s] in the heading frame at t0 and yaw rate [rad/s] between (p0, yaw0, t0) and (q, yaw, t)."""
     if not t > t0:
         return [0.0, 0.0, 0.0]
     d, dt = np.array(q[:2]) - p0, t - t0
-    c, s = math.cos(yaw0), math.sin(yaw0)
-    return [(c * d[0] + s * d[1]) / dt, (-s * d[0] + c * d[1]) / dt, (yaw - yaw0) / dt]
+    vx, vy = heading_frame(math.cos(yaw0), math.sin(yaw0), d[0], d[1])
+    return [vx / dt, vy / dt, (yaw - yaw0) / dt]
 
 
 class Odometer:

@@ -97,7 +97,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
         self._t_reset = self.torque_env.sim.time
         self._last_action = np.zeros(self.n_joints)
         self._target = self.q_nominal.copy()
-        self._err_sum, self._err_n = 0.0, 0
+        self._velocity_error = velocity_rewards.VelocityErrorMeter(self._t_reset)
         return self._observation(self.torque_env.robot_state()), {"task": self.task_name, "command": command.copy(),
                                                                   "scenario": self.torque_env.scenario}
 
@@ -137,12 +137,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
         v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(base_rotation(state), sim.data.qvel[:3],
                                                                        state.v[3:6])
         command = self.commands.command
-        error_vector = v_h - command[:2]  # [m/s], heading frame
-        error = float(np.linalg.norm(error_vector))
-        counted = sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S  # the episode's mean error counts it
-        if counted:
-            self._err_sum += error
-            self._err_n += 1
+        tracking = self._velocity_error.step(v_h, command, sim.time)
         weighted = velocity_rewards.weighted(velocity_rewards.terms(
             v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated),
             self.velocity_reward, cone_ticks / n), self.velocity_reward)
@@ -154,10 +149,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
             "friction_cone_violation_ticks": cone_ticks,
             "max_stance_slip_speed_mps": slip_max,
             "slip_distance_m": slip_sum * self.torque_env.scenario.control_dt_s,
-            "velocity_error_mps": error,
-            "velocity_error_vector_mps": error_vector,
-            "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
-            "velocity_error_counted": counted,
+            **tracking,
             "qp_failures": 0,
             "action_clipped": int(np.count_nonzero(clipped != a)),
             "base_pos_w": sim.data.qpos[:3].copy(),

@@ -102,9 +102,9 @@ from quad_env.envs.safety import measured_step_safety
 from quad_env.envs.sim_to_real import SimToReal, noisy_state, observation_noise_vector
 from quad_env.envs.tasks import sample, task_by_name
 from quad_env.envs.torque_env import AnymalTorqueEnv, OverTorqueEnv, ticks_per_policy_step, validate_action
+from quad_env.episode import Episode
 from quad_env.loop import ControlLoop
 from quad_env.metrics import normal_and_tangential, policy_step_summary, tangential_speeds
-from quad_env.odometry import QPLossRule
 from quad_env.sim.scene import scenario_from
 
 log = logging.getLogger(__name__)
@@ -239,13 +239,14 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         s2r = self.sim_to_real
         source = self.torque_env if s2r.state_noise == 0 else _NoisyStateSource(self.torque_env, self.np_random,
                                                                                   s2r.state_noise)
-        self._loop = ControlLoop(source, self.controller, self._gait)
-        state = self._loop.reset()
+        self._episode = Episode.in_place(self.torque_env, ControlLoop(source, self.controller, self._gait),
+                                         qp_loss_limit=self.gait_entry.lost_after_qp_failures)
+        self._loop = self._episode.loop
+        state = self._episode.reset()
         self._t_reset = state.t
         self._last_action = np.zeros(self.action_size)
         self._clipped = 0
-        self._err_sum, self._err_n = 0.0, 0
-        self._qp_loss = QPLossRule(self.gait_entry.lost_after_qp_failures)
+        self._velocity_error = velocity_rewards.VelocityErrorMeter(self._t_reset)
         if self.friction_estimate is not None:
             self.friction_estimate.reset()
         self._failures_at_reset = self.controller.qp_failures
@@ -279,17 +280,15 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         measured = np.empty((n_max, 4, 3))
         stance = np.empty((n_max, 4), dtype=bool)
         foot_vel = np.empty((n_max, 4, 3))
-        terminated = truncated = False
         n = 0
-        loop = self._loop
-        qp_loss = self._qp_loss
+        episode = self._episode  # ticks stepping AnymalTorque-v0's physics in place, without its observation and info
+        outcome = episode.outcome
         stance_rows = _STANCE_ROWS
-        apply = self.torque_env.apply_torques  # what AnymalTorque-v0.step does, without its observation and info
         for k in range(n_max):
             if delay and k == delay:  # the delayed action takes effect
                 apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config,
                              mu_cap)
-            _, ref, out, (terminated, truncated) = loop.tick(apply)
+            _, ref, out, _ = episode.tick()
             row = stance_rows.get(ref.stance)
             if row is None:
                 row = stance_rows[ref.stance] = np.array(ref.stance, dtype=bool)
@@ -297,10 +296,9 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             costs[n], failed[n], taus[n], forces[n], stance[n] = out.qp_cost, out.qp_failed, out.tau, out.contact_forces, row
             sim.foot_reads_into(measured[n], foot_vel[n])  # contact_forces(), foot_velocities()
             n += 1
-            if qp_loss.update(out.qp_failed) and not truncated:
-                terminated = True
-            if terminated or truncated:
+            if outcome.end_time_s is not None:
                 break
+        terminated, truncated = outcome.fell, outcome.diverged
         self._last_ref, self._last_out = ref, out
         if delay == n_max and not (terminated or truncated):
             apply_action(self.action_table, knobs, self.controller, self._gait, self._loop, self._base_config, mu_cap)
@@ -321,12 +319,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         v_h, v_z, yaw_rate, w_xy = velocity_rewards.heading_velocities(R, sim.data.qvel[:3],
                                                                        state.v[3:6])
         command = self.commands.command
-        error_vector = v_h - command[:2]  # [m/s], heading frame
-        error = float(np.linalg.norm(error_vector))
-        counted = sim.time - self._t_reset >= velocity_rewards.ERROR_FROM_S  # the episode's mean error counts it
-        if counted:
-            self._err_sum += error
-            self._err_n += 1
+        tracking = self._velocity_error.step(v_h, command, sim.time)
         if not self.gait_entry.tracks_velocity_commands:  # the walk's reward (quad_env.envs.rewards)
             terms = {
                 "alive": 0.0 if terminated else rewards.alive(),
@@ -360,10 +353,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "friction_cone_violation_ticks": cone_ticks,
             "max_stance_slip_speed_mps": slip_max,
             "slip_distance_m": slip_sum * dt,
-            "velocity_error_mps": error,
-            "velocity_error_vector_mps": error_vector,
-            "mean_velocity_error_mps": self._err_sum / self._err_n if self._err_n else error,
-            "velocity_error_counted": counted,
+            **tracking,
             "action_clipped": n_clipped,
             "base_pos_w": sim.data.qpos[:3].copy(),
             "contact_forces_N": measured[n - 1].copy(),
@@ -371,8 +361,8 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             "command_mps": self.command_mps,
             "command": command.copy(),
             "fell": bool(terminated),
-            "lost_control": bool(terminated and self._qp_loss.lost),
-            "consecutive_qp_failures": self._qp_loss.run,
+            "lost_control": outcome.lost_control,
+            "consecutive_qp_failures": episode.qp_loss.run,
             "qp_mu": self.controller.mu,
         }
         if estimate is not None:

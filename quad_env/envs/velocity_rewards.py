@@ -20,8 +20,11 @@ Two rewards, chosen by name (``velocity_reward=`` of both envs, ``quad-train --v
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+
+from quad_env.odometry import heading_frame
 
 VELOCITY_WEIGHTS: dict[str, float] = {
     "alive": 1.0,  # per policy step while not fallen
@@ -78,9 +81,33 @@ def heading_velocities(R: np.ndarray, v_lin_w: np.ndarray, w_b: np.ndarray) -> t
     world z [rad/s] and its roll/pitch rates in the base frame [rad/s] (2), from the base rotation ``R`` (world ← base),
     the world linear velocity and the base-frame angular velocity."""
     yaw = math.atan2(R[1, 0], R[0, 0])
-    c, s = math.cos(yaw), math.sin(yaw)
-    v_h = np.array([c * v_lin_w[0] + s * v_lin_w[1], -s * v_lin_w[0] + c * v_lin_w[1]])
+    v_h = np.array(heading_frame(math.cos(yaw), math.sin(yaw), v_lin_w[0], v_lin_w[1]))
     return v_h, float(v_lin_w[2]), float(R[2] @ w_b), np.asarray(w_b[:2], dtype=float)
+
+
+class VelocityErrorMeter:
+    """A velocity task's tracking error at each policy step and the episode's running mean of it, counted from
+    :data:`ERROR_FROM_S` after the reset (both learning envs' ``info``; the success rule reads the mean)."""
+
+    def __init__(self, t_reset_s: float) -> None:
+        self.t_reset_s = t_reset_s
+        self.total = 0.0
+        self.count = 0
+
+    def step(self, v_h: np.ndarray, command: np.ndarray, t_s: float) -> dict[str, Any]:
+        """The step's ``info`` entries from the heading-frame planar velocity ``v_h`` [m/s] (2), the command
+        (vx, vy, yaw rate) and the simulation time ``t_s`` [s]: ``velocity_error_mps`` (‖v_xy − v_cmd‖), its vector
+        ``velocity_error_vector_mps``, ``mean_velocity_error_mps`` (the step's own error until one is counted) and
+        ``velocity_error_counted``."""
+        error_vector = v_h - command[:2]  # [m/s], heading frame
+        error = float(np.linalg.norm(error_vector))
+        counted = t_s - self.t_reset_s >= ERROR_FROM_S
+        if counted:
+            self.total += error
+            self.count += 1
+        return {"velocity_error_mps": error, "velocity_error_vector_mps": error_vector,
+                "mean_velocity_error_mps": self.total / self.count if self.count else error,
+                "velocity_error_counted": counted}
 
 
 def check_reward(name: str) -> str:

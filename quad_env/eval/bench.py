@@ -26,9 +26,9 @@ from controllers.gaits.registry import gait_entry
 from controllers.wbc.registry import CONTROLLERS
 from quad_env.envs.tasks import TASKS
 from quad_env.envs.vector import DEFAULT_SPIN_S, make_vec
+from quad_env.episode import Episode
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
 from quad_env.eval.step_split import residual_trot_step_split
-from quad_env.loop import ControlLoop
 from quad_env.outputs import write_json_atomic
 from quad_env.sim.scene import ScenarioConfig
 
@@ -159,6 +159,7 @@ def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
     """States and references of a fixed rollout on a flat floor, for timing: ``gait`` at its nominal forward speed
     (the static walk's 0.1 m/s, the trot's 0.5 m/s)."""
 
+    gait_name = gait
     vx = gait_entry(gait).nominal_command[0]
     settings = Settings(progress=False, gait=gait, command_vx_mps=vx)
     scenario = ScenarioConfig()
@@ -166,14 +167,17 @@ def record_walk(duration_s: float = 6.0, seed: int = 0, gait: str = "walk"):
     controller = make_controller(settings)
     gait = make_gait(settings, scenario)
     env.reset(seed=seed)
-    loop = ControlLoop(env, controller, gait)
-    loop.reset()
-    limit = scenario.motor_torque_limit_Nm
+    episode = Episode.through_env(env, controller, gait)
+    episode.reset()
     samples = []
-    for _ in range(int(duration_s * scenario.control_hz)):
-        state, ref, _, _ = loop.tick(lambda tau: env.step((tau / limit).astype(np.float32)))
-        if state.t >= gait.config.start_s:
-            samples.append((state, ref))
+
+    def keep(tick) -> None:
+        if tick.state.t >= gait.config.start_s:
+            samples.append((tick.state, tick.reference))
+
+    end = episode.run(int(duration_s * scenario.control_hz), keep)
+    if end.ended:
+        raise RuntimeError(f"the recorded {gait_name} ended at {end.end_time_s:.2f} s ({end}): nothing to time")
     return samples
 
 

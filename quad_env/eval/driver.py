@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 from controllers.contracts import Controller, Gait
-from quad_env.loop import ControlLoop
+from quad_env.episode import Episode
 
 
 @dataclass
@@ -69,20 +69,17 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
     """
     base = env.unwrapped
     env.reset(seed=seed)
-    loop = ControlLoop(base, controller, gait)
-    loop.reset()
-    limit = base.scenario.motor_torque_limit_Nm
+    episode = Episode.through_env(env, controller, gait)
+    episode.reset()
     n_ticks = int(round(duration_s * base.scenario.control_hz))
     log = RolloutLog(robot=base.scenario.robot)
     bar = tqdm(total=n_ticks, desc=desc or "rollout", unit="tick", disable=not progress, leave=False,
                mininterval=0.5)
     frames = []
     every = max(1, round(base.scenario.control_hz / video_fps))
-    def apply(tau):  # through the env's step (its wrappers: the time limit), as an agent would
-        return env.step((tau / limit).astype(np.float32))
 
-    for tick in range(n_ticks):
-        state, ref, out, (_, _, terminated, truncated, info) = loop.tick(apply)
+    def record(tick) -> None:
+        state, ref, out, (_, _, _, _, info) = tick
         log.t.append(state.t)
         log.q.append(state.q)
         log.base_pos.append(info["base_pos_w"])
@@ -103,18 +100,15 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         if leg_contacts:
             log.leg_contacts.append(base.sim.leg_terrain_contacts())
         bar.update(1)
-        if video_path is not None and tick % every == 0:
+        if video_path is not None and (episode.ticks - 1) % every == 0:
             frames.append(env.render())
-        if terminated or truncated:
-            log.end_time_s = float(info["time_s"])
-            log.fell = bool(terminated)
-            log.fall_time_s = log.end_time_s if terminated else None
-            log.diverged = bool(info["diverged"])
-            log.time_limit_reached = bool(truncated) and not log.diverged
-            break
+
+    end = episode.run(n_ticks, record)
+    if end.ended:
+        log.end_time_s, log.fell, log.fall_time_s = end.end_time_s, end.fell, end.fall_time_s
+        log.diverged, log.time_limit_reached = end.diverged, end.time_limit_reached
     bar.close()
     if video_path is not None and frames:
-
         Path(video_path).parent.mkdir(parents=True, exist_ok=True)
         imageio.mimsave(str(video_path), frames, fps=video_fps, macro_block_size=8)
     return log.finish()

@@ -119,12 +119,14 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
                    (sim, "foot_reads_into", _timed(acc, "contact_reads", type(sim).foot_reads_into.__get__(sim)))]
         for obj, name, f in patches:
             setattr(obj, name, f)
+        u._episode.apply = torque_env.apply_torques  # the episode holds the method it steps the physics with
         return [(obj, name) for obj, name, _ in patches]
 
     def unpatch(patched: list[tuple[Any, str]]) -> None:
         for obj, name in patched:
             if name in vars(obj):
                 delattr(obj, name)
+        u._episode.apply = u.torque_env.apply_torques
 
     mj_step = mujoco.mj_step
     patched = [patch()]

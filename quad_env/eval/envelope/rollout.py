@@ -22,10 +22,10 @@ from controllers.gaits.registry import GAITS, gait_entry
 from controllers.terrain import plane
 from controllers.wbc.config import ControllerConfig, EstimationConfig
 from controllers.wbc.registry import CONTROLLERS
+from quad_env.episode import Episode
 from quad_env.eval.envelope.policy_row import policy_digest, policy_gait, run_policy_rollout
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait, robot
-from quad_env.loop import ControlLoop
-from quad_env.odometry import LOST_AFTER_QP_FAILURES, Odometer, QPLossRule
+from quad_env.odometry import LOST_AFTER_QP_FAILURES
 from quad_env.sim.scene import Push, ScenarioConfig
 
 ROWS = {
@@ -183,36 +183,17 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
     controller, gait = _controller_and_gait(spec, scenario)
     env = make_env(scenario)
     env.reset(seed=spec.seed)
-    loop = ControlLoop(env, controller, gait)
-    loop.reset()
-    limit = scenario.motor_torque_limit_Nm
     n = int(round(spec.duration_s * scenario.control_hz))
     t_start = time.perf_counter()
-    odometer = Odometer(start=min(int(1.5 * scenario.control_hz), n // 2))  # a second after the gaits start
-    qp_loss = QPLossRule(LOST_AFTER_QP_FAILURES)
-    fell_at, diverged, error, lost = None, False, None, False
-
-    def apply(tau):
-        return env.step((tau / limit).astype(np.float32))
-
-    for k in range(n):
-        try:
-            state, _, out, (_, _, terminated, truncated, info) = loop.tick(apply)
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:  # the controller gave up: a fall
-            fell_at, error = float(env.sim.time), f"{type(exc).__name__}: {exc}"
-            break
-        odometer.update(k, state.t, state.q)
-        if qp_loss.update(out.qp_failed):
-            fell_at, lost = float(info["time_s"]), True
-            break
-        if terminated or truncated:
-            fell_at = float(info["time_s"]) if terminated else None
-            diverged = bool(info.get("diverged", False))
-            break
+    episode = Episode.through_env(env, controller, gait, qp_loss_limit=LOST_AFTER_QP_FAILURES,
+                                  odometry_start=min(int(1.5 * scenario.control_hz), n // 2),  # a second into the gait
+                                  controller_errors_end=True)
+    episode.reset()
+    end = episode.run(n)
     env.close()
-    return {"fell": fell_at is not None or diverged, "fall_time_s": fell_at, "diverged": diverged, "error": error,
-            "lost_control": lost, "longest_qp_failure_run": qp_loss.longest,
-            "velocity": odometer.mean_velocity(), "qp_failures": int(controller.qp_failures),
+    return {"fell": end.fell or end.diverged, "fall_time_s": end.fall_time_s, "diverged": end.diverged,
+            "error": end.error, "lost_control": end.lost_control, "longest_qp_failure_run": episode.qp_loss.longest,
+            "velocity": episode.mean_velocity(), "qp_failures": int(controller.qp_failures),
             "wall_s": time.perf_counter() - t_start}
 
 

@@ -8,7 +8,6 @@ command beyond the trot's measured envelope (``TrotConfig.beyond_envelope``): th
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +37,7 @@ from quad_env.eval.experiments.common import (  # noqa: E402
 )
 from quad_env.eval.experiments.walk import run_jobs  # noqa: E402
 from quad_env.metrics import settled_stance_slip_speeds  # noqa: E402
+from quad_env.odometry import heading_frame, heading_of  # noqa: E402
 from quad_env.sim.scene import Push  # noqa: E402
 
 GAIT = "trot"
@@ -143,7 +143,7 @@ class TrotJob:
 def yaw_angles(q: np.ndarray) -> np.ndarray:
     """The base's heading (yaw about world z) at each configuration of ``q`` (…×nq, Pinocchio's x, y, z, w
     quaternion), unwrapped [rad]."""
-    return np.unwrap([math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)) for x, y, z, w in q[:, 3:7]])
+    return np.unwrap([heading_of(qi) for qi in q])
 
 
 def _heading_velocities(log, period_s: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,8 +156,7 @@ def _heading_velocities(log, period_s: float, dt: float) -> tuple[np.ndarray, np
     dp = (log.base_pos[n:, :2] - log.base_pos[:-n, :2]) / (n * dt)
     dyaw = (yaw[n:] - yaw[:-n]) / (n * dt)
     mid = 0.5 * (yaw[n:] + yaw[:-n])
-    c, s = np.cos(mid), np.sin(mid)
-    v_h = np.c_[c * dp[:, 0] + s * dp[:, 1], -s * dp[:, 0] + c * dp[:, 1]]
+    v_h = np.c_[heading_frame(np.cos(mid), np.sin(mid), dp[:, 0], dp[:, 1])]
     return log.t[n:] - 0.5 * n * dt, v_h, dyaw
 
 
