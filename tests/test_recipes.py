@@ -86,6 +86,8 @@ def test_an_option_given_beside_a_recipe_replaces_the_recipes_own():
     (["--recipe", "residual_walk_tiny"], "unknown recipe 'residual_walk_tiny'; expected one of ['joint_pd'"),
     (["--recipe", "../configs/flat"], "unknown recipe '../configs/flat'"),
     (["--train-only"], "--train-only applies to --recipe"),
+    (["--eval-episodes", "3"], "--eval-episodes applies to --recipe"),
+    (["--recipe", "joint_pd", "--eval-episodes", "0"], "--eval-episodes must be an integer >= 1, got 0"),
 ])
 def test_a_bad_recipe_exits_2_naming_it(argv, message, capfd):
     assert quad_train(argv) == 2

@@ -45,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
                         f"given beside it replaces the recipe's (e.g. --timesteps 4096 for a smoke run). Recipes: "
                         f"{', '.join(recipe_names())}")
     p.add_argument("--train-only", action="store_true", help="with --recipe: train, skip the recipe's evaluations")
+    p.add_argument("--eval-episodes", type=int, default=None, metavar="N",
+                   help="with --recipe: N episodes in each of the recipe's evaluations instead of its own (smoke runs)")
     p.add_argument("--task", default="mixed", help="task of quad_env.envs.tasks (flat, payload, friction, push, hard, slope, "
                    "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
     p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
@@ -113,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-RECIPE_OPTIONS_EXCLUDED = {"help", "recipe", "train_only"}
+RECIPE_OPTIONS_EXCLUDED = {"help", "recipe", "train_only", "eval_episodes"}
 
 
 def recipe_options(parser: argparse.ArgumentParser) -> set[str]:
@@ -126,9 +128,12 @@ def _with_recipe(parser: argparse.ArgumentParser, argv: list[str] | None) -> tup
     option given on the command line replaces the recipe's."""
     args = parser.parse_args(argv)
     if args.recipe is None:
-        if args.train_only:
-            raise ValueError("--train-only applies to --recipe")
+        for flag, value in (("--train-only", args.train_only), ("--eval-episodes", args.eval_episodes)):
+            if value not in (None, False):
+                raise ValueError(f"{flag} applies to --recipe")
         return args, None
+    if args.eval_episodes is not None and args.eval_episodes < 1:
+        raise ValueError(f"--eval-episodes must be an integer >= 1, got {args.eval_episodes}")
     recipe = load_recipe(args.recipe, recipe_options(parser))
     parser.set_defaults(**as_defaults(recipe))
     return parser.parse_args(argv), recipe
@@ -139,9 +144,10 @@ def _evaluate_recipe(recipe: Recipe, args: argparse.Namespace, dirs: list[Path])
     ``OUT/<folder>/``, with the recipe's episodes, first seed and constant action."""
     for e in recipe.evaluations:
         out = args.out / e.folder
-        result = evaluate(dirs, args.task, e.episodes, out, progress=not args.no_progress, jobs=args.jobs or 1,
+        episodes = args.eval_episodes or e.episodes
+        result = evaluate(dirs, args.task, episodes, out, progress=not args.no_progress, jobs=args.jobs or 1,
                           constant_action=e.constant_action, first_seed=e.first_seed)
-        print(f"{out}/policy_eval.json: {e.episodes} episodes from seed {e.first_seed}; success "
+        print(f"{out}/policy_eval.json: {episodes} episodes from seed {e.first_seed}; success "
               f"{result['policy']['success_rate']:.2f} (runs pooled), zero action {result['baseline']['success_rate']:.2f}")
 
 
