@@ -53,7 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
     p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
                    help="reward of the velocity tasks (quad_env.envs.velocity_rewards): legged_gym (the default, the shipped "
-                        "comparison) or precise (plus a fine tracking kernel and a friction-cone penalty)")
+                        "comparison), precise (plus a fine tracking kernel and a friction-cone penalty), or "
+                        "legged_gym_positive / precise_positive (a step's total but the fall clipped at zero: "
+                        "falling never pays)")
     p.add_argument("--action-table", default=None, metavar="NAME",
                    help="what the residual's action means (quad_env/envs/residual_actions.py): the gait's own table (the "
                         "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "

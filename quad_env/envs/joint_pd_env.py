@@ -141,7 +141,7 @@ class AnymalJointPDEnv(OverTorqueEnv, gym.Env, EzPickle):
         weighted = velocity_rewards.weighted(velocity_rewards.terms(
             v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated),
             self.velocity_reward, cone_ticks / n), self.velocity_reward)
-        reward = float(sum(weighted.values()))
+        reward = velocity_rewards.total(weighted, self.velocity_reward)
         self._last_action = clipped
         info = {
             **weighted,

@@ -51,7 +51,7 @@ The walk: terms of :mod:`quad_env.envs.rewards`, weighted in ``rewards.WEIGHTS``
 ``torque_saturation_ticks``, ``friction_cone_violation_ticks`` (measured contact forces on the edge of the floor's
 cone), ``velocity_error_mps`` (‖v_xy − v_cmd‖, heading frame), its vector ``velocity_error_vector_mps`` and the
 episode's running ``mean_velocity_error_mps`` (from 1 s: ``velocity_error_counted``), ``fell``. The reward:
-``velocity_reward=`` ``legged_gym`` (default) or ``precise`` (:mod:`quad_env.envs.velocity_rewards`).
+``velocity_reward=`` ``legged_gym`` (default), ``precise``, or their ``_positive`` forms, where falling never pays (:mod:`quad_env.envs.velocity_rewards`).
 
 ## Friction estimate (``friction_estimate=True``; off by default)
 Once the gait walks, every step's measured contact forces and contact-point velocities of the loaded feet bound the
@@ -331,11 +331,12 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                 "fall": rewards.fall(terminated),
             }
             weighted = rewards.weighted(terms)
+            reward = float(sum(weighted.values()))
         else:
             weighted = velocity_rewards.weighted(velocity_rewards.terms(
                 v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated),
                 self.velocity_reward, cone_ticks / n), self.velocity_reward)
-        reward = float(sum(weighted.values()))
+            reward = velocity_rewards.total(weighted, self.velocity_reward)
         self._last_action = clipped
         episode_failures = self.controller.qp_failures - self._failures_at_reset
         if (terminated or truncated) and episode_failures:

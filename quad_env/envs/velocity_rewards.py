@@ -12,6 +12,11 @@ Two rewards, chosen by name (``velocity_reward=`` of both envs, ``quad-train --v
   ``VELOCITY_WEIGHTS``. Its tracking kernel (σ = 0.25 m²/s²) is built for policies that start metres per second off;
   at the analytic trot's error (≈ 0.1 m/s, most of it the stride-frequency sway) it is flat: cutting the error from
   0.09 to 0.069 m/s raises it by 0.03 a step (≈ 1 % of the step's reward), less than the exploration noise costs.
+- ``legged_gym_positive`` and ``precise_positive``: those two with legged_gym's ``only_positive_rewards``: a step's
+  total of every term but the fall is clipped at zero, and the fall's −50 is added after the clip. No step before a
+  fall can then be negative, so ending an episode early never pays. Without the clip a policy under PPO's initial
+  noise (std 1) meets −2 … −3 a step from the slip, vertical and action-rate penalties (the joint PD from scratch
+  learned to fall within 12 steps; docs/results.md); with it the only way below zero is the fall itself.
 - ``precise``: the same terms plus a fine tracking kernel exp(−‖v_xy − v_cmd‖² / 0.02), which pays 0.24 a step for
   the same cut, and a penalty on the share of the step's control ticks in which a measured contact force lies
   outside the floor's friction cone (the safety figure the evaluation counts).
@@ -41,8 +46,11 @@ PRECISE_WEIGHTS: dict[str, float] = {
     "tracking_lin_vel_fine": 2.0,  # exp(−‖v_xy − v_cmd‖² / 0.02), heading frame
     "friction_cone": -2.0,  # share of the step's control ticks with a contact force outside the friction cone [-]
 }
-REWARDS: dict[str, dict[str, float]] = {"legged_gym": VELOCITY_WEIGHTS, "precise": PRECISE_WEIGHTS}
+REWARDS: dict[str, dict[str, float]] = {"legged_gym": VELOCITY_WEIGHTS, "precise": PRECISE_WEIGHTS,
+                                        "legged_gym_positive": VELOCITY_WEIGHTS, "precise_positive": PRECISE_WEIGHTS}
 """The velocity rewards by name (module docstring)."""
+POSITIVE_REWARDS = frozenset({"legged_gym_positive", "precise_positive"})
+"""The rewards whose step total, the fall term aside, is clipped at zero (:func:`total`): falling never pays."""
 DEFAULT_REWARD = "legged_gym"
 TRACKING_SIGMA = 0.25
 """σ of the tracking kernels [m²/s², rad²/s²] (legged_gym's ``tracking_sigma``)."""
@@ -135,10 +143,21 @@ def terms(v_h: np.ndarray, v_z: float, yaw_rate: float, w_xy: np.ndarray, comman
         "action_rate": float(d @ d),
         "fall": 1.0 if fell else 0.0,
     }
-    if reward == "precise":
+    if REWARDS[reward] is PRECISE_WEIGHTS:
         out["tracking_lin_vel_fine"] = math.exp(-float(e @ e) / FINE_TRACKING_SIGMA)
         out["friction_cone"] = float(cone_share)
     return out
+
+
+def total(weighted_terms: dict[str, float], reward: str = DEFAULT_REWARD) -> float:
+    """A step's reward from its weighted terms (:func:`weighted`): their sum; for :data:`POSITIVE_REWARDS`, the sum of
+    every term but the fall clipped at zero, plus the fall term (legged_gym's ``only_positive_rewards``, whose
+    termination reward is added after the clip)."""
+    if reward not in POSITIVE_REWARDS:
+        return float(sum(weighted_terms.values()))
+    fall = weighted_terms.get("reward_fall", 0.0)
+    rest = sum(v for k, v in weighted_terms.items() if k != "reward_fall")
+    return float(max(rest, 0.0) + fall)
 
 
 def weighted(step_terms: dict[str, float], reward: str = DEFAULT_REWARD) -> dict[str, float]:
