@@ -51,7 +51,8 @@ The walk: terms of :mod:`quad_env.envs.rewards`, weighted in ``rewards.WEIGHTS``
 ``torque_saturation_ticks``, ``friction_cone_violation_ticks`` (measured contact forces on the edge of the floor's
 cone), ``velocity_error_mps`` (‖v_xy − v_cmd‖, heading frame), its vector ``velocity_error_vector_mps`` and the
 episode's running ``mean_velocity_error_mps`` (from 1 s: ``velocity_error_counted``), ``fell``. The reward:
-``velocity_reward=`` ``legged_gym`` (default), ``precise``, or their ``_positive`` forms, where falling never pays (:mod:`quad_env.envs.velocity_rewards`).
+``velocity_reward=`` ``legged_gym`` (default), ``precise``, or their ``_positive`` forms, where falling never pays
+(:mod:`quad_env.envs.velocity_rewards`).
 
 ## Friction estimate (``friction_estimate=True``; off by default)
 Once the gait walks, every step's measured contact forces and contact-point velocities of the loaded feet bound the
