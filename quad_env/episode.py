@@ -85,7 +85,6 @@ class Episode:
         self.controller_errors_end = controller_errors_end
         self.outcome = Outcome()
         self.ticks = 0
-        self.last: Tick | None = None
 
     @classmethod
     def through_env(cls, env, controller, gait, **options: Any) -> Episode:
@@ -119,7 +118,6 @@ class Episode:
             t = float(self.sim.time)
             self._end(t, fell=True, error=f"{type(exc).__name__}: {exc}")
             return None
-        self.last = tick
         if self.odometer is not None:
             state = tick.state
             self.odometer.update(self.ticks, state.t, state.q)

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from training.evaluate import HELD_OUT_SEED
+
 RECIPE_DIR = Path(__file__).resolve().parent / "recipes"
 
 NAMED_ACTIONS = ("hold_knobs", "init_action", "init_log_std")
@@ -42,7 +44,7 @@ class Evaluation:
     episodes: int
     constant_action: dict[str, float] | None = None
     """The constant action (no learning) the runs are also paired against; None: zero action alone."""
-    first_seed: int = 20_000
+    first_seed: int = HELD_OUT_SEED
 
 
 @dataclass(frozen=True)

@@ -121,7 +121,8 @@ RECIPE_OPTIONS_EXCLUDED = {"help", "recipe", "train_only", "eval_episodes"}
 
 
 def recipe_options(parser: argparse.ArgumentParser) -> set[str]:
-    """The options a recipe's ``train`` block may set: every quad-train option but ``--recipe`` itself."""
+    """The options a recipe's ``train`` block may set: every quad-train option but those about the recipe itself
+    (``--recipe``, ``--train-only``, ``--eval-episodes``) and ``--help``."""
     return {a.dest for a in parser._actions} - RECIPE_OPTIONS_EXCLUDED
 
 

@@ -242,7 +242,6 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                                                                                   s2r.state_noise)
         self._episode = Episode.in_place(self.torque_env, ControlLoop(source, self.controller, self._gait),
                                          qp_loss_limit=self.gait_entry.lost_after_qp_failures)
-        self._loop = self._episode.loop
         state = self._episode.reset()
         self._t_reset = state.t
         self._last_action = np.zeros(self.action_size)
@@ -371,6 +370,11 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
             info["floor_mu_lower_bound"] = estimate.mu_lower_bound
             info["foot_slid"] = estimate.slid
         return self._observation(state, R), reward, bool(terminated), bool(truncated), info
+
+    @property
+    def _loop(self) -> ControlLoop:
+        """The control loop of the current episode (its gait, controller and state source)."""
+        return self._episode.loop
 
     @property
     def walk_start_s(self) -> float:
