@@ -10,6 +10,8 @@ import pytest
 
 from quad_env.envs.joint_pd_env import AnymalJointPDEnv
 from quad_env.envs.residual_env import AnymalResidualEnv
+from quad_env.envs.rewards import WEIGHTS
+from quad_env.envs.rewards import total as walk_total
 from quad_env.envs.velocity_rewards import POSITIVE_REWARDS, VELOCITY_WEIGHTS, total
 
 STEPS = 150
@@ -45,6 +47,33 @@ def test_under_ppos_initial_noise_no_step_before_a_fall_has_a_negative_reward(en
     before_a_fall = [r for r, fell in zip(rewards, falls, strict=True) if not fell]
     assert min(before_a_fall) >= 0.0
     assert all(r >= VELOCITY_WEIGHTS["fall"] for r, fell in zip(rewards, falls, strict=True) if fell)  # −50 at worst
+
+
+WALK = {"default": lambda reward: AnymalResidualEnv(task="flat", walk_reward=reward),
+        "positive": lambda reward: AnymalResidualEnv(task="flat", walk_reward=reward)}
+
+
+def test_the_residual_walks_positive_reward_has_no_negative_step_before_a_fall_under_that_noise():
+    rewards, falls = _noisy_rewards(WALK["positive"], "positive")
+    assert min(r for r, fell in zip(rewards, falls, strict=True) if not fell) >= 0.0
+    assert all(r >= WEIGHTS["fall"] for r, fell in zip(rewards, falls, strict=True) if fell)
+
+
+def test_the_residual_walks_default_reward_has_negative_steps_under_that_noise():
+    """The shipped walk runs' reward, kept as it was (measured: 4 of 150 steps negative, down to −3.65)."""
+    rewards, falls = _noisy_rewards(WALK["default"], "default")
+    assert min(r for r, fell in zip(rewards, falls, strict=True) if not fell) < 0.0
+
+
+def test_the_walks_positive_reward_is_the_default_where_a_step_is_positive_and_keeps_the_fall():
+    good = {"reward_alive": 1.0, "reward_slip": -0.5, "reward_fall": 0.0}
+    assert walk_total(good, "positive") == walk_total(good, "default") == 0.5
+    assert walk_total({"reward_alive": 1.0, "reward_slip": -4.0, "reward_fall": 0.0}, "positive") == 0.0
+    assert walk_total({"reward_alive": 0.0, "reward_slip": -4.0, "reward_fall": -50.0}, "positive") == -50.0
+    with pytest.raises(ValueError, match=r"unknown walk reward 'clipped'; expected one of \['default', 'positive'\]"):
+        AnymalResidualEnv(task="flat", walk_reward="clipped")
+    with pytest.raises(ValueError, match="walk_reward='positive' applies to the walk's reward"):
+        AnymalResidualEnv(task="velocity", gait="trot", walk_reward="positive")
 
 
 def test_the_default_reward_pays_the_joint_pd_for_falling_under_that_noise():

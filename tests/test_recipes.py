@@ -50,6 +50,12 @@ def test_a_shipped_recipe_gives_the_settings_its_runs_recorded(name):
     assert [int(p.name[5:]) for p in runs] == [int(s) for s in args.seeds.split(",")]
     for d in runs:
         run = json.loads((d / "run.json").read_text())
+        if args.algo == "cma":  # a constant search: its settings, budget and initial mean
+            assert (run["task"], run["algo"], run["seed"]) == (args.task, "cma", int(d.name[5:]))
+            assert run["env_kwargs"] == o["env_kwargs"] and run["config"] == o["config"]
+            assert run["budget_steps"] == args.timesteps >= run["timesteps"] > args.timesteps * 0.8
+            assert {k: v for k, v in run["initial_action"].items() if v != 0.0} == (o["init_action"] or {})
+            continue
         assert (run["task"], run["algo"], run["n_envs"]) == (args.task, args.algo, args.n_envs)
         assert run["env_kwargs"] == o["env_kwargs"]
         assert run.get("init_action") == o["init_action"] and run.get("init_log_std") == o["init_log_std"]
@@ -69,7 +75,11 @@ def test_a_shipped_recipe_names_the_evaluations_its_folder_holds(name):
     for e in recipe.evaluations:
         result = json.loads((ROOT / recipe.shipped / e.folder / "policy_eval.json").read_text())
         assert result["episode_seeds"] == list(range(e.first_seed, e.first_seed + e.episodes))
-        if e.constant_action is None:
+        if e.versus is not None:  # a constant search: its best constant beside the other recipe's shipped runs
+            search = json.loads((_shipped(name)[0] / "run.json").read_text())
+            assert result["constant_action"]["action"] == search["best_action"]
+            assert [Path(r["dir"]).parts[-2:] for r in result["runs"]] == [d.parts[-2:] for d in _shipped(e.versus)]
+        elif e.constant_action is None:
             assert result.get("constant_action") is None
         else:
             held = recipe.train.get("hold_knobs", {})
@@ -83,7 +93,7 @@ def test_an_option_given_beside_a_recipe_replaces_the_recipes_own():
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--recipe", "residual_walk_tiny"], "unknown recipe 'residual_walk_tiny'; expected one of ['joint_pd'"),
+    (["--recipe", "residual_walk_tiny"], "unknown recipe 'residual_walk_tiny'; expected one of ['best_constant_residual_trot'"),
     (["--recipe", "../configs/flat"], "unknown recipe '../configs/flat'"),
     (["--train-only"], "--train-only applies to --recipe"),
     (["--eval-episodes", "3"], "--eval-episodes applies to --recipe"),

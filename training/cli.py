@@ -44,9 +44,10 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=1, help="processes: the runs and the baseline are rolled out in "
                    "parallel, each one's episodes in seed order in its own env (the same JSON for any number)")
-    p.add_argument("--constant-action", default=None, metavar="NAME=V,...",
+    p.add_argument("--constant-action", default=None, metavar="NAME=V,...|DIR",
                    help="also play the baseline's env at this constant action (knobs of the action table, "
-                        "quad_env/envs/residual_actions.py, in [-1, 1]; no learning) on the same seeds: policy_eval.json "
+                        "quad_env/envs/residual_actions.py, in [-1, 1]; no learning), or at the best constant of the "
+                        "search in DIR (quad-train --algo cma), on the same seeds: policy_eval.json "
                         "constant_action, paired_constant_vs_baseline and paired_runs_vs_constant")
     return p
 

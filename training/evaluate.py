@@ -44,8 +44,11 @@ BASELINE = {"env_id": "quad_env/AnymalResidual-v0", "zero_action": True}
 joint-PD run is compared with the analytic trot (``gait="trot"``)."""
 
 
-def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
-
+def episode_result(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
+    """One episode of ``env`` (seed ``seed``) under ``policy`` (observation → action): its return, progress, fall,
+    velocity error, success (velocity tasks: no fall and a mean velocity error below
+    :data:`~quad_env.envs.velocity_rewards.SUCCESS_VELOCITY_ERROR_MPS`; else no fall and 80 % of the commanded
+    distance), slip, QP failures, saturation and friction-cone ticks, and the policy steps it took."""
     obs, info = env.reset(seed=seed)
     command = info.get("command_mps", 0.0)
     floor_mu = getattr(info.get("scenario"), "floor_mu", None)  # the world's friction, which the controller is not told
@@ -53,9 +56,11 @@ def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
     x0, t0 = float(data.qpos[0]), float(data.time)
     ret, slip, failures, fell, sat, cone = 0.0, 0.0, 0, False, 0, 0
     errors: list[np.ndarray] = []  # v_xy − v_cmd of the steps the episode's mean error counts
+    steps = 0
     while True:
         action = policy(obs)
         obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
         if info.get("velocity_error_counted"):
             errors.append(info["velocity_error_vector_mps"])
         ret += reward
@@ -76,7 +81,7 @@ def _episode(env, policy, seed: int, velocity_task: bool) -> dict[str, Any]:
     policy_dt = env.unwrapped.ticks_per_step * env.unwrapped.torque_env.scenario.control_dt_s
     return {"return": ret, "progress_m": progress, "fell": fell, "slip_distance_m": slip, "qp_failures": failures,
             "velocity_error_mps": error, "torque_saturation_ticks": sat, "friction_cone_violation_ticks": cone,
-            "success": success, "simulated_s": float(data.time) - t0, "floor_mu": floor_mu,
+            "success": success, "simulated_s": float(data.time) - t0, "floor_mu": floor_mu, "policy_steps": steps,
             "stride_velocity_error_mps": stride_velocity_error(np.array(errors), max(1, round(STRIDE_S / policy_dt)))}
 
 
@@ -191,7 +196,7 @@ def rollouts(env_id: str, env_kwargs: dict[str, Any], policy_dir: str | None, al
     else:
         policy = policy_function(Path(policy_dir), {"algo": algo}, task)
     try:
-        return [_episode(env, policy, s, velocity_task)
+        return [episode_result(env, policy, s, velocity_task)
                 for s in tqdm(seeds, desc=progress_desc, disable=progress_desc is None, leave=False)]
     finally:
         env.close()
@@ -210,6 +215,27 @@ def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: b
                       leave=False):
             done[futures[f]] = f.result()
     return done  # type: ignore[return-value]
+
+
+SEARCH_KEYWORDS = (("gait", DEFAULT_GAIT), ("action_table", None), ("held_knobs", None), ("friction_estimate", False))
+"""The env keywords a constant search shares with the runs it is played beside (its action means the same there)."""
+
+
+def constant_of_search(folder: Path, run_kwargs: dict[str, Any], gait: str) -> dict[str, float]:
+    """The best constant action of a ``quad-train --algo cma`` run in ``folder`` (its ``run.json`` ``best_action``);
+    ``ValueError`` when the folder holds no such run, or its gait, action table, held knobs or friction estimate are
+    not the runs' (``run_kwargs``, the policies' env keywords; ``gait``: theirs)."""
+    path = folder / "run.json"
+    run = json.loads(path.read_text()) if path.is_file() else {}
+    if run.get("algo") != "cma" or "best_action" not in run:
+        raise ValueError(f"--constant-action {folder}: not a constant search (quad-train --algo cma writes run.json "
+                         "with algo 'cma' and best_action)")
+    theirs = {**run_kwargs, "gait": gait}
+    for key, default in SEARCH_KEYWORDS:
+        a, b = run["env_kwargs"].get(key, default), theirs.get(key, default)
+        if json.dumps(a, sort_keys=True) != json.dumps(b, sort_keys=True):
+            raise ValueError(f"--constant-action {folder}: the search ran with {key}={a!r}, the runs with {b!r}")
+    return dict(run["best_action"])
 
 
 def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path, progress: bool = True,
@@ -246,6 +272,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     # held knobs and their friction estimate (the constant action would mean one thing for some runs and another for
     # the rest).
     for key, default, what in (("velocity_reward", DEFAULT_REWARD, "velocity rewards"),
+                               ("walk_reward", "default", "walk rewards"),
                                ("action_table", None, "action tables"), ("held_knobs", None, "held knobs"),
                                ("friction_estimate", False, "friction estimates")):
         values = {json.dumps(r["env_kwargs"].get(key, default), sort_keys=True): r["env_kwargs"].get(key, default)
@@ -264,6 +291,9 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     base_kwargs = {"gait": gait} if gait != DEFAULT_GAIT else {}
     if reward != DEFAULT_REWARD:  # the baseline's return under the runs' reward
         base_kwargs["velocity_reward"] = reward
+    walk_reward = runs[0]["env_kwargs"].get("walk_reward", "default")
+    if walk_reward != "default":
+        base_kwargs["walk_reward"] = walk_reward
     if table is not None:  # zero action is the analytic controller in every table; the constant action is the runs'
         base_kwargs["action_table"] = table
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
@@ -271,7 +301,9 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]
     if constant_action is not None:
 
-        if isinstance(constant_action, str):
+        if isinstance(constant_action, (str, Path)) and Path(constant_action).is_dir():
+            constant_action = constant_of_search(Path(constant_action), runs[0]["env_kwargs"], gait)
+        elif isinstance(constant_action, str):
             constant_action = parse_named_action(constant_action, gait, "--constant-action", table=table)
         # Played in the whole table (the baseline's env), with the runs' held knobs at their values.
         clash = sorted(k for k in constant_action if k in held and constant_action[k] != held[k])
@@ -346,8 +378,9 @@ def _plot(result: dict[str, Any], out: Path) -> None:
         values = [r[key] for r in rows]
         axis.bar(labels, values, color=colors)
         if key + "_ci95" in rows[0]:
-            lo = [v - r[key + "_ci95"][0] for v, r in zip(values, rows, strict=True)]
-            hi = [r[key + "_ci95"][1] - v for v, r in zip(values, rows, strict=True)]
+            # max(0, ·): a Wilson bound at a rate of 0 or 1 equals the rate only up to rounding
+            lo = [max(0.0, v - r[key + "_ci95"][0]) for v, r in zip(values, rows, strict=True)]
+            hi = [max(0.0, r[key + "_ci95"][1] - v) for v, r in zip(values, rows, strict=True)]
             axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
         axis.set_title(label)
         axis.tick_params(axis="x", rotation=45)

@@ -29,7 +29,7 @@ from quad_env.envs.tasks import task_by_name
 from quad_env.envs.velocity_rewards import DEFAULT_REWARD, SUCCESS_VELOCITY_ERROR_MPS
 from quad_env.outputs import write_json_atomic
 from training.curve import read_monitor
-from training.evaluate import HELD_OUT_SEED, _episode, summary
+from training.evaluate import HELD_OUT_SEED, episode_result, summary
 
 WINDOW_STEPS = 20_000
 GRID_STEPS = 10_000
@@ -85,7 +85,7 @@ def baseline(task: str, episodes: int, gait: str = BASELINE_GAIT) -> dict[str, A
 
     env = gym.make("quad_env/AnymalResidual-v0", task=task, **({"gait": gait} if gait != DEFAULT_GAIT else {}))
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    eps = [_episode(env, lambda obs: zero, HELD_OUT_SEED + i, task_by_name(task).velocity) for i in range(episodes)]
+    eps = [episode_result(env, lambda obs: zero, HELD_OUT_SEED + i, task_by_name(task).velocity) for i in range(episodes)]
     env.close()
     return summary(eps)
 

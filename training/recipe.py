@@ -45,6 +45,9 @@ class Evaluation:
     constant_action: dict[str, float] | None = None
     """The constant action (no learning) the runs are also paired against; None: zero action alone."""
     first_seed: int = HELD_OUT_SEED
+    versus: str | None = None
+    """A constant-search recipe (``algo`` cma): the recipe whose trained runs are played beside its best constant
+    (their seed folders in ``OUT/../<versus>/``, else that recipe's shipped folder); the constant is this search's."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,11 @@ class Recipe:
     @property
     def task(self) -> str:
         return self.train["task"]
+
+    @property
+    def shipped_path(self) -> Path | None:
+        """The shipped folder as a path (``shipped`` is relative to the project's root), or None."""
+        return None if self.shipped is None else RECIPE_DIR.parent.parent / self.shipped
 
 
 def recipe_names() -> list[str]:
@@ -98,9 +106,19 @@ def load_recipe(name: str, train_options: set[str] | None = None) -> Recipe:
     for i, e in enumerate(data.get("evaluations", [])):
         if not isinstance(e, dict) or not isinstance(e.get("episodes"), int) or "folder" not in e:
             raise ValueError(f"recipe {path}: evaluations[{i}] needs 'folder' and an integer 'episodes', got {e!r}")
-        extra = sorted(set(e) - {"folder", "episodes", "constant_action", "first_seed"})
+        extra = sorted(set(e) - {"folder", "episodes", "constant_action", "first_seed", "versus"})
         if extra:
             raise ValueError(f"recipe {path}: evaluations[{i}] has unknown entries {extra}")
+        cma = train.get("algo") == "cma"
+        if cma != ("versus" in e):
+            raise ValueError(f"recipe {path}: evaluations[{i}]: " + (
+                "a constant search (algo cma) is evaluated 'versus' a recipe's runs" if cma else
+                "'versus' applies to a constant search (algo cma)"))
+        if cma and "constant_action" in e:
+            raise ValueError(f"recipe {path}: evaluations[{i}]: a constant search plays its own best constant, "
+                             "not a 'constant_action'")
+        if cma:
+            recipe_path(e["versus"])  # ValueError naming the recipes
         evaluations.append(Evaluation(**e))
     return Recipe(name, data.get("_comment", ""), train, tuple(evaluations), data.get("shipped"))
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from quad_env.envs.vector import default_spin_s
-from quad_env.eval.envelope.backends import BACKENDS, RAY_CONNECT_TIMEOUT_S, check_ray_address
+from quad_env.eval.envelope.backends import BACKENDS, ray_init
 from quad_env.processes import die_with_parent, parent_args
 from training.grouped_vec_env import worker_processes
 from training.train import train
@@ -65,18 +65,7 @@ def run_seeds(seeds: list[int], out: Path, backend: str = "local", jobs: int | N
                   default_spin_s(min(jobs, len(seeds)) * max(worker_processes(int(kwargs.get("n_envs", 2)),
                                                                                int(kwargs.get("envs_per_worker", 1))), 1))}
     if backend == "ray":
-        import ray
-
-        if ray_address is not None:
-            check_ray_address(ray_address)
-            os.environ.setdefault("RAY_gcs_server_port_wait_time_s", str(int(RAY_CONNECT_TIMEOUT_S)))
-            try:
-                ray.init(address=ray_address, log_to_driver=False)
-            except (ConnectionError, RuntimeError, TimeoutError) as e:
-                reason = str(e).strip().splitlines()[-1][:200] if str(e).strip() else type(e).__name__
-                raise ValueError(f"cannot reach the Ray cluster at {ray_address!r}: {reason}") from None
-        else:
-            ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+        ray = ray_init(jobs, ray_address)
         try:
             task = ray.remote(num_cpus=1)(_train_one)
             done = ray.get([task.remote(s, str(out), kwargs) for s in seeds])

@@ -27,6 +27,7 @@ import numpy as np
 import quad_env  # noqa: F401  (registers the envs)
 from controllers.gaits.registry import DEFAULT_GAIT, gait_entry
 from quad_env.envs.residual_actions import check_held_knobs, residual_gaits, table_of
+from quad_env.envs.rewards import check_walk_reward
 from quad_env.envs.tasks import task_by_name
 from quad_env.envs.vector import check_spin_s, default_spin_s
 from quad_env.envs.velocity_rewards import DEFAULT_REWARD, check_reward
@@ -70,10 +71,11 @@ def env_id_of(env: str) -> str:
 
 
 def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_table: str | None = None,
-               held_knobs: dict[str, float] | None = None, friction_estimate: bool = False) -> dict[str, Any]:
-    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity reward, action
-    table or held knob); the default reward and table, no held knobs and no friction estimate are left out, so that
-    the runs made before the choice existed keep their keywords."""
+               held_knobs: dict[str, float] | None = None, friction_estimate: bool = False,
+               walk_reward: str = "default") -> dict[str, Any]:
+    """``gym.make`` keywords of a training env (``ValueError`` for an unknown env, gait, velocity or walk reward,
+    action table or held knob); the default rewards and table, no held knobs and no friction estimate are left out, so
+    that the runs made before the choice existed keep their keywords."""
     env_id_of(env)
     if gait not in residual_gaits():
         raise ValueError(f"unknown gait {gait!r}; expected one of {residual_gaits()}")
@@ -95,6 +97,11 @@ def env_kwargs(env: str, gait: str, velocity_reward: str = "legged_gym", action_
         if env != "residual":
             raise ValueError("--hold-knobs applies to --env residual (the joint-PD policy has no knobs)")
         kwargs["held_knobs"] = check_held_knobs(held_knobs, gait, action_table)
+    if check_walk_reward(walk_reward) != "default":
+        if env != "residual" or gait_entry(gait).tracks_velocity_commands:
+            raise ValueError("--walk-reward applies to --env residual with the walk (--gait walk); the trot and the "
+                             "joint PD have --velocity-reward")
+        kwargs["walk_reward"] = walk_reward
     if friction_estimate:
         if env != "residual":
             raise ValueError("--friction-estimate applies to --env residual (it caps the μ the controller's QP is told)")
@@ -252,11 +259,12 @@ def earlier_sessions(run_dir: Path, start_step: int) -> tuple[list[dict[str, Any
 
 def check_new_run_options(init_action: dict[str, float] | None, hyperparams: dict[str, Any] | None, algo: str,
                           env: str, resume: Path | None, init_log_std: dict[str, float] | None = None) -> None:
-    """``ValueError`` unless a warm start and a per-knob initial noise go to a new PPO run of the residual env and
-    changed hyperparameters to a new run."""
-    for flag, given, what in (("--init-action", init_action, "warm-starts PPO on the residual env"),
-                              ("--init-log-std", init_log_std, "sets PPO's initial noise per knob of the residual env")):
-        if given and (algo != "ppo" or env != "residual"):
+    """``ValueError`` unless a warm start (PPO, or the constant search's initial mean) and a per-knob initial noise
+    (PPO) go to a new run of the residual env and changed hyperparameters to a new run."""
+    for flag, given, what, algos in (
+            ("--init-action", init_action, "warm-starts PPO (or the cma search) on the residual env", ("ppo", "cma")),
+            ("--init-log-std", init_log_std, "sets PPO's initial noise per knob of the residual env", ("ppo",))):
+        if given and (algo not in algos or env != "residual"):
             raise ValueError(f"{flag} {what}, not {algo} on {env!r}")
         if given and resume is not None:
             raise ValueError(f"{flag} starts a new run; a resumed run continues from its checkpoint's policy")
@@ -271,7 +279,7 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
           init_action: dict[str, float] | None = None, hyperparams: dict[str, Any] | None = None,
           action_table: str | None = None, init_log_std: dict[str, float] | None = None,
           held_knobs: dict[str, float] | None = None, friction_estimate: bool = False,
-          envs_per_worker: int = 1) -> Path:
+          envs_per_worker: int = 1, walk_reward: str = "default") -> Path:
     """Train and save ``out/model.zip``, ``out/vecnormalize.pkl`` and ``out/run.json``; returns ``out``.
 
     With ``n_envs`` > 1 the envs step in worker processes (:func:`vec_env_class`) that poll for ``worker_spin_s`` [s]
@@ -305,13 +313,13 @@ def train(task: str, algo: str, timesteps: int, n_envs: int, out: Path, resume: 
     check_new_run_options(init_action, hyperparams, algo, env, resume, init_log_std)
     given_spin_s = None if worker_spin_s is None else check_spin_s(worker_spin_s, "worker_spin_s")
     spin_s = (default_spin_s(workers) if given_spin_s is None else given_spin_s) if workers else 0.0
-    kwargs = env_kwargs(env, gait, velocity_reward, action_table, held_knobs, friction_estimate)
+    kwargs = env_kwargs(env, gait, velocity_reward, action_table, held_knobs, friction_estimate, walk_reward)
     cfg = load_config(task, env)
     earlier_run = json.loads((resume / "run.json").read_text()) if resume is not None and (resume / "run.json").is_file() else {}
     if earlier_run and earlier_run.get("env_kwargs", {}) != kwargs:
         raise ValueError(f"--resume {resume}: the run trained with env keywords {earlier_run.get('env_kwargs', {})}, "
-                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward, --action-table, --hold-knobs "
-                         "and --friction-estimate)")
+                         f"this session's are {kwargs} (give the run's --gait, --velocity-reward, --walk-reward, --action-table, "
+                         "--hold-knobs and --friction-estimate)")
     if hyperparams or earlier_run.get("hyperparams"):  # a resumed run's config: the one its first session trained with
 
         cfg = apply_hyperparams(cfg, algo, hyperparams or earlier_run["hyperparams"])

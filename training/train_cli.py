@@ -15,13 +15,14 @@ import numpy as np
 
 from quad_env.envs.vector import check_spin_s
 from quad_env.outputs import write_json_atomic
+from training.constant_search import CMA_DEFAULTS, check_settings, search_constant
 from training.evaluate import evaluate
 from training.grouped_vec_env import check_envs_per_worker
 from training.hyperparams import apply_hyperparams, parse_hyperparams
 from training.named_action import LOG_STD_BOUNDS, named_action_vector, parse_named_action
 from training.recipe import Recipe, as_defaults, load_recipe, recipe_names
 from training.seeds import parse_seeds, run_seeds, seed_dir
-from training.train import check_new_run_options, env_kwargs, load_config, train
+from training.train import check_new_run_options, env_id_of, env_kwargs, load_config, train
 from training.vec_bench import parse_layouts, run_bench
 
 
@@ -56,6 +57,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "comparison), precise (plus a fine tracking kernel and a friction-cone penalty), or "
                         "legged_gym_positive / precise_positive (a step's total but the fall clipped at zero: "
                         "falling never pays)")
+    p.add_argument("--walk-reward", default="default", choices=("default", "positive"),
+                   help="reward of the residual walk's tasks (quad_env.envs.rewards): default (the shipped walk runs) or "
+                        "positive (a step's total but the fall clipped at zero: falling never pays)")
     p.add_argument("--action-table", default=None, metavar="NAME",
                    help="what the residual's action means (quad_env/envs/residual_actions.py): the gait's own table (the "
                         "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
@@ -82,8 +86,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace entries of the task's hyperparameter file (training/configs/<task>.json) for a new "
                         "run, dotted for nested ones, values as JSON, e.g. policy_kwargs.log_std_init=-2 "
                         "learning_rate=1e-4; recorded in run.json hyperparams and config")
-    p.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
-    p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run")
+    p.add_argument("--algo", default="ppo", choices=("ppo", "sac", "cma"),
+                   help="ppo or sac (stable-baselines3), or cma: no policy, the best constant action of the residual's "
+                        "action table (the held knobs held), found by CMA-ES on the validation seeds 30000+i with "
+                        "--timesteps as the budget of policy steps (that of the PPO run it is compared with); "
+                        "--hyperparams popsize=, sigma0=, episodes_per_candidate=, objective=return|success set the "
+                        "search (training/constant_search.py), --init-action its initial mean, --jobs/--backend where "
+                        "its episodes run. Writes DIR/run.json (best_action) and DIR/constant_search.png; "
+                        "quad-policy-eval --constant-action DIR plays it")
+    p.add_argument("--timesteps", type=int, default=100_000, help="total policy steps (50 Hz) per run (--algo cma: the "
+                   "search's budget)")
     p.add_argument("--n-envs", type=int, default=2, help="parallel envs per run (SubprocVecEnv with spin-waiting workers when > 1)")
     p.add_argument("--envs-per-worker", type=int, default=1, metavar="K",
                    help="envs per worker process (must divide --n-envs): e.g. --n-envs 4 --envs-per-worker 2 steps 4 "
@@ -163,7 +175,7 @@ def run_options(args: argparse.Namespace) -> dict[str, Any]:
     if args.hold_knobs is not None:
         held_knobs = parse_named_action(args.hold_knobs, args.gait, "--hold-knobs", table=args.action_table)
     kwargs = env_kwargs(args.env, args.gait, args.velocity_reward, args.action_table, held_knobs,
-                        args.friction_estimate)  # a bad env, gait, reward, table or knob fails here
+                        args.friction_estimate, args.walk_reward)  # a bad env, gait, reward, table or knob fails here
     init_action = None
     if args.init_action is not None:
         init_action = parse_named_action(args.init_action, args.gait, table=args.action_table)
@@ -175,9 +187,13 @@ def run_options(args: argparse.Namespace) -> dict[str, Any]:
         named_action_vector(init_log_std, args.gait, held_knobs, "--init-log-std", args.action_table)
     hyperparams = None
     config = load_config(args.task, args.env)
+    if args.algo == "cma":  # the search's settings: its defaults, then --hyperparams
+        config = {"cma": dict(CMA_DEFAULTS)}
     if args.hyperparams is not None:
         hyperparams = parse_hyperparams(args.hyperparams)
         config = apply_hyperparams(config, args.algo, hyperparams)  # a bad key fails here
+    if args.algo == "cma":
+        config = {"cma": check_settings(config["cma"])}
     return {"held_knobs": held_knobs, "env_kwargs": kwargs, "init_action": init_action, "init_log_std": init_log_std,
             "hyperparams": hyperparams, "config": config}
 
@@ -205,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
                       action_std=float(np.exp(log_std)), seconds=args.bench_seconds,
                       repeats=args.bench_repeats)
             return 0
+        if args.algo == "cma":
+            _search_constants(args, o, recipe)
+            return 0
         if args.seeds is not None:
             seeds = parse_seeds(args.seeds)
             if args.resume is not None:
@@ -219,7 +238,8 @@ def main(argv: list[str] | None = None) -> int:
                              worker_spin_s=args.worker_spin_s, velocity_reward=args.velocity_reward,
                              init_action=init_action, hyperparams=hyperparams, action_table=args.action_table,
                              init_log_std=init_log_std, held_knobs=held_knobs,
-                             friction_estimate=args.friction_estimate, envs_per_worker=args.envs_per_worker)
+                             friction_estimate=args.friction_estimate, envs_per_worker=args.envs_per_worker,
+                             walk_reward=args.walk_reward)
             for d in dirs:
                 run = json.loads((d / "run.json").read_text())
                 print(f"{d}: {run['timesteps']} steps, {run['policy_steps_per_s']:.0f} policy steps/s "
@@ -236,12 +256,74 @@ def main(argv: list[str] | None = None) -> int:
         train(args.task, args.algo, args.timesteps, args.n_envs, args.out, args.resume, args.seed,
               not args.no_progress, args.checkpoint_every, args.eval_every, args.env, args.gait, args.n_steps,
               args.worker_spin_s, args.velocity_reward, init_action, hyperparams, args.action_table, init_log_std,
-              held_knobs, args.friction_estimate, envs_per_worker=args.envs_per_worker)
+              held_knobs, args.friction_estimate, envs_per_worker=args.envs_per_worker, walk_reward=args.walk_reward)
     except ValueError as exc:
         print(f"quad-train: error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {args.out}/model.zip and vecnormalize.pkl")
     return 0
+
+
+def _search_constants(args: argparse.Namespace, o: dict[str, Any], recipe: Recipe | None) -> None:
+    """``--algo cma``: one constant search per seed (``DIR/seed_<s>/`` with ``--seeds``, else ``DIR``), one after
+    another, each running its episodes on ``--jobs`` processes or Ray tasks (:mod:`training.constant_search`)."""
+    if args.env != "residual":
+        raise ValueError(f"--algo cma searches a constant action of the residual's table; --env {args.env} has none")
+    for flag, given in (("--resume", args.resume), ("--bench-vec-envs", args.bench_vec_envs),
+                        ("--init-log-std", args.init_log_std)):
+        if given is not None:
+            raise ValueError(f"{flag} does not apply to --algo cma (a search, not a policy)")
+    seeds = parse_seeds(args.seeds) if args.seeds is not None else [args.seed]
+    if recipe is not None and args.seeds is None:
+        raise ValueError(f"recipe {recipe.name!r} has no seeds: give --seeds")
+    jobs = args.jobs or 1
+    outs = []
+    for s in seeds:
+        out = seed_dir(args.out, s) if args.seeds is not None else args.out
+        outs.append(out)
+        run = search_constant(env_id_of(args.env), o["env_kwargs"], args.task, args.gait, args.action_table,
+                              o["held_knobs"], args.timesteps, s, out, o["config"]["cma"], o["init_action"], jobs,
+                              args.backend, args.ray_address, progress=not args.no_progress)
+        action = ",".join(f"{k}={v:.3f}" for k, v in run["best_action"].items())
+        print(f"{out}: {run['timesteps']} of {run['budget_steps']} policy steps, {len(run['generations'])} "
+              f"generations, {run['policy_steps_per_s']:.0f} policy steps/s; best constant {action}")
+    if recipe is not None:
+        _record_recipe(recipe, args)
+        if not args.train_only:
+            for e in recipe.evaluations:
+                runs = versus_runs(e.versus, args.out)
+                for s, search in zip(seeds, outs, strict=True):
+                    where = args.out / e.folder / (f"seed_{s}" if len(seeds) > 1 else "")
+                    episodes = args.eval_episodes or e.episodes
+                    result = evaluate(runs, args.task, episodes, where, progress=not args.no_progress, jobs=jobs,
+                                      constant_action=search, first_seed=e.first_seed)
+                    print(f"{where}/policy_eval.json: {episodes} episodes from seed {e.first_seed}; success: "
+                          f"{e.versus} {result['policy']['success_rate']:.2f} (runs pooled), best constant "
+                          f"{result['constant_action']['success_rate']:.2f}, zero action "
+                          f"{result['baseline']['success_rate']:.2f}")
+
+
+def versus_runs(name: str, out: Path) -> list[Path]:
+    """The trained runs of recipe ``name`` that a constant search in ``out`` is played beside: the seed folders of
+    ``out/../name/`` (``make learning`` puts every recipe in one parent), else those of the recipe's shipped folder;
+    ``ValueError`` when neither has a trained run."""
+    recipe = load_recipe(name)
+    for parent in (out.parent / name, recipe.shipped_path):
+        if parent is not None:
+            dirs = [seed_dir(parent, int(s)) for s in recipe.train.get("seeds", [])]
+            if dirs and all((d / "model.zip").is_file() for d in dirs):
+                return [_relative(d) for d in dirs]
+    raise ValueError(f"no trained runs of recipe {name!r} in {out.parent / name} or its shipped folder "
+                     f"({recipe.shipped}); train them first (make learning RECIPE={name})")
+
+
+def _relative(path: Path) -> Path:
+    """``path`` relative to the working directory where it lies below it (so that a shipped evaluation names its
+    runs as ``docs/results/...``), else as it is."""
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return path
 
 
 def _record_recipe(recipe: Recipe, args: argparse.Namespace) -> None:

@@ -52,7 +52,8 @@ The walk: terms of :mod:`quad_env.envs.rewards`, weighted in ``rewards.WEIGHTS``
 cone), ``velocity_error_mps`` (‖v_xy − v_cmd‖, heading frame), its vector ``velocity_error_vector_mps`` and the
 episode's running ``mean_velocity_error_mps`` (from 1 s: ``velocity_error_counted``), ``fell``. The reward:
 ``velocity_reward=`` ``legged_gym`` (default), ``precise``, or their ``_positive`` forms, where falling never pays
-(:mod:`quad_env.envs.velocity_rewards`).
+(:mod:`quad_env.envs.velocity_rewards`); the walk's ``walk_reward=`` ``default`` or ``positive`` (the same clip,
+:data:`quad_env.envs.rewards.WALK_REWARDS`).
 
 ## Friction estimate (``friction_estimate=True``; off by default)
 Once the gait walks, every step's measured contact forces and contact-point velocities of the loaded feet bound the
@@ -148,10 +149,11 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                  render_mode: str | None = None, robot: str = DEFAULT_ROBOT, camera: str = "track", gait: str = DEFAULT_GAIT,
                  observation_noise: float = 0.0, action_delay_ticks: int = 0, state_noise: float = 0.0,
                  velocity_reward: str = velocity_rewards.DEFAULT_REWARD, action_table: str | None = None,
-                 held_knobs: dict[str, float] | None = None, friction_estimate: bool = False) -> None:
+                 held_knobs: dict[str, float] | None = None, friction_estimate: bool = False,
+                 walk_reward: str = "default") -> None:
         EzPickle.__init__(self, task, policy_hz, reset_noise_scale, render_mode, robot, camera, gait,
                           observation_noise, action_delay_ticks, state_noise, velocity_reward, action_table, held_knobs,
-                          friction_estimate)
+                          friction_estimate, walk_reward)
         if not isinstance(friction_estimate, bool):
             raise ValueError(f"friction_estimate must be True or False, got {friction_estimate!r}")
         self.friction_estimate = FloorFrictionEstimate() if friction_estimate else None
@@ -174,6 +176,10 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
         if velocity_reward != velocity_rewards.DEFAULT_REWARD and not self.task.velocity:
             raise ValueError(f"velocity_reward={velocity_reward!r} applies to the velocity tasks; task {task!r} has "
                              "the walk's reward (quad_env.envs.rewards)")
+        self.walk_reward = rewards.check_walk_reward(walk_reward)
+        if walk_reward != "default" and self.gait_entry.tracks_velocity_commands:
+            raise ValueError(f"walk_reward={walk_reward!r} applies to the walk's reward; gait {gait!r} has the velocity "
+                             "reward (velocity_reward=)")
         self.torque_env = AnymalTorqueEnv(reset_noise_scale=reset_noise_scale, render_mode=render_mode, robot=robot,
                                           camera=camera)
         self.robot = default_robot_model(robot)
@@ -331,7 +337,7 @@ class AnymalResidualEnv(OverTorqueEnv, gym.Env, EzPickle):
                 "fall": rewards.fall(terminated),
             }
             weighted = rewards.weighted(terms)
-            reward = float(sum(weighted.values()))
+            reward = rewards.total(weighted, self.walk_reward)
         else:
             weighted = velocity_rewards.weighted(velocity_rewards.terms(
                 v_h, v_z, yaw_rate, w_xy, command, slip_max, clipped, self._last_action, bool(terminated),

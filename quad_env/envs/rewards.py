@@ -60,3 +60,25 @@ def action_rate(action: np.ndarray, previous: np.ndarray) -> float:
 def weighted(terms: dict[str, float]) -> dict[str, float]:
     """Each term times its weight (keys ``reward_<term>``)."""
     return {f"reward_{k}": WEIGHTS[k] * v for k, v in terms.items()}
+
+
+WALK_REWARDS = ("default", "positive")
+"""The residual walk's rewards (``walk_reward=``): ``default``, the weighted sum (the shipped walk runs); ``positive``,
+the sum of every term but the fall clipped at zero, plus the fall (legged_gym's ``only_positive_rewards``): under
+PPO's initial noise the default's clipped penalties still make some steps negative (measured 4 of 150 at std 1,
+down to −3.65), so a fall can end a stretch of negative steps; with the clip a longer episode never returns less."""
+
+
+def check_walk_reward(name: str) -> str:
+    """``name`` if it names a walk reward, else ``ValueError`` listing them."""
+    if name not in WALK_REWARDS:
+        raise ValueError(f"unknown walk reward {name!r}; expected one of {list(WALK_REWARDS)}")
+    return name
+
+
+def total(weighted_terms: dict[str, float], reward: str = "default") -> float:
+    """A step's reward from its weighted terms (:func:`weighted`) under the walk reward ``reward``."""
+    if reward == "default":
+        return float(sum(weighted_terms.values()))
+    fall_term = weighted_terms.get("reward_fall", 0.0)
+    return float(max(sum(v for k, v in weighted_terms.items() if k != "reward_fall"), 0.0) + fall_term)

@@ -108,8 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "with --experiment envelope, one envelope row per policy. The folders' model.zip and "
                    "vecnormalize.pkl are unpickled: load only folders you trust")
     p.add_argument("--task", default="hard", help="task of the residual env for --policy")
-    p.add_argument("--constant-action", default=None, metavar="NAME=V,...",
-                   help="with --policy: also play the baseline's env at this constant action (no learning), paired "
+    p.add_argument("--constant-action", default=None, metavar="NAME=V,...|DIR",
+                   help="with --policy: also play the baseline's env at this constant action, or the best constant of "
+                   "a quad-train --algo cma search in DIR (no learning), paired "
                    "against the baseline and the runs (quad-policy-eval --help)")
     p.add_argument("--runs", type=Path, nargs="+", default=None,
                    help="quad-train run folders of --experiment learning (the residual vs from-scratch comparison)")

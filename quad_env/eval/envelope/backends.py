@@ -65,6 +65,25 @@ def check_ray_address(address: str, timeout_s: float = RAY_CONNECT_TIMEOUT_S) ->
                              f"{timeout_s:g} s ({reason})")
 
 
+def ray_init(workers: int, address: str | None = None):
+    """Start Ray and return the ``ray`` module: a local cluster of ``workers`` CPUs, or (``address``) join a running
+    one, checked first (:func:`check_ray_address`) so that an unreachable head is a ``ValueError`` naming it."""
+    import ray
+
+    if address is None:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        return ray
+    check_ray_address(address)
+    # Ray retries the head's GCS once a second for 20 s or more; a clear error comes sooner this way.
+    os.environ.setdefault("RAY_gcs_server_port_wait_time_s", str(int(RAY_CONNECT_TIMEOUT_S)))
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except (ConnectionError, RuntimeError, TimeoutError) as e:
+        reason = str(e).strip().splitlines()[-1][:200] if str(e).strip() else type(e).__name__
+        raise ValueError(f"cannot reach the Ray cluster at {address!r}: {reason}") from None
+    return ray
+
+
 def _gcs_answer(target: str, timeout_s: float) -> str | None:
     """None if a Ray GCS at ``target`` answers ``NodeInfoGcsService.GetClusterId`` (an empty request) within
     ``timeout_s``, else the gRPC status that came back. A GCS with token authentication answers UNAUTHENTICATED
@@ -107,21 +126,8 @@ class Runner:
 
     def __enter__(self) -> Runner:
         if self.backend == "ray":
-            import ray
-
-            if self.ray_address is not None:
-                check_ray_address(self.ray_address)
-                # Ray retries the head's GCS once a second for 20 s or more; a clear error comes sooner this way.
-                os.environ.setdefault("RAY_gcs_server_port_wait_time_s", str(int(RAY_CONNECT_TIMEOUT_S)))
-                try:
-                    ray.init(address=self.ray_address, log_to_driver=False)
-                except (ConnectionError, RuntimeError, TimeoutError) as e:
-                    reason = str(e).strip().splitlines()[-1][:200] if str(e).strip() else type(e).__name__
-                    raise ValueError(f"cannot reach the Ray cluster at {self.ray_address!r}: {reason}") from None
-            else:
-                ray.init(num_cpus=self.workers, include_dashboard=False, log_to_driver=False)
-            self._ray = ray
-            self._task = ray.remote(run_keyed)
+            self._ray = ray_init(self.workers, self.ray_address)
+            self._task = self._ray.remote(run_keyed)
         elif self.workers > 1:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("spawn"),
                                              initializer=die_with_parent, initargs=parent_args())
