@@ -65,7 +65,7 @@ def test_training_cli_help_lists_every_command():
 
 
 PACKAGES = ("controllers", "quad_env", "training")
-OPTIONAL_DEPENDENCIES = {"stable_baselines3", "torch", "tensorboard", "rich", "ray", "grpc", "quadprog"}
+OPTIONAL_DEPENDENCIES = {"stable_baselines3", "torch", "tensorboard", "rich", "cma", "ray", "grpc", "quadprog"}
 """The extras (``train``, ``distributed``) and the bench's optional QP baseline: imported where they are used."""
 FLOORS = (
     ("controllers",),

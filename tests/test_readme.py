@@ -76,6 +76,8 @@ SMOKE = {
                          "--checkpoint-every", "1000000", "--no-progress"],
     "quad-train --n-envs": ["--timesteps", "256", "--n-steps", "32", "--eval-every", "1000000",
                             "--checkpoint-every", "1000000", "--no-progress"],
+    "quad-train --algo cma": ["--timesteps", "2000", "--hyperparams", "popsize=2", "episodes_per_candidate=2",
+                              "--no-progress"],
     "quad-policy-eval": ["--episodes", "1", "--no-progress"],
     "quad-bench": ["--repeats", "1", "--seconds", "0.2"],
 }
@@ -114,6 +116,7 @@ def test_every_command_the_readme_shows_runs(tmp_path, monkeypatch):
     assert "FAIL" not in report.replace("PASS/FAIL", "")  # make eval's claims hold
     for out in ("results/trot_1mps/walk.json", "results/envelope/envelope.json", "results/rtf/seed_0/run.json",
                 "results/rtf/eval_100/policy_eval.json", "results/smoke/seed_0/run.json", "results/rt/policy_eval.json",
-                "results/fast/run.json", "results/bench/bench.json"):
+                "results/fast/run.json", "results/best_constant/run.json",
+                "results/rt_vs_constant/policy_eval.json", "results/bench/bench.json"):
         assert (tmp_path / out).exists(), out
     assert len(ran) == len([c for c in _readme_commands() if not c.startswith("make ")])

@@ -34,12 +34,15 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
 from tqdm import tqdm
 
 import quad_env  # noqa: F401  (registers the envs)
 from quad_env.envs.residual_actions import free_knobs
 from quad_env.envs.tasks import task_by_name
+from quad_env.eval.envelope.backends import BACKENDS, ray_init
 from quad_env.outputs import write_json_atomic
 from quad_env.processes import die_with_parent, parent_args
 from training.evaluate import VALIDATION_SEED, episode_result
@@ -98,8 +101,6 @@ class _Pool:
     """Where the episodes run: this process (``jobs`` 1), a pool of ``jobs`` processes, or Ray tasks."""
 
     def __init__(self, backend: str, jobs: int, ray_address: str | None) -> None:
-        from quad_env.eval.envelope.backends import BACKENDS, ray_init
-
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; expected one of {list(BACKENDS)}")
         if ray_address is not None and backend != "ray":
@@ -217,11 +218,7 @@ def _named(names: tuple[str, ...], x) -> dict[str, float]:
 
 def plot(run: dict[str, Any], path: Path) -> None:
     """Scores and step size per generation, and the final mean action per knob."""
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     gens = run["generations"]
     g = [x["generation"] for x in gens]
     fig, ax = plt.subplots(1, 3, figsize=(15, 3.6))
