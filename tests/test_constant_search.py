@@ -102,6 +102,8 @@ def test_a_real_search_is_the_same_on_one_process_or_two(tmp_path):
     (["--init-action", "stride=0.5"], "--init-action: unknown knob 'stride' of the trot action table"),
     (["--init-log-std", "period=-2"], "--init-log-std sets PPO's initial noise per knob"),
     (["--env", "joint_pd", "--gait", "walk"], "--algo cma searches a constant action of the residual's table"),
+    (["--bench-vec-envs", "1x1"], "--bench-vec-envs does not apply to --algo cma"),
+    (["--resume", "results/x"], "--resume does not apply to --algo cma"),
 ])
 def test_a_bad_search_exits_2_naming_the_bad_value(argv, message, tmp_path, capfd):
     base = ["--algo", "cma", "--gait", "trot", "--task", "velocity", "--timesteps", "20000", "--out", str(tmp_path)]
@@ -153,3 +155,27 @@ def test_a_constant_search_recipe_is_evaluated_versus_a_recipe_and_nothing_else(
                                                                              "versus": "a"}]}))
     with pytest.raises(ValueError, match="'versus' applies to a constant search"):
         recipes.load_recipe("d")
+
+
+def test_a_constant_search_recipe_searches_then_plays_its_constant_beside_the_versus_recipes_runs(tmp_path, monkeypatch):
+    """``quad-train --recipe`` of a cma recipe: the search, then its evaluation of the other recipe's runs (found in
+    OUT/../<versus>/) paired against the search's best constant and zero action."""
+    monkeypatch.setattr(recipes, "RECIPE_DIR", tmp_path / "recipes")
+    (tmp_path / "recipes").mkdir()
+    shipped = json.loads((ROOT / "training" / "recipes" / "residual_trot.json").read_text())
+    (tmp_path / "recipes" / "rt.json").write_text(json.dumps({**shipped, "shipped": None}))
+    (tmp_path / "recipes" / "bc.json").write_text(json.dumps({
+        "train": {"env": "residual", "gait": "trot", "task": "velocity_hard", "algo": "cma", "seeds": [0],
+                  "timesteps": 1000, "hyperparams": {"popsize": 2, "episodes_per_candidate": 1}, "no_progress": True},
+        "evaluations": [{"folder": "eval_1", "episodes": 1, "versus": "rt"}]}))
+    for s in (0, 1, 2):  # the versus recipe's trained runs, where make learning puts them
+        (tmp_path / "learn" / "rt").mkdir(parents=True, exist_ok=True)
+        (tmp_path / "learn" / "rt" / f"seed_{s}").symlink_to(ROOT / "docs" / "results" / "learning_residual_trot" /
+                                                             f"seed_{s}")
+    out = tmp_path / "learn" / "bc"
+    assert quad_train(["--recipe", "bc", "--out", str(out)]) == 0
+    search = json.loads((out / "seed_0" / "run.json").read_text())
+    result = json.loads((out / "eval_1" / "policy_eval.json").read_text())
+    assert result["constant_action"]["action"] == search["best_action"]
+    assert [Path(r["dir"]).name for r in result["runs"]] == ["seed_0", "seed_1", "seed_2"]
+    assert result["episode_seeds"] == [20_000] and "paired_runs_vs_constant" in result

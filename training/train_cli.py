@@ -154,16 +154,29 @@ def _with_recipe(parser: argparse.ArgumentParser, argv: list[str] | None) -> tup
     return parser.parse_args(argv), recipe
 
 
-def _evaluate_recipe(recipe: Recipe, args: argparse.Namespace, dirs: list[Path]) -> None:
-    """The recipe's evaluations of the runs just trained (:func:`training.evaluate.evaluate`), each into
-    ``OUT/<folder>/``, with the recipe's episodes, first seed and constant action."""
+def _evaluate_recipe(recipe: Recipe, args: argparse.Namespace, dirs: list[Path],
+                     searches: dict[int, Path] | None = None) -> None:
+    """The recipe's evaluations (:func:`training.evaluate.evaluate`), each into ``OUT/<folder>/``, with the recipe's
+    episodes, first seed and constant action: of the runs just trained (``dirs``) or, for a constant search
+    (``searches``: its folder per search seed), of the ``versus`` recipe's runs beside each search's best constant
+    (``OUT/<folder>/seed_<s>/`` when there are several)."""
     for e in recipe.evaluations:
-        out = args.out / e.folder
         episodes = args.eval_episodes or e.episodes
-        result = evaluate(dirs, args.task, episodes, out, progress=not args.no_progress, jobs=args.jobs or 1,
-                          constant_action=e.constant_action, first_seed=e.first_seed)
-        print(f"{out}/policy_eval.json: {episodes} episodes from seed {e.first_seed}; success "
-              f"{result['policy']['success_rate']:.2f} (runs pooled), zero action {result['baseline']['success_rate']:.2f}")
+        if searches is None:
+            units = [(args.out / e.folder, dirs, e.constant_action)]
+        else:
+            runs = versus_runs(e.versus, args.out)
+            units = [(args.out / e.folder / (f"seed_{s}" if len(searches) > 1 else ""), runs, folder)
+                     for s, folder in searches.items()]
+        for out, policies, constant in units:
+            result = evaluate(policies, args.task, episodes, out, progress=not args.no_progress, jobs=args.jobs or 1,
+                              constant_action=constant, first_seed=e.first_seed)
+            line = (f"{out}/policy_eval.json: {episodes} episodes from seed {e.first_seed}; success "
+                    f"{result['policy']['success_rate']:.2f} (runs pooled), zero action "
+                    f"{result['baseline']['success_rate']:.2f}")
+            if searches is not None:
+                line += f", best constant {result['constant_action']['success_rate']:.2f}"
+            print(line)
 
 
 def run_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -214,15 +227,15 @@ def main(argv: list[str] | None = None) -> int:
         check_envs_per_worker(args.n_envs, args.envs_per_worker)
         if args.worker_spin_s is not None:
             check_spin_s(args.worker_spin_s, "--worker-spin-s")
+        if args.algo == "cma":
+            _search_constants(args, o, recipe)
+            return 0
         if args.bench_vec_envs is not None:
             layouts = parse_layouts(args.bench_vec_envs)
             log_std = load_config(args.task, args.env)[args.algo].get("policy_kwargs", {}).get("log_std_init", 0.0)
             run_bench(args.out, task=args.task, env=args.env, kwargs=kwargs, layouts=layouts,
                       action_std=float(np.exp(log_std)), seconds=args.bench_seconds,
                       repeats=args.bench_repeats)
-            return 0
-        if args.algo == "cma":
-            _search_constants(args, o, recipe)
             return 0
         if args.seeds is not None:
             seeds = parse_seeds(args.seeds)
@@ -269,8 +282,7 @@ def _search_constants(args: argparse.Namespace, o: dict[str, Any], recipe: Recip
     another, each running its episodes on ``--jobs`` processes or Ray tasks (:mod:`training.constant_search`)."""
     if args.env != "residual":
         raise ValueError(f"--algo cma searches a constant action of the residual's table; --env {args.env} has none")
-    for flag, given in (("--resume", args.resume), ("--bench-vec-envs", args.bench_vec_envs),
-                        ("--init-log-std", args.init_log_std)):
+    for flag, given in (("--resume", args.resume), ("--bench-vec-envs", args.bench_vec_envs)):
         if given is not None:
             raise ValueError(f"{flag} does not apply to --algo cma (a search, not a policy)")
     seeds = parse_seeds(args.seeds) if args.seeds is not None else [args.seed]
@@ -290,17 +302,7 @@ def _search_constants(args: argparse.Namespace, o: dict[str, Any], recipe: Recip
     if recipe is not None:
         _record_recipe(recipe, args)
         if not args.train_only:
-            for e in recipe.evaluations:
-                runs = versus_runs(e.versus, args.out)
-                for s, search in zip(seeds, outs, strict=True):
-                    where = args.out / e.folder / (f"seed_{s}" if len(seeds) > 1 else "")
-                    episodes = args.eval_episodes or e.episodes
-                    result = evaluate(runs, args.task, episodes, where, progress=not args.no_progress, jobs=jobs,
-                                      constant_action=search, first_seed=e.first_seed)
-                    print(f"{where}/policy_eval.json: {episodes} episodes from seed {e.first_seed}; success: "
-                          f"{e.versus} {result['policy']['success_rate']:.2f} (runs pooled), best constant "
-                          f"{result['constant_action']['success_rate']:.2f}, zero action "
-                          f"{result['baseline']['success_rate']:.2f}")
+            _evaluate_recipe(recipe, args, [], dict(zip(seeds, outs, strict=True)))
 
 
 def versus_runs(name: str, out: Path) -> list[Path]:

@@ -76,9 +76,16 @@ def check_walk_reward(name: str) -> str:
     return name
 
 
+def positive_total(weighted_terms: dict[str, float]) -> float:
+    """The sum of every weighted term but ``reward_fall`` clipped at zero, plus ``reward_fall`` (legged_gym's
+    ``only_positive_rewards``, whose termination reward is added after the clip): the walk's and the velocity rewards'
+    positive forms."""
+    rest = sum(v for k, v in weighted_terms.items() if k != "reward_fall")
+    return float(max(rest, 0.0) + weighted_terms.get("reward_fall", 0.0))
+
+
 def total(weighted_terms: dict[str, float], reward: str = "default") -> float:
     """A step's reward from its weighted terms (:func:`weighted`) under the walk reward ``reward``."""
     if reward == "default":
         return float(sum(weighted_terms.values()))
-    fall_term = weighted_terms.get("reward_fall", 0.0)
-    return float(max(sum(v for k, v in weighted_terms.items() if k != "reward_fall"), 0.0) + fall_term)
+    return positive_total(weighted_terms)

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from quad_env.envs.rewards import positive_total
 from quad_env.odometry import heading_frame
 
 VELOCITY_WEIGHTS: dict[str, float] = {
@@ -155,9 +156,7 @@ def total(weighted_terms: dict[str, float], reward: str = DEFAULT_REWARD) -> flo
     termination reward is added after the clip)."""
     if reward not in POSITIVE_REWARDS:
         return float(sum(weighted_terms.values()))
-    fall = weighted_terms.get("reward_fall", 0.0)
-    rest = sum(v for k, v in weighted_terms.items() if k != "reward_fall")
-    return float(max(rest, 0.0) + fall)
+    return positive_total(weighted_terms)
 
 
 def weighted(step_terms: dict[str, float], reward: str = DEFAULT_REWARD) -> dict[str, float]:
