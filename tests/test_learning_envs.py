@@ -27,6 +27,8 @@ JOINT_PD = "quad_env/AnymalJointPD-v0"
                                             (RESIDUAL, {"gait": "trot", "task": "velocity",
                                                         "action_table": "trot_wide_accel"}),
                                             (RESIDUAL, {"gait": "trot", "task": "velocity",
+                                                        "action_table": "trot_references"}),
+                                            (RESIDUAL, {"gait": "trot", "task": "velocity",
                                                         "held_knobs": {"torso_dx": 0.0, "period": -0.5}}),
                                             (RESIDUAL, {"gait": "trot", "task": "velocity_hard",
                                                         "friction_estimate": True})])
@@ -51,17 +53,19 @@ def test_zero_action_residual_trot_is_the_analytic_trot_bit_for_bit():
     np.testing.assert_array_equal(qpos_residual, torque_env.sim.data.qpos)
 
 
-def test_zero_action_is_the_same_trot_in_every_action_table_of_the_trot():
-    """The wide tables change what a nonzero period knob means, or add a knob, not what zero means (40 steps of
-    velocity_hard, bit for bit, rewards included; the command's rate limit acts from the start of the trot)."""
+@pytest.mark.parametrize("task", ["velocity_hard", "terrain"])
+def test_zero_action_is_the_same_trot_in_every_action_table_of_the_trot(task):
+    """The wide tables change what a nonzero period knob means, or add a knob, and the references table has knobs of
+    its own, not what zero means (40 steps of velocity_hard, bit for bit, rewards included; the command's rate limit
+    acts from the start of the trot; and on the terrain task's stairs, where the trot plans in NumPy)."""
     def run(**kw):
-        env = gym.make(RESIDUAL, gait="trot", task="velocity_hard", **kw).unwrapped
+        env = gym.make(RESIDUAL, gait="trot", task=task, **kw).unwrapped
         env.reset(seed=4)
         rewards = [env.step(np.zeros(env.action_space.shape, dtype=np.float32))[1] for _ in range(40)]
         return env.torque_env.sim.data.qpos.copy(), rewards
 
     qpos, rewards = run()
-    for table in ("trot_wide", "trot_wide_accel"):
+    for table in ("trot_wide", "trot_wide_accel", "trot_references"):
         qpos_t, rewards_t = run(action_table=table)
         np.testing.assert_array_equal(qpos, qpos_t)
         assert rewards == rewards_t
@@ -161,7 +165,7 @@ def test_bad_held_knobs_are_refused_naming_the_knob_or_the_value(held, message):
 def test_an_action_table_of_another_gait_or_an_unknown_one_is_refused_naming_the_gaits_tables():
     with pytest.raises(ValueError, match=r"unknown action_table 'trot_wide' for gait 'walk'; expected one of \['walk'\]"):
         gym.make(RESIDUAL, gait="walk", action_table="trot_wide")
-    with pytest.raises(ValueError, match=r"'wide'.*\['trot', 'trot_wide', 'trot_wide_accel'\]"):
+    with pytest.raises(ValueError, match=r"'wide'.*\['trot', 'trot_references', 'trot_wide', 'trot_wide_accel'\]"):
         gym.make(RESIDUAL, gait="trot", task="velocity", action_table="wide")
 
 

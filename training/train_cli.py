@@ -64,8 +64,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what the residual's action means (quad_env/envs/residual_actions.py): the gait's own table (the "
                         "default; the shipped runs) or, for the trot, trot_wide (period 0.44-0.76 s, the load ramps "
                         "following a shorter period) or trot_wide_accel (trot_wide and a twelfth knob, command_accel: "
-                        "the rate limits at which the reference follows a new command, 1 m/s^2 x 4^a). Recorded in "
-                        "run.json env_kwargs")
+                        "the rate limits at which the reference follows a new command, 1 m/s^2 x 4^a) or "
+                        "trot_references (18 knobs a constant cannot set per step: each leg's foothold offset +-0.08 m "
+                        "in x and y, swing apex 0.1 +- 0.04 m and swing duration +-0.03 s, and the torso's height "
+                        "+-0.05 m and pitch +-0.2 rad). Recorded in run.json env_kwargs")
     p.add_argument("--hold-knobs", default=None, metavar="NAME=V,...",
                    help="hold these knobs of the residual's action table at a fixed action value in [-1, 1] (e.g. "
                         "torso_dx=0,torso_dy=0 keeps the torso reference the analytic one); the policy acts on the "

@@ -56,11 +56,17 @@ from controllers.gaits.geometry import (
 )
 from controllers.gaits.trajectories import bump, swing_profile
 from controllers.gaits.trot_reference import (
+    ADJ_APEX,
+    ADJ_DX,
+    ADJ_DY,
+    ADJ_SIZE,
+    ADJ_SWING_S,
     MEM_FEET,
     MEM_LIFTOFF,
     MEM_POS,
     MEM_SIZE,
     MEM_STOPPED_AT,
+    MEM_SWING_ADJ,
     MEM_SWINGING,
     MEM_T0,
     MEM_T_LAST,
@@ -256,6 +262,8 @@ class TrotGait:
         self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
                                               normals=self._normals)
         self._no_feet = np.zeros((4, 3))
+        self._leg_adj = np.zeros((4, ADJ_SIZE))
+        """The per-leg adjustments (:meth:`set_leg_adjustments`; layout ``controllers.gaits.trot_reference.ADJ_*``)."""
         self._ready = False
         self._stop_requested = False
         self._stopped_at = None
@@ -270,6 +278,8 @@ class TrotGait:
     _liftoff = _MemField(MEM_LIFTOFF, (4, 3))
     _swinging = _MemField(MEM_SWINGING, (4,))
     """Whether each leg is in its swing (1.0 / 0.0)."""
+    _swing_adj = _MemField(MEM_SWING_ADJ, (4,))
+    """Each leg's swing-duration offset, latched at its latest lift-off [s]."""
 
     @property
     def _stopped_at(self) -> float | None:
@@ -317,6 +327,45 @@ class TrotGait:
                 self._t0 = self._t_last - c.start_s - tc * new.period_s / c.period_s
         self.config = new
 
+    def set_leg_adjustments(self, foothold_offsets_m, apex_offsets_m, swing_offsets_s) -> None:
+        """Per-leg adjustments of the steps (a residual policy's references; legs LF, LH, RF, RH), held until changed:
+
+        * ``foothold_offsets_m`` (4 × 2): added to each swing's planned foothold along the heading frame's x and y
+          [m], replanned every tick as the foothold itself is (on terrain: before the edge margin and the surface, and
+          until the foothold freezes);
+        * ``apex_offsets_m`` (4): added to the swing apex [m], at once on a plane (as :meth:`set_timing`'s apex); on
+          terrain the apex a swing keeps only rises (it must clear the ground);
+        * ``swing_offsets_s`` (4): added to the swing's duration [s], latched at the leg's next lift-off (a swing in
+          flight keeps its duration): its touchdown comes earlier (< 0) or later (> 0), its lift-off stays where the
+          schedule has it.
+
+        All zeros: the analytic trot, bit for bit. ``ValueError`` for a wrong shape, a non-finite value, an apex that
+        would not be > 0, a swing that would not last > 0 s, or one lengthened by more than
+        :meth:`longest_swing_offset_s` (its load ramp must end before the other pair lifts off)."""
+        d = np.asarray(foothold_offsets_m, dtype=float)
+        apex = np.asarray(apex_offsets_m, dtype=float)
+        swing = np.asarray(swing_offsets_s, dtype=float)
+        for name, value, shape in (("foothold_offsets_m", d, (4, 2)), ("apex_offsets_m", apex, (4,)),
+                                   ("swing_offsets_s", swing, (4,))):
+            if value.shape != shape or not np.all(np.isfinite(value)):
+                raise ValueError(f"{name} must be finite with shape {shape}, got {value!r}")
+        c = self.config
+        if np.any(c.apex_m + apex <= 0):
+            raise ValueError(f"apex_offsets_m {apex} leave an apex <= 0 m with apex_m {c.apex_m}")
+        longest = self.longest_swing_offset_s()
+        if np.any(c.swing_s + swing <= 0) or np.any(swing > longest + 1e-12):
+            raise ValueError(f"swing_offsets_s {swing} must keep each swing in (0, {c.swing_s + longest:.4f}] s: "
+                             f"a swing of {c.swing_s:.4f} s may grow by at most (duty − 0.5)·period − unload_s = "
+                             f"{longest:.4f} s")
+        adj = self._leg_adj
+        adj[:, ADJ_DX], adj[:, ADJ_DY], adj[:, ADJ_APEX], adj[:, ADJ_SWING_S] = d[:, 0], d[:, 1], apex, swing
+
+    def longest_swing_offset_s(self) -> float:
+        """The most a swing may be lengthened [s]: its touchdown's load ramp must end before the other pair's lift-off,
+        (duty − ½)·period − unload_s."""
+        c = self.config
+        return max(0.0, (c.duty - 0.5) * c.period_s - c.unload_s)
+
     def stop(self) -> None:
         """Stop back to a stand: the command goes to zero (at the rate limits), and at the first four-foot phase
         after the commanded velocity has reached zero every foot stays down (:attr:`stopped` turns True; the
@@ -352,6 +401,7 @@ class TrotGait:
         self._feet = feet.copy()  # where each foot stands (world)
         self._liftoff = feet.copy()
         self._swinging = np.zeros(4, dtype=bool)
+        self._swing_adj = np.zeros(4)
         if self.terrain_aware:
             self._goal = feet.copy()  # each swing's foothold (world), held once frozen
             self._apex = np.full(4, self.config.apex_m)
@@ -366,17 +416,22 @@ class TrotGait:
         tc = t - self._t0 - self.config.start_s
         return 0.0 if tc < 0 else (tc / self.config.period_s) % 1.0
 
+    def _leg_swing_duration(self, leg: int) -> float:
+        """Leg ``leg``'s swing duration [s]: the configured one plus the offset latched at its latest lift-off."""
+        return self.config.swing_s + self._mem[MEM_SWING_ADJ + leg]
+
     def _leg_swing_s(self, t: float, leg: int) -> float | None:
         """How long leg ``leg`` has been swinging at ``t`` [s], or None when it is in stance."""
         c = self.config
-        ts = leg_swing_time(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s, c.swing_s)
+        ts = leg_swing_time(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s,
+                            self._leg_swing_duration(leg))
         return None if ts < 0 else ts
 
     def _force_bound(self, t: float, leg: int) -> float:
         """The normal-force bound of a stance leg: ramped to 0 before its lift-off, up after its touchdown [N]."""
         c = self.config
-        return stance_force_bound(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s, c.swing_s,
-                                  c.unload_s, c.f_max_N)
+        return stance_force_bound(t - self._t0 - c.start_s, PAIR_OFFSET_SHARE[leg] * c.period_s, c.period_s,
+                                  self._leg_swing_duration(leg), c.unload_s, c.f_max_N)
 
     # --- the reference ---------------------------------------------------------------------------
     def reference(self, t: float, state: RobotState | None = None) -> Reference:
@@ -398,13 +453,13 @@ class TrotGait:
         if state is None:
             buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
                                                 self.command, self._stop_requested, t, False, self._no_feet[0],
-                                                self._no_feet[0], self._no_feet[0], self._no_feet)
+                                                self._no_feet[0], self._no_feet[0], self._no_feet, self._leg_adj)
         else:
             q = state.q  # RobotState's arrays are float64 ndarrays
             feet = (foot_contact_points(self.robot, q, self.normal) if feet_needed(mem, P, t) else self._no_feet)
             buffer, code = trot_plane_reference(mem, P, self.Rt, self.normal, self.ground_point, self._hip_offsets,
                                                 self.command, self._stop_requested, t, True, q[:3], q[3:7],
-                                                state.v[:3], feet)
+                                                state.v[:3], feet, self._leg_adj)
         return self._packed_base.with_packed(_STANCE_OF_CODE[code], buffer, PACKED_FIELDS)
 
     def _terrain_reference(self, t: float, state: RobotState | None) -> Reference:
@@ -467,20 +522,22 @@ class TrotGait:
                     self._liftoff[leg] = foot_contact_points(self.robot, state.q, self.normal)[leg]
                 else:
                     self._liftoff[leg] = self._feet[leg]
-                self._apex[leg] = c.apex_m
+                self._apex[leg] = self._leg_apex(leg)
+                if self._mem[MEM_SWING_ADJ + leg] != self._leg_adj[leg, ADJ_SWING_S]:  # the step's duration, latched
+                    self._mem[MEM_SWING_ADJ + leg] = self._leg_adj[leg, ADJ_SWING_S]
             stance[leg] = False
             f_max[leg] = 0.0
-            s = ts / c.swing_s
+            T = self._leg_swing_duration(leg)
+            s = ts / T
             p0 = self._liftoff[leg]
-            T = c.swing_s
             if s < TERRAIN_FREEZE_SHARE:
-                xy = self._foothold(leg, Rh, v_meas, c.swing_s - ts)[:2]
+                xy = self._foothold(leg, Rh, v_meas, T - ts)[:2]
                 self._goal[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
             goal = self._goal[leg]
             rise = goal[2] - p0[2]
             mode = level_mode(rise)
             self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
-                                                                 c.apex_m, self.robot.foot_radius))
+                                                                 self._leg_apex(leg), self.robot.foot_radius))
             apex = self._apex[leg]
             b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
             d = goal - p0
@@ -530,7 +587,16 @@ class TrotGait:
         offset = v * c.stance_s / 2 + c.feedback_gain_s * (v - v_cmd) + (self._height / (2 * GRAVITY)) * cross3(v, w)
         offset = np.clip(offset, -c.max_step_m, c.max_step_m)
         p = hip + offset
-        return p - self.normal * (self.normal @ (p - self.ground_point))
+        p = p - self.normal * (self.normal @ (p - self.ground_point))
+        dx, dy = self._leg_adj[leg, ADJ_DX], self._leg_adj[leg, ADJ_DY]
+        if dx != 0.0 or dy != 0.0:  # the leg's foothold offset, along the heading frame's x and y
+            p = p + Rh[:, 0] * dx + Rh[:, 1] * dy
+        return p
+
+    def _leg_apex(self, leg: int) -> float:
+        """Leg ``leg``'s swing apex [m]: the configured apex plus its offset (:meth:`set_leg_adjustments`)."""
+        d = self._leg_adj[leg, ADJ_APEX]
+        return self.config.apex_m if d == 0.0 else self.config.apex_m + d
 
 
 _STANCE_OF_CODE = tuple(tuple(bool(code >> leg & 1) for leg in range(4)) for code in range(16))

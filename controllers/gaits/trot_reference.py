@@ -25,12 +25,20 @@ from controllers.gaits.walk_reference import LAYOUT_SIZE
 GRAVITY = 9.81
 
 # The gait's state vector.
-MEM_VEL_CMD, MEM_YAW, MEM_POS, MEM_T_LAST, MEM_T0, MEM_FEET, MEM_LIFTOFF, MEM_SWINGING, MEM_STOPPED_AT = (
-    0, 3, 4, 7, 8, 9, 21, 33, 37)
-MEM_SIZE = 38
+MEM_VEL_CMD, MEM_YAW, MEM_POS, MEM_T_LAST, MEM_T0, MEM_FEET, MEM_LIFTOFF, MEM_SWINGING, MEM_STOPPED_AT, MEM_SWING_ADJ = (
+    0, 3, 4, 7, 8, 9, 21, 33, 37, 38)
+MEM_SIZE = 42
 """(vx, vy, yaw rate) rate-limited command [m/s, rad/s]; heading yaw [rad]; torso reference position (world) [m];
 the latest reference's time [s]; the clock's origin [s]; where each foot stands (4×3, world) [m]; where each swing
-lifted off (4×3) [m]; swinging flags (1.0 / 0.0); the time the trot stopped [s] (NaN: not stopped)."""
+lifted off (4×3) [m]; swinging flags (1.0 / 0.0); the time the trot stopped [s] (NaN: not stopped); each leg's
+swing-duration offset [s], latched at its lift-off from column :data:`ADJ_SWING_S` of the leg adjustments (0: the
+configured swing)."""
+
+ADJ_DX, ADJ_DY, ADJ_APEX, ADJ_SWING_S = range(4)
+ADJ_SIZE = 4
+"""The per-leg adjustments (4 × ADJ_SIZE, :meth:`controllers.gaits.trot.TrotGait.set_leg_adjustments`): the foothold
+offset along the heading frame's x and y [m], the swing apex offset [m], the swing-duration offset [s]. All zero: the
+analytic trot, bit for bit (no arithmetic is done with a zero row)."""
 
 # The trot's parameters (TrotConfig and the gait's plane), one float64 vector.
 (P_PERIOD, P_SWING, P_STANCE, P_START, P_APEX, P_HSHARE, P_K, P_MAX_STEP, P_ACCEL, P_YAW_ACCEL, P_MAX_LEAD, P_UNLOAD,
@@ -100,6 +108,12 @@ def _cross(a, b, out):
 
 
 @njit(cache=True)
+def leg_swing_duration(mem, P, leg):
+    """Leg ``leg``'s swing duration [s]: the configured swing plus the offset latched at its latest lift-off."""
+    return P[P_SWING] + mem[MEM_SWING_ADJ + leg]
+
+
+@njit(cache=True)
 def feet_needed(mem, P, t):
     """Whether :func:`trot_plane_reference` at ``t`` reads the measured feet: a leg lifts off, or a swing foot is in
     its descending half (the early-touchdown rule). The caller then passes their contact points."""
@@ -107,18 +121,20 @@ def feet_needed(mem, P, t):
         return False
     tc = t - mem[MEM_T0] - P[P_START]
     for leg in range(4):
-        ts = leg_swing_time(tc, PAIR_OFFSET_SHARE[leg] * P[P_PERIOD], P[P_PERIOD], P[P_SWING])
-        if ts >= 0.0 and (mem[MEM_SWINGING + leg] == 0.0 or ts / P[P_SWING] > 0.5):
+        swing = leg_swing_duration(mem, P, leg)
+        ts = leg_swing_time(tc, PAIR_OFFSET_SHARE[leg] * P[P_PERIOD], P[P_PERIOD], swing)
+        if ts >= 0.0 and (mem[MEM_SWINGING + leg] == 0.0 or ts / swing > 0.5):
             return True
     return False
 
 
 @njit(cache=True)
-def raibert_foothold(mem, P, leg, Rh, v_meas, time_to_touchdown, normal, ground_point, hip_offsets, out):
+def raibert_foothold(mem, P, leg, Rh, v_meas, time_to_touchdown, normal, ground_point, hip_offsets, leg_adj, out):
     """The Raibert foothold of ``leg`` on the plane (world) [m] for a touchdown ``time_to_touchdown`` [s] from now:
     p = p_hip + v T_st / 2 + k (v − v_cmd) + (h / 2g)(v × ω_cmd), the offset clipped to ±max_step per axis; p_hip
     is the hip's nominal foot position at touchdown (heading turned by the yaw command over the rest of the swing),
-    v the measured base velocity in the plane. Written to ``out``."""
+    v the measured base velocity in the plane; then the leg's foothold offset ``leg_adj[leg, ADJ_DX:ADJ_DY + 1]``
+    along the heading frame's x and y (in the plane). Written to ``out``."""
     vel = mem[MEM_VEL_CMD:MEM_VEL_CMD + 3]
     pos = mem[MEM_POS:MEM_POS + 3]
     v_cmd = np.empty(3)
@@ -142,13 +158,20 @@ def raibert_foothold(mem, P, leg, Rh, v_meas, time_to_touchdown, normal, ground_
     off = _dot_diff(normal, out, ground_point)
     for i in range(3):
         out[i] -= normal[i] * off
+    dx, dy = leg_adj[leg, ADJ_DX], leg_adj[leg, ADJ_DY]
+    if dx != 0.0 or dy != 0.0:  # the heading frame's x and y lie in the plane
+        for i in range(3):
+            out[i] += Rh[i, 0] * dx + Rh[i, 1] * dy
 
 
 @njit(cache=True)
 def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command, stop_requested, t, have_state,
-                         base_pos, quat_xyzw, v_lin_body, feet_now):
+                         base_pos, quat_xyzw, v_lin_body, feet_now, leg_adj):
     """Advance the trot's state ``mem`` to ``t`` [s] and return (the reference packed as
     :data:`controllers.gaits.walk_reference.LAYOUT`, the stance as a 4-bit code: bit ``leg`` set for a stance foot).
+
+    ``leg_adj`` (4 × :data:`ADJ_SIZE`): the per-leg adjustments; a swing's duration offset is latched at its lift-off,
+    the foothold and apex offsets act at once (the foothold is replanned every tick anyway).
 
     ``have_state``: the measured base position, orientation (x, y, z, w) and linear velocity (base frame) are given;
     ``feet_now`` (4×3): the feet's contact points, read where :func:`feet_needed` said so."""
@@ -208,7 +231,7 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
         quiet = True  # no leg swinging, none about to: the stop happens in a four-foot phase
         for leg in range(4):
             if mem[MEM_SWINGING + leg] != 0.0 or leg_swing_time(tc, PAIR_OFFSET_SHARE[leg] * period, period,
-                                                                swing) >= 0.0:
+                                                                leg_swing_duration(mem, P, leg)) >= 0.0:
                 quiet = False
         if quiet:
             mem[MEM_STOPPED_AT] = t
@@ -225,24 +248,28 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
             out[61 + leg] = P[P_F_MAX]
             stance_code |= 1 << leg
             continue
+        swing = leg_swing_duration(mem, P, leg)
         ts = leg_swing_time(tc, offset, period, swing)
         sw = MEM_SWINGING + leg
         if ts < 0.0:
             if mem[sw] != 0.0:  # touched down: it stands where it landed
                 mem[sw] = 0.0
-                raibert_foothold(mem, P, leg, Rh, v_meas, 0.0, normal, ground_point, hip_offsets,
+                raibert_foothold(mem, P, leg, Rh, v_meas, 0.0, normal, ground_point, hip_offsets, leg_adj,
                                  mem[MEM_FEET + 3 * leg:MEM_FEET + 3 * leg + 3])
             out[61 + leg] = stance_force_bound(tc, offset, period, swing, P[P_UNLOAD], P[P_F_MAX])
             stance_code |= 1 << leg
             continue
         p0 = mem[MEM_LIFTOFF + 3 * leg:MEM_LIFTOFF + 3 * leg + 3]
-        if mem[sw] == 0.0:  # lift-off: the swing starts where the foot is
+        if mem[sw] == 0.0:  # lift-off: the swing starts where the foot is; its duration offset is latched
             mem[sw] = 1.0
             for i in range(3):
                 p0[i] = feet_now[leg, i] if have_state else mem[MEM_FEET + 3 * leg + i]
+            if mem[MEM_SWING_ADJ + leg] != leg_adj[leg, ADJ_SWING_S]:
+                mem[MEM_SWING_ADJ + leg] = leg_adj[leg, ADJ_SWING_S]
+                swing = leg_swing_duration(mem, P, leg)
         out[61 + leg] = 0.0
         s = ts / swing
-        raibert_foothold(mem, P, leg, Rh, v_meas, swing - ts, normal, ground_point, hip_offsets, goal)
+        raibert_foothold(mem, P, leg, Rh, v_meas, swing - ts, normal, ground_point, hip_offsets, leg_adj, goal)
         b, db, ddb, _, _, _ = swing_profile(s, 0.0, P[P_HSHARE], Z_LINEAR)
         for i in range(3):
             d[i] = goal[i] - p0[i]
@@ -250,7 +277,10 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
         for i in range(3):
             d[i] -= normal[i] * nd  # in the ground plane
         h, dh, ddh = bump(s)
-        high = P[P_APEX] + P[P_TD_DEPTH]
+        apex = P[P_APEX]
+        if leg_adj[leg, ADJ_APEX] != 0.0:
+            apex = apex + leg_adj[leg, ADJ_APEX]
+        high = apex + P[P_TD_DEPTH]
         z = high * h - P[P_TD_DEPTH] * b
         dz = (high * dh - P[P_TD_DEPTH] * db) / swing
         ddz = (high * ddh - P[P_TD_DEPTH] * ddb) / (swing * swing)

@@ -23,6 +23,17 @@ Trot, wide timing and command ramp (``action_table="trot_wide_accel"``, 12): tro
                   (docs/results.md); this knob lets the policy decide how fast to follow. Zero action: the analytic
                   trot.
 
+Trot, references (``action_table="trot_references"``, 18): the references a constant cannot set, per leg and per
+                  step, in legs LF, LH, RF, RH: 0–3 ``foothold_dx_<leg>`` and 4–7 ``foothold_dy_<leg>``, each
+                  swing's foothold moved ±0.08 m along the heading frame's x and y (replanned every tick with the
+                  Raibert foothold; on terrain before the edge margin and the surface); 8–11 ``swing_apex_<leg>``,
+                  the leg's apex 0.1 + 0.04 a m; 12–15 ``swing_time_<leg>``, the leg's next swing lasts T_sw + 0.03 a s
+                  (latched at its lift-off; a longer swing is cut at (β − ½)T − u, the most whose load ramp ends
+                  before the other pair lifts off: 0.035 s for the trot's 0.6 s, β 0.6, 25 ms); 16 ``torso_dz``
+                  ±0.05 m and 17 ``torso_dpitch`` ±0.2 rad, in the torso reference's frame. The controller's gains,
+                  the QP's μ (the friction estimate's cap still applies) and the period are the configured ones.
+                  Zero action is the analytic trot.
+
 Held knobs (``held_knobs=`` of the residual env, :func:`check_held_knobs`): knobs fixed at an action value every step;
 the policy's action is the other knobs, in table order (:func:`free_knobs`), and the env places it among the held
 values before :func:`apply_action`.
@@ -47,16 +58,27 @@ PERIOD_OFFSET_S = 0.08
 ACCEL_FACTOR = 4.0
 """``command_accel`` a scales the trot's command rate limits by ACCEL_FACTOR^a."""
 _OFFSET_SCALE = np.array([POSITION_OFFSET_M] * 3 + [ANGLE_OFFSET_RAD] * 2)
+FOOTHOLD_OFFSET_M = 0.08
+SWING_TIME_OFFSET_S = 0.03
+REFERENCE_HEIGHT_OFFSET_M = 0.05
+REFERENCE_PITCH_OFFSET_RAD = 0.2
+"""The references table's scales (its knobs, the module docstring): foothold ±0.08 m a leg and axis, swing
+duration ±0.03 s, torso height ±0.05 m and pitch ±0.2 rad; the apex's is the trot's, :data:`APEX_OFFSET_M`."""
+_LEG_NAMES = ("LF", "LH", "RF", "RH")  # controllers.robots.legs.LEGS of ANYmal B and C
 
 ACTION_NAMES = {
     "walk": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
              "swing_apex", "qp_mu"),
     "trot": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
              "swing_apex", "qp_mu", "feedback_gain", "period"),
+    "trot_references": (*(f"foothold_dx_{leg}" for leg in _LEG_NAMES), *(f"foothold_dy_{leg}" for leg in _LEG_NAMES),
+                        *(f"swing_apex_{leg}" for leg in _LEG_NAMES), *(f"swing_time_{leg}" for leg in _LEG_NAMES),
+                        "torso_dz", "torso_dpitch"),
 }
 """The knob sets: a table's own knobs (a table may add knobs: :attr:`ActionTable.knobs`). ``walk``: a gait whose
 swing apex is its ``apex_m`` (offsets in world axes); ``trot``: a gait with ``set_timing`` (period, apex, foothold
-gain, load ramps and command rate limits; offsets in the torso reference's frame)."""
+gain, load ramps and command rate limits; offsets in the torso reference's frame); ``trot_references``: a trot's
+per-leg references (``set_leg_adjustments``) and its torso's height and pitch."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +94,8 @@ class ActionTable:
         extra_knobs: knobs after the set's own (:data:`ACTION_NAMES`), in order.
         body_frame: the torso offsets are in the torso reference's frame and the gait's timing knobs go through its
             ``set_timing`` (the trot's tables); else offsets in world axes and the apex set on the gait's ``apex_m``.
+        family: the knob set of the gaits that take this table (None: its own ``knob_set``); a gait takes every table
+            of its default table's family (:func:`gait_tables`).
     """
 
     name: str
@@ -80,6 +104,12 @@ class ActionTable:
     ramps_follow_period: bool = False
     extra_knobs: tuple[str, ...] = ()
     body_frame: bool = False
+    family: str | None = None
+
+    @property
+    def gait_family(self) -> str:
+        """The knob set of the gaits that take this table."""
+        return self.knob_set if self.family is None else self.family
 
     @property
     def knobs(self) -> tuple[str, ...]:
@@ -89,15 +119,15 @@ class ActionTable:
     @property
     def label(self) -> str:
         """How messages name the table: its knob set where the knobs are the set's own, else the table's name."""
-        return self.name if self.extra_knobs else self.knob_set
-
+        return self.name if self.extra_knobs or self.family is not None else self.knob_set
 
 
 ACTION_TABLES = {"walk": ActionTable("walk", "walk"), "trot": ActionTable("trot", "trot", body_frame=True),
                  "trot_wide": ActionTable("trot_wide", "trot", period_offset_s=0.16, ramps_follow_period=True,
                                           body_frame=True),
                  "trot_wide_accel": ActionTable("trot_wide_accel", "trot", period_offset_s=0.16,
-                                                ramps_follow_period=True, extra_knobs=("command_accel",), body_frame=True)}
+                                                ramps_follow_period=True, extra_knobs=("command_accel",), body_frame=True),
+                 "trot_references": ActionTable("trot_references", "trot_references", body_frame=True, family="trot")}
 
 
 def gait_tables(gait: str) -> tuple[str, ...]:
@@ -106,7 +136,7 @@ def gait_tables(gait: str) -> tuple[str, ...]:
     default = gait_entry(gait).action_table
     if default is None:
         return ()
-    return tuple(k for k, t in ACTION_TABLES.items() if t.knob_set == ACTION_TABLES[default].knob_set)
+    return tuple(k for k, t in ACTION_TABLES.items() if t.gait_family == ACTION_TABLES[default].gait_family)
 
 
 def residual_gaits(velocity_tasks: bool = False) -> list[str]:
@@ -174,11 +204,12 @@ def rpy(roll: float, pitch: float) -> np.ndarray:
     return Ry @ Rx
 
 
-def _torso_adjust(a: np.ndarray, body_frame: bool):
-    """The reference map of the torso offsets a[:5], or None for zero offsets (the reference is left untouched)."""
+def _torso_adjust(a: np.ndarray, body_frame: bool, scale: np.ndarray = _OFFSET_SCALE):
+    """The reference map of the torso offsets a[:5] (x, y, z, roll, pitch; scaled by ``scale``), or None for zero
+    offsets (the reference is left untouched)."""
     if not a[:5].any():  # zero offsets (held torso knobs, the analytic trot): no map
         return None
-    offsets = a[:5] * _OFFSET_SCALE
+    offsets = a[:5] * scale
     rot = None if offsets[3] == 0.0 and offsets[4] == 0.0 else rpy(offsets[3], offsets[4])
     shift = None if not np.any(offsets[:3]) else offsets[:3]
     if shift is None and rot is None:
@@ -197,6 +228,9 @@ def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base
     loop's reference map; ``base_config`` is the gait's configuration at reset (the trot's period, apex, gain and
     load ramps are offsets from it). ``mu_cap`` [-]: the most μ the QP is told, whatever the action
     (:mod:`controllers.wbc.friction_estimate`; None: no cap)."""
+    if table.knob_set == "trot_references":
+        _apply_references(a, controller, gait, loop, mu_cap)
+        return
     mu0 = controller.config.qp.mu  # MU0 unless the episode told the controller another μ
     mu = None if a[8] == 0.0 else mu0 * 2.0 ** a[8]
     if mu_cap is not None and (mu0 if mu is None else mu) > mu_cap:
@@ -217,3 +251,20 @@ def apply_action(table: ActionTable, a: np.ndarray, controller, gait, loop, base
     gait.set_timing(period_s, base_config.apex_m + APEX_OFFSET_M * a[7],
                     base_config.feedback_gain_s + GAIN_OFFSET_S * a[9], unload_s, accel)
     loop.adjust = _torso_adjust(a, body_frame=True)
+
+
+_REFERENCE_TORSO_SCALE = np.array([0.0, 0.0, REFERENCE_HEIGHT_OFFSET_M, 0.0, REFERENCE_PITCH_OFFSET_RAD])
+
+
+def _apply_references(a: np.ndarray, controller, gait, loop, mu_cap: float | None) -> None:
+    """The ``trot_references`` table (module docstring): the gait's per-leg adjustments and the torso's height and
+    pitch offsets; the gains and μ as configured (μ cut to ``mu_cap`` where the friction estimate says so)."""
+    mu0 = controller.config.qp.mu
+    controller.set_adjustments(1.0, 1.0, mu_cap if mu_cap is not None and mu0 > mu_cap else None)
+    feet = np.stack([a[0:4], a[4:8]], axis=1) * FOOTHOLD_OFFSET_M
+    longest = gait.longest_swing_offset_s()
+    swing = np.minimum(a[12:16] * SWING_TIME_OFFSET_S, longest)
+    gait.set_leg_adjustments(feet, a[8:12] * APEX_OFFSET_M, swing)
+    torso = np.zeros(5)
+    torso[2], torso[4] = a[16], a[17]
+    loop.adjust = _torso_adjust(torso, body_frame=True, scale=_REFERENCE_TORSO_SCALE)

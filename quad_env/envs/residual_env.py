@@ -18,7 +18,9 @@ forces and torque limits.
 
 ``action_table=`` picks what the action means (default: the gait's own table); the trot also has ``"trot_wide"``,
 the same knobs with a period range of 0.44–0.76 s, and ``"trot_wide_accel"``, those and a twelfth knob, the rate at
-which the reference velocity follows a new command (:mod:`quad_env.envs.residual_actions`). ``held_knobs=`` ({knob: a})
+which the reference velocity follows a new command, and ``"trot_references"``, 18 per-leg references (foothold
+offsets, swing apexes and durations) and the torso's height and pitch (:mod:`quad_env.envs.residual_actions`).
+``held_knobs=`` ({knob: a})
 holds those knobs at a fixed value every step: the action space is then the other knobs, in table order
 (``action_names``), and so is the observation's ``last_action``.
 
