@@ -162,3 +162,10 @@ class Episode:
         if self.odometer is None:
             raise ValueError("this episode has no odometry: give odometry_start")
         return self.odometer.mean_velocity()
+
+    def mean_heading_velocity(self) -> list[float]:
+        """(vx [m/s], vy [m/s], yaw rate [rad/s]) in the heading frame of each instant, from the odometry's start tick
+        (:meth:`quad_env.odometry.Odometer.mean_heading_velocity`)."""
+        if self.odometer is None:
+            raise ValueError("this episode has no odometry: give odometry_start")
+        return self.odometer.mean_heading_velocity()

@@ -41,7 +41,9 @@ def mean_velocity(p0: np.ndarray, yaw0: float, t0: float, q: np.ndarray, yaw: fl
 
 
 class Odometer:
-    """The torso's mean velocity from sample ``start`` on, in the heading frame of that sample.
+    """The torso's mean velocity from sample ``start`` on, in the heading frame of that sample (:meth:`mean_velocity`,
+    the chord), and in the heading frame of each instant (:meth:`mean_heading_velocity`, what a velocity command
+    asks for while the robot turns).
 
     Feed it every sample in order (:meth:`update`); the yaw is unwrapped from one sample to the next, so turns of more
     than π count in full.
@@ -54,6 +56,8 @@ class Odometer:
         self._origin: tuple[np.ndarray, float, float] | None = None
         self._q: np.ndarray | None = None
         self._t = 0.0
+        self._heading_prev = 0.0
+        self._along = [0.0, 0.0]  # Σ R(ψ_{k−1})ᵀ (p_k − p_{k−1}) from the start sample [m]
 
     def update(self, k: int, t: float, q: np.ndarray) -> None:
         """Sample ``k`` at time ``t`` [s] with configuration ``q`` (Pinocchio)."""
@@ -63,6 +67,12 @@ class Odometer:
         self._yaw_prev = heading
         if k == self.start:
             self._origin = (np.array(q[:2]), self.yaw, t)
+        elif self._origin is not None and self._q is not None:  # the step in the heading frame of the previous sample
+            c, s = math.cos(self._heading_prev), math.sin(self._heading_prev)
+            dx, dy = heading_frame(c, s, float(q[0] - self._q[0]), float(q[1] - self._q[1]))
+            self._along[0] += dx
+            self._along[1] += dy
+        self._heading_prev = heading
         self._q, self._t = q, t
 
     def mean_velocity(self) -> list[float]:
@@ -71,6 +81,16 @@ class Odometer:
             return [0.0, 0.0, 0.0]
         p0, yaw0, t0 = self._origin
         return [float(v) for v in mean_velocity(p0, yaw0, t0, self._q, self.yaw, self._t)]
+
+    def mean_heading_velocity(self) -> list[float]:
+        """(vx [m/s], vy [m/s], yaw rate [rad/s]) from the start sample to the last, the planar velocity in the heading
+        frame of each instant: Σ R(ψ_{k−1})ᵀ (p_k − p_{k−1}) / (t − t_start); on a straight path it is
+        :meth:`mean_velocity`, on a turn it is what a (vx, vy, yaw rate) command asks (the chord is not)."""
+        if self._origin is None or self._q is None or not self._t > self._origin[2]:
+            return [0.0, 0.0, 0.0]
+        _, yaw0, t0 = self._origin
+        dt = self._t - t0
+        return [self._along[0] / dt, self._along[1] / dt, (self.yaw - yaw0) / dt]
 
 
 class QPLossRule:

@@ -392,6 +392,8 @@ def _envelope_rows(e: dict[str, Any]) -> list[str]:
                  f"{st.get('rollout_duration_s', 10.0):g} s (bisection)")
         out.append(_row(f"envelope, {r['row']}", claim,
                         "; ".join(parts) + f" ({r['rollouts']} rollouts)", REPORTED, "envelope_push.png"))
+        if r.get("command_grid"):
+            out.append(_command_grid_row(r, e.get("settings", {}).get("command_grid", {})))
     by_row = {r["row"]: r for r in e["rows"]}
     if "pc_trot" in by_row and "pc_walk" in by_row:
         out.append(_trot_over_walk_row(by_row["pc_trot"], by_row["pc_walk"]))
@@ -400,6 +402,31 @@ def _envelope_rows(e: dict[str, Any]) -> list[str]:
         if r.get("controller") == "residual" and base is not None:
             out.append(_policy_over_pc_row(r, base))
     return out
+
+
+COMMAND_BOX_TARGET = {"vx_mps": 0.8, "vy_mps": 0.3, "yaw_rate_radps": 0.8}
+"""The command box the trot's grid should hold (the off-the-flat issue's target)."""
+
+
+def _command_grid_row(r: dict[str, Any], settings: dict[str, Any]) -> str:
+    """The command grid of an envelope row: how many points held, the largest held box, and the target box's points."""
+    g = r["command_grid"]
+    box = g["accepted_box"]
+    box_text = "none" if box is None else ", ".join(f"{a} {lo:g}…{hi:g}" for a, (lo, hi) in box.items())
+    inside = [p for p in g["points"] if all(abs(v) <= COMMAND_BOX_TARGET[a] + 1e-9
+                                            for a, v in zip(COMMAND_BOX_TARGET, p["command"], strict=True))]
+    failing = [tuple(p["command"]) for p in inside if not p["held"]]
+    seeds = settings.get("seeds", [0, 1, 2])
+    claim = (f"the commands held on every one of {len(seeds)} seeds (10 s, no fall or lost control, velocity error < "
+             f"{settings.get('max_velocity_error_mps', 0.15)} m/s, yaw-rate error < "
+             f"{settings.get('max_yaw_rate_error_radps', 0.15)} rad/s); target: all of |vx| ≤ 0.8, |vy| ≤ 0.3, "
+             "|yaw rate| ≤ 0.8")
+    measured = (f"{g['held']} of {g['total']} grid points held; largest held box: {box_text}; the target box's "
+                f"{len(inside)} points: {len(inside) - len(failing)} held"
+                + (f", failing {', '.join(str(c) for c in failing[:6])}{' …' if len(failing) > 6 else ''}"
+                   if failing else ""))
+    return _row(f"command grid, {r['row']}", claim, measured, not failing,
+                "envelope_command_grid.png")
 
 
 def _limit_pairs(policy: dict[str, Any], pc: dict[str, Any]):

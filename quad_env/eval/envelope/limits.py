@@ -34,8 +34,9 @@ from quad_env.eval.envelope.rollout import (
     row_kind,
 )
 
-FAMILIES = ("push", "push_random", "mu", "payload", "slope", "command")
-"""The limit families a sweep may be restricted to (``--limits``)."""
+FAMILIES = ("push", "push_random", "mu", "payload", "slope", "command", "command_grid")
+"""The limit families a sweep may be restricted to (``--limits``); ``command_grid`` is no bisection but every point
+of the gait's command grid (:mod:`quad_env.eval.envelope.command_grid`), on the analytic rows of a gait with one."""
 PUSH_RANGE_NS = (0.0, 40.0)
 MU_RANGE = (1.0, 0.05)
 PAYLOAD_RANGE_KG = (0.0, 40.0)

@@ -91,6 +91,8 @@ class RolloutSpec:
         duration_s: how long the rollout must stand [s] (10; shorter for smoke tests).
         policy_digest: for a ``policy:DIR`` row, a digest of its model and VecNormalize files (filled in), so that a
             cache never answers for a policy that has since changed.
+        grid: a rollout of the command grid (:mod:`quad_env.eval.envelope.command_grid`): its result adds the mean
+            velocity in the heading frame of each instant (``heading_velocity``); left out of the key when False.
     """
 
     row: str
@@ -106,6 +108,7 @@ class RolloutSpec:
     command: tuple[float, float, float] | None = None
     duration_s: float = DURATION_S
     policy_digest: str | None = None
+    grid: bool = False
 
     def __post_init__(self) -> None:
         gait = row_kind(self.row)[1]
@@ -129,6 +132,8 @@ class RolloutSpec:
         fields = dataclasses.asdict(self)
         if fields["policy_digest"] is None:
             del fields["policy_digest"]
+        if not fields["grid"]:
+            del fields["grid"]
         return json.dumps(fields, sort_keys=True)
 
     @classmethod
@@ -191,10 +196,13 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
     episode.reset()
     end = episode.run(n)
     env.close()
-    return {"fell": end.fell or end.diverged, "fall_time_s": end.fall_time_s, "diverged": end.diverged,
-            "error": end.error, "lost_control": end.lost_control, "longest_qp_failure_run": episode.qp_loss.longest,
-            "velocity": episode.mean_velocity(), "qp_failures": int(controller.qp_failures),
-            "wall_s": time.perf_counter() - t_start}
+    result = {"fell": end.fell or end.diverged, "fall_time_s": end.fall_time_s, "diverged": end.diverged,
+              "error": end.error, "lost_control": end.lost_control, "longest_qp_failure_run": episode.qp_loss.longest,
+              "velocity": episode.mean_velocity(), "qp_failures": int(controller.qp_failures),
+              "wall_s": time.perf_counter() - t_start}
+    if spec.grid:
+        result["heading_velocity"] = episode.mean_heading_velocity()
+    return result
 
 
 def holds(spec: RolloutSpec, result: dict[str, Any]) -> bool:

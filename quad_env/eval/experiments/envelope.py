@@ -6,7 +6,9 @@ each round runs every rollout their current points need, on the chosen backend, 
 rollouts go to ``envelope_cache.jsonl`` as they arrive; ``--resume`` starts from it. ``envelope.json`` holds per row
 every limit (a number, or ``"below range"`` when even the safe end fails; ``at_range_end`` lists those that held at
 the range's hard end), the number of distinct rollouts and their summed compute time, and the sweep's settings;
-``envelope_push.png`` the push limits per direction (polar), ``envelope_limits.png`` the scalar ones.
+``envelope_push.png`` the push limits per direction (polar), ``envelope_limits.png`` the scalar ones. The
+``command_grid`` family adds each analytic row's ``command_grid`` (:mod:`quad_env.eval.envelope.command_grid`: every
+grid point on 3 seeds and the largest box of held points, ``accepted_box``) and ``envelope_command_grid.png``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from tqdm.auto import tqdm  # noqa: E402
 from quad_env.eval.envelope.backends import Runner  # noqa: E402
 from quad_env.eval.envelope.bisect import BELOW_RANGE  # noqa: E402
 from quad_env.eval.envelope.cache import RolloutCache  # noqa: E402
+from quad_env.eval.envelope.command_grid import grid_result, grid_rows, grid_settings, grid_specs  # noqa: E402
+from quad_env.eval.envelope.command_grid import plot as plot_grid  # noqa: E402
 from quad_env.eval.envelope.limits import (  # noqa: E402
     AXES,
     COMMAND_RANGES,
@@ -69,13 +73,19 @@ def run(sweep: SweepSettings, out: Path, backend: str = "local", workers: int | 
         if row.startswith(POLICY_PREFIX):
             check_policy_row(row[len(POLICY_PREFIX):])
     limits = {row: row_limits(row, sweep) for row in sweep.rows}
+    grids = {row: grid_specs(row, duration_s=sweep.duration_s)
+             for row in (grid_rows(sweep.rows) if "command_grid" in sweep.families else ())}
     cache = RolloutCache(out / CACHE, resume)
     try:
         bound = sum(len(b.seeds) * (b.steps + 2) for lim in limits.values() for b in lim.values())
+        bound += sum(len(specs) for specs in grids.values())
         bar = tqdm(total=bound, desc="envelope rollouts (bound)", unit="rollout", disable=not progress)
         t0 = time.perf_counter()
         used: dict[str, set[str]] = {row: set() for row in sweep.rows}
         with Runner(backend, workers, cache, ray_address, bar) as runner:
+            grid_results = runner.run([s for specs in grids.values() for s in specs])
+            for row, specs in grids.items():
+                used[row].update(s.key for s in specs)
             while True:
                 active = [(row, b) for row, lim in limits.items() for b in lim.values() if not b.done]
                 if not active:
@@ -87,6 +97,8 @@ def run(sweep: SweepSettings, out: Path, backend: str = "local", workers: int | 
                     b.tell(results)
         bar.close()
         rows = [_row_result(row, limits[row], used[row], cache) for row in sweep.rows]
+        for r in rows:
+            r["command_grid"] = grid_result(grids[r["row"]], grid_results) if r["row"] in grids else None
         result = {
             "rows": rows,
             "settings": _settings(sweep),
@@ -97,6 +109,8 @@ def run(sweep: SweepSettings, out: Path, backend: str = "local", workers: int | 
         write_json(out, "envelope", result)
         _plot_push(rows, out)
         _plot_limits(rows, out)
+        if grids:
+            plot_grid([r for r in rows if r["command_grid"] is not None], out, "envelope_command_grid")
         return result
     finally:
         cache.close()
@@ -134,6 +148,7 @@ def _settings(s: SweepSettings) -> dict[str, Any]:
                     "compensation_on_s": COMPENSATION_ON_S},
         "slope": {"range_deg": list(SLOPE_RANGE_DEG), "floor_mu": SLOPE_FLOOR_MU},
         "command_ranges": COMMAND_RANGES, "command_tracking_share": TRACKING_SHARE,
+        "command_grid": grid_settings(),
     }
 
 

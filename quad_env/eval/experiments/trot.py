@@ -234,7 +234,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                 for d in ("lateral", "forward")}
     result = {"runs": runs, "pushes": pushes, "max_impulse_survived_Ns": survived, "switching": switching,
               "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
-              "envelope": dataclasses.asdict(TROT_ENVELOPE), "measure_after_s": MEASURE_AFTER_S}
+              "envelope": TROT_ENVELOPE.to_json(), "measure_after_s": MEASURE_AFTER_S}
     write_json(out, "trot", result)
     fig, ax = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for name, ((t, v_h, yaw_rate), cmd) in traces.items():
