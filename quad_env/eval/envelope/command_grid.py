@@ -15,10 +15,20 @@ set (:class:`controllers.gaits.commands.CommandEnvelope`) is read from it.
 from __future__ import annotations
 
 import itertools
+import json
 import math
+import sys
+from pathlib import Path
 from typing import Any
 
-from quad_env.eval.envelope.rollout import DURATION_S, POLICY_PREFIX, RolloutSpec, row_kind
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from quad_env.eval.envelope.rollout import DURATION_S, POLICY_PREFIX, RolloutSpec, row_kind  # noqa: E402
+from quad_env.eval.experiments.common import savefig  # noqa: E402
 
 GRIDS = {
     "trot": {"vx_mps": (-1.0, -0.8, -0.4, 0.0, 0.4, 0.8, 1.0), "vy_mps": (-0.4, -0.3, 0.0, 0.3, 0.4),
@@ -124,14 +134,6 @@ def plot(rows: list[dict[str, Any]], out, name: str) -> None:
     """One row of panels per envelope row, one panel per yaw rate: the (vx, vy) grid, each cell green where the point
     held on every seed, orange where no seed fell but the tracking missed, red where a seed fell; its worst velocity
     error written in it [m/s]; the accepted box outlined."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
-
-    from quad_env.eval.experiments.common import savefig
-
     if not rows:
         return
     gait0 = rows[0]["command_grid"]["gait"]
@@ -171,9 +173,6 @@ def plot(rows: list[dict[str, Any]], out, name: str) -> None:
 def failed_literal(envelope_json, row: str = "pc_trot") -> str:
     """The ``failed=`` set of a :class:`controllers.gaits.commands.HeldGrid` for ``row``'s grid in an
     ``envelope.json`` (what ``controllers/gaits/trot_command_grid.py`` holds), as Python source."""
-    import json
-    from pathlib import Path
-
     rows = {r["row"]: r for r in json.loads(Path(envelope_json).read_text())["rows"]}
     if row not in rows or not rows[row].get("command_grid"):
         raise ValueError(f"{envelope_json} has no command grid for row {row!r}; rows with one: "
@@ -191,6 +190,4 @@ def failed_literal(envelope_json, row: str = "pc_trot") -> str:
 
 
 if __name__ == "__main__":  # python -m quad_env.eval.envelope.command_grid ENVELOPE_JSON [ROW]
-    import sys
-
     print(failed_literal(*sys.argv[1:3]))
