@@ -222,3 +222,54 @@ def test_stand_walk_stand_trot_stand_in_one_40_s_run_without_a_fall_or_a_qp_fail
                                                              ("trot", "stand")]
     assert m["qp_failures_at_switches"] == 0
     assert m["distance_m"] > 0.9 + 0.6 * 10  # the walk's 1 m and most of the trot's 15 s at 0.6 m/s
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0, 225.0])
+def test_on_a_slope_the_trots_torso_stands_above_its_footholds_centre_along_gravity(robot, heading_deg):
+    """A 20° plane rising towards ``heading_deg``: after the start's stand the torso reference lies on the vertical
+    through the centre of the four standing feet (within 1 mm), and stays at the trot's height above it (1 mm);
+    with ``stand_along_gravity=False`` it lies h sin 20° (≈ 0.15 m) downhill of that line, along the normal."""
+    from controllers.gaits.trot import gravity_shift
+    from controllers.terrain import plane
+
+    a, h = math.radians(20.0), math.radians(heading_deg)
+    normal = np.array([-math.sin(a) * math.cos(h), -math.sin(a) * math.sin(h), math.cos(a)])
+    ground = plane(point=(0.0, 0.0, 0.0), normal=tuple(normal))
+    for along_gravity in (True, False):
+        gait = TrotGait(robot, TrotConfig(stand_along_gravity=along_gravity), terrain=ground)
+        q = np.array(robot.nominal_q)
+        q[2] = robot.spec.standing_height_m
+        gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
+        ref = gait.reference(gait.config.start_s - DT)  # the stand's last tick: every foot still down
+        assert all(ref.stance)
+        centre = gait._feet.mean(axis=0)  # where the four feet stand
+        off = ref.torso_pos - centre
+        horizontal = np.linalg.norm(off[:2])
+        if along_gravity:
+            assert horizontal < 1e-3
+            np.testing.assert_allclose(gravity_shift(normal, 1.0) @ normal, 0.0, atol=1e-12)  # in the plane
+        else:
+            assert horizontal == pytest.approx(gait._height * math.sin(a), abs=2e-3)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("uphill", [True, False])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_trot_walks_up_and_down_a_20_degree_slope_at_half_a_metre_a_second(uphill, seed):
+    """Floor μ 0.8, the controller told 0.7, 20 s at 0.5 m/s up or down a 20° plane: no fall, mean speed ≥ 0.4 m/s."""
+    from controllers.terrain import plane
+    from quad_env.episode import Episode
+    from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait
+
+    a = math.radians(20.0) * (1.0 if uphill else -1.0)
+    scenario = ScenarioConfig(floor_mu=0.8, terrain=plane(point=(0.0, 0.0, 0.0),
+                                                          normal=(-math.sin(a), 0.0, math.cos(a))))
+    settings = Settings(controller_mu=0.7, progress=False, command_vx_mps=0.5)
+    env = make_env(scenario)
+    env.reset(seed=seed)
+    episode = Episode.through_env(env, make_controller(settings, gait="trot"), make_gait(settings, scenario, "trot"),
+                                  qp_loss_limit=40, odometry_start=600, controller_errors_end=True)
+    episode.reset()
+    end = episode.run(20 * 400)
+    assert not end.fell
+    assert episode.mean_heading_velocity()[0] >= 0.4

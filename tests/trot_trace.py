@@ -4,6 +4,8 @@ changes, period / apex / feedback-gain residuals and a stop, and the references 
 ``tests/data/trot_reference_trace.npz`` holds this drive's output as computed by the NumPy implementation of the
 trot's reference that the compiled kernel (:mod:`controllers.gaits.trot_reference`) replaced; ``test_trot.py`` replays the
 drive and compares. Regenerate it only for an intended change of the trot's rules: ``python -m tests.trot_trace``.
+The slope drive was regenerated from the compiled kernel when the trot's torso came to stand above its support along
+gravity on slopes (``TrotConfig.stand_along_gravity``); the flat drive is still the NumPy implementation's.
 """
 
 from __future__ import annotations

@@ -65,6 +65,7 @@ from controllers.gaits.trot_reference import (
     MEM_FEET,
     MEM_LIFTOFF,
     MEM_POS,
+    MEM_SHIFT0,
     MEM_SIZE,
     MEM_STOPPED_AT,
     MEM_SWING_ADJ,
@@ -171,6 +172,9 @@ class TrotConfig:
             torso's acceleration towards it; 20 N keeps it from skidding (at 10 N: 0.28–0.84 m/s stance slip on
             the trot experiment's runs, measured).
         beyond_envelope: accept commands outside :data:`TROT_ENVELOPE` (for the experiments that measure it).
+        stand_along_gravity: on a sloped plane the torso stands above its footholds' centre along gravity
+            (:func:`gravity_shift`, eased in over the start's stand) instead of along the plane's normal; no change on
+            flat ground or on terrain the trot plans on (stairs, blocks, height fields).
     """
 
     vx_mps: float = 0.0
@@ -192,6 +196,7 @@ class TrotConfig:
     f_min_N: float = 20.0
     f_max_N: float = 1000.0
     beyond_envelope: bool = False
+    stand_along_gravity: bool = True
 
     def __post_init__(self) -> None:
         if self.beyond_envelope:  # measuring past the envelope (quad-eval --experiment trot): finite is enough
@@ -264,6 +269,8 @@ class TrotGait:
         self._mem[MEM_STOPPED_AT] = np.nan
         self._params_of: TrotConfig | None = None  # the config self._params was packed from
         self._params = np.zeros(P_SIZE)
+        self._shift = gravity_shift(self.normal, self._height) if self.config.stand_along_gravity else np.zeros(3)
+        """The torso's offset from its support centre's normal line (world) [m]: :func:`gravity_shift`."""
         # The fields the plane's reference never changes (normals; torso_angacc zero); the kernel packs the others.
         self._packed_base = Reference.trusted((True,) * 4, torso_pos=np.zeros(3), torso_rot=np.eye(3),
                                               normals=self._normals)
@@ -401,6 +408,12 @@ class TrotGait:
         centre = feet.mean(axis=0)
         centre = centre - self.normal * (self.normal @ (centre - self.ground_point))
         self._pos = centre + self._height * self.normal  # torso reference position (world)
+        shift = self._shift
+        self._mem[MEM_SHIFT0] = 0.0
+        if shift.any():  # how far towards its place along gravity the torso stands now (a slope's reset may stand it
+            # there already): the share of the offset, from which the reference eases to the whole of it
+            self._mem[MEM_SHIFT0] = min(1.0, max(0.0, float((np.asarray(state.q[:3]) - self._pos) @ shift
+                                                             / (shift @ shift))))
         self._vel_cmd = np.zeros(3)  # rate-limited (vx, vy, yaw rate), heading frame
         self._t_last = state.t
         self._t0 = state.t
@@ -453,7 +466,7 @@ class TrotGait:
         """:meth:`reference` on a plane: one call of the compiled :func:`controllers.gaits.trot_reference.trot_plane_reference`
         (the measured feet read by Pinocchio only at a lift-off or in a swing's descending half)."""
         if self._params_of is not self.config:
-            self._params = plane_params(self.config, self._height)
+            self._params = plane_params(self.config, self._height, self._shift)
             self._params_of = self.config
         P, mem = self._params, self._mem
         if state is None:
@@ -609,11 +622,26 @@ _STANCE_OF_CODE = tuple(tuple(bool(code >> leg & 1) for leg in range(4)) for cod
 """The stance flags of :func:`controllers.gaits.trot_reference.trot_plane_reference`'s 4-bit code."""
 
 
-def plane_params(c: TrotConfig, height_along_normal_m: float) -> np.ndarray:
-    """``c`` packed for :func:`controllers.gaits.trot_reference.trot_plane_reference` (layout ``P_*`` there)."""
+def plane_params(c: TrotConfig, height_along_normal_m: float, shift_m: np.ndarray | None = None) -> np.ndarray:
+    """``c`` packed for :func:`controllers.gaits.trot_reference.trot_plane_reference` (layout ``P_*`` there);
+    ``shift_m``: the torso's offset on a slope (:func:`gravity_shift`; None: none)."""
+    shift = np.zeros(3) if shift_m is None else np.asarray(shift_m, dtype=float)
     return np.array([c.period_s, c.swing_s, c.stance_s, c.start_s, c.apex_m, c.horizontal_share, c.feedback_gain_s,
                      c.max_step_m, c.accel_mps2, c.yaw_accel_radps2, c.max_position_lead_m, c.unload_s,
-                     c.touchdown_depth_m, c.f_min_N, c.f_max_N, height_along_normal_m], dtype=float)
+                     c.touchdown_depth_m, c.f_min_N, c.f_max_N, height_along_normal_m, *shift], dtype=float)
+
+
+def gravity_shift(normal: np.ndarray, height_along_normal_m: float) -> np.ndarray:
+    """The offset s (world) [m] from a torso ``height_along_normal_m`` above its support centre c along the plane's
+    unit ``normal`` n to the point above c along gravity: c + h n + s = c + λ ẑ with s ⊥ n gives λ = h / n_z and
+    s = h (ẑ / n_z − n), in the plane, uphill by h tan θ on a slope of θ (zero on flat ground). The trot's torso
+    reference stands there, its footholds planned about c: the legs then stand along gravity and the CoM lies above
+    the support centre instead of h sin θ downhill of it (on a 20° plane across the heading, 0.15 m of ANYmal B's
+    0.19 m half stance width)."""
+    n = np.asarray(normal, dtype=float)
+    if n[0] == 0.0 and n[1] == 0.0:
+        return np.zeros(3)
+    return height_along_normal_m * (np.array([0.0, 0.0, 1.0]) / n[2] - n)
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -25,14 +25,15 @@ from controllers.gaits.walk_reference import LAYOUT_SIZE
 GRAVITY = 9.81
 
 # The gait's state vector.
-MEM_VEL_CMD, MEM_YAW, MEM_POS, MEM_T_LAST, MEM_T0, MEM_FEET, MEM_LIFTOFF, MEM_SWINGING, MEM_STOPPED_AT, MEM_SWING_ADJ = (
-    0, 3, 4, 7, 8, 9, 21, 33, 37, 38)
-MEM_SIZE = 42
+(MEM_VEL_CMD, MEM_YAW, MEM_POS, MEM_T_LAST, MEM_T0, MEM_FEET, MEM_LIFTOFF, MEM_SWINGING, MEM_STOPPED_AT, MEM_SWING_ADJ,
+ MEM_SHIFT0) = (0, 3, 4, 7, 8, 9, 21, 33, 37, 38, 42)
+MEM_SIZE = 43
 """(vx, vy, yaw rate) rate-limited command [m/s, rad/s]; heading yaw [rad]; torso reference position (world) [m];
 the latest reference's time [s]; the clock's origin [s]; where each foot stands (4×3, world) [m]; where each swing
 lifted off (4×3) [m]; swinging flags (1.0 / 0.0); the time the trot stopped [s] (NaN: not stopped); each leg's
 swing-duration offset [s], latched at its lift-off from column :data:`ADJ_SWING_S` of the leg adjustments (0: the
-configured swing)."""
+configured swing); the share of the slope's torso offset P_SHIFT the torso stood at when the gait reset (0: on the
+support's normal line, 1: above the support along gravity)."""
 
 ADJ_DX, ADJ_DY, ADJ_APEX, ADJ_SWING_S = range(4)
 ADJ_SIZE = 4
@@ -42,8 +43,10 @@ analytic trot, bit for bit (no arithmetic is done with a zero row)."""
 
 # The trot's parameters (TrotConfig and the gait's plane), one float64 vector.
 (P_PERIOD, P_SWING, P_STANCE, P_START, P_APEX, P_HSHARE, P_K, P_MAX_STEP, P_ACCEL, P_YAW_ACCEL, P_MAX_LEAD, P_UNLOAD,
- P_TD_DEPTH, P_F_MIN, P_F_MAX, P_HEIGHT) = range(16)
-P_SIZE = 16
+ P_TD_DEPTH, P_F_MIN, P_F_MAX, P_HEIGHT, P_SHIFT) = range(17)
+P_SIZE = 19
+"""P_SHIFT … P_SHIFT + 2: the torso's offset from its support centre's normal line on a slope (world) [m]
+(:func:`controllers.gaits.trot.gravity_shift`), reached over the start's stand; zero on flat ground."""
 
 PAIR_OFFSET_SHARE = np.array([0.0, 0.5, 0.5, 0.0])
 """Each leg's lift-off in the cycle, as a share of the period (LF + RH at 0, LH + RF at ½)."""
@@ -203,10 +206,24 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
     for i in range(3):
         a_w[i] += wxv[i]
         pos[i] = pos[i] + v_w[i] * dt
+    # On a slope the torso stands above its support centre along gravity: the offset P_SHIFT from the support's
+    # normal line, eased in over the start's stand from the share the torso stood at (r = r0 + (1 − r0)(3x² − 2x³) of
+    # x = time into the stand / its length).
+    shifted = P[P_SHIFT] != 0.0 or P[P_SHIFT + 1] != 0.0 or P[P_SHIFT + 2] != 0.0
+    r = dr = ddr = 0.0
+    if shifted:
+        x = min(max((t - mem[MEM_T0]) / P[P_START], 0.0), 1.0) if P[P_START] > 0 else 1.0
+        r0 = mem[MEM_SHIFT0]  # where the torso stood at the reset, eased from there to the whole offset
+        r = r0 + (1.0 - r0) * x * x * (3.0 - 2.0 * x)
+        if 0.0 < x < 1.0:
+            dr = (1.0 - r0) * 6.0 * x * (1.0 - x) / P[P_START]
+            ddr = (1.0 - r0) * (6.0 - 12.0 * x) / (P[P_START] * P[P_START])
     if have_state:  # the reference never runs more than max_position_lead_m ahead of the torso
         lead = np.empty(3)
         for i in range(3):
             lead[i] = pos[i] - base_pos[i]
+            if shifted:
+                lead[i] += r * P[P_SHIFT + i]
         nl = _dot(normal, lead)
         for i in range(3):
             lead[i] -= normal[i] * nl
@@ -303,6 +320,11 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
     out[0:3] = pos
     out[3:6] = v_w
     out[6:9] = a_w
+    if shifted:
+        for i in range(3):
+            out[i] += r * P[P_SHIFT + i]
+            out[3 + i] += dr * P[P_SHIFT + i]
+            out[6 + i] += ddr * P[P_SHIFT + i]
     out[9:18] = Rh.ravel()
     out[18:21] = w_ref
     return out, stance_code
