@@ -19,6 +19,11 @@ a fall (``lost_control``). Every such run of the envelope sweep and on stairs en
 costs proxsuite up to 0.26 s a tick to give up on (docs/results/envelope.json)."""
 
 
+ODOMETRY_FROM_S = 1.5
+"""The envelope's rollouts (analytic rows, policy rows and the command grid) measure their mean velocity from here
+[s]: a second after the gaits start (at most from half the rollout)."""
+
+
 def heading_of(q: np.ndarray) -> float:
     """The torso's yaw [rad] from the Pinocchio configuration (quaternion x, y, z, w at q[3:7])."""
     x, y, z, w = q[3:7]

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 import quad_env  # noqa: F401
-from controllers.gaits.trot import TERRAIN_FREEZE_SHARE, TrotConfig, TrotGait
-from controllers.state import RobotState
+from controllers.gaits.trot import TERRAIN_FREEZE_SHARE
 from controllers.terrain.stairs import stairs
 from quad_env.envs.residual_actions import (
     APEX_OFFSET_M,
@@ -19,19 +18,11 @@ from quad_env.envs.residual_actions import (
     SWING_TIME_OFFSET_S,
     knob_names,
 )
-from quad_env.sim.scene import ScenarioConfig
+from tests.test_trot import _gait
 
 RESIDUAL = "quad_env/AnymalResidual-v0"
 DT = 1.0 / 400.0
 LF, LH, RF, RH = range(4)
-
-
-def _gait(robot, terrain=None, **config):
-    gait = TrotGait(robot, TrotConfig(**config), terrain=ScenarioConfig().ground if terrain is None else terrain)
-    q = np.array(robot.nominal_q)
-    q[2] = robot.spec.standing_height_m
-    gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))
-    return gait
 
 
 def _drive(gait, seconds, adjust=None):

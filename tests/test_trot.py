@@ -16,8 +16,9 @@ from tests import trot_trace
 DT = 1.0 / 400.0
 
 
-def _gait(robot, **config):
-    gait = TrotGait(robot, TrotConfig(**config), terrain=ScenarioConfig().ground)
+def _gait(robot, terrain=None, **config):
+    """A trot standing at the nominal posture at t = 0, on ``terrain`` (None: the flat floor)."""
+    gait = TrotGait(robot, TrotConfig(**config), terrain=ScenarioConfig().ground if terrain is None else terrain)
     q = np.array(robot.nominal_q)
     q[2] = robot.spec.standing_height_m
     gait.reset(RobotState(q=q, v=np.zeros(18), t=0.0))

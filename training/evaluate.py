@@ -217,8 +217,20 @@ def _parallel_rollouts(units, task, seeds, velocity_task, jobs: int, progress: b
     return done  # type: ignore[return-value]
 
 
-SEARCH_KEYWORDS = (("gait", DEFAULT_GAIT), ("action_table", None), ("held_knobs", None), ("friction_estimate", False))
+KEYWORD_DEFAULTS = {"gait": DEFAULT_GAIT, "velocity_reward": DEFAULT_REWARD, "walk_reward": "default",
+                    "action_table": None, "held_knobs": None, "friction_estimate": False}
+"""The residual env's keywords a ``run.json`` leaves out at these defaults (:func:`training.train.env_kwargs`)."""
+SEARCH_KEYWORDS = ("gait", "action_table", "held_knobs", "friction_estimate")
 """The env keywords a constant search shares with the runs it is played beside (its action means the same there)."""
+SHARED_KEYWORDS = (("velocity_reward", "velocity rewards"), ("walk_reward", "walk rewards"),
+                   ("action_table", "action tables"), ("held_knobs", "held knobs"),
+                   ("friction_estimate", "friction estimates"))
+"""The env keywords the runs of one evaluation share (key, what the error calls them)."""
+
+
+def _keyword(env_kwargs: dict[str, Any], key: str) -> Any:
+    """A run's env keyword ``key``, its default where the run left it out."""
+    return env_kwargs.get(key, KEYWORD_DEFAULTS[key])
 
 
 def constant_of_search(folder: Path, run_kwargs: dict[str, Any], gait: str) -> dict[str, float]:
@@ -231,8 +243,8 @@ def constant_of_search(folder: Path, run_kwargs: dict[str, Any], gait: str) -> d
         raise ValueError(f"--constant-action {folder}: not a constant search (quad-train --algo cma writes run.json "
                          "with algo 'cma' and best_action)")
     theirs = {**run_kwargs, "gait": gait}
-    for key, default in SEARCH_KEYWORDS:
-        a, b = run["env_kwargs"].get(key, default), theirs.get(key, default)
+    for key in SEARCH_KEYWORDS:
+        a, b = _keyword(run["env_kwargs"], key), _keyword(theirs, key)
         if json.dumps(a, sort_keys=True) != json.dumps(b, sort_keys=True):
             raise ValueError(f"--constant-action {folder}: the search ran with {key}={a!r}, the runs with {b!r}")
     return dict(run["best_action"])
@@ -271,31 +283,25 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     # The runs share their reward (success and error would compare, the returns would not), their action table, their
     # held knobs and their friction estimate (the constant action would mean one thing for some runs and another for
     # the rest).
-    for key, default, what in (("velocity_reward", DEFAULT_REWARD, "velocity rewards"),
-                               ("walk_reward", "default", "walk rewards"),
-                               ("action_table", None, "action tables"), ("held_knobs", None, "held knobs"),
-                               ("friction_estimate", False, "friction estimates")):
-        values = {json.dumps(r["env_kwargs"].get(key, default), sort_keys=True): r["env_kwargs"].get(key, default)
+    for key, what in SHARED_KEYWORDS:
+        values = {json.dumps(_keyword(r["env_kwargs"], key), sort_keys=True): _keyword(r["env_kwargs"], key)
                   for r in runs}  # held knobs compare as sets, whatever order a run.json lists them in
         if len(values) > 1:
             raise ValueError(f"--policy runs of different {what} cannot share one baseline: "
                              f"{sorted(str(v) for v in values.values())}")
-    reward = runs[0]["env_kwargs"].get("velocity_reward", DEFAULT_REWARD)
-    table = runs[0]["env_kwargs"].get("action_table")
-    held = runs[0]["env_kwargs"].get("held_knobs") or {}
-    friction_estimate = bool(runs[0]["env_kwargs"].get("friction_estimate", False))
+    shared = {key: _keyword(runs[0]["env_kwargs"], key) for key, _ in SHARED_KEYWORDS}
+    table = shared["action_table"]
+    held = shared["held_knobs"] or {}
+    friction_estimate = bool(shared["friction_estimate"])
     seeds = [first_seed + i for i in range(episodes)]
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
-    base_kwargs = {"gait": gait} if gait != DEFAULT_GAIT else {}
-    if reward != DEFAULT_REWARD:  # the baseline's return under the runs' reward
-        base_kwargs["velocity_reward"] = reward
-    walk_reward = runs[0]["env_kwargs"].get("walk_reward", "default")
-    if walk_reward != "default":
-        base_kwargs["walk_reward"] = walk_reward
-    if table is not None:  # zero action is the analytic controller in every table; the constant action is the runs'
-        base_kwargs["action_table"] = table
+    # The baseline's env: the runs' gait, their rewards (its return under the runs' reward) and their table (zero action
+    # is the analytic controller in every table; the constant action is the runs'), defaults left out.
+    base_kwargs = {key: value for key, value in (("gait", gait), ("velocity_reward", shared["velocity_reward"]),
+                                                 ("walk_reward", shared["walk_reward"]), ("action_table", table))
+                   if value != KEYWORD_DEFAULTS[key]}
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
     # figures are the same however many processes run the units.
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]

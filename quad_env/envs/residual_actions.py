@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.gaits.registry import GAITS, gait_entry
+from controllers.robots.legs import LEGS
 
 POSITION_OFFSET_M = 0.03
 ANGLE_OFFSET_RAD = 0.1
@@ -64,15 +65,14 @@ REFERENCE_HEIGHT_OFFSET_M = 0.05
 REFERENCE_PITCH_OFFSET_RAD = 0.2
 """The references table's scales (its knobs, the module docstring): foothold ±0.08 m a leg and axis, swing
 duration ±0.03 s, torso height ±0.05 m and pitch ±0.2 rad; the apex's is the trot's, :data:`APEX_OFFSET_M`."""
-_LEG_NAMES = ("LF", "LH", "RF", "RH")  # controllers.robots.legs.LEGS of ANYmal B and C
 
 ACTION_NAMES = {
     "walk": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
              "swing_apex", "qp_mu"),
     "trot": ("torso_dx", "torso_dy", "torso_dz", "torso_droll", "torso_dpitch", "torso_stiffness", "swing_stiffness",
              "swing_apex", "qp_mu", "feedback_gain", "period"),
-    "trot_references": (*(f"foothold_dx_{leg}" for leg in _LEG_NAMES), *(f"foothold_dy_{leg}" for leg in _LEG_NAMES),
-                        *(f"swing_apex_{leg}" for leg in _LEG_NAMES), *(f"swing_time_{leg}" for leg in _LEG_NAMES),
+    "trot_references": (*(f"foothold_dx_{leg}" for leg in LEGS), *(f"foothold_dy_{leg}" for leg in LEGS),
+                        *(f"swing_apex_{leg}" for leg in LEGS), *(f"swing_time_{leg}" for leg in LEGS),
                         "torso_dz", "torso_dpitch"),
 }
 """The knob sets: a table's own knobs (a table may add knobs: :attr:`ActionTable.knobs`). ``walk``: a gait whose

@@ -27,8 +27,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from controllers.gaits.registry import gait_entry  # noqa: E402
 from quad_env.eval.envelope.rollout import DURATION_S, POLICY_PREFIX, RolloutSpec, row_kind  # noqa: E402
 from quad_env.eval.experiments.common import savefig  # noqa: E402
+from quad_env.odometry import ODOMETRY_FROM_S  # noqa: E402
 
 GRIDS = {
     "trot": {"vx_mps": (-1.0, -0.8, -0.4, 0.0, 0.4, 0.8, 1.0), "vy_mps": (-0.4, -0.3, 0.0, 0.3, 0.4),
@@ -40,8 +42,6 @@ AXES = ("vx_mps", "vy_mps", "yaw_rate_radps")
 GRID_SEEDS = (0, 1, 2, 3, 4)
 MAX_VELOCITY_ERROR_MPS = 0.15
 MAX_YAW_RATE_ERROR_RADPS = 0.15
-ODOMETRY_FROM_S = 1.5
-"""Where the rollouts' odometry starts [s] (:func:`quad_env.eval.envelope.rollout.run_rollout`: a second into the gait)."""
 
 
 def grid_commands(gait: str) -> list[tuple[float, float, float]]:
@@ -76,7 +76,8 @@ def grid_points(specs: list[RolloutSpec], results: dict[str, dict[str, Any]]) ->
     """Every grid point with its seeds' entries (:func:`judge`) and whether it held on all of them."""
     points: dict[tuple, dict[str, Any]] = {}
     for spec in specs:
-        command = spec.command or (0.0, 0.0, 0.0)
+        command = spec.command or gait_entry(row_kind(spec.row)[1]).nominal_command  # a spec names its gait's
+        # nominal command None
         key = tuple(float(x) for x in command)
         p = points.setdefault(key, {"command": list(key), "seeds": {}})
         p["seeds"][str(spec.seed)] = judge(key, results[spec.key])

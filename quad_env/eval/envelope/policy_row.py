@@ -24,7 +24,7 @@ import numpy as np
 from controllers.gaits.registry import DEFAULT_GAIT, gait_entry
 from quad_env.envs.residual_env import AnymalResidualEnv
 from quad_env.eval.policy_io import load_policy
-from quad_env.odometry import Odometer
+from quad_env.odometry import ODOMETRY_FROM_S, Odometer
 
 RESIDUAL_ENV_ID = "quad_env/AnymalResidual-v0"
 
@@ -101,7 +101,7 @@ def run_policy_rollout(spec, scenario, policy_dir: str, compensation_on_s: float
     obs, _ = env.reset(seed=spec.seed, options=options)
     policy_dt = env.ticks_per_step * scenario.control_dt_s
     n = int(round(spec.duration_s / policy_dt))
-    odometer = Odometer(start=min(int(round(1.5 / policy_dt)), n // 2))  # a second after the gaits start
+    odometer = Odometer(start=min(int(round(ODOMETRY_FROM_S / policy_dt)), n // 2))
     sim = env.torque_env.sim
     fell_at, diverged, error, lost = None, False, None, False
     longest = 0

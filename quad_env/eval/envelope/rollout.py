@@ -25,7 +25,7 @@ from controllers.wbc.registry import CONTROLLERS
 from quad_env.episode import Episode
 from quad_env.eval.envelope.policy_row import policy_digest, policy_gait, run_policy_rollout
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait, robot
-from quad_env.odometry import LOST_AFTER_QP_FAILURES
+from quad_env.odometry import LOST_AFTER_QP_FAILURES, ODOMETRY_FROM_S
 from quad_env.sim.scene import Push, ScenarioConfig
 
 ROWS = {
@@ -191,7 +191,7 @@ def run_rollout(spec: RolloutSpec) -> dict[str, Any]:
     n = int(round(spec.duration_s * scenario.control_hz))
     t_start = time.perf_counter()
     episode = Episode.through_env(env, controller, gait, qp_loss_limit=LOST_AFTER_QP_FAILURES,
-                                  odometry_start=min(int(1.5 * scenario.control_hz), n // 2),  # a second into the gait
+                                  odometry_start=min(int(ODOMETRY_FROM_S * scenario.control_hz), n // 2),
                                   controller_errors_end=True)
     episode.reset()
     end = episode.run(n)
