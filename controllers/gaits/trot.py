@@ -121,6 +121,12 @@ TERRAIN_LEVEL_TAU_S = 0.15
 time constant [s]."""
 TERRAIN_TOUCH_M = 0.01
 """On terrain the early-touchdown rule holds a descending foot only within this height of the ground under it [m]."""
+TERRAIN_DESCENT_CROUCH_M_PER_RAD = 0.2
+"""On terrain that descends along the heading (the torso pitched nose down by θ > 0 with its support) the torso
+stands lower by this much per radian [m/rad]: 6.5 cm below the robot's height on 10 cm stairs (θ ≈ 0.32 rad). 10 cm
+stairs down at 0.3 m/s on reset seeds 0-19: 7 falls at the standing height, 2 at 0.1 m/rad, none at 0.15 and 0.2;
+a constant 0.45 m torso: 1 fall down and 6 (of 20) up, so climbing keeps its height. Then on seeds 20-39, which the
+choice never saw: no fall (measured)."""
 
 
 TROT_QP_MAX_ITER = 1000
@@ -511,8 +517,9 @@ class TrotGait:
         pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
         self._level += gain * (level - self._level)
         self._pitch += gain * (pitch - self._pitch)
-        self._pos[2] = self._level + self._height
-        v_w = v_w + np.array([0.0, 0.0, level_rate])
+        self._pos[2] = self._level + self._height - TERRAIN_DESCENT_CROUCH_M_PER_RAD * max(0.0, self._pitch)
+        crouch_rate = -TERRAIN_DESCENT_CROUCH_M_PER_RAD * pitch_rate if self._pitch > 0.0 else 0.0
+        v_w = v_w + np.array([0.0, 0.0, level_rate + crouch_rate])
         stance = [True, True, True, True]
         foot_pos = np.zeros((4, 3))
         foot_vel = np.zeros((4, 3))

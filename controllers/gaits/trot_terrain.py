@@ -19,10 +19,19 @@ LEVEL_STEP_M = 0.02
 first (last) half instead of along the horizontal blend."""
 CLEARANCE_M = 0.04
 """The swing foot's contact point stays this far above the ground along its path [m]."""
+POKE_M = 0.015
+"""The clearance is enforced only where the ground under the path rises more than this above the swing's level path
+(lift-off to foothold) [m]: a riser, a block, a bump in between. Elsewhere the bump's own apex clears it. The level
+path starts at the lift-off contact point, which stands 5-8 mm inside the ground (touchdown depth, penetration). It
+used to be enforced everywhere: near lift-off and touchdown, where the bump is small, 4 cm of clearance asked for
+more than the 0.2 m bound. So every swing on stairs, blocks and height fields rose 0.2 m, even on a flat tread. Those
+fast, high swings jolted the stance pair with up to 2.3x the weight at each lift-off. The trot fell on 10 cm stairs
+(seed 0 up at 7.7 s, down at 5.4 s; measured)."""
 MAX_APEX_M = 0.2
 """The raised apex's bound [m] (the leg's reach)."""
-SAMPLES = np.linspace(0.05, 0.95, 19)
-"""Swing phases at which the path's clearance is checked."""
+SAMPLES = np.linspace(0.05, 0.95, 91)
+"""Swing phases at which the path's clearance is checked: every 1 % of the swing. At every 5 % a step up of 15 cm
+whose riser the foot crossed between two samples passed 1.2 cm inside the riser's edge (its reference)."""
 
 
 def foothold_on(terrain, xy: np.ndarray, margin_m: float) -> np.ndarray:
@@ -41,8 +50,8 @@ def clearing_apex(terrain, p0: np.ndarray, goal: np.ndarray, horizontal_share: f
                   foot_radius_m: float) -> float:
     """The apex [m] of the swing's bump (64 s³(1 − s)³ along z) from ``p0`` to ``goal`` (world contact points, 3):
     at least ``apex_m``, and enough that the foot sphere's lowest point keeps :data:`CLEARANCE_M` above the ground
-    at the sampled phases (the ground under the sphere's footprint: its centre and 4 points at its radius), at most
-    :data:`MAX_APEX_M`."""
+    at the sampled phases where that ground rises more than :data:`POKE_M` above the level path (the ground under the
+    sphere's footprint: its centre and 4 points at its radius), at most :data:`MAX_APEX_M`."""
     sh, sz, lift = _profile_samples(float(horizontal_share), int(mode))
     d = goal - p0
     xy = p0[:2] + sh[:, None] * d[None, :2]
@@ -50,7 +59,7 @@ def clearing_apex(terrain, p0: np.ndarray, goal: np.ndarray, horizontal_share: f
     ring = foot_radius_m * RING
     ground = terrain.heights_and_normals((xy[:, None, :] + ring[None, :, :]).reshape(-1, 2))[0]
     ground = ground.reshape(len(SAMPLES), len(ring)).max(axis=1)
-    short = (lift > 0.05) & (ground + CLEARANCE_M > level + apex_m * lift)
+    short = (lift > 0.05) & (ground > level + POKE_M) & (ground + CLEARANCE_M > level + apex_m * lift)
     need = np.max((ground[short] + CLEARANCE_M - level[short]) / lift[short]) if short.any() else apex_m
     return float(min(max(need, apex_m), MAX_APEX_M))
 

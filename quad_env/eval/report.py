@@ -342,8 +342,13 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
                      f"{', '.join(format(x, 'g') for x in t['rise_scan_m'])} m)", not r["fell"], "terrain.png"))
     for name, claim in (("walk_heightfield_3cm", "static walk 0.1 m/s over ±3 cm rough ground, 30 s: no fall, "
                          "progress ≥ 80 %"),
+                        ("trot_stairs_up_10cm", "trot 0.3 m/s up 6 stairs of 10 × 30 cm, 20 s: no fall, progress ≥ 80 %"),
+                        ("trot_stairs_down_10cm", "trot 0.3 m/s down 6 stairs of 10 × 30 cm, 20 s: no fall, progress ≥ "
+                         "80 %"),
                         ("trot_heightfield_3cm", "trot 0.5 m/s over ±3 cm rough ground, 20 s: no fall, progress ≥ 80 %"),
                         ("trot_blocks_5cm", "trot 0.4 m/s over 5 cm blocks, 20 s: no fall, progress ≥ 80 %")):
+        if name not in runs:  # a terrain.json from before the run existed
+            continue
         r = runs[name]
         rows.append(_row(f"terrain, {name.replace('_', ' ')}", claim, v(r),
                          not r["fell"] and (r["progress_ratio"] or 0) >= 0.8, "terrain.png"))

@@ -57,12 +57,16 @@ STEEP_STAIRS_S = 46.0
 """The static walk up risers above 10 cm: the torso 0.40 m above its footholds' level (the robot stands at 0.48 m) at
 0.07 m/s, for 46 s (the hind feet pass the sixth riser at 2.8 m). At 0.48 m and 0.1 m/s 15 cm risers fell at 11.9 s;
 at 0.42 m and 0.1 m/s at 20.3 s; at 0.42 m and 0.08 m/s at 25.7 s (seed 0, measured: docs/notes.md)."""
+TROT_STAIRS_VX_MPS = 0.3
+"""The trot's command on the 10 cm stairs [m/s] (the off-the-flat issue asks 15 cm at ≥ 0.3 m/s)."""
 RUNS = (  # name, terrain, gait, command vx [m/s], duration [s] (, the walk's torso height [m])
     ("walk_stairs_up_10cm", {**STAIRS, "rise_m": 0.10, "direction": "up"}, "walk", 0.1, WALK_S),
     ("walk_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "walk", 0.1, WALK_S),
     ("walk_stairs_up_15cm", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk", STEEP_STAIRS_VX_MPS, STEEP_STAIRS_S,
      STEEP_STAIRS_HEIGHT_M),
     ("walk_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "walk", 0.1, WALK_S),
+    ("trot_stairs_up_10cm", {**STAIRS, "rise_m": 0.10, "direction": "up"}, "trot", TROT_STAIRS_VX_MPS, TROT_S),
+    ("trot_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "trot", TROT_STAIRS_VX_MPS, TROT_S),
     ("trot_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "trot", 0.5, TROT_S),
     ("trot_blocks_5cm", {"kind": "blocks", "height_m": 0.05}, "trot", 0.4, TROT_S),
     ("walk_course", COURSE, "walk", 0.1, 40.0),
