@@ -197,6 +197,51 @@ def test_velocity_commands_lie_inside_the_trots_envelope_and_are_resampled_every
     assert changes == [201]  # drawn as the step that starts at 4.0 s (index 200) begins, seen in its info
 
 
+def test_the_terrain_velocity_task_draws_stairs_to_15_cm_slopes_to_20_deg_of_any_heading_and_rough_ground_to_5_cm():
+    from quad_env.envs.tasks import sample
+
+    task = TASKS["terrain_velocity"]
+    rng = np.random.default_rng(0)
+    kinds, rises, inclines, headings, amplitudes = [], [], [], [], []
+    for _ in range(600):
+        scenario, _ = sample(task, rng)
+        t = scenario["terrain"]
+        kinds.append(t["kind"])
+        assert scenario["slope_deg"] == 0.0 and len(scenario["pushes"]) == 1
+        if t["kind"] == "stairs":
+            rises.append(t["rise_m"])
+        elif t["kind"] == "plane":
+            n = np.array(t["normal_w"])
+            assert np.linalg.norm(n) == pytest.approx(1.0)
+            inclines.append(np.degrees(np.arccos(n[2])))
+            headings.append(np.degrees(np.arctan2(-n[1], -n[0])) % 360.0)
+        else:
+            amplitudes.append(t["amplitude_m"])
+    assert {kinds.count(k) for k in ("stairs", "plane", "heightfield")} <= set(range(150, 251))  # a third each
+    assert 0.01 <= min(rises) and max(rises) <= 0.15 and max(rises) > 0.14
+    assert max(inclines) <= 20.0 + 1e-9 and max(inclines) > 19.0
+    assert np.histogram(headings, bins=4, range=(0.0, 360.0))[0].min() > 20  # uphill in every quadrant
+    assert max(amplitudes) <= 0.05 and max(amplitudes) > 0.045
+    # a plane drawn uphill towards +y rises along +y
+    from quad_env.envs.tasks import slope_normal
+
+    n = np.array(slope_normal(20.0, 90.0))
+    assert n[1] < 0 and abs(n[0]) < 1e-12 and -n[1] / n[2] == pytest.approx(np.tan(np.radians(20.0)))
+
+
+@pytest.mark.parametrize("env_id, kwargs", [(RESIDUAL, {"gait": "trot"}), (JOINT_PD, {})])
+def test_the_terrain_velocity_task_passes_gymnasiums_env_checker_and_zero_action_stays_finite(env_id, kwargs):
+    env = gym.make(env_id, task="terrain_velocity", **kwargs)
+    check_env(env.unwrapped, skip_render_check=True)
+    for seed in (0, 1, 2):  # stairs, a slope and rough ground among them
+        obs, _ = env.reset(seed=seed)
+        for _ in range(25):
+            obs, r, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+            assert np.all(np.isfinite(obs)) and np.isfinite(r)
+            if terminated or truncated:
+                break
+
+
 def test_every_velocity_task_has_hyperparameters_and_the_extreme_one_spans_the_whole_envelope():
     from training.train import load_config
 

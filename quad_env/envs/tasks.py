@@ -27,6 +27,8 @@ class Task:
     terrain_kinds: tuple[str, ...] = ()
     stairs_rise_m: tuple[float, float] = (0.01, 0.12)
     heightfield_amplitude_m: tuple[float, float] = (0.005, 0.03)
+    terrain_slope_deg: tuple[float, float] = (0.0, 20.0)
+    """The incline of a ``"slope"`` terrain draw [deg]; its uphill heading is uniform in [0°, 360°)."""
     velocity_commands: bool = False
     command_share: float = 0.8
     command_resample_s: float = 4.0
@@ -50,6 +52,14 @@ TASKS: dict[str, Task] = {
     # Stairs (up or down, 1-12 cm risers from 0.6 m ahead) or rough ground (±0.5-3 cm), walked by the terrain-aware
     # static walk; the controller is told the terrain, not the friction.
     "terrain": Task(terrain_kinds=("stairs", "heightfield")),
+    # Velocity tracking over the terrain-aware trot, off the flat: a third of the episodes on 6 stairs of 1-15 cm (up
+    # or down, from 0.6 m ahead along +x), a third on a plane inclined 0-20° with its uphill in any heading, a third on
+    # ±0.5-5 cm rough ground; one push of 6-36 N·s; commands as in velocity. The controller is told the terrain, not
+    # the friction (μ 1, told 0.5). Where the analytic trot stands: docs/results.md (terrain_velocity).
+    "terrain_velocity": Task(velocity_commands=True, terrain_kinds=("stairs", "slope", "heightfield"),
+                             stairs_rise_m=(0.01, 0.15), heightfield_amplitude_m=(0.005, 0.05),
+                             terrain_slope_deg=(0.0, 20.0), push_force_N=(30.0, 90.0), push_duration_s=(0.2, 0.4),
+                             pushes_per_episode=1),
     # Velocity tracking over the trot: (vx, vy, yaw rate) drawn inside command_share of the trot's measured envelope
     # (controllers.gaits.trot.TROT_ENVELOPE), resampled every command_resample_s.
     "velocity": Task(velocity_commands=True),
@@ -94,10 +104,30 @@ def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]
         if kind == "stairs":
             scenario["terrain"] = {"kind": "stairs", "rise_m": u(task.stairs_rise_m), "tread_m": 0.3, "n_steps": 6,
                                    "direction": "up" if rng.uniform() < 0.5 else "down", "start_x_m": 0.6}
+            if task.velocity:  # a command may walk it sideways or turn it: no drop off the flight's sides
+                scenario["terrain"]["half_width_m"] = ARENA_HALF_WIDTH_M
+        elif kind == "slope":
+            scenario["terrain"] = {"kind": "plane", "normal_w": slope_normal(u(task.terrain_slope_deg),
+                                                                             float(rng.uniform(0.0, 360.0)))}
         else:
             scenario["terrain"] = {"kind": "heightfield", "amplitude_m": u(task.heightfield_amplitude_m),
                                    "wavelength_m": 1.0, "seed": int(rng.integers(2**31))}
+            if task.velocity:  # any command's 10 s stay on it (the default grid lies ahead of the start)
+                a = ARENA_HALF_WIDTH_M
+                scenario["terrain"].update(region_m=[[-a, a], [-a, a]], resolution_m=0.1)
     return scenario, command
+
+
+ARENA_HALF_WIDTH_M = 10.0
+"""On a velocity task's terrain the stairs' flight and the rough ground's grid span ±this much around the start [m]:
+10 s at the envelope's 1 m/s stay on them."""
+
+
+def slope_normal(incline_deg: float, uphill_heading_deg: float) -> list[float]:
+    """The upward unit normal of a plane inclined by ``incline_deg`` [deg] that rises towards the horizontal heading
+    ``uphill_heading_deg`` [deg, counter-clockwise from +x]."""
+    a, h = math.radians(incline_deg), math.radians(uphill_heading_deg)
+    return [-math.sin(a) * math.cos(h), -math.sin(a) * math.sin(h), math.cos(a)]
 
 
 def sample_velocity_command(task: Task, rng: np.random.Generator) -> tuple[float, float, float]:
