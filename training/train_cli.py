@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=None, metavar="N",
                    help="with --recipe: N episodes in each of the recipe's evaluations instead of its own (smoke runs)")
     p.add_argument("--task", default="mixed", help="task of quad_env.envs.tasks (flat, payload, friction, push, hard, slope, "
-                   "terrain, mixed; velocity, velocity_hard, velocity_extreme with --gait trot or --env joint_pd)")
+                   "terrain, mixed; velocity, velocity_hard, velocity_extreme, terrain_velocity with --gait trot or --env "
+                   "joint_pd)")
     p.add_argument("--env", default="residual", help="residual (AnymalResidual-v0) or joint_pd (AnymalJointPD-v0)")
     p.add_argument("--gait", default="walk", help="the residual's gait: walk or trot")
     p.add_argument("--velocity-reward", default="legged_gym", metavar="NAME",
