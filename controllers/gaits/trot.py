@@ -430,6 +430,7 @@ class TrotGait:
         if self.terrain_aware:
             self._goal = feet.copy()  # each swing's foothold (world), held once frozen
             self._apex = np.full(4, self.config.apex_m)
+            self._apex_inputs = np.full((4, 4), np.nan)  # per swing: the foothold and the apex the raise was for
             self._level = support_level_and_pitch(feet, self._yaw)[0]  # the torso starts level
             self._pitch = 0.0
         self._stop_requested = False
@@ -443,7 +444,7 @@ class TrotGait:
 
     def _leg_swing_duration(self, leg: int) -> float:
         """Leg ``leg``'s swing duration [s]: the configured one plus the offset latched at its latest lift-off."""
-        return self.config.swing_s + self._mem[MEM_SWING_ADJ + leg]
+        return self.config.swing_s + self._swing_adj[leg]
 
     def _leg_swing_s(self, t: float, leg: int) -> float | None:
         """How long leg ``leg`` has been swinging at ``t`` [s], or None when it is in stance."""
@@ -549,8 +550,8 @@ class TrotGait:
                 else:
                     self._liftoff[leg] = self._feet[leg]
                 self._apex[leg] = self._leg_apex(leg)
-                if self._mem[MEM_SWING_ADJ + leg] != self._leg_adj[leg, ADJ_SWING_S]:  # the step's duration, latched
-                    self._mem[MEM_SWING_ADJ + leg] = self._leg_adj[leg, ADJ_SWING_S]
+                self._apex_inputs[leg] = np.nan
+                self._swing_adj[leg] = self._leg_adj[leg, ADJ_SWING_S]  # the step's duration, latched
             stance[leg] = False
             f_max[leg] = 0.0
             T = self._leg_swing_duration(leg)
@@ -562,8 +563,13 @@ class TrotGait:
             goal = self._goal[leg]
             rise = goal[2] - p0[2]
             mode = level_mode(rise)
-            self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
-                                                                 self._leg_apex(leg), self.robot.foot_radius))
+            apex_in = self._leg_apex(leg)
+            inputs = self._apex_inputs[leg]
+            if not (inputs[3] == apex_in and np.array_equal(inputs[:3], goal)):  # the same swing, foothold and apex
+                # give the same raise: none to add (the foothold is held from TERRAIN_FREEZE_SHARE of the swing)
+                self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
+                                                                     apex_in, self.robot.foot_radius))
+                inputs[:3], inputs[3] = goal, apex_in
             apex = self._apex[leg]
             b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
             d = goal - p0

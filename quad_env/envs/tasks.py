@@ -86,6 +86,18 @@ def task_by_name(name: str) -> Task:
         raise ValueError(f"unknown task {name!r}; expected one of {sorted(TASKS)}") from None
 
 
+ARENA_HALF_WIDTH_M = 10.0
+"""On a velocity task's terrain the stairs' flight and the rough ground's grid span ±this much around the start [m]:
+10 s at the envelope's 1 m/s stay on them."""
+
+
+def slope_normal(incline_deg: float, uphill_heading_deg: float) -> list[float]:
+    """The upward unit normal of a plane inclined by ``incline_deg`` [deg] that rises towards the horizontal heading
+    ``uphill_heading_deg`` [deg, counter-clockwise from +x]."""
+    a, h = math.radians(incline_deg), math.radians(uphill_heading_deg)
+    return [-math.sin(a) * math.cos(h), -math.sin(a) * math.sin(h), math.cos(a)]
+
+
 def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]:
     """Draw a scenario (dict of ScenarioConfig fields) and a command speed [m/s] from ``task``."""
     u = lambda r: float(rng.uniform(r[0], r[1])) if r[1] > r[0] else float(r[0])  # noqa: E731
@@ -116,18 +128,6 @@ def sample(task: Task, rng: np.random.Generator) -> tuple[dict[str, Any], float]
                 a = ARENA_HALF_WIDTH_M
                 scenario["terrain"].update(region_m=[[-a, a], [-a, a]], resolution_m=0.1)
     return scenario, command
-
-
-ARENA_HALF_WIDTH_M = 10.0
-"""On a velocity task's terrain the stairs' flight and the rough ground's grid span ±this much around the start [m]:
-10 s at the envelope's 1 m/s stay on them."""
-
-
-def slope_normal(incline_deg: float, uphill_heading_deg: float) -> list[float]:
-    """The upward unit normal of a plane inclined by ``incline_deg`` [deg] that rises towards the horizontal heading
-    ``uphill_heading_deg`` [deg, counter-clockwise from +x]."""
-    a, h = math.radians(incline_deg), math.radians(uphill_heading_deg)
-    return [-math.sin(a) * math.cos(h), -math.sin(a) * math.sin(h), math.cos(a)]
 
 
 def sample_velocity_command(task: Task, rng: np.random.Generator) -> tuple[float, float, float]:
