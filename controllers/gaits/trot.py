@@ -489,88 +489,108 @@ class TrotGait:
         return self._packed_base.with_packed(_STANCE_OF_CODE[code], buffer, PACKED_FIELDS)
 
     def _terrain_reference(self, t: float, state: RobotState | None) -> Reference:
-        """:meth:`reference` on terrain (stairs, blocks, height fields): planned in Python, with terrain queries."""
+        """:meth:`reference` on terrain (stairs, blocks, height fields): planned in Python, with terrain queries.
+        The state vector's fields are read through views bound once a tick (the named fields build one per read)."""
         c = self.config
-        dt = max(0.0, t - self._t_last)
-        self._t_last = t
-        trotting = t - self._t0 >= c.start_s
+        mem = self._mem
+        vel_cmd = mem[MEM_VEL_CMD:MEM_VEL_CMD + 3]
+        pos = mem[MEM_POS:MEM_POS + 3]
+        feet = mem[MEM_FEET:MEM_FEET + 12].reshape(4, 3)
+        liftoff = mem[MEM_LIFTOFF:MEM_LIFTOFF + 12].reshape(4, 3)
+        swinging = mem[MEM_SWINGING:MEM_SWINGING + 4]
+        swing_adj = mem[MEM_SWING_ADJ:MEM_SWING_ADJ + 4]
+        normal, goals, apexes, leg_adj = self.normal, self._goal, self._apex, self._leg_adj
+        dt = max(0.0, t - mem[MEM_T_LAST])
+        mem[MEM_T_LAST] = t
+        t0 = mem[MEM_T0]
+        trotting = t - t0 >= c.start_s
         target = self.command if trotting else np.zeros(3)
-        lim = np.array([c.accel_mps2, c.accel_mps2, c.yaw_accel_radps2]) * dt
-        acc_cmd = np.clip(target - self._vel_cmd, -lim, lim) / dt if dt > 0 else np.zeros(3)
-        self._vel_cmd = self._vel_cmd + acc_cmd * dt
-        self._yaw += self._vel_cmd[2] * dt
-        Rh = self.Rt @ rot_z(self._yaw)  # heading frame in world (z along the normal)
-        v_w = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
-        a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + cross3(Rh[:, 2] * self._vel_cmd[2], v_w)
-        self._pos = self._pos + v_w * dt
-        base = None if state is None else np.array(state.q[:3])
-        if base is not None:  # the reference never runs more than max_position_lead_m ahead of the torso
-            lead = self._pos - base
-            lead -= self.normal * (self.normal @ lead)
-            n = np.linalg.norm(lead)
+        if dt > 0:
+            lim = np.array([c.accel_mps2, c.accel_mps2, c.yaw_accel_radps2]) * dt
+            acc_cmd = np.minimum(np.maximum(target - vel_cmd, -lim), lim) / dt  # np.clip's arithmetic
+        else:
+            acc_cmd = np.zeros(3)
+        vel_cmd[:] = vel_cmd + acc_cmd * dt
+        yaw = mem[MEM_YAW] + vel_cmd[2] * dt
+        mem[MEM_YAW] = yaw
+        Rh = self.Rt @ rot_z(yaw)  # heading frame in world (z along the normal)
+        v_plane = Rh @ np.array([vel_cmd[0], vel_cmd[1], 0.0])  # the commanded velocity in the plane (world)
+        w_yaw = Rh[:, 2] * vel_cmd[2]
+        a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + cross3(w_yaw, v_plane)
+        pos[:] = pos + v_plane * dt
+        if state is not None:  # the reference never runs more than max_position_lead_m ahead of the torso
+            lead = pos - state.q[:3]
+            lead -= normal * (normal @ lead)
+            n = math.sqrt(lead.dot(lead))  # np.linalg.norm's arithmetic
             if n > c.max_position_lead_m:
-                self._pos = self._pos - lead * (1.0 - c.max_position_lead_m / n)
+                pos[:] = pos - lead * (1.0 - c.max_position_lead_m / n)
         # height and pitch follow the support (stance feet, swing footholds)
-        support = np.where(self._swinging[:, None], self._goal, self._feet)
-        level, pitch = support_level_and_pitch(support, self._yaw)
+        level, pitch = support_level_and_pitch(np.where(swinging[:, None], goals, feet), yaw)
         gain = min(1.0, dt / TERRAIN_LEVEL_TAU_S)
         level_rate = (level - self._level) / TERRAIN_LEVEL_TAU_S
         pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
         self._level += gain * (level - self._level)
         self._pitch += gain * (pitch - self._pitch)
-        self._pos[2] = self._level + self._height - TERRAIN_DESCENT_CROUCH_M_PER_RAD * max(0.0, self._pitch)
+        pos[2] = self._level + self._height - TERRAIN_DESCENT_CROUCH_M_PER_RAD * max(0.0, self._pitch)
         crouch_rate = -TERRAIN_DESCENT_CROUCH_M_PER_RAD * pitch_rate if self._pitch > 0.0 else 0.0
-        v_w = v_w + np.array([0.0, 0.0, level_rate + crouch_rate])
+        v_w = v_plane + np.array([0.0, 0.0, level_rate + crouch_rate])
         stance = [True, True, True, True]
         foot_pos = np.zeros((4, 3))
         foot_vel = np.zeros((4, 3))
         foot_acc = np.zeros((4, 3))
         f_max = np.empty(4)
         v_meas = v_w if state is None else _world_base_velocity(state)
+        raibert = None  # the footholds' offset from the hips, the same for every leg this tick (_raibert_offset)
         feet_now = None  # the feet's contact points, computed when a descending swing foot needs them
-        if (self._stop_requested and self._stopped_at is None and not np.any(self._vel_cmd)
-                and not any(self._swinging) and all(self._leg_swing_s(t, leg) is None for leg in range(4))):
+        tc = t - t0 - c.start_s  # time into the trot [s]
+        period, swing_s = c.period_s, c.swing_s
+        if (self._stop_requested and self._stopped_at is None and not np.any(vel_cmd)
+                and not swinging.any() and all(self._leg_swing_s(t, leg) is None for leg in range(4))):
             self._stopped_at = t
         stopped = self._stopped_at is not None
         for leg in range(4):
-            ts = None if stopped else self._leg_swing_s(t, leg)
-            if ts is None and stopped:
+            if stopped:
                 f_max[leg] = c.f_max_N
                 continue
-            if ts is None:
-                if self._swinging[leg]:  # touched down: it stands where it landed
-                    self._swinging[leg] = False
-                    self._feet[leg] = self._goal[leg]
-                f_max[leg] = self._force_bound(t, leg)
+            offset = PAIR_OFFSET_SHARE[leg] * period
+            ts = leg_swing_time(tc, offset, period, swing_s + swing_adj[leg])  # _leg_swing_s: < 0 in stance
+            if ts < 0:
+                if swinging[leg]:  # touched down: it stands where it landed
+                    swinging[leg] = False
+                    feet[leg] = goals[leg]
+                f_max[leg] = stance_force_bound(tc, offset, period, swing_s + swing_adj[leg], c.unload_s, c.f_max_N)
                 continue
-            if not self._swinging[leg]:  # lift-off: the swing starts where the foot is
-                self._swinging[leg] = True
+            if not swinging[leg]:  # lift-off: the swing starts where the foot is
+                swinging[leg] = True
                 if state is not None:
-                    self._liftoff[leg] = foot_contact_points(self.robot, state.q, self.normal)[leg]
+                    liftoff[leg] = foot_contact_points(self.robot, state.q, normal)[leg]
                 else:
-                    self._liftoff[leg] = self._feet[leg]
-                self._apex[leg] = self._leg_apex(leg)
+                    liftoff[leg] = feet[leg]
+                apexes[leg] = self._leg_apex(leg)
                 self._apex_inputs[leg] = np.nan
-                self._swing_adj[leg] = self._leg_adj[leg, ADJ_SWING_S]  # the step's duration, latched
+                swing_adj[leg] = leg_adj[leg, ADJ_SWING_S]  # the step's duration, latched
             stance[leg] = False
             f_max[leg] = 0.0
-            T = self._leg_swing_duration(leg)
+            T = swing_s + swing_adj[leg]
             s = ts / T
-            p0 = self._liftoff[leg]
+            p0 = liftoff[leg]
             if s < TERRAIN_FREEZE_SHARE:
-                xy = self._foothold(leg, Rh, v_meas, T - ts)[:2]
-                self._goal[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
-            goal = self._goal[leg]
+                if raibert is None:
+                    raibert = self._raibert_offset(v_meas, v_plane, w_yaw)
+                xy = self._foothold(leg, Rh, v_plane, raibert, T - ts)[:2]
+                goals[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
+            goal = goals[leg]
             rise = goal[2] - p0[2]
             mode = level_mode(rise)
             apex_in = self._leg_apex(leg)
             inputs = self._apex_inputs[leg]
-            if not (inputs[3] == apex_in and np.array_equal(inputs[:3], goal)):  # the same swing, foothold and apex
-                # give the same raise: none to add (the foothold is held from TERRAIN_FREEZE_SHARE of the swing)
-                self._apex[leg] = max(self._apex[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
-                                                                     apex_in, self.robot.foot_radius))
+            if not (inputs[3] == apex_in and inputs[0] == goal[0] and inputs[1] == goal[1] and inputs[2] == goal[2]):
+                # the same swing, foothold and apex give the same raise: none to add (the foothold is held from
+                # TERRAIN_FREEZE_SHARE of the swing)
+                apexes[leg] = max(apexes[leg], clearing_apex(self.terrain, p0, goal, c.horizontal_share, mode,
+                                                             apex_in, self.robot.foot_radius))
                 inputs[:3], inputs[3] = goal, apex_in
-            apex = self._apex[leg]
+            apex = apexes[leg]
             b, db, ddb, bz, dbz, ddbz = swing_profile(s, 0.0, c.horizontal_share, mode)
             d = goal - p0
             d[2] = 0.0
@@ -579,45 +599,49 @@ class TrotGait:
             z = (apex + c.touchdown_depth_m) * h - c.touchdown_depth_m * b
             dz = ((apex + c.touchdown_depth_m) * dh - c.touchdown_depth_m * db) / T
             ddz = ((apex + c.touchdown_depth_m) * ddh - c.touchdown_depth_m * ddb) / (T * T)
-            foot_pos[leg] = p0 + b * d + z * self.normal
-            foot_vel[leg] = db / T * d + dz * self.normal
-            foot_acc[leg] = ddb / (T * T) * d + ddz * self.normal
+            foot_pos[leg] = p0 + b * d + z * normal
+            foot_vel[leg] = db / T * d + dz * normal
+            foot_acc[leg] = ddb / (T * T) * d + ddz * normal
             # the level change from lift-off to foothold
             foot_pos[leg] += bz * up
             foot_vel[leg] += dbz / T * up
             foot_acc[leg] += ddbz / (T * T) * up
             if s > 0.5 and state is not None:  # descending: a foot below its reference (landed early) stays there
                 if feet_now is None:
-                    feet_now = foot_contact_points(self.robot, state.q, self.normal)
-                actual = self.normal @ (feet_now[leg] - self.ground_point)
-                zr = self.normal @ (foot_pos[leg] - self.ground_point)
-                touching = self.terrain.height_above(feet_now[leg][None, :])[0] < TERRAIN_TOUCH_M
-                if actual < zr and touching:
-                    foot_pos[leg] += (actual - zr) * self.normal
-                    foot_vel[leg] -= (self.normal @ foot_vel[leg]) * self.normal
-                    foot_acc[leg] -= (self.normal @ foot_acc[leg]) * self.normal
+                    feet_now = foot_contact_points(self.robot, state.q, normal)
+                actual = normal @ (feet_now[leg] - self.ground_point)
+                zr = normal @ (foot_pos[leg] - self.ground_point)
+                if actual < zr and self.terrain.height_above(feet_now[leg])[0] < TERRAIN_TOUCH_M:
+                    foot_pos[leg] += (actual - zr) * normal
+                    foot_vel[leg] -= (normal @ foot_vel[leg]) * normal
+                    foot_acc[leg] -= (normal @ foot_acc[leg]) * normal
         f_min = np.minimum(np.full(4, c.f_min_N), f_max)
-        w_ref = Rh[:, 2] * self._vel_cmd[2]
         R_ref = Rh @ rot_y(self._pitch)
-        w_ref = w_ref + Rh[:, 1] * pitch_rate
-        support = np.where(self._swinging[:, None], self._goal, self._feet)
+        w_ref = w_yaw + Rh[:, 1] * pitch_rate
+        support = np.where(swinging[:, None], goals, feet)
         normals = self.terrain.heights_and_normals(support[:, :2])[1]
-        return Reference.trusted(tuple(stance), torso_pos=self._pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,
+        return Reference.trusted(tuple(stance), torso_pos=pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,
                                  torso_acc=a_w, torso_angvel=w_ref, foot_pos=foot_pos, foot_vel=foot_vel,
                                  foot_acc=foot_acc, normals=normals, f_min_N=f_min, f_max_N=f_max)
 
-    def _foothold(self, leg: int, Rh: np.ndarray, v_meas: np.ndarray, time_to_touchdown: float) -> np.ndarray:
-        """The Raibert foothold of ``leg`` (world, on the ground plane) for a touchdown ``time_to_touchdown`` from
-        now, from the torso reference's heading ``Rh`` and the measured base velocity ``v_meas`` (world)."""
+    def _raibert_offset(self, v_meas: np.ndarray, v_cmd: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The Raibert foothold's offset from the hip (world) [m], the same for every leg of a tick: the measured base
+        velocity ``v_meas`` in the plane times half the stance, the feedback ``k (v − v_cmd)`` towards the commanded
+        ``v_cmd`` (world, in the plane) and the turn's centripetal term ``h / (2 g) v × w`` (``w``: the commanded yaw
+        rate about the normal), clipped to ``max_step_m`` per axis."""
         c = self.config
-        v_cmd = Rh @ np.array([self._vel_cmd[0], self._vel_cmd[1], 0.0])
-        yaw_ahead = self._vel_cmd[2] * time_to_touchdown
-        R_td = Rh @ rot_z(yaw_ahead)
-        hip = self._pos + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
         v = v_meas - self.normal * (self.normal @ v_meas)
-        w = Rh[:, 2] * self._vel_cmd[2]
         offset = v * c.stance_s / 2 + c.feedback_gain_s * (v - v_cmd) + (self._height / (2 * GRAVITY)) * cross3(v, w)
-        offset = np.clip(offset, -c.max_step_m, c.max_step_m)
+        return np.minimum(np.maximum(offset, -c.max_step_m), c.max_step_m)  # np.clip's arithmetic
+
+    def _foothold(self, leg: int, Rh: np.ndarray, v_cmd: np.ndarray, offset: np.ndarray,
+                  time_to_touchdown: float) -> np.ndarray:
+        """The Raibert foothold of ``leg`` (world, on the ground plane) for a touchdown ``time_to_touchdown`` from
+        now: its hip then (the torso reference moved on at the commanded ``v_cmd`` (world) and turned at the
+        commanded yaw rate, from the heading ``Rh``) plus the tick's :meth:`_raibert_offset` ``offset``, and the
+        leg's foothold adjustment."""
+        R_td = Rh @ rot_z(self._mem[MEM_VEL_CMD + 2] * time_to_touchdown)
+        hip = self._mem[MEM_POS:MEM_POS + 3] + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
         p = hip + offset
         p = p - self.normal * (self.normal @ (p - self.ground_point))
         dx, dy = self._leg_adj[leg, ADJ_DX], self._leg_adj[leg, ADJ_DY]

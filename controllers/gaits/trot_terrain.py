@@ -9,6 +9,7 @@ import functools
 import math
 
 import numpy as np
+from numba import njit
 
 from controllers.gaits.geometry import rot_z
 from controllers.gaits.trajectories import Z_EARLY, Z_LATE, Z_LINEAR, bump, swing_profile
@@ -38,7 +39,7 @@ def foothold_on(terrain, xy: np.ndarray, margin_m: float) -> np.ndarray:
     """The foothold (world, 3) [m] for the planned ``xy`` (2): moved to the nearest point at least ``margin_m``
     from an edge (same level first, see :func:`~controllers.terrain.edges.safe_foothold`), on the surface."""
     p = safe_foothold(terrain, xy, margin_m)
-    return np.array([p[0], p[1], terrain.height(float(p[0]), float(p[1]))])
+    return np.array([p[0], p[1], terrain.heights_and_normals(p)[0][0]])
 
 
 def level_mode(rise_m: float) -> int:
@@ -53,15 +54,42 @@ def clearing_apex(terrain, p0: np.ndarray, goal: np.ndarray, horizontal_share: f
     at the sampled phases where that ground rises more than :data:`POKE_M` above the level path (the ground under the
     sphere's footprint: its centre and 4 points at its radius), at most :data:`MAX_APEX_M`."""
     sh, sz, lift = _profile_samples(float(horizontal_share), int(mode))
-    d = goal - p0
-    xy = p0[:2] + sh[:, None] * d[None, :2]
-    level = p0[2] + sz * d[2]
-    ring = foot_radius_m * RING
-    ground = terrain.heights_and_normals((xy[:, None, :] + ring[None, :, :]).reshape(-1, 2))[0]
-    ground = ground.reshape(len(SAMPLES), len(ring)).max(axis=1)
-    short = (lift > 0.05) & (ground > level + POKE_M) & (ground + CLEARANCE_M > level + apex_m * lift)
-    need = np.max((ground[short] + CLEARANCE_M - level[short]) / lift[short]) if short.any() else apex_m
-    return float(min(max(need, apex_m), MAX_APEX_M))
+    probes = _footprint_probes(p0, goal, sh, foot_radius_m * RING)
+    ground = terrain.heights_and_normals(probes)[0]
+    return _clearing_need(ground, len(RING), p0[2], goal[2] - p0[2], sz, lift, apex_m)
+
+
+@njit(cache=True)
+def _footprint_probes(p0: np.ndarray, goal: np.ndarray, sh: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """The ground points (len(sh)·len(ring) × 2) [m] under the foot sphere's footprint ``ring`` (offsets, m) at the
+    path's horizontal blend ``sh`` from ``p0`` to ``goal``: sample-major, ring-minor."""
+    dx, dy = goal[0] - p0[0], goal[1] - p0[1]
+    out = np.empty((sh.shape[0] * ring.shape[0], 2))
+    for i in range(sh.shape[0]):
+        x, y = p0[0] + sh[i] * dx, p0[1] + sh[i] * dy
+        for k in range(ring.shape[0]):
+            out[i * ring.shape[0] + k, 0] = x + ring[k, 0]
+            out[i * ring.shape[0] + k, 1] = y + ring[k, 1]
+    return out
+
+
+@njit(cache=True)
+def _clearing_need(ground: np.ndarray, per_sample: int, z0: float, rise: float, sz: np.ndarray, lift: np.ndarray,
+                   apex_m: float) -> float:
+    """:func:`clearing_apex`'s apex from the ground heights under each sample's footprint (``per_sample`` a sample,
+    sample-major) [m]: the highest footprint point of each sample, the level path z0 + sz·rise, and the samples where
+    the ground pokes above it (lift > 0.05, ground > level + POKE_M, and the bump of ``apex_m`` not clearing it)."""
+    need = -np.inf
+    for i in range(sz.shape[0]):
+        g = ground[i * per_sample]
+        for k in range(1, per_sample):
+            g = max(g, ground[i * per_sample + k])
+        level = z0 + sz[i] * rise
+        if lift[i] > 0.05 and g > level + POKE_M and g + CLEARANCE_M > level + apex_m * lift[i]:
+            need = max(need, (g + CLEARANCE_M - level) / lift[i])
+    if need == -np.inf:
+        need = apex_m
+    return min(max(need, apex_m), MAX_APEX_M)
 
 
 RING = np.array([[0.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
@@ -79,11 +107,13 @@ def _profile_samples(horizontal_share: float, mode: int) -> tuple[np.ndarray, np
 def support_level_and_pitch(points: np.ndarray, yaw: float) -> tuple[float, float]:
     """The mean height of the four support points (LF, LH, RF, RH: stance feet and swing footholds, world) [m] and
     the pitch [rad] of the line from the hind pair's mean to the front pair's along the heading ``yaw`` (about the
-    heading's y axis: nose up is negative)."""
-    front = points[[0, 2]].mean(axis=0)
-    hind = points[[1, 3]].mean(axis=0)
+    heading's y axis: nose up is negative). (NumPy's means, bit for bit: a pair's is (a + b) / 2, the four heights' their sum
+    in order over 4.)"""
+    front = (points[0] + points[2]) / 2.0
+    hind = (points[1] + points[3]) / 2.0
     d = rot_z(yaw).T @ (front - hind)
-    return float(points[:, 2].mean()), -math.atan2(d[2], max(d[0], 1e-3))
+    z = points[:, 2]
+    return float(z[0] + z[1] + z[2] + z[3]) / 4.0, -math.atan2(d[2], max(d[0], 1e-3))
 
 
 def rot_y(angle: float) -> np.ndarray:

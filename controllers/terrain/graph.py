@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.terrain.base import check_in_extent
+from controllers.terrain.base import check_in_extent, first_outside
 
 
 class GraphTerrain:
@@ -26,8 +26,12 @@ class GraphTerrain:
         raise NotImplementedError
 
     def _checked(self, xy) -> np.ndarray:
+        """``xy`` as a C-contiguous float N×2 array, every row inside the extent (else :class:`TerrainQueryError`
+        naming the first one outside)."""
         xy = np.ascontiguousarray(xy, dtype=float).reshape(-1, 2)
-        check_in_extent(self.extent_m, xy, self.name)
+        (x0, x1), (y0, y1) = self.extent_m
+        if first_outside(xy, x0, x1, y0, y1) >= 0:
+            check_in_extent(self.extent_m, xy, self.name)  # raises, naming the point and the extent
         return xy
 
     def height(self, x: float, y: float) -> float:
@@ -43,7 +47,9 @@ class GraphTerrain:
         """The point of the ground under each row of ``xy`` and the normal there: (N×3, N×3)."""
         xy = self._checked(xy)
         h, n = self._heights_normals(xy)
-        return np.column_stack((xy, h)), n
+        points = np.empty((xy.shape[0], 3))
+        points[:, :2], points[:, 2] = xy, h
+        return points, n
 
     def height_above(self, points: np.ndarray) -> np.ndarray:
         """Distance above the local tangent plane along its normal [m] (for a flat top, z − h)."""

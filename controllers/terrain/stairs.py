@@ -9,10 +9,12 @@ right-continuous in x: a riser's own x belongs to the tread after it. Treads are
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from controllers.terrain.base import TerrainGeom
 from controllers.terrain.graph import GraphTerrain, up_normals
@@ -69,10 +71,12 @@ class Stairs(GraphTerrain):
         r = self.half_extent_m
         return ((-r, r), (-r, r))
 
-    @property
+    @functools.cached_property
     def riser_x_m(self) -> np.ndarray:
-        """x of each riser [m] (n_steps)."""
-        return self.start_x_m + self.tread_m * np.arange(self.n_steps)
+        """x of each riser [m] (n_steps; read-only, computed once)."""
+        x = self.start_x_m + self.tread_m * np.arange(self.n_steps)
+        x.setflags(write=False)
+        return x
 
     def level(self, k: np.ndarray) -> np.ndarray:
         """Ground height after ``k`` risers (0 … n_steps) [m]."""
@@ -80,10 +84,7 @@ class Stairs(GraphTerrain):
         return self.rise_m * (k if self.direction == "up" else self.n_steps - k)
 
     def _heights_normals(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        passed = np.searchsorted(self.riser_x_m, xy[:, 0], side="right")  # risers at or behind x
-        h = self.level(passed).astype(float)
-        beside = np.abs(xy[:, 1]) > self.half_width_m
-        h[beside] = 0.0
+        h = _stairs_heights(self.riser_x_m, self.rise_m, self.direction == "up", self.half_width_m, xy)
         return h, up_normals(len(h))
 
     def geoms(self) -> tuple[TerrainGeom, ...]:
@@ -102,8 +103,36 @@ class Stairs(GraphTerrain):
 
     def edge_distance(self, xy: np.ndarray) -> np.ndarray:
         """Distance along x from each point to the nearest riser edge [m] (a foothold's margin from an edge)."""
-        xy = self._checked(xy)
-        return np.min(np.abs(xy[:, :1] - self.riser_x_m[None, :]), axis=1)
+        return _riser_distances(self.riser_x_m, self._checked(xy))
+
+
+@njit(cache=True)
+def _stairs_heights(risers: np.ndarray, rise_m: float, up: bool, half_width_m: float, xy: np.ndarray) -> np.ndarray:
+    """The ground height at each row of ``xy`` (N×2) [m]: ``rise_m`` times the risers at or behind its x (up) or
+    ahead of it (down), 0 beside the flight (|y| > ``half_width_m``). ``risers``: their x, ascending [m]."""
+    n = risers.shape[0]
+    h = np.empty(xy.shape[0])
+    for i in range(xy.shape[0]):
+        if abs(xy[i, 1]) > half_width_m:
+            h[i] = 0.0
+            continue
+        passed = 0  # risers at or behind x (the height is right-continuous: a riser's own x is on its tread)
+        while passed < n and risers[passed] <= xy[i, 0]:
+            passed += 1
+        h[i] = rise_m * (passed if up else n - passed)
+    return h
+
+
+@njit(cache=True)
+def _riser_distances(risers: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """|x − the nearest riser's x| for each row of ``xy`` [m]."""
+    out = np.empty(xy.shape[0])
+    for i in range(xy.shape[0]):
+        best = np.inf
+        for r in risers:
+            best = min(best, abs(xy[i, 0] - r))
+        out[i] = best
+    return out
 
 
 def stairs(rise_m: float = 0.1, tread_m: float = 0.3, n_steps: int = 6, direction: str = "up", **more) -> Stairs:
