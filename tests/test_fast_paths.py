@@ -147,3 +147,75 @@ def test_the_fused_torso_error_and_estimate_equal_eq_26_of_the_torso_errors(full
     assert np.array_equal(e, e_ref) and np.array_equal(e_dot, e_dot_ref) and np.array_equal(acc, acc_ref)
     expected = disturbance_estimate(K, e_ref, D, e_dot_ref) if full_form else disturbance_estimate(K, e_ref)
     assert np.array_equal(F, expected)
+
+
+@pytest.mark.parametrize("diamond", [False, True])
+def test_the_stance_rows_are_each_feet_s_contact_rows_bit_for_bit_when_mu_changes_on_cached_normals(diamond):
+    """A policy moving μ every step rebuilds the pyramid rows (31) from each normal's cached basis: the rows must be
+    contact_rows' own and T_i = I − n nᵀ, at every μ, also for the second μ on the same normals."""
+    from controllers.wbc.qp import contact_rows, stance_rows
+
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(3, 3)) + np.array([0.0, 0.0, 3.0])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    for mu in (0.5, 0.3137, 0.5 * 2 ** -0.71):
+        C, T = stance_rows(normals, mu, diamond)
+        for i in range(3):
+            rows = contact_rows(normals[i], mu, diamond)
+            assert np.array_equal(C[5 * i:5 * i + 5, 3 * i:3 * i + 3], rows)
+            assert np.array_equal(T[3 * i:3 * i + 3, 3 * i:3 * i + 3], np.eye(3) - np.outer(rows[4], rows[4]))
+        off = C.copy()
+        for i in range(3):
+            off[5 * i:5 * i + 5, 3 * i:3 * i + 3] = 0.0
+        assert not off.any()
+
+
+def test_the_compiled_stairs_queries_give_the_numpy_heights_and_riser_distances_bit_for_bit():
+    from controllers.terrain.stairs import stairs
+
+    rng = np.random.default_rng(5)
+    for direction in ("up", "down"):
+        s = stairs(rise_m=0.12, tread_m=0.3, n_steps=6, direction=direction, half_width_m=1.5)
+        xy = np.c_[rng.uniform(-1.0, 4.0, 400), rng.uniform(-2.0, 2.0, 400)]
+        xy[:6, 0] = s.riser_x_m  # a riser's own x is on the tread after it (right-continuous)
+        passed = np.searchsorted(s.riser_x_m, xy[:, 0], side="right")
+        expected = s.level(passed).astype(float)
+        expected[np.abs(xy[:, 1]) > s.half_width_m] = 0.0
+        h, n = s.heights_and_normals(xy)
+        assert np.array_equal(h, expected) and np.array_equal(n, np.tile([0.0, 0.0, 1.0], (400, 1)))
+        assert np.array_equal(s.edge_distance(xy), np.min(np.abs(xy[:, :1] - s.riser_x_m[None, :]), axis=1))
+
+
+def test_the_compiled_clearance_check_gives_the_numpy_apex_bit_for_bit():
+    """clearing_apex's compiled probes and need against the NumPy expression they replaced, over swings that cross
+    risers up and down (raised apexes) and swings on a tread (the configured apex)."""
+    from controllers.gaits import trot_terrain as tt
+    from controllers.terrain.stairs import stairs
+
+    def numpy_apex(terrain, p0, goal, share, mode, apex_m, radius):
+        sh, sz, lift = tt._profile_samples(float(share), int(mode))
+        d = goal - p0
+        xy = p0[:2] + sh[:, None] * d[None, :2]
+        level = p0[2] + sz * d[2]
+        ring = radius * tt.RING
+        ground = terrain.heights_and_normals((xy[:, None, :] + ring[None, :, :]).reshape(-1, 2))[0]
+        ground = ground.reshape(len(tt.SAMPLES), len(ring)).max(axis=1)
+        short = (lift > 0.05) & (ground > level + tt.POKE_M) & (ground + tt.CLEARANCE_M > level + apex_m * lift)
+        need = np.max((ground[short] + tt.CLEARANCE_M - level[short]) / lift[short]) if short.any() else apex_m
+        return float(min(max(need, apex_m), tt.MAX_APEX_M))
+
+    rng = np.random.default_rng(7)
+    raised = 0
+    for direction in ("up", "down"):
+        s = stairs(rise_m=0.15, direction=direction)
+        for _ in range(200):
+            x0 = rng.uniform(0.5, 2.5)
+            p0 = np.array([x0, rng.uniform(-0.3, 0.3), s.height(x0, 0.0) - 0.006])
+            x1 = x0 + rng.uniform(0.0, 0.35)
+            goal = np.array([x1, p0[1] + rng.uniform(-0.05, 0.05), s.height(x1, 0.0)])
+            mode = tt.level_mode(goal[2] - p0[2])
+            args = (s, p0, goal, 0.8, mode, rng.uniform(0.06, 0.14), 0.031)
+            got = tt.clearing_apex(*args)
+            assert got == numpy_apex(*args)
+            raised += got > args[5]
+    assert raised > 20  # the riser-crossing branch ran

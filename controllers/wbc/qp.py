@@ -94,12 +94,28 @@ class QPProblem:
 
 
 _ROW_CACHE: dict[tuple[bytes, float], tuple[np.ndarray, np.ndarray]] = {}
+_BASIS_CACHE: dict[bytes, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 _I12 = np.eye(12)
+
+
+def _foot_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(n, t1, t2, I − n nᵀ) of a foot's ``normal`` as :func:`contact_rows` computes them, cached by the normal's
+    bytes: a policy that moves μ every step rebuilds the pyramid rows (31) of the same normals, not their bases."""
+    key = normal.tobytes()
+    hit = _BASIS_CACHE.get(key)
+    if hit is None:
+        n = normal / np.linalg.norm(normal)
+        t1, t2 = tangent_basis(n)
+        if len(_BASIS_CACHE) > 256:
+            _BASIS_CACHE.clear()
+        hit = _BASIS_CACHE[key] = (n, t1, t2, np.eye(3) - np.outer(n, n))
+    return hit
 
 
 def stance_rows(normals: np.ndarray, mu: float, diamond: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Block-diagonal contact rows of the stance feet: C (5nc×3nc) of (30)–(31) and the tangential
-    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ, pyramid shape)."""
+    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ, pyramid shape). The rows are
+    :func:`contact_rows`' own, bit for bit, from each normal's cached basis."""
     key = (normals.tobytes(), float(mu), bool(diamond))
     hit = _ROW_CACHE.get(key)
     if hit is not None:
@@ -108,9 +124,15 @@ def stance_rows(normals: np.ndarray, mu: float, diamond: bool = False) -> tuple[
     C = np.zeros((5 * nc, 3 * nc))
     T = np.zeros((3 * nc, 3 * nc))
     for i in range(nc):
-        rows = contact_rows(normals[i], mu, diamond)
-        C[5 * i : 5 * i + 5, 3 * i : 3 * i + 3] = rows
-        T[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = np.eye(3) - np.outer(rows[4], rows[4])
+        n, t1, t2, Ti = _foot_basis(normals[i])
+        block = C[5 * i : 5 * i + 5, 3 * i : 3 * i + 3]
+        mn = mu * n
+        if diamond:
+            block[0], block[1], block[2], block[3] = mn - t1 - t2, mn - t1 + t2, mn + t1 - t2, mn + t1 + t2
+        else:
+            block[0], block[1], block[2], block[3] = mn - t1, mn + t1, mn - t2, mn + t2
+        block[4] = n
+        T[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = Ti
     if len(_ROW_CACHE) > 256:
         _ROW_CACHE.clear()
     _ROW_CACHE[key] = (C, T)
