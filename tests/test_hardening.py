@@ -207,6 +207,10 @@ def test_quad_bench_writes_every_key_the_issues_name(tmp_path):
                 "residual_step_over_physics", "residual_trot_step_over_in_situ_physics",
                 "residual_vec2_steps_per_s", "residual_vec2_spin_steps_per_s"):
         assert bench["env"][key] > 0, key
+    from quad_env.eval.bench import SPLIT_CASES
+
+    ratios = bench["env"]["residual_trot_step_over_in_situ_physics_by_case"]
+    assert set(ratios) == set(SPLIT_CASES) and all(r > 1 for r in ratios.values())
     for kind in ("pc", "hqp"):
         for phase, qps in (("four_stance", 3), ("one_swing", 4), ("two_stance", 4)):
             section = bench[kind][phase]
@@ -246,3 +250,20 @@ def test_the_in_situ_step_split_accounts_for_the_whole_residual_trot_step_and_ti
     lean = split["lean_pass"]  # the pass with only mj_step timed gives the headline ratio
     assert lean["ticks"] == 8 * lean["steps"] and 0 < lean["mj_step_us_per_tick"] < lean["tick_us"]
     assert split["step_over_in_situ_physics"] == pytest.approx(lean["tick_us"] / lean["mj_step_us_per_tick"])
+
+
+def test_the_step_split_times_the_height_field_s_own_physics_step_and_restores_it():
+    """On rough ground the simulation steps MuJoCo's stages itself (one contact per foot sphere), not mj_step: the
+    split times that call as the physics (it read 0 µs and divided by zero before) and puts it back."""
+    from quad_env.eval.step_split import residual_trot_step_split
+    from quad_env.sim import simulation
+
+    env = gym.make("quad_env/AnymalResidual-v0", gait="trot", task="terrain_velocity")
+    env.reset(seed=5)
+    assert type(env.unwrapped.torque_env.scenario.ground).__name__ == "Heightfield"  # the case the split runs
+    env.close()
+    before = simulation.step_merging_sphere_contacts
+    split = residual_trot_step_split(seconds=0.2, task="terrain_velocity", seed=5)
+    assert simulation.step_merging_sphere_contacts is before
+    assert split["mj_step_calls_per_tick"] == 1.0 and split["parts_us_per_tick"]["mj_step"] > 0
+    assert split["step_over_in_situ_physics"] > 1

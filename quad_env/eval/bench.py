@@ -121,6 +121,14 @@ LEARNING_TASK = "velocity"
 """The task of the learning envs' benchmarks (flat floor, commands resampled every 4 s, zero action)."""
 
 
+SPLIT_CASES = {"velocity_hard": ("velocity_hard", 0, 0.0), "velocity_hard_exploring": ("velocity_hard", 0, 0.37),
+               "terrain_velocity_stairs": ("terrain_velocity", 0, 0.0),
+               "terrain_velocity_rough": ("terrain_velocity", 5, 0.0)}
+"""The further in-situ splits of ``quad-bench --env`` (:func:`quad_env.eval.step_split.residual_trot_step_split`),
+name → (task, reset seed, action std): the training task zero and with PPO's initial exploring actions (std e^-1),
+and ``terrain_velocity`` episodes whose reset draws stairs (seed 0: 6 risers of 13.8 cm down) and ±2.2 cm rough ground (seed 5)."""
+
+
 def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
     """Steps per second of the envs the learning runs train on (zero action, task :data:`LEARNING_TASK`): the
     residual trot, the from-scratch joint-PD env and the residual trot as ``gym.make_vec(..., num_envs=2,
@@ -146,7 +154,12 @@ def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
     spin_rate = 2 * _rate(lambda: spin.step(zero), seconds, 5)
     spin.close()
     split = residual_trot_step_split(seconds, LEARNING_TASK)
-    return {"learning_task": LEARNING_TASK, "residual_trot_env_steps_per_s": trot_rate,
+    by_task = {name: residual_trot_step_split(seconds, task, seed=seed, action_std=std)
+               for name, (task, seed, std) in SPLIT_CASES.items()}
+    return {"residual_trot_step_split_by_case": by_task,
+            "residual_trot_step_over_in_situ_physics_by_case": {k: v["step_over_in_situ_physics"]
+                                                                for k, v in by_task.items()},
+            "learning_task": LEARNING_TASK, "residual_trot_env_steps_per_s": trot_rate,
             "joint_pd_env_steps_per_s": pd_rate, "residual_vec2_steps_per_s": vec_rate,
             "residual_vec2_over_one_env": vec_rate / trot_rate,
             # The same vector env with workers that poll for their next command before they sleep (quad_env/envs/vector.py).
@@ -455,6 +468,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"    per tick [µs], every part timed ({split['tick_us']:.0f} µs, "
               f"{split['step_over_in_situ_physics_split']:.2f}x with the timers): "
               + ", ".join(f"{k} {v:.0f}" for k, v in split["parts_us_per_tick"].items()))
+        for name, case in env["residual_trot_step_split_by_case"].items():
+            print(f"env.residual_trot_step_over_in_situ_physics[{name}] = {case['step_over_in_situ_physics']:.2f}   "
+                  f"({case['lean_pass']['tick_us']:.0f} µs a tick; every part timed: "
+                  + ", ".join(f"{k} {v:.0f}" for k, v in case["parts_us_per_tick"].items()) + ")")
         print(f"env.joint_pd_env_steps_per_s = {env['joint_pd_env_steps_per_s']:.1f}   "
               f"({env['joint_pd_step_over_physics']:.1f}× its mj_steps)")
         print(f"env.residual_vec2_steps_per_s = {env['residual_vec2_steps_per_s']:.1f}   (async, 2 envs, both counted: "

@@ -5,7 +5,9 @@ has the caches to itself. This module times the same step's parts in place: each
 ``time.perf_counter`` pair while the env runs (zero action, the learning task), so the physics share is the physics as
 the env actually runs it, between the controller's and the gait's calls. The parts:
 
-- ``mj_step``: every ``mujoco.mj_step`` call (two substeps a tick);
+- ``mj_step``: every ``mujoco.mj_step`` call (two substeps a tick), or on a height field every call of its physics
+  step (:func:`quad_env.sim.hfield_contacts.step_merging_sphere_contacts`: MuJoCo's stages with one contact per foot
+  sphere, where ``mj_step`` is not called);
 - ``controller_terms`` / ``controller_algebra`` / ``controller_qp``: the controller's own split of its tick
   (:attr:`controllers.wbc.pc.ControlOutput.timings_us`: dynamics terms, the compiled tick algebra, the QP);
   ``controller_glue``: the rest of ``compute`` (its checks, the disturbance estimate, the output tuple);
@@ -32,6 +34,24 @@ import mujoco
 import numpy as np
 
 import quad_env  # noqa: F401  (registers the envs)
+from quad_env.sim import simulation
+
+_PHYSICS = ((mujoco, "mj_step"), (simulation, "step_merging_sphere_contacts"))
+"""The physics calls the split times as ``mj_step``: MuJoCo's step, and on a height field the simulation's own."""
+
+
+def _time_physics(acc: dict[str, float]) -> list:
+    """Wrap every :data:`_PHYSICS` call to add its time to ``acc["mj_step"]``; returns what :func:`_untime_physics`
+    restores."""
+    saved = [(owner, name, getattr(owner, name)) for owner, name in _PHYSICS]
+    for owner, name, f in saved:
+        setattr(owner, name, _timed(acc, "mj_step", f))
+    return saved
+
+
+def _untime_physics(saved: list) -> None:
+    for owner, name, f in saved:
+        setattr(owner, name, f)
 
 PARTS = ("mj_step", "controller_terms", "controller_algebra", "controller_qp", "controller_glue", "gait_reference",
          "robot_state", "simulation_glue", "contact_reads", "env_rest")
@@ -66,7 +86,7 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
     substeps run as one ``mj_step(nstep)``, "steps": n, "ticks": n}`` and, from a pass before the split with only
     ``mj_step`` timed (:func:`_lean_pass`, its figures under ``"lean_pass"``), ``"step_over_in_situ_physics"``: the step
     as users run it over its physics. The split's own wrappers make its ratio a few per cent higher.
-    ``mujoco.mj_step`` is restored afterwards.
+    ``mujoco.mj_step`` (and the height field's step) are restored afterwards.
     """
 
 
@@ -128,7 +148,6 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
                 delattr(obj, name)
         u._episode.apply = u.torque_env.apply_torques
 
-    mj_step = mujoco.mj_step
     patched = [patch()]
 
     def reset() -> None:  # not timed: the split counts steps only, so the reset's calls are dropped
@@ -139,11 +158,11 @@ def residual_trot_step_split(seconds: float = 3.0, task: str = "velocity", seed:
         acc.clear()
         acc.update(saved)
 
+    physics = _time_physics(acc)
     try:
-        mujoco.mj_step = _timed(acc, "mj_step", mj_step)
         steps, ticks, total = _timed_steps(u, action, seconds, reset)
     finally:
-        mujoco.mj_step = mj_step
+        _untime_physics(physics)
         unpatch(patched[0])
         env.close()
     parts = {
@@ -196,10 +215,9 @@ def _lean_pass(u, action, seconds: float) -> dict[str, float]:
     calls cost a few µs a tick, counted in the split's ``env_rest`` and the parts they wrap). Episodes that end are
     reset untimed."""
     acc: dict[str, float] = defaultdict(float)
-    mj_step = mujoco.mj_step
-    mujoco.mj_step = _timed(acc, "mj_step", mj_step)
+    physics = _time_physics(acc)
     try:
         steps, ticks, total = _timed_steps(u, action, seconds, u.reset)  # a reset runs mj_forward, no mj_step
     finally:
-        mujoco.mj_step = mj_step
+        _untime_physics(physics)
     return {"steps": steps, "ticks": ticks, "tick_us": 1e6 * total / ticks, "mj_step_us_per_tick": 1e6 * acc["mj_step"] / ticks}
