@@ -640,8 +640,8 @@ class TrotGait:
         now: its hip then (the torso reference moved on at the commanded ``v_cmd`` (world) and turned at the
         commanded yaw rate, from the heading ``Rh``) plus the tick's :meth:`_raibert_offset` ``offset``, and the
         leg's foothold adjustment."""
-        R_td = Rh @ rot_z(self._mem[MEM_VEL_CMD + 2] * time_to_touchdown)
-        hip = self._mem[MEM_POS:MEM_POS + 3] + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
+        R_td = Rh @ rot_z(self._vel_cmd[2] * time_to_touchdown)
+        hip = self._pos + v_cmd * time_to_touchdown + R_td @ np.array([*self._hip_offsets[leg], 0.0])
         p = hip + offset
         p = p - self.normal * (self.normal @ (p - self.ground_point))
         dx, dy = self._leg_adj[leg, ADJ_DX], self._leg_adj[leg, ADJ_DY]

@@ -107,8 +107,8 @@ def _profile_samples(horizontal_share: float, mode: int) -> tuple[np.ndarray, np
 def support_level_and_pitch(points: np.ndarray, yaw: float) -> tuple[float, float]:
     """The mean height of the four support points (LF, LH, RF, RH: stance feet and swing footholds, world) [m] and
     the pitch [rad] of the line from the hind pair's mean to the front pair's along the heading ``yaw`` (about the
-    heading's y axis: nose up is negative). (NumPy's means, bit for bit: a pair's is (a + b) / 2, the four heights' their sum
-    in order over 4.)"""
+    heading's y axis: nose up is negative). NumPy's means, bit for bit: of a pair (a + b) / 2, of the four heights
+    their sum in order over 4."""
     front = (points[0] + points[2]) / 2.0
     hind = (points[1] + points[3]) / 2.0
     d = rot_z(yaw).T @ (front - hind)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.terrain.base import check_in_extent, first_outside
+from controllers.terrain.base import check_in_extent
 
 
 class GraphTerrain:
@@ -29,9 +29,7 @@ class GraphTerrain:
         """``xy`` as a C-contiguous float N×2 array, every row inside the extent (else :class:`TerrainQueryError`
         naming the first one outside)."""
         xy = np.ascontiguousarray(xy, dtype=float).reshape(-1, 2)
-        (x0, x1), (y0, y1) = self.extent_m
-        if first_outside(xy, x0, x1, y0, y1) >= 0:
-            check_in_extent(self.extent_m, xy, self.name)  # raises, naming the point and the extent
+        check_in_extent(self.extent_m, xy, self.name)
         return xy
 
     def height(self, x: float, y: float) -> float:

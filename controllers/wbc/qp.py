@@ -58,8 +58,7 @@ def contact_rows(normal: np.ndarray, mu: float, diamond: bool = False) -> np.nda
     diagonals at μ√2. Diamond: ``(μn ∓ t1 ∓ t2)ᵀλ ≥ 0``, i.e. |t1·λ| + |t2·λ| ≤ μ n·λ, corners on the
     tangent axes at μ and faces at μ/√2 on the diagonals: inscribed in the cone of μ.
     """
-    n = normal / np.linalg.norm(normal)
-    t1, t2 = tangent_basis(n)
+    n, t1, t2, _ = _foot_basis(normal)
     if diamond:
         return np.array([mu * n - t1 - t2, mu * n - t1 + t2, mu * n + t1 - t2, mu * n + t1 + t2, n])
     return np.array([mu * n - t1, mu * n + t1, mu * n - t2, mu * n + t2, n])
@@ -99,8 +98,9 @@ _I12 = np.eye(12)
 
 
 def _foot_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(n, t1, t2, I − n nᵀ) of a foot's ``normal`` as :func:`contact_rows` computes them, cached by the normal's
-    bytes: a policy that moves μ every step rebuilds the pyramid rows (31) of the same normals, not their bases."""
+    """(n, t1, t2, I − n nᵀ) of a foot's unit ``normal`` (normalised), the basis of its :func:`contact_rows`, cached by
+    the normal's bytes: a policy that moves μ every step rebuilds the pyramid rows (31) of the same normals, not
+    their bases."""
     key = normal.tobytes()
     hit = _BASIS_CACHE.get(key)
     if hit is None:
@@ -114,8 +114,7 @@ def _foot_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
 
 def stance_rows(normals: np.ndarray, mu: float, diamond: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Block-diagonal contact rows of the stance feet: C (5nc×3nc) of (30)–(31) and the tangential
-    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ, pyramid shape). The rows are
-    :func:`contact_rows`' own, bit for bit, from each normal's cached basis."""
+    projector T (3nc×3nc), ``T_i = I − n_i n_iᵀ``; cached per (normals, μ, pyramid shape)."""
     key = (normals.tobytes(), float(mu), bool(diamond))
     hit = _ROW_CACHE.get(key)
     if hit is not None:
@@ -124,15 +123,8 @@ def stance_rows(normals: np.ndarray, mu: float, diamond: bool = False) -> tuple[
     C = np.zeros((5 * nc, 3 * nc))
     T = np.zeros((3 * nc, 3 * nc))
     for i in range(nc):
-        n, t1, t2, Ti = _foot_basis(normals[i])
-        block = C[5 * i : 5 * i + 5, 3 * i : 3 * i + 3]
-        mn = mu * n
-        if diamond:
-            block[0], block[1], block[2], block[3] = mn - t1 - t2, mn - t1 + t2, mn + t1 - t2, mn + t1 + t2
-        else:
-            block[0], block[1], block[2], block[3] = mn - t1, mn + t1, mn - t2, mn + t2
-        block[4] = n
-        T[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = Ti
+        C[5 * i : 5 * i + 5, 3 * i : 3 * i + 3] = contact_rows(normals[i], mu, diamond)
+        T[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = _foot_basis(normals[i])[3]
     if len(_ROW_CACHE) > 256:
         _ROW_CACHE.clear()
     _ROW_CACHE[key] = (C, T)

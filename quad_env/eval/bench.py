@@ -126,7 +126,8 @@ SPLIT_CASES = {"velocity_hard": ("velocity_hard", 0, 0.0), "velocity_hard_explor
                "terrain_velocity_rough": ("terrain_velocity", 5, 0.0)}
 """The further in-situ splits of ``quad-bench --env`` (:func:`quad_env.eval.step_split.residual_trot_step_split`),
 name → (task, reset seed, action std): the training task zero and with PPO's initial exploring actions (std e^-1),
-and ``terrain_velocity`` episodes whose reset draws stairs (seed 0: 6 risers of 13.8 cm down) and ±2.2 cm rough ground (seed 5)."""
+and ``terrain_velocity`` episodes whose reset draws stairs (seed 0: 6 risers of 13.8 cm down) and ±2.2 cm rough
+ground (seed 5)."""
 
 
 def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
@@ -154,11 +155,11 @@ def bench_learning_envs(seconds: float = 3.0) -> dict[str, Any]:
     spin_rate = 2 * _rate(lambda: spin.step(zero), seconds, 5)
     spin.close()
     split = residual_trot_step_split(seconds, LEARNING_TASK)
-    by_task = {name: residual_trot_step_split(seconds, task, seed=seed, action_std=std)
+    by_case = {name: residual_trot_step_split(seconds, task, seed=seed, action_std=std)
                for name, (task, seed, std) in SPLIT_CASES.items()}
-    return {"residual_trot_step_split_by_case": by_task,
+    return {"residual_trot_step_split_by_case": by_case,
             "residual_trot_step_over_in_situ_physics_by_case": {k: v["step_over_in_situ_physics"]
-                                                                for k, v in by_task.items()},
+                                                                for k, v in by_case.items()},
             "learning_task": LEARNING_TASK, "residual_trot_env_steps_per_s": trot_rate,
             "joint_pd_env_steps_per_s": pd_rate, "residual_vec2_steps_per_s": vec_rate,
             "residual_vec2_over_one_env": vec_rate / trot_rate,
