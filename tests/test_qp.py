@@ -286,3 +286,54 @@ def test_a_falling_exploring_trot_is_the_same_with_the_lowered_bound_after_a_fai
         if te0 or tr0:
             break
     assert te0 and failures > 40 and recoveries >= 1  # it fell, and QPs were solved right after fallbacks
+
+
+def _pyramid_violation_N(out, mu):
+    """Largest amount [N] by which a stance foot's predicted force leaves its friction pyramid (0 inside)."""
+    worst = 0.0
+    for i, in_stance in enumerate(out.stance):
+        if in_stance:
+            worst = max(worst, float(-(contact_rows(UP[i], mu)[:4] @ out.contact_forces[i]).min()))
+    return worst
+
+
+def test_a_failed_qp_falls_back_to_torques_that_keep_every_contact_inside_its_pyramid(robot):
+    """μ = 0.02 makes the hard form (36) infeasible: no torque tracks the 4 cm offset exactly inside the pyramids.
+    The least-violation fallback drops exactness, not physics; the motion-space torque of (24) drops physics."""
+    state = _standing_state(robot)
+    ref = _reference(robot, state, offset=(0.04, 0.0, 0.0))
+    soft = _controller(robot, mu=0.02, form="hard", fallback="least_violation").compute(state, ref)
+    assert soft.qp_failed and soft.status.endswith(":LEAST_VIOLATION"), soft.status
+    assert _pyramid_violation_N(soft, 0.02) < 1e-3
+    assert np.all(soft.contact_forces[:, 2] >= 10.0 - 1e-3) and np.all(np.abs(soft.tau) <= 40.0 + 1e-9)
+    clipped = _controller(robot, mu=0.02, form="hard").compute(state, ref)  # the default
+    assert clipped.qp_failed and clipped.status == "FALLBACK:PROXQP_PRIMAL_INFEASIBLE"
+    assert _pyramid_violation_N(clipped, 0.02) > 5.0
+
+
+def test_the_least_violation_problem_solves_a_feasible_qp_to_its_own_solution():
+    from controllers.wbc.qp import QPProblem, TorqueQPSolver, soft_problem
+
+    rng = np.random.default_rng(3)
+    B = rng.normal(size=(12, 12))
+    H = B @ B.T + np.eye(12)
+    g = rng.normal(size=12) * 10
+    C = rng.normal(size=(8, 12))
+    p = QPProblem(H=H, g=g, A=None, b=None, C=C, l=np.full(8, -1.0), u=np.full(8, 1.0), lb=np.full(12, -2.0),
+                  ub=np.full(12, 2.0))
+    exact = TorqueQPSolver(max_iter=1000).solve(p)
+    assert exact.ok and p.violation(exact.x) < 1e-6
+    assert np.max(np.abs(C @ exact.x)) > 1.0 - 1e-6  # a row is active: the slack's weight matters
+    soft = TorqueQPSolver().solve_least_violation(p)
+    assert soft.ok and soft.violation < 1e-3 and np.allclose(soft.x, exact.x, atol=1e-3)
+    assert soft_problem(p).H.shape == (20, 20)
+    infeasible = QPProblem(H=H, g=g, A=None, b=None, C=np.eye(12)[:1], l=np.array([3.0]), u=np.array([4.0]),
+                           lb=np.full(12, -2.0), ub=np.full(12, 2.0))  # x0 ≥ 3 but |x0| ≤ 2
+    assert not TorqueQPSolver().solve(infeasible).ok
+    least = TorqueQPSolver().solve_least_violation(infeasible)
+    assert least.ok and least.x[0] == pytest.approx(2.0, abs=1e-5) and least.violation == pytest.approx(1.0, abs=1e-5)
+
+
+def test_an_unknown_qp_fallback_is_refused_by_name():
+    with pytest.raises(ValueError, match="fallback.*'nope'"):
+        QPConfig(fallback="nope")

@@ -171,11 +171,31 @@ def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
     keys = {"name", "terrain", "gait", "command_vx_mps", "duration_s", "fell", "fall_time_s", "distance_m",
             "progress_ratio", "max_stance_slip_speed_mps", "foothold_edge_distance_min_m", "swing_collisions",
             "qp_failures"}
-    assert len(result["runs"]) == 16 and all(keys <= set(r) for r in result["runs"])
-    steep = [r for r in result["runs"] if r["terrain"]["kind"] == "stairs" and r["terrain"]["rise_m"] > 0.1]
-    assert steep and all(r["torso_height_m"] == 0.40 and r["command_vx_mps"] == 0.07 for r in steep)
-    assert "max_rise_climbed_m" in result and (tmp_path / "terrain.png").exists()
-    assert "terrain, walk stairs up 10cm" in (tmp_path / "report.md").read_text()
+    assert len(result["runs"]) == 20 and all(keys <= set(r) for r in result["runs"])
+    steep = [r for r in result["runs"] if r["terrain"]["kind"] == "stairs" and r["terrain"]["rise_m"] > 0.1
+             and r["gait"] == "walk"]
+    up = [r for r in steep if r["terrain"]["direction"] == "up"]
+    down = [r for r in steep if r["terrain"]["direction"] == "down"]
+    assert up and all(r["torso_height_m"] == 0.40 and r["command_vx_mps"] == 0.07 for r in up)
+    assert len(down) == 4 and all(r["torso_height_m"] == 0.44 and r["command_vx_mps"] == 0.07 for r in down)
+    assert {"max_rise_climbed_m", "max_rise_descended_m", "descent_scan_m"} <= set(result)
+    assert result["descent_scan_m"] == [0.1, 0.13, 0.15, 0.17, 0.18]
+    assert (tmp_path / "terrain.png").exists()
+    report = (tmp_path / "report.md").read_text()
+    assert "terrain, walk stairs up 10cm" in report and "terrain, walk stairs down 17cm" in report
+
+
+def test_the_largest_rise_held_stops_at_the_first_rise_that_fell():
+    from quad_env.eval.experiments.terrain import largest_rise_held
+
+    def row(rise, direction, fell, gait="walk"):
+        return {"gait": gait, "fell": fell, "terrain": {"kind": "stairs", "rise_m": rise, "direction": direction}}
+
+    runs = [row(0.1, "down", False), row(0.13, "down", False), row(0.15, "down", True), row(0.17, "down", False),
+            row(0.15, "up", False), row(0.2, "down", True, gait="trot")]
+    assert largest_rise_held(runs, "down") == (0.13, [0.1, 0.13, 0.15, 0.17])
+    assert largest_rise_held(runs, "up") == (0.15, [0.15])
+    assert largest_rise_held([row(0.1, "down", True)], "down") == (None, [0.1])
 
 
 @pytest.mark.slow
@@ -201,6 +221,19 @@ def test_the_static_walk_climbs_six_15_cm_stairs_lower_and_slower_without_a_fall
     assert not m["fell"] and m["progress_ratio"] >= 0.9
     assert log.base_pos[-1, 2] > 6 * 0.15 + 0.3  # on top of the sixth step
     assert m["foothold_edge_distance_min_m"] >= TERRAIN_EDGE_MARGIN_M
+
+
+@pytest.mark.slow
+def test_the_static_walk_descends_six_15_cm_stairs_with_its_torso_at_0_44_m_without_a_fall():
+    """The off-the-flat issue asks the walk down 17 cm (it climbs 17). Down 15 cm held on reset seeds 0-7, 17 cm on 6
+    of them (docs/results.md); this is seed 8, which no choice of the descent's height saw."""
+    from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.terrain import STEEP_DESCENT_HEIGHT_M, STEEP_STAIRS_S, STEEP_STAIRS_VX_MPS
+
+    log, m = TerrainJob(Settings(seed=8, progress=False), "down15", {**STAIRS, "rise_m": 0.15, "direction": "down"},
+                        "walk", STEEP_STAIRS_VX_MPS, STEEP_STAIRS_S, None, STEEP_DESCENT_HEIGHT_M)()
+    assert not m["fell"] and m["progress_ratio"] >= 0.9
+    assert log.base_pos[-1, 2] < 0.6  # on the floor below the sixth step
 
 
 @pytest.mark.slow

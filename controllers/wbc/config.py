@@ -106,6 +106,13 @@ class QPConfig:
             at the bound, measured) and costs its whole bound, 75-270 ms at 1000 iterations; the trot lowers it
             (:func:`controllers.gaits.trot.trot_controller_config`).
         eps_abs: solver absolute tolerance.
+        fallback: the torques of a tick whose QP failed. ``"motion_space"`` (default): the minimum-norm motion-space
+            torque of (24) for the full target τm of (25), clipped to the limits; it ignores the contact constraints.
+            ``"least_violation"``: the solution of the same QP with one slack per contact row and the torque limits
+            hard (:func:`controllers.wbc.qp.soft_problem`): the contact constraints (30)-(32) held where the limits
+            allow, violated least where not; the motion-space torque if that solve fails too. On the trot's 10 cm
+            stairs (seeds 0-9 up, 0-5 down) it changed no outcome (seed 2 up: 70 failed ticks instead of 200); the
+            walk down 17 cm fell with it on seed 6, which holds with the default (docs/results.md). [ours]
     """
 
     form: QPForm = "swing_nullspace"
@@ -119,8 +126,11 @@ class QPConfig:
     max_iter: int = 200
     max_iter_after_failure: int | None = None
     eps_abs: float = 1e-7
+    fallback: Literal["motion_space", "least_violation"] = "motion_space"
 
     def __post_init__(self) -> None:
+        if self.fallback not in ("least_violation", "motion_space"):
+            raise ValueError(f"QP fallback must be 'motion_space' or 'least_violation', got {self.fallback!r}")
         if self.form not in ("hard", "tradeoff", "swing_nullspace"):
             raise ValueError(f"QP form must be 'hard', 'tradeoff' or 'swing_nullspace', got {self.form!r}")
         if not (math.isfinite(self.mu) and self.mu > 0):

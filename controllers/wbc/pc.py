@@ -10,8 +10,9 @@ Data flow of :meth:`ImpedanceQPController.compute` (docs/equations.md §3):
    of (36), (37) or (38) with (30)–(32);
 4. the proxsuite solve and τa,cmd = τa* + τs,a (39).
 
-A QP failure never raises: the fallback is the minimum-norm motion-space torque of (24) for the full
-target τm of (25), clipped to the torque limits; it is logged and counted in :attr:`qp_failures`.
+A QP failure never raises: the fallback (``QPConfig.fallback``) is the minimum-norm motion-space torque of (24) for
+the full target τm of (25), clipped to the torque limits, or by choice the same QP's least-violation solution (a slack
+per contact row, the torque limits hard); it is logged and counted in :attr:`qp_failures`.
 """
 
 from __future__ import annotations
@@ -231,15 +232,23 @@ class ImpedanceQPController:
             tau_a = result.x
             status = result.status
         else:
-            # Fallback: eq. (24) for the full target τm of (25), clipped to the torque limits.
             self.qp_failures += 1
-            pinv = np.linalg.pinv(A)
-            tau_a = np.clip(pinv @ b_full, -cfg.torque_limit_Nm, cfg.torque_limit_Nm) - tau_s
-            status = f"FALLBACK:{result.status}"
+            soft = self.solver.solve_least_violation(problem) if cfg.qp.fallback == "least_violation" else None
+            if soft is not None and soft.ok:
+                # The least-violation QP (QPConfig.fallback): contact rows softened, torque limits hard.
+                tau_a = soft.x
+                status = f"FALLBACK:{result.status}:LEAST_VIOLATION"
+                applied = f"the least-violation torque (violation {soft.violation:.3g})"
+            else:
+                # Eq. (24) for the full target τm of (25), clipped to the torque limits.
+                pinv = np.linalg.pinv(A)
+                tau_a = np.clip(pinv @ b_full, -cfg.torque_limit_Nm, cfg.torque_limit_Nm) - tau_s
+                status = f"FALLBACK:{result.status}"
+                applied = "the clipped motion-space torque"
             # WARNING for the first fallback and every 1000th (a randomised policy can cause many), DEBUG otherwise.
             level = logging.WARNING if self.report_fallbacks and self.qp_failures % 1000 == 1 else logging.DEBUG
-            log.log(level, "QP failed at t=%.4f s (%s); applying the clipped motion-space torque (%d fallbacks so far)",
-                    state.t, result.status, self.qp_failures)
+            log.log(level, "QP failed at t=%.4f s (%s); applying %s (%d fallbacks so far)",
+                    state.t, result.status, applied, self.qp_failures)
         tau, qp_cost, forces, self._fn_prev = finish_tick(tau_a, tau_s, A, y, A_lam, b_lam, mask, reference.normals)
         self.ticks += 1
         t4 = time.perf_counter()

@@ -248,6 +248,39 @@ def unconstrained_minimiser(H, g, C, l, u, lb, ub, x):
     return True
 
 
+SOFT_SLACK_WEIGHT = 1e4
+"""The least-violation QP's weight on its squared slacks, relative to the largest diagonal entry of the QP's Hessian:
+a newton of constraint violation costs 10⁴ times what a unit of the tracking cost's largest direction costs, so the
+slacks are driven to the smallest violation the torque limits allow before tracking counts."""
+
+
+def soft_problem(p: QPProblem, slack_weight: float = SOFT_SLACK_WEIGHT) -> QPProblem:
+    """[ours] The least-violation form of ``p``, always feasible: variables (x, s) with s one slack per inequality row,
+
+        min ½ xᵀHx + gᵀx + ½ ρ ‖s‖²   s.t.   l ≤ C x + s ≤ u,   lb ≤ x ≤ ub   (the torque limits stay hard),
+
+    ρ = ``slack_weight`` · max diag of the x block. An equality A x = b of the hard form (36) first joins the cost as
+    ½ w ‖A x − b‖², w = ``slack_weight`` · max diag(H): the priorities are the contact rows, then the motion target,
+    then the norm. Its solution's x satisfies the contact constraints (30)–(32) wherever the torque limits allow and
+    violates them least (in the weighted 2-norm) where they do not; proxsuite reports an infeasible ``p`` instead.
+    """
+    n, m = p.H.shape[0], p.C.shape[0]
+    H = np.zeros((n + m, n + m))
+    H[:n, :n] = p.H
+    g = np.zeros(n + m)
+    g[:n] = p.g
+    if p.A is not None:
+        w = slack_weight * max(float(np.max(np.diag(p.H))), 1e-9)
+        H[:n, :n] += w * p.A.T @ p.A
+        g[:n] -= w * p.A.T @ p.b
+    rho = slack_weight * max(float(np.max(np.diag(H[:n, :n]))), 1e-9)
+    H[n:, n:] = rho * np.eye(m)
+    C = np.hstack([p.C, np.eye(m)])
+    lb = np.concatenate([p.lb, np.full(m, -INF)])
+    ub = np.concatenate([p.ub, np.full(m, INF)])
+    return QPProblem(H=H, g=g, A=None, b=None, C=C, l=p.l.copy(), u=p.u.copy(), lb=lb, ub=ub)
+
+
 UNCONSTRAINED = "UNCONSTRAINED_OPTIMUM"
 """Status of a QP whose unconstrained minimiser was feasible (solved without proxsuite, 0 iterations)."""
 
@@ -341,6 +374,25 @@ class TorqueQPSolver:
             self._qps.pop(key, None)
         self._failed_last = result.x is None
         return result
+
+    def solve_least_violation(self, p: QPProblem) -> QPResult:
+        """Solve :func:`soft_problem` of ``p`` (a problem :meth:`solve` reported failed): ``x`` is the 12 torques of
+        its solution (None if proxsuite failed on it too), ``violation`` how far they violate ``p``'s constraints.
+        A fresh proxsuite instance, cold: this runs only on the ticks whose QP failed."""
+        soft = soft_problem(p)
+        n_var, m = soft.H.shape[0], soft.C.shape[0]
+        qp = proxsuite.proxqp.dense.QP(n_var, 0, m, True)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = max(self.max_iter, 1000)
+        qp.settings.verbose = False
+        qp.init(soft.H, soft.g, None, None, soft.C, soft.l, soft.u, soft.lb, soft.ub, True)
+        qp.solve()
+        info = qp.results.info
+        x = qp.results.x[:self.n_var]
+        if info.status != _SOLVED or not math.isfinite(x @ x):
+            return QPResult(x=None, status=f"SOFT_{info.status.name}", iterations=int(info.iter), violation=np.inf)
+        return QPResult(x=x.copy(), status="SOFT_SOLVED", iterations=int(info.iter), violation=p.violation(x))
 
     def _result(self, qp: proxsuite.proxqp.dense.QP, p: QPProblem) -> QPResult:
         info = qp.results.info

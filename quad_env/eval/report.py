@@ -312,8 +312,8 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
 
 
 def _terrain_rows(t: dict[str, Any]) -> list[str]:
-    """The terrain issue's claims: 10 cm stairs up and down, 15 cm up (and the largest rise climbed), rough ground
-    and blocks trotted."""
+    """The terrain issue's claims: 10 cm stairs up and down, 15 cm up (and the largest rise climbed), 15 and 17 cm
+    down (and the largest rise descended), rough ground and blocks trotted."""
     runs = {r["name"]: r for r in t["runs"]}
     margin = t["edge_margin_m"]
 
@@ -340,6 +340,20 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
     rows.append(_row("terrain, walk stairs up 15cm", f"6 stairs of 15 × 30 cm up{how}: no fall (largest rise climbed "
                      "reported, 1 cm steps)", v(r) + f"; largest rise climbed: {t['max_rise_climbed_m']} m (scan "
                      f"{', '.join(format(x, 'g') for x in t['rise_scan_m'])} m)", not r["fell"], "terrain.png"))
+    descent = t.get("steep_descent_walk")
+    for name in ("walk_stairs_down_15cm", "walk_stairs_down_17cm"):
+        if name not in runs or descent is None:  # a terrain.json from before the descent rows existed
+            continue
+        r = runs[name]
+        rise = round(100 * r["terrain"]["rise_m"])
+        rows.append(_row(f"terrain, walk stairs down {rise}cm",
+                         f"6 stairs of {rise} × 30 cm down, static walk {r['command_vx_mps']:g} m/s with the torso "
+                         f"{r.get('torso_height_m', descent['torso_height_m']):g} m above its footholds, "
+                         f"{r['duration_s']:g} s: no fall (this run's seed; on reset seeds 0-7 15 cm held 8 of 8, "
+                         f"17 cm 6 of 8: docs/results.md; largest rise descended reported)",
+                         v(r) + f"; largest rise descended: {t.get('max_rise_descended_m')} m (scan "
+                         f"{', '.join(format(x, 'g') for x in t.get('descent_scan_m', []))} m)", not r["fell"],
+                         "terrain.png"))
     for name, claim in (("walk_heightfield_3cm", "static walk 0.1 m/s over ±3 cm rough ground, 30 s: no fall, "
                          "progress ≥ 80 %"),
                         ("trot_stairs_up_10cm", "trot 0.3 m/s up 6 stairs of 10 × 30 cm, 20 s: no fall, progress ≥ 80 %"),

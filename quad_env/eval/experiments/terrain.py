@@ -57,6 +57,14 @@ STEEP_STAIRS_S = 46.0
 """The static walk up risers above 10 cm: the torso 0.40 m above its footholds' level (the robot stands at 0.48 m) at
 0.07 m/s, for 46 s (the hind feet pass the sixth riser at 2.8 m). At 0.48 m and 0.1 m/s 15 cm risers fell at 11.9 s;
 at 0.42 m and 0.1 m/s at 20.3 s; at 0.42 m and 0.08 m/s at 25.7 s (seed 0, measured: docs/notes.md)."""
+STEEP_DESCENT_HEIGHT_M = 0.44
+"""The static walk down risers above 10 cm: the torso 0.44 m above its footholds' level, at the steep climb's 0.07 m/s
+for 46 s. Lower, the base counts as fallen although it stands: at 0.40 m over 15 cm risers its origin passed 0.25 m
+above the tread under it (the fall threshold) at 14.8 s with every foot loaded and no QP failure. Higher, the front feet
+do not reach the tread below: at 0.48 m over 17 cm the front-left foot touched down 8 cm above it and the walk fell at
+19.4 s. The torso keeps the walk's full pitch along the footholds (TERRAIN_PITCH_SHARE); at half or three quarters of it
+the front feet fell short too (17 cm, 0.44 and 0.48 m; seed 0). At 0.44 m 15 cm held on reset seeds 0-8, 17 cm on 6 of
+seeds 0-7 (measured: docs/results.md)."""
 TROT_STAIRS_VX_MPS = 0.3
 """The trot's command on the 10 cm stairs [m/s] (the off-the-flat issue asks 15 cm at ≥ 0.3 m/s)."""
 RUNS = (  # name, terrain, gait, command vx [m/s], duration [s] (, the walk's torso height [m])
@@ -64,6 +72,10 @@ RUNS = (  # name, terrain, gait, command vx [m/s], duration [s] (, the walk's to
     ("walk_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "walk", 0.1, WALK_S),
     ("walk_stairs_up_15cm", {**STAIRS, "rise_m": 0.15, "direction": "up"}, "walk", STEEP_STAIRS_VX_MPS, STEEP_STAIRS_S,
      STEEP_STAIRS_HEIGHT_M),
+    ("walk_stairs_down_15cm", {**STAIRS, "rise_m": 0.15, "direction": "down"}, "walk", STEEP_STAIRS_VX_MPS,
+     STEEP_STAIRS_S, STEEP_DESCENT_HEIGHT_M),
+    ("walk_stairs_down_17cm", {**STAIRS, "rise_m": 0.17, "direction": "down"}, "walk", STEEP_STAIRS_VX_MPS,
+     STEEP_STAIRS_S, STEEP_DESCENT_HEIGHT_M),
     ("walk_heightfield_3cm", {"kind": "heightfield", "amplitude_m": 0.03}, "walk", 0.1, WALK_S),
     ("trot_stairs_up_10cm", {**STAIRS, "rise_m": 0.10, "direction": "up"}, "trot", TROT_STAIRS_VX_MPS, TROT_S),
     ("trot_stairs_down_10cm", {**STAIRS, "rise_m": 0.10, "direction": "down"}, "trot", TROT_STAIRS_VX_MPS, TROT_S),
@@ -74,6 +86,10 @@ RUNS = (  # name, terrain, gait, command vx [m/s], duration [s] (, the walk's to
 RISE_SCAN_M = (0.11, 0.12, 0.13, 0.14, 0.16, 0.17, 0.18)
 """Rises [m] walked up (6 steps, the steep-stairs walk above) besides the runs' 10 and 15 cm: ``max_rise_climbed_m`` is
 the largest rise of the scan, in 1 cm steps from 10 cm, below which every rise was climbed without a fall."""
+DESCENT_SCAN_M = (0.13, 0.18)
+"""Rises [m] walked down (6 steps, the steep descent above) besides the runs' 10, 15 and 17 cm:
+``max_rise_descended_m`` is the largest rise of the scan and the rows below which every rise was descended without a
+fall (coarser than the climb's scan: each run is 46 s)."""
 SWING_WINDOW = (0.1, 0.9)
 """A leg touching the terrain between these shares of its swing counts as a swing collision (before them it is
 still lifting off, after them landing)."""
@@ -161,6 +177,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
             in RUNS]
     jobs += [TerrainJob(pc, f"walk_stairs_up_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": "up"}, "walk",
                         STEEP_STAIRS_VX_MPS, min(STEEP_STAIRS_S, cap), None, STEEP_STAIRS_HEIGHT_M) for r in RISE_SCAN_M]
+    jobs += [TerrainJob(pc, f"walk_stairs_down_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": "down"},
+                        "walk", STEEP_STAIRS_VX_MPS, min(STEEP_STAIRS_S, cap), None, STEEP_DESCENT_HEIGHT_M)
+             for r in DESCENT_SCAN_M]
     results = run_jobs(jobs, settings.jobs, "terrain")
     runs, logs = [], {}
     for job, (log, m) in zip(jobs, results, strict=True):
@@ -171,19 +190,14 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
             row["torso_height_m"] = job.height_m or robot(settings.robot).spec.standing_height_m
         runs.append(row)
         logs[job.name] = (log, steps, job)
-    by_rise = {}
-    for row in runs:
-        t = row["terrain"]
-        if row["gait"] == CLIMBING_GAIT and t["kind"] == "stairs" and t["direction"] == "up":
-            by_rise[round(t["rise_m"], 3)] = not row["fell"]
-    climbed = None
-    for rise in sorted(by_rise):
-        if not by_rise[rise]:
-            break
-        climbed = rise
-    result = {"runs": runs, "max_rise_climbed_m": climbed, "rise_scan_m": sorted(by_rise),
+    climbed, climb_scan = largest_rise_held(runs, "up")
+    descended, descent_scan = largest_rise_held(runs, "down")
+    result = {"runs": runs, "max_rise_climbed_m": climbed, "rise_scan_m": climb_scan,
+              "max_rise_descended_m": descended, "descent_scan_m": descent_scan,
               "steep_stairs_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_STAIRS_HEIGHT_M,
                                     "command_vx_mps": STEEP_STAIRS_VX_MPS, "duration_s": STEEP_STAIRS_S},
+              "steep_descent_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_DESCENT_HEIGHT_M,
+                                     "command_vx_mps": STEEP_STAIRS_VX_MPS, "duration_s": STEEP_STAIRS_S},
               "edge_margin_m": TERRAIN_EDGE_MARGIN_M,
               "planned_edge_margin_m": TERRAIN_EDGE_MARGIN_M + robot(settings.robot).foot_radius,
               "swing_window": list(SWING_WINDOW), "seed": settings.seed, "robot": settings.robot}
@@ -194,6 +208,23 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         frame_strip(out / "terrain_walk_stairs_up_10cm.mp4", out, (6.0, 12.0, 18.0, 24.0), name="terrain_frames",
                     title="The static walk up six 10 cm stairs (ANYmal B, the P.C., 0.1 m/s)")
     return result
+
+
+def largest_rise_held(runs: list[dict[str, Any]], direction: str) -> tuple[float | None, list[float]]:
+    """The largest stair rise [m] of the climbing gait's ``direction`` ("up" or "down") rows below which no row fell
+    (None when the lowest fell), and the rises those rows cover, sorted."""
+    by_rise: dict[float, bool] = {}
+    for row in runs:
+        t = row["terrain"]
+        if row["gait"] == CLIMBING_GAIT and t["kind"] == "stairs" and t["direction"] == direction:
+            rise = round(t["rise_m"], 3)
+            by_rise[rise] = by_rise.get(rise, True) and not row["fell"]
+    held = None
+    for rise in sorted(by_rise):
+        if not by_rise[rise]:
+            break
+        held = rise
+    return held, sorted(by_rise)
 
 
 def _plot(logs: dict, out: Path) -> None:
@@ -224,4 +255,5 @@ def summary(result: dict[str, Any]) -> str:
     return "terrain " + "  ".join(
         f"{r['name']}: {'fell at ' + format(r['fall_time_s'], '.1f') + ' s' if r['fell'] else 'ok'} "
         f"({100 * (r['progress_ratio'] or 0):.0f} %)" for r in result["runs"]) + (
-        f"  max rise climbed: {result['max_rise_climbed_m']} m")
+        f"  max rise climbed: {result['max_rise_climbed_m']} m") + (
+        f"  max rise descended: {result['max_rise_descended_m']} m" if "max_rise_descended_m" in result else "")
