@@ -179,3 +179,32 @@ def test_a_constant_search_recipe_searches_then_plays_its_constant_beside_the_ve
     assert result["constant_action"]["action"] == search["best_action"]
     assert [Path(r["dir"]).name for r in result["runs"]] == ["seed_0", "seed_1", "seed_2"]
     assert result["episode_seeds"] == [20_000] and "paired_runs_vs_constant" in result
+
+
+def test_a_search_alone_is_played_against_zero_action_on_the_same_seeds(tmp_path, capfd):
+    """``quad-policy-eval --constant-action DIR`` without ``--policy``: the constant and zero action, paired by seed;
+    a constant of zero action plays the baseline's episodes exactly (the same env, the same seeds)."""
+    from training.cli import evaluate_main
+
+    (tmp_path / "search").mkdir()
+    (tmp_path / "search" / "run.json").write_text(json.dumps({
+        "algo": "cma", "task": "velocity_hard", "env_kwargs": {"gait": "trot"}, "best_action": {"period": 0.0}}))
+    out = tmp_path / "eval"
+    assert evaluate_main(["--constant-action", str(tmp_path / "search"), "--episodes", "2", "--out", str(out),
+                          "--no-progress", "--jobs", "2"]) == 0
+    assert "paired by seed, constant − zero action" in capfd.readouterr().out
+    result = json.loads((out / "policy_eval.json").read_text())
+    assert result["task"] == "velocity_hard" and result["episode_seeds"] == [20_000, 20_001]
+    assert result["constant_action"]["per_episode"] == result["baseline"]["per_episode"]
+    assert result["paired_constant_vs_baseline"]["success_rate_difference"] == 0.0
+    assert (out / "policy_eval.png").exists()
+
+
+def test_evaluating_without_policies_needs_a_search_folder(tmp_path, capfd):
+    from training.cli import evaluate_main
+
+    assert evaluate_main(["--constant-action", "period=0.5", "--out", str(tmp_path / "e")]) == 2
+    assert "give --policy DIR..., or --constant-action DIR" in capfd.readouterr().err
+    (tmp_path / "run.json").write_text(json.dumps({"algo": "ppo"}))
+    assert evaluate_main(["--constant-action", str(tmp_path), "--out", str(tmp_path / "e")]) == 2
+    assert "not a constant search" in capfd.readouterr().err

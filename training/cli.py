@@ -31,10 +31,12 @@ def evaluate_parser(prog: str = "quad-policy-eval") -> argparse.ArgumentParser:
         "seeds are reported each and pooled, with 95 %% intervals) against the analytic controller (the residual env at "
         "zero action) on the same held-out seeds; writes OUT/policy_eval.json and policy_eval.png.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--policy", type=Path, nargs="+", required=True,
+    p.add_argument("--policy", type=Path, nargs="+", default=None,
                    help="one or more run folders (model.zip, vecnormalize.pkl, run.json), e.g. the seeds of one method; "
-                   "model.zip and vecnormalize.pkl are unpickled: load only folders you trust")
-    p.add_argument("--task", default="hard", help="task of the residual env (quad_env.envs.tasks)")
+                   "model.zip and vecnormalize.pkl are unpickled: load only folders you trust. Without it, "
+                   "--constant-action DIR plays that search's best constant against zero action alone")
+    p.add_argument("--task", default=None, help="task of the residual env (quad_env.envs.tasks); default 'hard', or "
+                   "with --constant-action DIR and no --policy the search's own task")
     p.add_argument("--episodes", type=int, default=20, help="held-out episodes")
     p.add_argument("--first-seed", type=int, default=HELD_OUT_SEED,
                    help=f"the episodes' seeds are FIRST_SEED + i: {HELD_OUT_SEED} the held-out set results are reported "
@@ -62,9 +64,11 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
     """``quad-policy-eval``: prints the policy's and the baseline's figures and the success-rate difference."""
     args = evaluate_parser(prog).parse_args(argv)
 
+    if args.policy is None:
+        return _constant_only(args, prog)
     try:
-        r = evaluate(args.policy, args.task, args.episodes, args.out, progress=not args.no_progress, jobs=args.jobs,
-                     constant_action=args.constant_action, first_seed=args.first_seed)
+        r = evaluate(args.policy, args.task or "hard", args.episodes, args.out, progress=not args.no_progress,
+                     jobs=args.jobs, constant_action=args.constant_action, first_seed=args.first_seed)
     except (ValueError, FileNotFoundError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
@@ -97,6 +101,35 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
             lo, hi = q["velocity_error_difference_mps_ci95"]
             print(f"paired, {label}: success {q['success_rate_difference']:+.2f}, velocity error "
                   f"{q['velocity_error_difference_mps']:+.4f} m/s (95 % CI {lo:+.4f} … {hi:+.4f})")
+    return 0
+
+
+def _constant_only(args: argparse.Namespace, prog: str) -> int:
+    """``--constant-action DIR`` without ``--policy``: the search's best constant against zero action."""
+    from training.evaluate_constant import evaluate_constant
+
+    if args.constant_action is None or not Path(args.constant_action).is_dir():
+        print(f"{prog}: error: give --policy DIR..., or --constant-action DIR (a quad-train --algo cma run folder) to "
+              f"evaluate a constant alone; got --constant-action {args.constant_action!r}", file=sys.stderr)
+        return 2
+    try:
+        r = evaluate_constant(Path(args.constant_action), args.task, args.episodes, args.out,
+                              progress=not args.no_progress, jobs=args.jobs, first_seed=args.first_seed)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    for name in ("constant_action", "baseline"):
+        x = r[name]
+        lo, hi = x["success_rate_ci95"]
+        elo, ehi = x["mean_velocity_error_mps_ci95"]
+        print(f"{name:15} success={x['success_rate']:.2f} (95 % CI {lo:.2f} … {hi:.2f}) velocity_error="
+              f"{x['mean_velocity_error_mps']:.3f} m/s (95 % CI {elo:.3f} … {ehi:.3f}) falls={x['falls']}/{x['episodes']}")
+    q = r["paired_constant_vs_baseline"]
+    slo, shi = q["success_rate_difference_ci95"]
+    lo, hi = q["velocity_error_difference_mps_ci95"]
+    print(f"paired by seed, constant − zero action: success {q['success_rate_difference']:+.2f} (95 % CI {slo:+.2f} … "
+          f"{shi:+.2f}), velocity error {q['velocity_error_difference_mps']:+.4f} m/s (95 % CI {lo:+.4f} … {hi:+.4f}); "
+          f"wrote {args.out}/policy_eval.json")
     return 0
 
 

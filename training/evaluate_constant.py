@@ -1,0 +1,112 @@
+"""A constant search on its own: its best constant action against zero action (the analytic controller) on the same
+held-out seeds, no trained policy (``quad-policy-eval --constant-action DIR`` without ``--policy``).
+
+What a learning comparison needs before any policy exists: how much of the task a fixed setting of the action table
+already buys (issue #40, item 4). The figures and the pairing are :func:`training.evaluate.evaluate`'s, so the JSON's
+``constant_action``, ``baseline`` and ``paired_constant_vs_baseline`` blocks read the same as in a policy evaluation.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import matplotlib.pyplot as plt
+
+from quad_env.envs.tasks import task_by_name
+from quad_env.outputs import check_output_folder, write_json_atomic
+from training.evaluate import (
+    BASELINE,
+    HELD_OUT_SEED,
+    KEYWORD_DEFAULTS,
+    _keyword,
+    _parallel_rollouts,
+    rollouts,
+    summary,
+)
+from training.named_action import named_action_vector
+from training.paired import paired_comparison
+
+
+def load_search(folder: Path) -> dict[str, Any]:
+    """The ``run.json`` of a ``quad-train --algo cma`` run in ``folder``; ``ValueError`` when it is none."""
+    path = Path(folder) / "run.json"
+    run = json.loads(path.read_text()) if path.is_file() else {}
+    if run.get("algo") != "cma" or "best_action" not in run:
+        raise ValueError(f"--constant-action {folder}: not a constant search (quad-train --algo cma writes run.json "
+                         "with algo 'cma' and best_action)")
+    return run
+
+
+def evaluate_constant(search: Path, task: str | None, episodes: int, out: Path, progress: bool = True, jobs: int = 1,
+                      first_seed: int = HELD_OUT_SEED) -> dict[str, Any]:
+    """Write ``out/policy_eval.json`` and ``out/policy_eval.png``: the best constant of the search in ``search``
+    against zero action in the search's env (its gait, table, reward and held knobs; its friction estimate for the
+    constant only, as :func:`training.evaluate.evaluate` plays it) on the episodes ``first_seed + i``. ``task``
+    None: the search's own task."""
+    if not (isinstance(episodes, int) and not isinstance(episodes, bool) and episodes >= 1):
+        raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
+    if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
+        raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    if not (isinstance(first_seed, int) and not isinstance(first_seed, bool) and first_seed >= 0):
+        raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
+    run = load_search(Path(search))
+    task = task or run["task"]
+    velocity_task = task_by_name(task).velocity
+    check_output_folder(out)
+    kwargs = run.get("env_kwargs", {})
+    gait = _keyword(kwargs, "gait")
+    table = _keyword(kwargs, "action_table")
+    held = _keyword(kwargs, "held_knobs") or {}
+    base_kwargs = {key: _keyword(kwargs, key) for key in ("gait", "velocity_reward", "walk_reward", "action_table")
+                   if _keyword(kwargs, key) != KEYWORD_DEFAULTS[key]}
+    constant_kwargs = {**base_kwargs, "friction_estimate": True} if _keyword(kwargs, "friction_estimate") else base_kwargs
+    action = {**held, **run["best_action"]}
+    vector = [float(x) for x in named_action_vector(action, gait, table=table)]
+    seeds = [first_seed + i for i in range(episodes)]
+    units = [(BASELINE["env_id"], constant_kwargs, None, None, vector), (BASELINE["env_id"], base_kwargs, None, None, None)]
+    if jobs == 1:
+        constant_eps, base = (rollouts(*u, task, seeds, velocity_task, progress_desc=name if progress else None)
+                              for u, name in zip(units, ("constant action", "baseline"), strict=True))
+    else:
+        constant_eps, base = _parallel_rollouts(units, task, seeds, velocity_task, min(jobs, 2), progress)
+    result: dict[str, Any] = {
+        "task": task, "episode_seeds": seeds, "episodes_per_run": episodes, "search": str(search),
+        "search_task": run["task"], "search_budget_steps": run.get("budget_steps"), "search_seed": run.get("seed"),
+        "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic controller)",
+        "constant_action": {"action": action, **summary(constant_eps),
+                            **({"friction_estimate": True} if "friction_estimate" in constant_kwargs else {})},
+        "baseline": summary(base),
+        "paired_constant_vs_baseline": paired_comparison([constant_eps], base),
+    }
+    for block, eps in ((result["constant_action"], constant_eps), (result["baseline"], base)):
+        block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
+                                "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
+                                "floor_mu": [e["floor_mu"] for e in eps]}
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "policy_eval.json", result, indent=2, sort_keys=True)
+    _plot(result, out)
+    return result
+
+
+def _plot(result: dict[str, Any], out: Path) -> None:
+    """Success, velocity error and fall rate of the constant and the baseline, with their 95 % intervals."""
+    matplotlib.use("Agg")
+    rows = [result["constant_action"], result["baseline"]]
+    labels, colors = ["best constant", "zero action"], ["tab:orange", "tab:gray"]
+    fig, ax = plt.subplots(1, 3, figsize=(11, 3.4))
+    for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "fall_rate"),
+                                ("success rate", "velocity error [m/s]", "fall rate"), strict=True):
+        values = [r[key] for r in rows]
+        axis.bar(labels, values, color=colors)
+        if key + "_ci95" in rows[0]:
+            lo = [max(0.0, v - r[key + "_ci95"][0]) for v, r in zip(values, rows, strict=True)]
+            hi = [max(0.0, r[key + "_ci95"][1] - v) for v, r in zip(values, rows, strict=True)]
+            axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
+        axis.set_title(label)
+    fig.suptitle(f"The best constant of {Path(result['search']).name} vs zero action, task '{result['task']}', "
+                 f"{result['episodes_per_run']} episodes from seed {result['episode_seeds'][0]}", y=1.03)
+    fig.savefig(out / "policy_eval.png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
