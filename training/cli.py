@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from training.evaluate import HELD_OUT_SEED, VALIDATION_SEED, evaluate, floor_mu_bin_label
+from training.evaluate_constant import evaluate_constant
 from training.learning import run
 from training.train_cli import main as train_main
 
@@ -106,8 +107,6 @@ def evaluate_main(argv: list[str] | None = None, prog: str = "quad-policy-eval")
 
 def _constant_only(args: argparse.Namespace, prog: str) -> int:
     """``--constant-action DIR`` without ``--policy``: the search's best constant against zero action."""
-    from training.evaluate_constant import evaluate_constant
-
     if args.constant_action is None or not Path(args.constant_action).is_dir():
         print(f"{prog}: error: give --policy DIR..., or --constant-action DIR (a quad-train --algo cma run folder) to "
               f"evaluate a constant alone; got --constant-action {args.constant_action!r}", file=sys.stderr)
