@@ -117,6 +117,7 @@ def test_every_command_the_readme_shows_runs(tmp_path, monkeypatch):
     for out in ("results/trot_1mps/walk.json", "results/envelope/envelope.json", "results/rtf/seed_0/run.json",
                 "results/rtf/eval_100/policy_eval.json", "results/smoke/seed_0/run.json", "results/rt/policy_eval.json",
                 "results/fast/run.json", "results/best_constant/run.json",
-                "results/rt_vs_constant/policy_eval.json", "results/bench/bench.json"):
+                "results/rt_vs_constant/policy_eval.json", "results/constant_vs_zero/policy_eval.json",
+                "results/bench/bench.json"):
         assert (tmp_path / out).exists(), out
     assert len(ran) == len([c for c in _readme_commands() if not c.startswith("make ")])
