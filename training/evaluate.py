@@ -354,14 +354,30 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         blocks.append(result["constant_action"])
         done = [*done, constant_eps]
     for block, eps in zip(blocks, done, strict=True):
-        block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
-                                "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
-                                "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps],
-                                "floor_mu": [e["floor_mu"] for e in eps]}
+        block["per_episode"] = per_episode(eps)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "policy_eval.json", result, indent=2, sort_keys=True)
     _plot(result, out)
     return result
+
+
+def per_episode(eps: list[dict[str, Any]]) -> dict[str, list]:
+    """A block's ``per_episode`` lists (in seed order): success, fell, velocity errors, floor μ."""
+    return {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
+            "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
+            "stride_velocity_error_mps": [e["stride_velocity_error_mps"] for e in eps],
+            "floor_mu": [e["floor_mu"] for e in eps]}
+
+
+def bars_with_ci95(axis, labels: list[str], rows: list[dict[str, Any]], key: str, colors: list[str]) -> None:
+    """Bars of ``rows[i][key]`` with their ``key_ci95`` intervals where the blocks have them."""
+    values = [r[key] for r in rows]
+    axis.bar(labels, values, color=colors)
+    if key + "_ci95" in rows[0]:
+        # max(0, ·): a Wilson bound at a rate of 0 or 1 equals the rate only up to rounding
+        lo = [max(0.0, v - r[key + "_ci95"][0]) for v, r in zip(values, rows, strict=True)]
+        hi = [max(0.0, r[key + "_ci95"][1] - v) for v, r in zip(values, rows, strict=True)]
+        axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
 
 
 def _plot(result: dict[str, Any], out: Path) -> None:
@@ -381,13 +397,7 @@ def _plot(result: dict[str, Any], out: Path) -> None:
                                       "friction_cone_violation_ticks_per_episode"),
                                 ("success rate", "velocity error [m/s]", "fall rate", "friction-cone violation ticks / episode"),
                                 strict=True):
-        values = [r[key] for r in rows]
-        axis.bar(labels, values, color=colors)
-        if key + "_ci95" in rows[0]:
-            # max(0, ·): a Wilson bound at a rate of 0 or 1 equals the rate only up to rounding
-            lo = [max(0.0, v - r[key + "_ci95"][0]) for v, r in zip(values, rows, strict=True)]
-            hi = [max(0.0, r[key + "_ci95"][1] - v) for v, r in zip(values, rows, strict=True)]
-            axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
+        bars_with_ci95(axis, labels, rows, key, colors)
         axis.set_title(label)
         axis.tick_params(axis="x", rotation=45)
     if by_mu:  # the fall rate per floor friction bin: pooled runs, baseline (and the constant action)

@@ -23,6 +23,8 @@ from training.evaluate import (
     KEYWORD_DEFAULTS,
     _keyword,
     _parallel_rollouts,
+    bars_with_ci95,
+    per_episode,
     rollouts,
     summary,
 )
@@ -82,9 +84,7 @@ def evaluate_constant(search: Path, task: str | None, episodes: int, out: Path, 
         "paired_constant_vs_baseline": paired_comparison([constant_eps], base),
     }
     for block, eps in ((result["constant_action"], constant_eps), (result["baseline"], base)):
-        block["per_episode"] = {"success": [bool(e["success"]) for e in eps], "fell": [bool(e["fell"]) for e in eps],
-                                "velocity_error_mps": [e["velocity_error_mps"] for e in eps],
-                                "floor_mu": [e["floor_mu"] for e in eps]}
+        block["per_episode"] = per_episode(eps)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "policy_eval.json", result, indent=2, sort_keys=True)
     _plot(result, out)
@@ -99,12 +99,7 @@ def _plot(result: dict[str, Any], out: Path) -> None:
     fig, ax = plt.subplots(1, 3, figsize=(11, 3.4))
     for axis, key, label in zip(ax, ("success_rate", "mean_velocity_error_mps", "fall_rate"),
                                 ("success rate", "velocity error [m/s]", "fall rate"), strict=True):
-        values = [r[key] for r in rows]
-        axis.bar(labels, values, color=colors)
-        if key + "_ci95" in rows[0]:
-            lo = [max(0.0, v - r[key + "_ci95"][0]) for v, r in zip(values, rows, strict=True)]
-            hi = [max(0.0, r[key + "_ci95"][1] - v) for v, r in zip(values, rows, strict=True)]
-            axis.errorbar(labels, values, yerr=[lo, hi], fmt="none", ecolor="k", capsize=3)
+        bars_with_ci95(axis, labels, rows, key, colors)
         axis.set_title(label)
     fig.suptitle(f"The best constant of {Path(result['search']).name} vs zero action, task '{result['task']}', "
                  f"{result['episodes_per_run']} episodes from seed {result['episode_seeds'][0]}", y=1.03)
