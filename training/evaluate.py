@@ -233,15 +233,42 @@ def _keyword(env_kwargs: dict[str, Any], key: str) -> Any:
     return env_kwargs.get(key, KEYWORD_DEFAULTS[key])
 
 
-def constant_of_search(folder: Path, run_kwargs: dict[str, Any], gait: str) -> dict[str, float]:
-    """The best constant action of a ``quad-train --algo cma`` run in ``folder`` (its ``run.json`` ``best_action``);
-    ``ValueError`` when the folder holds no such run, or its gait, action table, held knobs or friction estimate are
-    not the runs' (``run_kwargs``, the policies' env keywords; ``gait``: theirs)."""
-    path = folder / "run.json"
+def load_search(folder: Path) -> dict[str, Any]:
+    """The ``run.json`` of a ``quad-train --algo cma`` run in ``folder``; ``ValueError`` when it is none."""
+    path = Path(folder) / "run.json"
     run = json.loads(path.read_text()) if path.is_file() else {}
     if run.get("algo") != "cma" or "best_action" not in run:
         raise ValueError(f"--constant-action {folder}: not a constant search (quad-train --algo cma writes run.json "
                          "with algo 'cma' and best_action)")
+    return run
+
+
+def play_kwargs(gait: str, velocity_reward: str, walk_reward: str, table: str | None,
+                friction_estimate: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The baseline's env keywords (the gait, the rewards and the table, defaults left out: zero action is the analytic
+    controller in every table) and the constant action's (the same, with the friction estimate where the runs or the
+    search had it: the constant is their prior)."""
+    base = {key: value for key, value in (("gait", gait), ("velocity_reward", velocity_reward),
+                                          ("walk_reward", walk_reward), ("action_table", table))
+            if value != KEYWORD_DEFAULTS[key]}
+    return base, ({**base, "friction_estimate": True} if friction_estimate else base)
+
+
+def check_counts(episodes: int, jobs: int, first_seed: int) -> None:
+    """``ValueError`` naming ``--episodes`` or ``--jobs`` below 1, or ``--first-seed`` below 0 (or not integers)."""
+    if not (isinstance(episodes, int) and not isinstance(episodes, bool) and episodes >= 1):
+        raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
+    if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
+        raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
+    if not (isinstance(first_seed, int) and not isinstance(first_seed, bool) and first_seed >= 0):
+        raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
+
+
+def constant_of_search(folder: Path, run_kwargs: dict[str, Any], gait: str) -> dict[str, float]:
+    """The best constant action of a ``quad-train --algo cma`` run in ``folder`` (its ``run.json`` ``best_action``);
+    ``ValueError`` when the folder holds no such run, or its gait, action table, held knobs or friction estimate are
+    not the runs' (``run_kwargs``, the policies' env keywords; ``gait``: theirs)."""
+    run = load_search(folder)
     theirs = {**run_kwargs, "gait": gait}
     for key in SEARCH_KEYWORDS:
         a, b = _keyword(run["env_kwargs"], key), _keyword(theirs, key)
@@ -264,12 +291,7 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     dirs = [Path(policy_dirs)] if isinstance(policy_dirs, (str, Path)) else [Path(d) for d in policy_dirs]
     if not dirs:
         raise ValueError("--policy needs at least one run folder")
-    if not (isinstance(episodes, int) and episodes >= 1):
-        raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
-    if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
-        raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
-    if not (isinstance(first_seed, int) and not isinstance(first_seed, bool) and first_seed >= 0):
-        raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
+    check_counts(episodes, jobs, first_seed)
     velocity_task = task_by_name(task).velocity
     check_output_folder(out)
     runs = [load_run(d) for d in dirs]
@@ -297,11 +319,10 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
     result: dict[str, Any] = {"task": task, "episode_seeds": seeds, "episodes_per_run": episodes,
                               "baseline_controller": f"AnymalResidual-v0(gait={gait!r}) at zero action (the analytic "
                                                      f"controller)", "runs": []}
-    # The baseline's env: the runs' gait, their rewards (its return under the runs' reward) and their table (zero action
-    # is the analytic controller in every table; the constant action is the runs'), defaults left out.
-    base_kwargs = {key: value for key, value in (("gait", gait), ("velocity_reward", shared["velocity_reward"]),
-                                                 ("walk_reward", shared["walk_reward"]), ("action_table", table))
-                   if value != KEYWORD_DEFAULTS[key]}
+    # The baseline's env: the runs' gait, their rewards (its return under the runs' reward) and their table; the
+    # constant is played in the same env with the runs' friction estimate.
+    base_kwargs, constant_kwargs = play_kwargs(gait, shared["velocity_reward"], shared["walk_reward"], table,
+                                               friction_estimate)
     # One unit of rollouts per run and one for the baseline, each in its own env and in seed order, so that the
     # figures are the same however many processes run the units.
     units = [(run["env_id"], run["env_kwargs"], str(d), run["algo"], None) for d, run in zip(dirs, runs, strict=True)]
@@ -316,8 +337,6 @@ def evaluate(policy_dirs: Path | list[Path], task: str, episodes: int, out: Path
         if clash:
             raise ValueError(f"--constant-action sets {clash}, which the runs hold at "
                              f"{ {k: held[k] for k in clash} }")
-        # The constant is the runs' prior: their env, friction estimate included, at that action.
-        constant_kwargs = {**base_kwargs, "friction_estimate": True} if friction_estimate else base_kwargs
         units.append((BASELINE["env_id"], constant_kwargs, None, None,
                       [float(x) for x in named_action_vector({**held, **constant_action}, gait, table=table)]))
     units.append((BASELINE["env_id"], base_kwargs, None, None, None))

@@ -8,7 +8,6 @@ already buys (issue #40, item 4). The figures and the pairing are :func:`trainin
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -20,26 +19,18 @@ from quad_env.outputs import check_output_folder, write_json_atomic
 from training.evaluate import (
     BASELINE,
     HELD_OUT_SEED,
-    KEYWORD_DEFAULTS,
     _keyword,
     _parallel_rollouts,
     bars_with_ci95,
+    check_counts,
+    load_search,
     per_episode,
+    play_kwargs,
     rollouts,
     summary,
 )
 from training.named_action import named_action_vector
 from training.paired import paired_comparison
-
-
-def load_search(folder: Path) -> dict[str, Any]:
-    """The ``run.json`` of a ``quad-train --algo cma`` run in ``folder``; ``ValueError`` when it is none."""
-    path = Path(folder) / "run.json"
-    run = json.loads(path.read_text()) if path.is_file() else {}
-    if run.get("algo") != "cma" or "best_action" not in run:
-        raise ValueError(f"--constant-action {folder}: not a constant search (quad-train --algo cma writes run.json "
-                         "with algo 'cma' and best_action)")
-    return run
 
 
 def evaluate_constant(search: Path, task: str | None, episodes: int, out: Path, progress: bool = True, jobs: int = 1,
@@ -48,12 +39,7 @@ def evaluate_constant(search: Path, task: str | None, episodes: int, out: Path, 
     against zero action in the search's env (its gait, table, reward and held knobs; its friction estimate for the
     constant only, as :func:`training.evaluate.evaluate` plays it) on the episodes ``first_seed + i``. ``task``
     None: the search's own task."""
-    if not (isinstance(episodes, int) and not isinstance(episodes, bool) and episodes >= 1):
-        raise ValueError(f"--episodes must be an integer >= 1, got {episodes!r}")
-    if not (isinstance(jobs, int) and not isinstance(jobs, bool) and jobs >= 1):
-        raise ValueError(f"--jobs must be an integer >= 1, got {jobs!r}")
-    if not (isinstance(first_seed, int) and not isinstance(first_seed, bool) and first_seed >= 0):
-        raise ValueError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
+    check_counts(episodes, jobs, first_seed)
     run = load_search(Path(search))
     task = task or run["task"]
     velocity_task = task_by_name(task).velocity
@@ -62,9 +48,8 @@ def evaluate_constant(search: Path, task: str | None, episodes: int, out: Path, 
     gait = _keyword(kwargs, "gait")
     table = _keyword(kwargs, "action_table")
     held = _keyword(kwargs, "held_knobs") or {}
-    base_kwargs = {key: _keyword(kwargs, key) for key in ("gait", "velocity_reward", "walk_reward", "action_table")
-                   if _keyword(kwargs, key) != KEYWORD_DEFAULTS[key]}
-    constant_kwargs = {**base_kwargs, "friction_estimate": True} if _keyword(kwargs, "friction_estimate") else base_kwargs
+    base_kwargs, constant_kwargs = play_kwargs(gait, _keyword(kwargs, "velocity_reward"), _keyword(kwargs, "walk_reward"),
+                                               table, bool(_keyword(kwargs, "friction_estimate")))
     action = {**held, **run["best_action"]}
     vector = [float(x) for x in named_action_vector(action, gait, table=table)]
     seeds = [first_seed + i for i in range(episodes)]
@@ -73,7 +58,7 @@ def evaluate_constant(search: Path, task: str | None, episodes: int, out: Path, 
         constant_eps, base = (rollouts(*u, task, seeds, velocity_task, progress_desc=name if progress else None)
                               for u, name in zip(units, ("constant action", "baseline"), strict=True))
     else:
-        constant_eps, base = _parallel_rollouts(units, task, seeds, velocity_task, min(jobs, 2), progress)
+        constant_eps, base = _parallel_rollouts(units, task, seeds, velocity_task, jobs, progress)
     result: dict[str, Any] = {
         "task": task, "episode_seeds": seeds, "episodes_per_run": episodes, "search": str(search),
         "search_task": run["task"], "search_budget_steps": run.get("budget_steps"), "search_seed": run.get("seed"),

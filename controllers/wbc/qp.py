@@ -325,14 +325,17 @@ class TorqueQPSolver:
         self._warm_key = None
         self._failed_last = False
 
-    def _new_qp(self, p: QPProblem, n_eq: int, n_in: int) -> proxsuite.proxqp.dense.QP:
-        qp = proxsuite.proxqp.dense.QP(self.n_var, n_eq, n_in, True)
+    def _new_qp(self, p: QPProblem, n_eq: int, n_in: int, max_iter: int | None = None,
+                precondition: bool | None = None) -> proxsuite.proxqp.dense.QP:
+        """A proxsuite instance initialised on ``p`` (its own number of variables), warm-started by its previous
+        result; ``max_iter`` and ``precondition`` default to the solver's."""
+        qp = proxsuite.proxqp.dense.QP(p.H.shape[0], n_eq, n_in, True)
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
-        qp.settings.max_iter = self.max_iter
+        qp.settings.max_iter = self.max_iter if max_iter is None else max_iter
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         qp.settings.verbose = False
-        qp.init(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub, self.precondition)
+        qp.init(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub, self.precondition if precondition is None else precondition)
         return qp
 
     def solve(self, p: QPProblem) -> QPResult:
@@ -380,13 +383,7 @@ class TorqueQPSolver:
         its solution (None if proxsuite failed on it too), ``violation`` how far they violate ``p``'s constraints.
         A fresh proxsuite instance, cold: this runs only on the ticks whose QP failed."""
         soft = soft_problem(p)
-        n_var, m = soft.H.shape[0], soft.C.shape[0]
-        qp = proxsuite.proxqp.dense.QP(n_var, 0, m, True)
-        qp.settings.eps_abs = self.eps_abs
-        qp.settings.eps_rel = 0.0
-        qp.settings.max_iter = max(self.max_iter, 1000)
-        qp.settings.verbose = False
-        qp.init(soft.H, soft.g, None, None, soft.C, soft.l, soft.u, soft.lb, soft.ub, True)
+        qp = self._new_qp(soft, 0, soft.C.shape[0], max_iter=max(self.max_iter, 1000), precondition=True)
         qp.solve()
         info = qp.results.info
         x = qp.results.x[:self.n_var]

@@ -349,8 +349,8 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
         rows.append(_row(f"terrain, walk stairs down {rise}cm",
                          f"6 stairs of {rise} × 30 cm down, static walk {r['command_vx_mps']:g} m/s with the torso "
                          f"{r.get('torso_height_m', descent['torso_height_m']):g} m above its footholds, "
-                         f"{r['duration_s']:g} s: no fall (this run's seed; on reset seeds 0-7 15 cm held 8 of 8, "
-                         f"17 cm 6 of 8: docs/results.md; largest rise descended reported)",
+                         f"{r['duration_s']:g} s: no fall (this run's seed; 15 cm held on reset seeds 0-8, 17 cm on 6 "
+                         f"of seeds 0-7: docs/results.md; largest rise descended reported)",
                          v(r) + f"; largest rise descended: {t.get('max_rise_descended_m')} m (scan "
                          f"{', '.join(format(x, 'g') for x in t.get('descent_scan_m', []))} m)", not r["fell"],
                          "terrain.png"))
