@@ -496,9 +496,26 @@ def _trot_over_walk_row(trot: dict[str, Any], walk: dict[str, Any]) -> str:
                 "; ".join(parts) + why, ok, "envelope_push.png")
 
 
+def _estimator_rows(e: dict[str, Any]) -> list[str]:
+    w, t = e["worst"], e["targets"]
+    rp = max(w["roll_rmse_deg"], w["pitch_rmse_deg"])
+    ok = (not e["fell"] and w["velocity_rmse_mps"] <= t["velocity_rmse_mps"] and rp <= t["roll_pitch_rmse_deg"]
+          and w["yaw_drift_deg"] <= t["yaw_drift_deg"] and w["position_drift_pct"] <= t["position_drift_pct"])
+    heights = [r["height_drift_m"] for r in e["runs"]]
+    measured = (f"worst of {len(e['runs'])} seeds: velocity RMSE {w['velocity_rmse_mps']:.3f} m/s, roll/pitch RMSE "
+                f"{rp:.2f}°, yaw drift {w['yaw_drift_deg']:.2f}°, position drift {w['position_drift_pct']:.2f} % "
+                f"(horizontal {w['horizontal_drift_pct']:.2f} %, height {min(heights):+.2f} … {max(heights):+.2f} m)")
+    claim = (f"EKF (IMU + leg kinematics, {e['imu']['name']}), {e['command_vx_mps']:g} m/s trot, {e['duration_s']:g} s, "
+             f"flat, ideal actuators, controller on the true state: velocity RMSE ≤ {t['velocity_rmse_mps']} m/s, "
+             f"roll/pitch ≤ {t['roll_pitch_rmse_deg']}°, yaw drift ≤ {t['yaw_drift_deg']}°, drift ≤ "
+             f"{t['position_drift_pct']} % of the distance")
+    return [_row("state estimator", claim, measured, ok, "estimator.png")]
+
+
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,
         "slope": _slope_rows, "friction_sweep": _friction_sweep_rows, "timing": _timing_rows,
-        "trot": _trot_rows, "terrain": _terrain_rows, "envelope": _envelope_rows}
+        "trot": _trot_rows, "terrain": _terrain_rows, "envelope": _envelope_rows,
+        "estimator": _estimator_rows}
 """Each experiment's JSON name and the function that makes its table rows, in the report's order."""
 
 

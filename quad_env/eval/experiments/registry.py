@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from types import ModuleType
 
-from quad_env.eval.experiments import friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk
+from quad_env.eval.experiments import estimator, friction_sweep, ice, payload, push, slope, stand, terrain, timing, trot, walk
 
 
 @dataclass(frozen=True)
@@ -39,5 +39,6 @@ EXPERIMENTS: dict[str, Experiment] = {e.name: e for e in (
     Experiment("timing", timing, robots=("anymal_b",)),
     Experiment("trot", trot, robots=("anymal_b",)),
     Experiment("terrain", terrain, robots=("anymal_b",)),
+    Experiment("estimator", estimator, robots=("anymal_b",)),
 )}
 """The experiments of ``--experiment all``, in order; ANYmal B (the paper's robot) runs them all."""

@@ -1,0 +1,78 @@
+"""The robot's state as the robot itself would know it: the simulated sensors (:mod:`quad_env.sim.sensors`) feeding
+the contact-aided EKF (:mod:`controllers.state_estimation`), one control tick at a time.
+
+Per tick, after the physics: read the IMU, encoders and joint torques; predict with the IMU; the feet in the base
+frame from the encoders; the contacts from the gait's stance flags and the normal forces the joint torques imply
+(rotated by the estimated attitude); fuse the stance feet's kinematics. The estimate is a
+:class:`controllers.state.RobotState` the controller can read in place of the simulator's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from controllers.dynamics.model import RobotModel
+from controllers.state import RobotState
+from controllers.state_estimation import ContactAidedEKF, ContactDetector, EKFConfig, LegKinematics
+from controllers.state_estimation.contacts import ContactDetectorConfig
+from quad_env.sim.sensors import XSENS_MTI_300, EncoderSpec, ImuSpec, SensorReading, Sensors
+
+
+class EstimatedState:
+    """Sensors + contact detection + EKF over one simulation.
+
+    Args:
+        sim: the :class:`quad_env.sim.simulation.Simulation`.
+        robot: the controller's robot model (the legs' kinematics).
+        seed: the sensors' noise seed.
+        imu, encoders, ekf, contacts: the parts' settings.
+    """
+
+    def __init__(self, sim, robot: RobotModel, seed: int = 0, imu: ImuSpec = XSENS_MTI_300,
+                 encoders: EncoderSpec | None = None, ekf: EKFConfig | None = None,
+                 contacts: ContactDetectorConfig | None = None) -> None:
+        self.sim = sim
+        self.sensors = Sensors(sim, imu, encoders, seed)
+        self.legs = LegKinematics(robot)
+        self.ekf = ContactAidedEKF(ekf)
+        self.detector = ContactDetector(contacts, len(robot.legs))
+        self.radius_m = robot.foot_radius
+        self._shanks_w: np.ndarray | None = None
+        self.reading: SensorReading | None = None
+        self.normal_forces_N = np.zeros(len(robot.legs))
+
+    def reset(self) -> RobotState:
+        """Start from the simulation's current state (the robot standing): the sensors' turn-on biases, the filter at
+        the true pose (which defines its world frame) with every foot down."""
+        self.sensors.reset()
+        state = self.sim.robot_state()
+        joints = self.sensors._joints
+        feet = self.legs.update(joints)
+        cov = self.legs.covariances(self.sensors.encoders.sigma_rad)
+        R = np.array(_rotation(state.q[3:7]))
+        self.ekf.reset(state.q[:3], R, feet, cov)
+        self.detector.reset()
+        self._shanks_w = R @ self.legs.rotations_b
+        return self.ekf.robot_state(joints, np.zeros_like(joints), state.t)
+
+    def tick(self, applied_torques: np.ndarray, scheduled_stance) -> RobotState:
+        """The estimate after the tick just simulated, given the torques it applied [N·m] and the gait's stance flags."""
+        r = self.sensors.read(applied_torques)
+        self.reading = r
+        self.ekf.predict(r.specific_force_b, r.angular_rate_b, self.sim.scenario.control_dt_s)
+        feet = self.legs.update(r.joint_positions)
+        shanks_w = self.ekf.R @ self.legs.rotations_b  # each shank's orientation in the estimated world (4 × 3 × 3)
+        turn = np.array([pin.log3(a @ b.T) for a, b in zip(shanks_w, self._shanks_w, strict=True)])
+        self._shanks_w = shanks_w
+        self.ekf.roll_feet(turn, self.radius_m)
+        cov = self.legs.covariances(self.sensors.encoders.sigma_rad)
+        forces_w = self.legs.foot_forces(r.joint_torques) @ self.ekf.R.T
+        self.normal_forces_N = forces_w[:, 2]
+        contact = self.detector.update(scheduled_stance, self.normal_forces_N)
+        self.ekf.update(feet, cov, contact)
+        return self.ekf.robot_state(r.joint_positions, r.joint_velocities, r.t)
+
+
+def _rotation(quat_xyzw: np.ndarray) -> np.ndarray:
+    return pin.Quaternion(np.asarray(quat_xyzw, dtype=float)).toRotationMatrix()
