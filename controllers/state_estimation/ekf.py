@@ -187,8 +187,8 @@ class ContactAidedEKF:
         p_i += ρ Δθ_i × n for the feet in contact, ``rotation_w`` (4 × 3) the shanks' rotation vectors over the tick
         [rad], ``radius_m`` ρ. Without it the stance feet seem to stand still while their centres roll forward, and
         the trot's speed reads 4 % low (measured at 1 m/s)."""
-        for leg in np.flatnonzero(self.contact):
-            self.p[leg] = self.p[leg] + radius_m * np.cross(rotation_w[leg], up_w)
+        shift = radius_m * (rotation_w @ skew(up_w))  # (Δθ × n)ᵀ = (−[n]× Δθ)ᵀ = Δθᵀ [n]×, row by row
+        self.p[self.contact] += shift[self.contact]
 
     def place_foot(self, leg: int, s_b: np.ndarray, cov_b: np.ndarray) -> None:
         """Set foot ``leg`` where the kinematics ``s_b`` (B) put it now, p = r + R s, with the covariance of a new

@@ -60,12 +60,9 @@ class LegKinematics:
         ``joint_torques`` [N·m] hold against the leg's gravity g_leg, with the base level (the module docstring), at
         the joint angles of the latest :meth:`update`."""
         g = pin.computeGeneralizedGravity(self.model, self.data, self._q)[6:]
-        forces = np.zeros((len(self._frames), 3))
-        for i in range(len(self._frames)):
-            tau = joint_torques[3 * i:3 * i + 3] - g[3 * i:3 * i + 3]
-            try:
-                forces[i] = -np.linalg.solve(self.jacobians[i].T, tau)
-            except np.linalg.LinAlgError:  # a straight (singular) leg: the least-squares force
-                forces[i] = -np.linalg.lstsq(self.jacobians[i].T, tau, rcond=None)[0]
-        return forces
-
+        tau = (np.asarray(joint_torques, dtype=float) - g).reshape(len(self._frames), 3, 1)
+        JT = np.transpose(self.jacobians, (0, 2, 1))
+        try:
+            return -np.linalg.solve(JT, tau)[:, :, 0]
+        except np.linalg.LinAlgError:  # a straight (singular) leg: the least-squares forces
+            return -np.stack([np.linalg.lstsq(J, t[:, 0], rcond=None)[0] for J, t in zip(JT, tau, strict=True)])
