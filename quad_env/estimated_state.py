@@ -16,7 +16,14 @@ from controllers.dynamics.model import RobotModel
 from controllers.state import RobotState
 from controllers.state_estimation import ContactAidedEKF, ContactDetector, EKFConfig, LegKinematics
 from controllers.state_estimation.contacts import ContactDetectorConfig
+from controllers.terrain import Terrain
 from quad_env.sim.sensors import XSENS_MTI_300, EncoderSpec, ImuSpec, SensorReading, Sensors
+
+GROUND_PENETRATION_M = 0.006
+GROUND_SIGMA_M = 0.003
+"""The stance feet's mean penetration into the ground and its spread [m] that the map measurement (eq. E6) expects:
+ANYmal B's foot centres stand 4-11 mm lower than their radius under 5-300 N of load in MuJoCo's soft contact, a mean
+of about 6 mm in a trot (measured over 4 s trots at 0 and 1 m/s)."""
 
 
 class EstimatedState:
@@ -27,17 +34,20 @@ class EstimatedState:
         robot: the controller's robot model (the legs' kinematics).
         seed: the sensors' noise seed.
         imu, encoders, ekf, contacts: the parts' settings.
+        terrain: the map the stance feet stand on (:meth:`ContactAidedEKF.update_ground`, eq. E6; the terrain-aware
+            gaits have the same map); None: blind, the height from the legs alone (it drifts, docs/equations.md §10).
     """
 
     def __init__(self, sim, robot: RobotModel, seed: int = 0, imu: ImuSpec = XSENS_MTI_300,
                  encoders: EncoderSpec | None = None, ekf: EKFConfig | None = None,
-                 contacts: ContactDetectorConfig | None = None) -> None:
+                 contacts: ContactDetectorConfig | None = None, terrain: Terrain | None = None) -> None:
         self.sim = sim
         self.sensors = Sensors(sim, imu, encoders, seed)
         self.legs = LegKinematics(robot)
         self.ekf = ContactAidedEKF(ekf)
         self.detector = ContactDetector(contacts, len(robot.legs))
         self.radius_m = robot.foot_radius
+        self.terrain = terrain
         self._shanks_w: np.ndarray | None = None
         self.reading: SensorReading | None = None
         self.normal_forces_N = np.zeros(len(robot.legs))
@@ -71,6 +81,8 @@ class EstimatedState:
         self.normal_forces_N = forces_w[:, 2]
         contact = self.detector.update(scheduled_stance, self.normal_forces_N)
         self.ekf.update(feet, cov, contact)
+        if self.terrain is not None:
+            self.ekf.update_ground(self.terrain, self.radius_m, GROUND_PENETRATION_M, GROUND_SIGMA_M)
         return self.ekf.robot_state(r.joint_positions, r.joint_velocities, r.t)
 
 

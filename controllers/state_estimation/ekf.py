@@ -233,6 +233,29 @@ class ContactAidedEKF:
         self.P = 0.5 * (self.P + self.P.T)
         self._apply(dx)
 
+    def update_ground(self, terrain, radius_m: float, penetration_m: float, sigma_m: float) -> None:
+        """Eq. E6: each foot in contact stands on the known ``terrain`` (a map, as the terrain-aware gaits have):
+        g_i = n_iᵀ (p_i − q_i) − ρ = −d + n_g, the sphere centre's height above the ground along the local normal n_i
+        minus the radius ``radius_m`` ρ is minus the contact's mean penetration ``penetration_m`` d, with noise
+        ``sigma_m`` [m]; H_i = n_iᵀ at δp_i. It anchors the height, which the leg kinematics alone let drift (§10)."""
+        legs = np.flatnonzero(self.contact)
+        if legs.size == 0:
+            return
+        points = self.p[legs]
+        g = terrain.height_above(points) - radius_m
+        normals = terrain.heights_and_normals(points[:, :2])[1]
+        H = np.zeros((legs.size, DIM))
+        for j, leg in enumerate(legs):
+            H[j, foot_slice(int(leg))] = normals[j]
+        y = -penetration_m - g
+        PHt = self.P @ H.T
+        S = H @ PHt + np.eye(legs.size) * sigma_m ** 2
+        K = np.linalg.solve(S, PHt.T).T
+        IKH = np.eye(DIM) - K @ H
+        self.P = IKH @ self.P @ IKH.T + (K * sigma_m ** 2) @ K.T
+        self.P = 0.5 * (self.P + self.P.T)
+        self._apply(K @ y)
+
     def _apply(self, dx: np.ndarray) -> None:
         """Add an error-state correction to the mean (R ← Exp(δφ) R)."""
         self.r = self.r + dx[R_]

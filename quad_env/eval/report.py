@@ -502,10 +502,13 @@ def _estimator_rows(e: dict[str, Any]) -> list[str]:
     ok = (not e["fell"] and w["velocity_rmse_mps"] <= t["velocity_rmse_mps"] and rp <= t["roll_pitch_rmse_deg"]
           and w["yaw_drift_deg"] <= t["yaw_drift_deg"] and w["position_drift_pct"] <= t["position_drift_pct"])
     heights = [r["height_drift_m"] for r in e["runs"]]
+    blind = e["blind_worst"]
     measured = (f"worst of {len(e['runs'])} seeds: velocity RMSE {w['velocity_rmse_mps']:.3f} m/s, roll/pitch RMSE "
                 f"{rp:.2f}°, yaw drift {w['yaw_drift_deg']:.2f}°, position drift {w['position_drift_pct']:.2f} % "
-                f"(horizontal {w['horizontal_drift_pct']:.2f} %, height {min(heights):+.2f} … {max(heights):+.2f} m)")
-    claim = (f"EKF (IMU + leg kinematics, {e['imu']['name']}), {e['command_vx_mps']:g} m/s trot, {e['duration_s']:g} s, "
+                f"(horizontal {w['horizontal_drift_pct']:.2f} %, height {min(heights):+.3f} … {max(heights):+.3f} m); "
+                f"blind (no terrain map): velocity RMSE {blind['velocity_rmse_mps']:.3f} m/s, drift "
+                f"{blind['position_drift_pct']:.2f} %, height {max(r['height_drift_m'] for r in e['blind_runs']):+.2f} m")
+    claim = (f"EKF (IMU + leg kinematics + terrain map, {e['imu']['name']}), {e['command_vx_mps']:g} m/s trot, {e['duration_s']:g} s, "
              f"flat, ideal actuators, controller on the true state: velocity RMSE ≤ {t['velocity_rmse_mps']} m/s, "
              f"roll/pitch ≤ {t['roll_pitch_rmse_deg']}°, yaw drift ≤ {t['yaw_drift_deg']}°, drift ≤ "
              f"{t['position_drift_pct']} % of the distance")

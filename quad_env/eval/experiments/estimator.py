@@ -2,7 +2,7 @@
 
 The controller still runs on the simulator's state (this measures the estimator, not the closed loop); beside it the
 EKF (:mod:`controllers.state_estimation`) reads the simulated IMU, encoders and joint torques
-(:mod:`quad_env.estimated_state`, ideal actuators) and nothing else. Per run (flat floor, ANYmal B, 20 s, the sensors'
+(:mod:`quad_env.estimated_state`, ideal actuators) and the terrain map its stance feet stand on, nothing else. Per run (flat floor, ANYmal B, 20 s, the sensors'
 and the reset's seed ``settings.seed + k``), against the simulator's truth:
 
 * ``velocity_rmse_mps``: RMSE of the base velocity's error vector (world frame), over the whole run;
@@ -10,6 +10,8 @@ and the reset's seed ``settings.seed + k``), against the simulator's truth:
 * ``yaw_drift_deg``: the yaw error at the end (yaw is not observable: it drifts);
 * ``position_drift_pct``: the base position's error at the end (3-D) over the distance walked, and
   ``horizontal_drift_pct`` / ``height_drift_m`` its parts;
+* ``blind_runs``: the same runs with an estimator that does not know the terrain (no eq. E6): its height drifts
+  (docs/equations.md §10);
 * ``contact_agreement``: the share of ticks and feet where the detected contact (schedule + joint torques) agrees with
   the simulator's (a normal force above 1 N), a diagnostic the estimator never reads.
 """
@@ -58,6 +60,8 @@ class EstimatorJob:
     seed: int
     vx_mps: float = VX_MPS
     duration_s: float = DURATION_S
+    use_map: bool = True
+    """The estimator knows the terrain its stance feet stand on (eq. E6); False: blind."""
 
     def __call__(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         settings = self.settings.replace(gait="trot", command_vx_mps=self.vx_mps, command_vy_mps=0.0,
@@ -70,7 +74,7 @@ class EstimatorJob:
         episode = Episode.through_env(env, controller, gait)
         episode.reset()
         sim = env.unwrapped.sim
-        estimator = EstimatedState(sim, gait.robot, seed=self.seed)
+        estimator = EstimatedState(sim, gait.robot, seed=self.seed, terrain=scenario.ground if self.use_map else None)
         estimator.reset()
         limit = scenario.motor_torque_limit_Nm
         rows, agree, tick_us = [], [], []
@@ -91,7 +95,8 @@ class EstimatorJob:
         end = episode.run(int(round(self.duration_s * scenario.control_hz)), each)
         a = np.array(rows)
         series = {"t": a[:, 0], "velocity_error": a[:, 1:4], "position_error": a[:, 4:7], "rpy_error": a[:, 7:10]}
-        return series, _metrics(a, np.array(agree), np.array(tick_us), end.fell, self.seed)
+        metrics = _metrics(a, np.array(agree), np.array(tick_us), end.fell, self.seed)
+        return series, {**metrics, "map": self.use_map}
 
 
 def _metrics(a: np.ndarray, agree: np.ndarray, tick_us: np.ndarray, fell: bool, seed: int) -> dict[str, Any]:
@@ -125,12 +130,17 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     """Trot at 1 m/s for 20 s (``--duration`` overrides) on seeds ``settings.seed`` … + 2 with the estimator beside
     the controller; write ``estimator.json`` and ``estimator.png`` (the first seed's errors over time)."""
     duration = settings.duration_s or DURATION_S
-    jobs = [EstimatorJob(settings, settings.seed + k, VX_MPS, duration) for k in range(N_SEEDS)]
+    jobs = [EstimatorJob(settings, settings.seed + k, VX_MPS, duration, use_map)
+            for use_map in (True, False) for k in range(N_SEEDS)]
     results = run_jobs(jobs, settings.jobs, "estimator")
-    runs = [m for _, m in results]
-    worst = {key: max(r[key] for r in runs) for key in ("velocity_rmse_mps", "roll_rmse_deg", "pitch_rmse_deg",
+    runs = [m for _, m in results if m["map"]]
+    blind = [m for _, m in results if not m["map"]]
+
+    def worst_of(rs: list[dict[str, Any]]) -> dict[str, float]:
+        return {key: max(r[key] for r in rs) for key in ("velocity_rmse_mps", "roll_rmse_deg", "pitch_rmse_deg",
                                                           "yaw_drift_deg", "position_drift_pct",
                                                           "horizontal_drift_pct")}
+
     encoders = EncoderSpec()
     result = {
         "robot": settings.robot,
@@ -142,8 +152,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "actuators": "ideal (the applied torques, measured with noise)",
         "imu": {"name": XSENS_MTI_300.name, **{k: v for k, v in vars(XSENS_MTI_300).items() if k != "name"}},
         "encoders": {**vars(encoders), "sigma_rad": encoders.sigma_rad},
+        "ground": "the terrain map (eq. E6), as the terrain-aware gaits have it",
         "runs": runs,
-        "worst": worst,
+        "worst": worst_of(runs),
+        "blind_runs": blind,
+        "blind_worst": worst_of(blind),
         "targets": TARGETS,
         "fell": any(r["fell"] for r in runs),
     }
