@@ -16,7 +16,7 @@ at a tick:
    (``time_limit_reached``; not a fall by itself; both where they come at one tick).
 
 The odometry (:class:`quad_env.odometry.Odometer`: mean velocity in the heading frame, the yaw unwrapped) is fed every
-tick from tick ``odometry_start`` on.
+tick from tick ``odometry_start`` on, with the simulator's state (where the controller reads an estimate, too).
 """
 
 from __future__ import annotations
@@ -87,15 +87,18 @@ class Episode:
         self.ticks = 0
 
     @classmethod
-    def through_env(cls, env, controller, gait, **options: Any) -> Episode:
-        """An episode whose torques go through ``env.step`` (its wrappers: the time limit), as an agent's would."""
+    def through_env(cls, env, controller, gait, estimator=None, **options: Any) -> Episode:
+        """An episode whose torques go through ``env.step`` (its wrappers: the time limit), as an agent's would;
+        ``estimator``: the controller reads that :class:`quad_env.estimated_state.EstimatedState` (None: the
+        simulator's state)."""
         base = env.unwrapped
         limit = base.scenario.motor_torque_limit_Nm
 
         def apply(tau):
             return env.step((tau / limit).astype(np.float32))
 
-        return cls(ControlLoop(base, controller, gait), apply, base.sim, step_tuple=True, **options)
+        return cls(ControlLoop(base, controller, gait, estimator=estimator), apply, base.sim, step_tuple=True,
+                   **options)
 
     @classmethod
     def in_place(cls, torque_env, loop: ControlLoop, **options: Any) -> Episode:
@@ -118,8 +121,8 @@ class Episode:
             t = float(self.sim.time)
             self._end(t, fell=True, error=f"{type(exc).__name__}: {exc}")
             return None
-        if self.odometer is not None:
-            state = tick.state
+        if self.odometer is not None:  # measured on the simulator's state, also where the controller reads an estimate
+            state = tick.state if self.loop.estimator is None else self.sim.robot_state()
             self.odometer.update(self.ticks, state.t, state.q)
         self.ticks += 1
         if self.step_tuple:

@@ -50,6 +50,8 @@ class EstimatedState:
         self.terrain = terrain
         self._shanks_w: np.ndarray | None = None
         self.reading: SensorReading | None = None
+        self.state: RobotState | None = None
+        """The latest estimate (after :meth:`reset` or :meth:`tick`)."""
         self.normal_forces_N = np.zeros(len(robot.legs))
 
     def reset(self) -> RobotState:
@@ -64,11 +66,14 @@ class EstimatedState:
         self.ekf.reset(state.q[:3], R, feet, cov)
         self.detector.reset()
         self._shanks_w = R @ self.legs.rotations_b
-        return self.ekf.robot_state(joints, np.zeros_like(joints), state.t)
+        self.state = self.ekf.robot_state(joints, np.zeros_like(joints), state.t)
+        return self.state
 
-    def tick(self, applied_torques: np.ndarray, scheduled_stance) -> RobotState:
-        """The estimate after the tick just simulated, given the torques it applied [N·m] and the gait's stance flags."""
-        r = self.sensors.read(applied_torques)
+    def tick(self, torques: np.ndarray, scheduled_stance) -> RobotState:
+        """The estimate after the tick just simulated, given the controller's torques [N·m] (clipped here to the
+        motors' limit, as the simulation applies them) and the gait's stance flags."""
+        limit = self.sim.torque_limit_Nm
+        r = self.sensors.read(np.clip(torques, -limit, limit))
         self.reading = r
         self.ekf.predict(r.specific_force_b, r.angular_rate_b, self.sim.scenario.control_dt_s)
         feet = self.legs.update(r.joint_positions)
@@ -83,7 +88,8 @@ class EstimatedState:
         self.ekf.update(feet, cov, contact)
         if self.terrain is not None:
             self.ekf.update_ground(self.terrain, self.radius_m, GROUND_PENETRATION_M, GROUND_SIGMA_M)
-        return self.ekf.robot_state(r.joint_positions, r.joint_velocities, r.t)
+        self.state = self.ekf.robot_state(r.joint_positions, r.joint_velocities, r.t)
+        return self.state
 
 
 def _rotation(quat_xyzw: np.ndarray) -> np.ndarray:

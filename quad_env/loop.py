@@ -44,14 +44,18 @@ class ControlLoop:
         gait: a :class:`controllers.contracts.Gait`.
         adjust: optional map of each tick's reference before the controller sees it (a residual policy's
             torso offsets); None leaves it as the gait gave it.
+        estimator: optional :class:`quad_env.estimated_state.EstimatedState`: the gait and the controller then read
+            its estimate (the robot's own sensors) instead of the simulator's state, and it is fed after every tick's
+            physics with the torques and the gait's stance flags; None: the simulator's state (``ideal``).
     """
 
     def __init__(self, source: StateSource, controller: Controller, gait: Gait,
-                 adjust: Callable[[Reference], Reference] | None = None) -> None:
+                 adjust: Callable[[Reference], Reference] | None = None, estimator=None) -> None:
         self.source = source
         self.controller = controller
         self.gait = gait
         self.adjust = adjust
+        self.estimator = estimator
         self.check_friction()
 
     def check_friction(self) -> None:
@@ -68,15 +72,19 @@ class ControlLoop:
         """Reset the controller and plan the gait from the current state (after the env's reset)."""
         self.check_friction()
         self.controller.reset()
-        state = self.source.robot_state()
+        state = self.source.robot_state() if self.estimator is None else self.estimator.reset()
         self.gait.reset(state)
         return state
 
     def tick(self, apply: Callable[[Any], Any]) -> Tick:
         """Read the state, get the reference, compute the torques and hand them to ``apply`` (physics)."""
-        state = self.source.robot_state()
+        estimator = self.estimator
+        state = self.source.robot_state() if estimator is None else estimator.state
         ref = self.gait.reference(state.t, state)
         if self.adjust is not None:
             ref = self.adjust(ref)
         out = self.controller.compute(state, ref)
-        return tuple.__new__(Tick, (state, ref, out, apply(out.tau)))  # no keyword handling: 0.16 µs, not 0.5
+        applied = apply(out.tau)
+        if estimator is not None:
+            estimator.tick(out.tau, ref.stance)
+        return tuple.__new__(Tick, (state, ref, out, applied))  # no keyword handling: 0.16 µs, not 0.5

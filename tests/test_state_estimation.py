@@ -24,7 +24,7 @@ from controllers.state_estimation.ekf import (
 )
 from quad_env.estimated_state import EstimatedState
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait, robot, scenario_for
-from quad_env.eval.experiments.estimator import TARGETS, EstimatorJob
+from quad_env.eval.experiments.estimator import TARGETS, ClosedLoopJob, EstimatorJob
 from quad_env.episode import Episode
 from quad_env.sim.sensors import XSENS_MTI_300, EncoderSpec, ImuSpec, Sensors
 
@@ -206,3 +206,33 @@ def test_bad_sensor_and_filter_settings_are_refused_by_name(make, name):
 def test_a_non_positive_prediction_step_is_refused():
     with pytest.raises(ValueError, match="dt"):
         ContactAidedEKF().predict(np.zeros(3), np.zeros(3), 0.0)
+
+
+def test_the_controller_trots_at_1_mps_on_the_estimated_state_as_fast_as_on_the_simulators():
+    """The gait and the controller read the EKF (noisy sensors) instead of the simulator: a 6 s trot at 1 m/s holds and
+    its speed, measured on the simulator's state, is within 0.05 m/s of the same run on the simulator's state."""
+    settings = Settings(seed=2, progress=False)
+    ideal = ClosedLoopJob(settings, "trot", "trot", (1.0, 0.0, 0.0), 6.0, estimated=False)()
+    estimated = ClosedLoopJob(settings, "trot", "trot", (1.0, 0.0, 0.0), 6.0, estimated=True)()
+    assert not ideal["fell"] and not estimated["fell"]
+    assert estimated["qp_failures"] == 0
+    assert abs(estimated["mean_velocity"][0] - ideal["mean_velocity"][0]) < 0.05
+    assert estimated["velocity_rmse_mps"] < TARGETS["velocity_rmse_mps"]
+
+
+def test_the_odometry_of_an_estimated_run_is_the_simulators():
+    """An episode whose controller reads the estimate still measures its speed on the simulator's state."""
+    settings = Settings(seed=0, progress=False).replace(gait="trot", command_vx_mps=0.5, command_vy_mps=0.0,
+                                                        yaw_rate_radps=0.0)
+    scenario = scenario_for(settings)
+    env = make_env(scenario)
+    env.reset(seed=0)
+    gait = make_gait(settings, scenario)
+    estimator = EstimatedState(env.sim, gait.robot, seed=0, terrain=scenario.ground)
+    episode = Episode.through_env(env, make_controller(settings), gait, estimator=estimator, odometry_start=0)
+    episode.reset()
+    start = env.sim.robot_state().q[:2].copy()
+    episode.run(800)
+    travelled = env.sim.robot_state().q[0] - start[0]
+    assert episode.mean_velocity()[0] == pytest.approx(travelled / (800 / scenario.control_hz), rel=0.02)
+    assert estimator.ekf.r[0] != env.sim.robot_state().q[0]  # the estimate is not the truth

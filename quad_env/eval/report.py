@@ -512,7 +512,21 @@ def _estimator_rows(e: dict[str, Any]) -> list[str]:
              f"flat, ideal actuators, controller on the true state: velocity RMSE ≤ {t['velocity_rmse_mps']} m/s, "
              f"roll/pitch ≤ {t['roll_pitch_rmse_deg']}°, yaw drift ≤ {t['yaw_drift_deg']}°, drift ≤ "
              f"{t['position_drift_pct']} % of the distance")
-    return [_row("state estimator", claim, measured, ok, "estimator.png")]
+    rows = [_row("state estimator", claim, measured, ok, "estimator.png")]
+    if "closed_loop" in e:
+        def velocity(x: dict[str, Any], c: list[float]) -> str:
+            if x["fell"]:
+                return f"fell at {x['fall_time_s']:.1f} s"
+            k = 2 if c[2] else 1 if c[1] else 0
+            return f"{x['mean_velocity'][k]:+.2f} {'rad/s' if k == 2 else 'm/s'}"
+
+        parts = [f"{c['motion']}: {velocity(c['estimated_state'], c['command'])} (simulator's state "
+                 f"{velocity(c['simulator_state'], c['command'])})" for c in e["closed_loop"]]
+        rows.append(_row("controller on the estimated state", "the stand, the walk at 0.1 m/s and the trot at ±1 m/s, "
+                         "0.4 m/s sideways and 1 rad/s with the gait and the controller reading the EKF (noisy "
+                         "sensors, ideal actuators): no fall", "; ".join(parts), not e["closed_loop_fell"],
+                         "estimator.png"))
+    return rows
 
 
 ROWS = {"stand": _stand_rows, "push": _push_rows, "walk": _walk_rows, "payload": _payload_rows, "ice": _ice_rows,

@@ -12,6 +12,9 @@ and the reset's seed ``settings.seed + k``), against the simulator's truth:
   ``horizontal_drift_pct`` / ``height_drift_m`` its parts;
 * ``blind_runs``: the same runs with an estimator that does not know the terrain (no eq. E6): its height drifts
   (docs/equations.md §10);
+* ``closed_loop``: the stand, the walk at 0.1 m/s and the trot at ±1 m/s, 0.4 m/s sideways and 1 rad/s with the
+  gait and the controller on the estimate (ideal actuators), each beside the same run on the simulator's state: fall,
+  QP failures, mean velocity in the heading frame, and the estimate's velocity RMSE;
 * ``contact_agreement``: the share of ticks and feet where the detected contact (schedule + joint torques) agrees with
   the simulator's (a normal force above 1 N), a diagnostic the estimator never reads.
 """
@@ -99,6 +102,54 @@ class EstimatorJob:
         return series, {**metrics, "map": self.use_map}
 
 
+CLOSED_LOOP = (("stand", "stand", (0.0, 0.0, 0.0), 10.0), ("walk 0.1 m/s", "walk", (0.1, 0.0, 0.0), 20.0),
+               ("trot 1 m/s", "trot", (1.0, 0.0, 0.0), 20.0), ("trot -1 m/s", "trot", (-1.0, 0.0, 0.0), 20.0),
+               ("trot 0.4 m/s sideways", "trot", (0.0, 0.4, 0.0), 20.0), ("trot 1 rad/s", "trot", (0.0, 0.0, 1.0), 20.0))
+"""The motions the controller runs on the estimate, each beside the same run on the simulator's state: (name, gait,
+command (vx [m/s], vy [m/s], yaw rate [rad/s]), duration [s])."""
+
+
+@dataclass(frozen=True)
+class ClosedLoopJob:
+    """One motion with the controller and the gait on the estimated state, or on the simulator's (``estimated``
+    False); picklable. Returns its metrics."""
+
+    settings: Settings
+    name: str
+    gait: str
+    command: tuple[float, float, float]
+    duration_s: float
+    estimated: bool
+
+    def __call__(self) -> dict[str, Any]:
+        vx, vy, wz = self.command
+        walking = self.gait if self.gait != "stand" else "trot"
+        settings = self.settings.replace(gait=walking, command_vx_mps=vx, command_vy_mps=vy, yaw_rate_radps=wz)
+        scenario = scenario_for(settings)
+        gait = make_gait(settings, scenario, "stand" if self.gait == "stand" else None)
+        controller = make_controller(settings)
+        env = make_env(scenario)
+        env.reset(seed=settings.seed)
+        sim = env.unwrapped.sim
+        estimator = (EstimatedState(sim, gait.robot, seed=settings.seed, terrain=scenario.ground)
+                     if self.estimated else None)
+        episode = Episode.through_env(env, controller, gait, estimator=estimator, odometry_start=0)
+        episode.reset()
+        errors = []
+
+        def each(tick) -> None:
+            if estimator is not None:
+                truth = sim.robot_state()
+                R = pin.Quaternion(np.array(truth.q[3:7])).toRotationMatrix()
+                errors.append(float(np.sum((estimator.ekf.v - R @ truth.v[:3]) ** 2)))
+
+        end = episode.run(int(round(self.duration_s * scenario.control_hz)), each)
+        return {"motion": self.name, "gait": self.gait, "command": list(self.command), "state": "estimated"
+                if self.estimated else "simulator", "fell": bool(end.fell), "fall_time_s": end.fall_time_s,
+                "qp_failures": int(controller.qp_failures), "mean_velocity": episode.mean_heading_velocity(),
+                "velocity_rmse_mps": float(np.sqrt(np.mean(errors))) if errors else None}
+
+
 def _metrics(a: np.ndarray, agree: np.ndarray, tick_us: np.ndarray, fell: bool, seed: int) -> dict[str, Any]:
     """The module docstring's figures of one run's rows (t, velocity error, position error, rpy error, true position)."""
     def rmse(x: np.ndarray) -> float:
@@ -132,7 +183,10 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     duration = settings.duration_s or DURATION_S
     jobs = [EstimatorJob(settings, settings.seed + k, VX_MPS, duration, use_map)
             for use_map in (True, False) for k in range(N_SEEDS)]
-    results = run_jobs(jobs, settings.jobs, "estimator")
+    closed = [ClosedLoopJob(settings, name, gait, command, settings.duration_s or dur, estimated)
+              for name, gait, command, dur in CLOSED_LOOP for estimated in (False, True)]
+    done = run_jobs([*jobs, *closed], settings.jobs, "estimator")
+    results, loop = done[:len(jobs)], done[len(jobs):]
     runs = [m for _, m in results if m["map"]]
     blind = [m for _, m in results if not m["map"]]
 
@@ -157,8 +211,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         "worst": worst_of(runs),
         "blind_runs": blind,
         "blind_worst": worst_of(blind),
+        "closed_loop": [{"motion": ideal["motion"], "command": ideal["command"], "simulator_state": ideal,
+                         "estimated_state": est} for ideal, est in zip(loop[::2], loop[1::2], strict=True)],
         "targets": TARGETS,
         "fell": any(r["fell"] for r in runs),
+        "closed_loop_fell": any(x["fell"] for x in loop if x["state"] == "estimated"),
     }
     write_json(out, "estimator", result)
     _plot(results[0][0], runs[0], out)
