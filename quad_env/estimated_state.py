@@ -51,7 +51,7 @@ class EstimatedState:
         self._shanks_w: np.ndarray | None = None
         self.reading: SensorReading | None = None
         self.state: RobotState | None = None
-        """The latest estimate (after :meth:`reset` or :meth:`tick`)."""
+        """The latest estimate (after :meth:`reset` or :meth:`update`)."""
         self.normal_forces_N = np.zeros(len(robot.legs))
 
     def reset(self) -> RobotState:
@@ -69,7 +69,7 @@ class EstimatedState:
         self.state = self.ekf.robot_state(joints, np.zeros_like(joints), state.t)
         return self.state
 
-    def tick(self, torques: np.ndarray, scheduled_stance) -> RobotState:
+    def update(self, torques: np.ndarray, scheduled_stance) -> RobotState:
         """The estimate after the tick just simulated, given the controller's torques [N·m] (clipped here to the
         motors' limit, as the simulation applies them) and the gait's stance flags."""
         limit = self.sim.torque_limit_Nm

@@ -86,5 +86,5 @@ class ControlLoop:
         out = self.controller.compute(state, ref)
         applied = apply(out.tau)
         if estimator is not None:
-            estimator.tick(out.tau, ref.stance)
+            estimator.update(out.tau, ref.stance)
         return tuple.__new__(Tick, (state, ref, out, applied))  # no keyword handling: 0.16 µs, not 0.5

@@ -102,7 +102,7 @@ def _stand(duration_s: float, seed: int = 0, imu: ImuSpec = XSENS_MTI_300, encod
     seen = []
 
     def each(tick):
-        estimator.tick(np.clip(tick.output.tau, -limit, limit), tick.reference.stance)
+        estimator.update(np.clip(tick.output.tau, -limit, limit), tick.reference.stance)
         seen.append((env.sim.robot_state(), tick.applied[4]["contact_forces_N"].copy()))
 
     episode.run(int(duration_s * scenario.control_hz), each)
@@ -236,3 +236,18 @@ def test_the_odometry_of_an_estimated_run_is_the_simulators():
     travelled = env.sim.robot_state().q[0] - start[0]
     assert episode.mean_velocity()[0] == pytest.approx(travelled / (800 / scenario.control_hz), rel=0.02)
     assert estimator.ekf.r[0] != env.sim.robot_state().q[0]  # the estimate is not the truth
+
+
+def test_the_map_measurement_pulls_a_stance_foot_onto_the_ground_and_skips_one_far_off_it():
+    from controllers.terrain import plane
+
+    ground = plane()
+    ekf = ContactAidedEKF()
+    feet_b = np.array([[0.3, 0.2, -0.45], [-0.3, 0.2, -0.45], [0.3, -0.2, -0.45], [-0.3, -0.2, -0.45]])
+    ekf.reset(np.array([0.0, 0.0, 0.45]), np.eye(3), feet_b, np.tile(np.eye(3) * 1e-8, (4, 1, 1)))  # feet on z = 0
+    ekf.p[0, 2] += 0.01  # 1 cm above where it should stand: pulled down
+    ekf.p[1, 2] += 0.10  # 10 cm: off its map cell (the gate), left alone
+    before = ekf.p.copy()
+    ekf.update_ground(ground, radius_m=0.0, penetration_m=0.0, sigma_m=0.003)
+    assert ekf.p[0, 2] < before[0, 2] - 0.005
+    assert abs(ekf.p[1, 2] - before[1, 2]) < 0.002

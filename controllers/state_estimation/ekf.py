@@ -43,6 +43,9 @@ import pinocchio as pin
 from controllers.state import RobotState
 
 N_LEGS = 4
+GROUND_GATE_M = 0.03
+"""The map measurement (eq. E6) skips a foot whose height above the mapped ground is this far from the expected
+penetration [m]: near a tread's edge the map under the estimated sphere centre can be the other tread's."""
 DIM = 27
 """Error-state size: δr, δv, δφ (3 each), four δp_i (12), δb_f, δb_ω (3 each)."""
 R_, V_, PHI_, BF_, BW_ = slice(0, 3), slice(3, 6), slice(6, 9), slice(21, 24), slice(24, 27)
@@ -237,8 +240,13 @@ class ContactAidedEKF:
         """Eq. E6: each foot in contact stands on the known ``terrain`` (a map, as the terrain-aware gaits have):
         g_i = n_iᵀ (p_i − q_i) − ρ = −d + n_g, the sphere centre's height above the ground along the local normal n_i
         minus the radius ``radius_m`` ρ is minus the contact's mean penetration ``penetration_m`` d, with noise
-        ``sigma_m`` [m]; H_i = n_iᵀ at δp_i. It anchors the height, which the leg kinematics alone let drift (§10)."""
+        ``sigma_m`` [m]; H_i = n_iᵀ at δp_i. It anchors the height, which the leg kinematics alone let drift (§10). A
+        foot more than :data:`GROUND_GATE_M` off is not used."""
         legs = np.flatnonzero(self.contact)
+        if legs.size == 0:
+            return
+        g = terrain.height_above(self.p[legs]) - radius_m
+        legs = legs[np.abs(g + penetration_m) <= GROUND_GATE_M]  # a foot off its map cell (an edge's other side)
         if legs.size == 0:
             return
         points = self.p[legs]

@@ -7,6 +7,7 @@ No learning code is involved: the impedance + QP controller drives ``AnymalTorqu
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import subprocess
 import sys
@@ -28,7 +29,8 @@ from quad_env.eval.experiments import envelope
 from quad_env.eval.experiments.common import PUSH_DIRECTIONS, Settings
 from quad_env.eval.experiments.registry import EXPERIMENTS
 from quad_env.eval.report import write_report
-from quad_env.outputs import check_output_folder
+from quad_env.outputs import check_output_folder, write_json_atomic
+from quad_env.realism import DEFAULT_REALISM, REALISMS
 
 DEFAULT_OUT = Path("results/eval")
 """The full evaluation's folder (``make eval``)."""
@@ -119,6 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--first-seed", type=int, default=None,
                    help="with --policy: the episodes' seeds are FIRST_SEED + i (default 20000, the held-out set; "
                    "30000: a validation set for choosing a warm start or a constant action)")
+    p.add_argument("--realism", default=DEFAULT_REALISM, choices=REALISMS,
+                   help="what the controller and the gait read: ideal, the simulator's exact state (default); "
+                   "estimated, the contact-aided EKF on a simulated IMU, encoders and joint torques (ideal actuators). "
+                   "The experiments still measure on the simulator's state; each JSON then has \"realism\"")
     p.add_argument("--video", action="store_true", help="also write an MP4 per rollout (offscreen MuJoCo, MUJOCO_GL=egl)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--jobs", type=int, default=None,
@@ -179,6 +185,13 @@ def _names(text: str) -> tuple[str, ...]:
     return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
+def mark_realism(path: Path, realism: str) -> None:
+    """Add ``"realism": realism`` to the experiment's JSON at ``path`` (atomically; sorted keys as written)."""
+    data = json.loads(path.read_text())
+    data["realism"] = realism
+    write_json_atomic(path, data, indent=2, sort_keys=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.out is None:
@@ -192,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
             command_vy_mps=args.command_vy, yaw_rate_radps=args.yaw_rate, gait=args.gait, controller=args.controller,
             regulariser=args.regulariser, progress=not args.no_progress, video=args.video,
             jobs=1 if args.jobs is None else args.jobs,
-            robot=args.robot,
+            robot=args.robot, realism=args.realism,
         )
     except ValueError as exc:
         print(f"quad-eval: error: {exc}", file=sys.stderr)
@@ -248,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             print(f"quad-eval: error in {name}: {exc}", file=sys.stderr)
             return 2
+        if settings.realism != DEFAULT_REALISM:  # an ideal run's JSON stays as it always was
+            mark_realism(args.out / f"{name.replace('-', '_')}.json", settings.realism)
         tqdm.write(experiment.module.summary(result) + f"  [{time.perf_counter() - start:.1f} s]")
         ran.append(name)
     report = write_report(args.out)

@@ -13,10 +13,17 @@ from typing import Any
 
 import imageio.v2 as imageio
 import numpy as np
+import pinocchio as pin
 from tqdm import tqdm
 
 from controllers.contracts import Controller, Gait
+from controllers.dynamics.model import default_robot_model
+from controllers.reference import Reference
+from controllers.state import RobotState
+from controllers.wbc.impedance import orientation_error_nb
 from quad_env.episode import Episode
+from quad_env.estimated_state import EstimatedState
+from quad_env.realism import DEFAULT_REALISM, check_realism
 
 
 @dataclass
@@ -24,7 +31,8 @@ class RolloutLog:
     """Per-tick records of a rollout (arrays after :meth:`finish`)."""
 
     t: Any = field(default_factory=list)
-    q: Any = field(default_factory=list)  # the controller's configuration (Pinocchio convention) at each tick
+    q: Any = field(default_factory=list)  # the configuration (Pinocchio convention) at each tick, the simulator's
+    q_estimate: Any = field(default_factory=list)  # the controller's estimate of it (realism "estimated" only)
     base_pos: Any = field(default_factory=list)
     torso_ref: Any = field(default_factory=list)
     torso_error: Any = field(default_factory=list)
@@ -58,7 +66,7 @@ class RolloutLog:
 
 def run_controller(env, controller: Controller, gait: Gait, duration_s: float, seed: int | None = 0,
                    progress: bool = True, desc: str = "", video_path: Path | None = None,
-                   video_fps: float = 25.0, leg_contacts: bool = False) -> RolloutLog:
+                   video_fps: float = 25.0, leg_contacts: bool = False, realism: str = DEFAULT_REALISM) -> RolloutLog:
     """Reset ``env`` (seeded), then run ``controller`` on ``gait`` for ``duration_s`` of simulated time.
 
     Stops early when the env terminates (a fall: ``fell``, ``fall_time_s``) or truncates: a physics
@@ -66,11 +74,19 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
     with ``max_episode_steps`` of at least ``duration_s`` to run the whole duration). With
     ``video_path`` (the env needs ``render_mode="rgb_array"``), frames at ``video_fps`` are written to
     an MP4 file. ``leg_contacts``: also record, per tick, which legs touch the terrain with any of their geoms.
+    ``realism`` (:mod:`quad_env.realism`): ``"estimated"`` has the gait and the controller read the EKF (its sensors
+    seeded by ``seed``); the log's ``q`` and ``torso_error`` are then the simulator's (the truth the experiments
+    measure) and ``q_estimate`` the controller's.
     """
     base = env.unwrapped
     env.reset(seed=seed)
-    episode = Episode.through_env(env, controller, gait)
+    estimator = None
+    if check_realism(realism) == "estimated":
+        estimator = EstimatedState(base.sim, default_robot_model(base.scenario.robot), seed=seed or 0,
+                                   terrain=base.scenario.ground)
+    episode = Episode.through_env(env, controller, gait, estimator=estimator)
     episode.reset()
+    start_truth = [base.sim.robot_state()]  # the simulator's state at the start of the next tick
     n_ticks = int(round(duration_s * base.scenario.control_hz))
     log = RolloutLog(robot=base.scenario.robot)
     bar = tqdm(total=n_ticks, desc=desc or "rollout", unit="tick", disable=not progress, leave=False,
@@ -81,10 +97,17 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
     def record(tick) -> None:
         state, ref, out, (_, _, _, _, info) = tick
         log.t.append(state.t)
-        log.q.append(state.q)
+        if estimator is None:
+            log.q.append(state.q)
+            log.torso_error.append(out.torso_error)
+        else:  # the experiments measure the truth (at the tick's start, as ``state``); the controller's view beside it
+            truth = start_truth[0]
+            log.q.append(truth.q)
+            log.q_estimate.append(state.q)
+            log.torso_error.append(true_torso_error(truth, ref))
+            start_truth[0] = base.sim.robot_state()  # the next tick's start
         log.base_pos.append(info["base_pos_w"])
         log.torso_ref.append(ref.torso_pos)
-        log.torso_error.append(out.torso_error)
         log.disturbance.append(out.disturbance)
         log.compensation.append(out.compensation)
         log.external_wrench.append(info["external_wrench_w"])
@@ -112,3 +135,11 @@ def run_controller(env, controller: Controller, gait: Gait, duration_s: float, s
         Path(video_path).parent.mkdir(parents=True, exist_ok=True)
         imageio.mimsave(str(video_path), frames, fps=video_fps, macro_block_size=8)
     return log.finish()
+
+
+def true_torso_error(state: RobotState, ref: Reference) -> np.ndarray:
+    """The torso's e = x − xd of ``state`` against ``ref`` (6: position [m], orientation log(R R_dᵀ) [rad]), as the
+    controller's ``ControlOutput.torso_error`` is of its own state."""
+    R = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
+    return np.concatenate([state.q[:3] - ref.torso_pos, orientation_error_nb(R, np.asarray(ref.torso_rot, dtype=float))])
+

@@ -543,9 +543,15 @@ VARIANT_LABELS = {"paper": "paper's regulariser", "hqp": "HQP baseline"}
 def _labelled(row: str, data: dict[str, Any]) -> str:
     label = VARIANT_LABELS.get(data.get("regulariser") or "")
     head, sep, rest = row[2:].partition(" | ")
-    if label is None or "HQP" in head:  # a row about the HQP alone is not the P.C.'s regulariser's
-        return row
-    return f"| {head}, {label}{sep}{rest}"
+    if label is not None and "HQP" not in head:  # a row about the HQP alone is not the P.C.'s regulariser's
+        head = f"{head}, {label}"
+    if data.get("realism", "ideal") != "ideal":
+        head = f"{head}, {REALISM_LABELS[data['realism']]}"
+    return f"| {head}{sep}{rest}"
+
+
+REALISM_LABELS = {"estimated": "controller on the EKF's estimate"}
+"""The experiment cell's suffix for a JSON whose controller read something other than the simulator's state."""
 
 
 def rows(out: Path) -> list[str]:

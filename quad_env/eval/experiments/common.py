@@ -22,6 +22,7 @@ from controllers.wbc.config import ControllerConfig
 from controllers.wbc.hqp import HQPConfig
 from controllers.wbc.registry import DEFAULT_CONTROLLER, check_regulariser, controller_entry
 from quad_env.outputs import write_json_atomic
+from quad_env.realism import DEFAULT_REALISM, check_realism
 from quad_env.sim.scene import ScenarioConfig
 
 PUSH_DIRECTIONS = {
@@ -57,6 +58,8 @@ class Settings:
     video: bool = False
     jobs: int = 1
     robot: str = DEFAULT_ROBOT
+    realism: str = DEFAULT_REALISM
+    """What the controller reads (:mod:`quad_env.realism`): the simulator's state or the robot's estimate."""
 
     def __post_init__(self) -> None:
         robot_spec(self.robot)  # ValueError naming the accepted robots
@@ -79,6 +82,7 @@ class Settings:
         if self.gait not in walking_gaits():
             raise ValueError(f"gait must be one of {walking_gaits()}, got {self.gait!r}")
         check_regulariser(controller_entry(self.controller), self.regulariser)
+        check_realism(self.realism)
 
     @property
     def qp_regulariser(self) -> str:

@@ -85,7 +85,7 @@ class EstimatorJob:
         def each(tick) -> None:
             _, ref, out, (_, _, _, _, info) = tick
             t0 = time.perf_counter()
-            estimator.tick(np.clip(out.tau, -limit, limit), ref.stance)
+            estimator.update(np.clip(out.tau, -limit, limit), ref.stance)
             tick_us.append(1e6 * (time.perf_counter() - t0))
             truth = sim.robot_state()
             R = pin.Quaternion(np.array(truth.q[3:7])).toRotationMatrix()
@@ -123,11 +123,10 @@ class ClosedLoopJob:
 
     def __call__(self) -> dict[str, Any]:
         vx, vy, wz = self.command
-        walking = self.gait if self.gait != "stand" else "trot"
-        settings = self.settings.replace(gait=walking, command_vx_mps=vx, command_vy_mps=vy, yaw_rate_radps=wz)
+        settings = self.settings.replace(command_vx_mps=vx, command_vy_mps=vy, yaw_rate_radps=wz)
         scenario = scenario_for(settings)
-        gait = make_gait(settings, scenario, "stand" if self.gait == "stand" else None)
-        controller = make_controller(settings)
+        gait = make_gait(settings, scenario, self.gait)
+        controller = make_controller(settings, gait=self.gait)
         env = make_env(scenario)
         env.reset(seed=settings.seed)
         sim = env.unwrapped.sim

@@ -77,7 +77,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         controller = make_controller(settings, kind=name)
         gait = make_gait(settings, scenario, "stand")
         log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, f"push {name}",
-                             video_path(settings, out, f"push_{name}"))
+                             video_path(settings, out, f"push_{name}"), realism=settings.realism)
         logs[name] = log
         steady = (log.t >= PUSH_START_S + STEADY_AFTER_S) & (log.t < PUSH_START_S + PUSH_DURATION_S)
         before = (log.t >= PUSH_START_S - 1.0) & (log.t < PUSH_START_S)

@@ -35,7 +35,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     controller = make_controller(settings)
     gait = make_gait(settings, scenario, "stand")
     log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, "stand",
-                         video_path(settings, out, "stand"))
+                         video_path(settings, out, "stand"), realism=settings.realism)
     settle = log.t >= gait.config.transition_s
     if not settle.any():  # a run shorter than the transition: measure all of it
         settle = np.ones_like(log.t, dtype=bool)

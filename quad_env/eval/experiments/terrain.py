@@ -120,7 +120,7 @@ class TerrainJob:
         controller = make_controller(settings)
         video = video_path(self.settings, self.out, f"terrain_{self.name}") if self.out is not None else None
         log = run_controller(make_env(scenario, render=video is not None), controller, gait, self.duration_s,
-                             self.settings.seed, self.settings.progress, self.name, video, leg_contacts=True)
+                             self.settings.seed, self.settings.progress, self.name, video, leg_contacts=True, realism=self.settings.realism)
         return log, terrain_metrics(log, scenario, gait.config.start_s, self.vx_mps, self.duration_s)
 
 

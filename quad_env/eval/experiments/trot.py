@@ -110,7 +110,8 @@ class TrotJob:
         gait = make_gait(settings, scenario, beyond_envelope=True)
         video = video_path(self.settings, self.out, f"trot_{self.name}") if self.out is not None else None
         log = run_controller(make_env(scenario, render=video is not None), make_controller(settings), gait,
-                             self.duration_s, self.settings.seed, self.settings.progress, self.name, video)
+                             self.duration_s, self.settings.seed, self.settings.progress, self.name, video,
+                             realism=self.settings.realism)
         return log, trot_metrics(log, self.command, gait.config.period_s, scenario.control_dt_s)
 
 
@@ -122,7 +123,8 @@ class TrotJob:
         schedule = GaitSchedule(robot(scenario.robot), phases, terrain=scenario.ground)
         video = video_path(self.settings, self.out, "trot_switching") if self.out is not None else None
         log = run_controller(make_env(scenario, render=video is not None), make_controller(self.settings, gait=GAIT), schedule,
-                             self.duration_s, self.settings.seed, self.settings.progress, self.name, video)
+                             self.duration_s, self.settings.seed, self.settings.progress, self.name, video,
+                             realism=self.settings.realism)
         failed = np.asarray(log.qp_failed, dtype=bool)
         near = np.zeros(len(log.t), dtype=bool)
         for sw in schedule.switches:

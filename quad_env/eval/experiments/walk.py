@@ -189,7 +189,8 @@ def rollout(settings: Settings, scenario: ScenarioConfig, duration: float, name:
     controller = make_controller(settings, config)
     gait = make_gait(settings, scenario)
     video = video_path(settings, out, re.sub(r"[^A-Za-z0-9_.-]+", "_", name)) if out is not None else None
-    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name, video)
+    log = run_controller(env, controller, gait, duration, settings.seed, settings.progress, name, video,
+                         realism=settings.realism)
     return log, walk_metrics(log, settings, scenario, gait.config.start_s, controller.qp_failures)
 
 
