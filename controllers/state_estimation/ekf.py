@@ -227,14 +227,7 @@ class ContactAidedEKF:
         for j, leg in enumerate(legs):
             noise[3 * j:3 * j + 3, 3 * j:3 * j + 3] = (feet_cov_b[leg]
                                                        + np.eye(3) * self.config.kinematics_noise_m ** 2)
-        PHt = self.P @ H.T
-        S = H @ PHt + noise
-        K = np.linalg.solve(S, PHt.T).T  # S is symmetric
-        dx = K @ y
-        IKH = np.eye(DIM) - K @ H
-        self.P = IKH @ self.P @ IKH.T + K @ noise @ K.T  # Joseph form: stays symmetric positive definite
-        self.P = 0.5 * (self.P + self.P.T)
-        self._apply(dx)
+        self._correct(H, y, noise)
 
     def update_ground(self, terrain, radius_m: float, penetration_m: float, sigma_m: float) -> None:
         """Eq. E6: each foot in contact stands on the known ``terrain`` (a map, as the terrain-aware gaits have):
@@ -255,12 +248,16 @@ class ContactAidedEKF:
         H = np.zeros((legs.size, DIM))
         for j, leg in enumerate(legs):
             H[j, foot_slice(int(leg))] = normals[j]
-        y = -penetration_m - g
+        self._correct(H, -penetration_m - g, np.eye(legs.size) * sigma_m ** 2)
+
+    def _correct(self, H: np.ndarray, y: np.ndarray, noise: np.ndarray) -> None:
+        """The Kalman correction of innovation ``y`` with Jacobian ``H`` and noise covariance ``noise``: K = P Hᵀ S⁻¹,
+        δx = K y, P ← (I − K H) P (I − K H)ᵀ + K N Kᵀ (Joseph form: stays symmetric positive definite)."""
         PHt = self.P @ H.T
-        S = H @ PHt + np.eye(legs.size) * sigma_m ** 2
-        K = np.linalg.solve(S, PHt.T).T
+        S = H @ PHt + noise
+        K = np.linalg.solve(S, PHt.T).T  # S is symmetric
         IKH = np.eye(DIM) - K @ H
-        self.P = IKH @ self.P @ IKH.T + (K * sigma_m ** 2) @ K.T
+        self.P = IKH @ self.P @ IKH.T + K @ noise @ K.T
         self.P = 0.5 * (self.P + self.P.T)
         self._apply(K @ y)
 
