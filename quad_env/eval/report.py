@@ -545,9 +545,15 @@ def _labelled(row: str, data: dict[str, Any]) -> str:
     head, sep, rest = row[2:].partition(" | ")
     if label is not None and "HQP" not in head:  # a row about the HQP alone is not the P.C.'s regulariser's
         head = f"{head}, {label}"
-    if data.get("realism", "ideal") != "ideal":
-        head = f"{head}, {REALISM_LABELS[data['realism']]}"
-    return f"| {head}{sep}{rest}"
+    return _realism_labelled(f"| {head}{sep}{rest}", data)
+
+
+def _realism_labelled(row: str, data: dict[str, Any]) -> str:
+    """``row`` with its experiment cell saying what the controller read, where that is not the simulator's state."""
+    if data.get("realism", "ideal") == "ideal":
+        return row
+    head, sep, rest = row[2:].partition(" | ")
+    return f"| {head}, {REALISM_LABELS[data['realism']]}{sep}{rest}"
 
 
 REALISM_LABELS = {"estimated": "controller on the EKF's estimate"}
@@ -566,7 +572,8 @@ def rows(out: Path) -> list[str]:
         if (data := _load(out, name)) is None:
             continue
         try:
-            r.extend(make(data) if name == "ice" else [_labelled(row, data) for row in make(data)])
+            r.extend([_realism_labelled(row, data) for row in make(data)] if name == "ice"
+                     else [_labelled(row, data) for row in make(data)])
         except (TypeError, KeyError) as exc:
             what = f"missing key {exc}" if isinstance(exc, KeyError) else "a value is missing (null)"
             r.append(_row(name.replace("_", " "), "—",
