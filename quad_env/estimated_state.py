@@ -59,7 +59,7 @@ class EstimatedState:
         the true pose (which defines its world frame) with every foot down."""
         self.sensors.reset()
         state = self.sim.robot_state()
-        joints = self.sensors._joints
+        joints = self.sensors.joint_positions
         feet = self.legs.update(joints)
         cov = self.legs.covariances(self.sensors.encoders.sigma_rad)
         R = np.array(_rotation(state.q[3:7]))

@@ -151,6 +151,11 @@ class Sensors:
         self._qvel = self.sim.data.qvel.copy()
         self._joints = self._encoders(self.sim.robot_state().joint_positions)
 
+    @property
+    def joint_positions(self) -> np.ndarray:
+        """The latest encoder angles [rad] (after :meth:`reset` or :meth:`read`), a copy."""
+        return self._joints.copy()
+
     def _encoders(self, q: np.ndarray) -> np.ndarray:
         e = self.encoders
         if e.resolution_rad > 0:
