@@ -62,7 +62,7 @@ class EstimatedState:
         joints = self.sensors.joint_positions
         feet = self.legs.update(joints)
         cov = self.legs.covariances(self.sensors.encoders.sigma_rad)
-        R = np.array(_rotation(state.q[3:7]))
+        R = pin.Quaternion(np.array(state.q[3:7])).toRotationMatrix()
         self.ekf.reset(state.q[:3], R, feet, cov)
         self.detector.reset()
         self._shanks_w = R @ self.legs.rotations_b
@@ -91,6 +91,3 @@ class EstimatedState:
         self.state = self.ekf.robot_state(r.joint_positions, r.joint_velocities, r.t)
         return self.state
 
-
-def _rotation(quat_xyzw: np.ndarray) -> np.ndarray:
-    return pin.Quaternion(np.asarray(quat_xyzw, dtype=float)).toRotationMatrix()

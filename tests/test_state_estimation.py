@@ -22,10 +22,10 @@ from controllers.state_estimation.ekf import (
     predict_mean,
     process_jacobian,
 )
+from quad_env.episode import Episode
 from quad_env.estimated_state import EstimatedState
 from quad_env.eval.experiments.common import Settings, make_controller, make_env, make_gait, robot, scenario_for
 from quad_env.eval.experiments.estimator import TARGETS, ClosedLoopJob, EstimatorJob
-from quad_env.episode import Episode
 from quad_env.sim.sensors import XSENS_MTI_300, EncoderSpec, ImuSpec, Sensors
 
 RNG = np.random.default_rng(7)

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from controllers.dynamics.checks import refuse_bad_numbers
 from controllers.state import RobotState
 
 N_LEGS = 4
@@ -50,16 +51,13 @@ DIM = 27
 """Error-state size: δr, δv, δφ (3 each), four δp_i (12), δb_f, δb_ω (3 each)."""
 R_, V_, PHI_, BF_, BW_ = slice(0, 3), slice(3, 6), slice(6, 9), slice(21, 24), slice(24, 27)
 GRAVITY_W = np.array([0.0, 0.0, -9.81])
+UP_W = np.array([0.0, 0.0, 1.0])
+UP_W.setflags(write=False)
 
 
 def foot_slice(leg: int) -> slice:
     """The error-state rows of foot ``leg``'s position."""
     return slice(9 + 3 * leg, 12 + 3 * leg)
-
-
-def skew(a: np.ndarray) -> np.ndarray:
-    """[a]×: skew(a) @ b = a × b."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 @dataclass(frozen=True)
@@ -89,9 +87,7 @@ class EKFConfig:
     init_gyro_bias_sigma: float = math.radians(0.1)
 
     def __post_init__(self) -> None:
-        for name, value in vars(self).items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"EKFConfig.{name} must be a finite number > 0, got {value!r}")
+        refuse_bad_numbers(self, strictly_positive=True)
 
 
 def predict_mean(r, v, R, b_f, b_w, f_meas, w_meas, dt):
@@ -107,7 +103,7 @@ def process_jacobian(R: np.ndarray, f_hat: np.ndarray, w_hat: np.ndarray, dt: fl
     δr⁺ = δr + dt δv − ½dt² [a]× δφ − ½dt² R δb_f,  δv⁺ = δv − dt [a]× δφ − dt R δb_f,
     δφ⁺ = δφ − dt R⁺ J_r(dt ω̂) δb_ω  (J_r: the right Jacobian of Exp)."""
     F = np.eye(DIM)
-    a_x = skew(R @ f_hat)
+    a_x = pin.skew(R @ f_hat)
     F[R_, V_] = dt * np.eye(3)
     F[R_, PHI_] = -0.5 * dt * dt * a_x
     F[R_, BF_] = -0.5 * dt * dt * R
@@ -127,7 +123,7 @@ def kinematics_jacobian(r: np.ndarray, R: np.ndarray, p_i: np.ndarray, leg: int)
     """H_i = ∂s_i/∂δx (3 × 27) of eq. E4: −Rᵀ at δr, Rᵀ [p_i − r]× at δφ, Rᵀ at δp_i."""
     H = np.zeros((3, DIM))
     H[:, R_] = -R.T
-    H[:, PHI_] = R.T @ skew(p_i - r)
+    H[:, PHI_] = R.T @ pin.skew(p_i - r)
     H[:, foot_slice(leg)] = R.T
     return H
 
@@ -184,13 +180,13 @@ class ContactAidedEKF:
         self.P = F @ self.P @ F.T
         self.P[np.diag_indices(DIM)] += Q
 
-    def roll_feet(self, rotation_w: np.ndarray, radius_m: float, up_w: np.ndarray = np.array([0.0, 0.0, 1.0])) -> None:
+    def roll_feet(self, rotation_w: np.ndarray, radius_m: float, up_w: np.ndarray = UP_W) -> None:
         """Eq. E5: a stance foot's sphere rolls. With no slip at the contact point, the sphere centre moves by
         ρ Δθ × n when the shank turns by Δθ (world) on ground of normal n (taken as ``up_w``: a blind robot's guess):
         p_i += ρ Δθ_i × n for the feet in contact, ``rotation_w`` (4 × 3) the shanks' rotation vectors over the tick
         [rad], ``radius_m`` ρ. Without it the stance feet seem to stand still while their centres roll forward, and
         the trot's speed reads 4 % low (measured at 1 m/s)."""
-        shift = radius_m * (rotation_w @ skew(up_w))  # (Δθ × n)ᵀ = (−[n]× Δθ)ᵀ = Δθᵀ [n]×, row by row
+        shift = radius_m * (rotation_w @ pin.skew(up_w))  # (Δθ × n)ᵀ = (−[n]× Δθ)ᵀ = Δθᵀ [n]×, row by row
         self.p[self.contact] += shift[self.contact]
 
     def place_foot(self, leg: int, s_b: np.ndarray, cov_b: np.ndarray) -> None:
@@ -203,7 +199,7 @@ class ContactAidedEKF:
         self.P[:, k] = 0.0
         J = np.zeros((3, DIM))
         J[:, R_] = np.eye(3)
-        J[:, PHI_] = -skew(Rs)
+        J[:, PHI_] = -pin.skew(Rs)
         row = J @ self.P
         self.P[k, :] = row
         self.P[:, k] = row.T
@@ -239,12 +235,11 @@ class ContactAidedEKF:
         if legs.size == 0:
             return
         g = terrain.height_above(self.p[legs]) - radius_m
-        legs = legs[np.abs(g + penetration_m) <= GROUND_GATE_M]  # a foot off its map cell (an edge's other side)
+        kept = np.abs(g + penetration_m) <= GROUND_GATE_M  # not a foot off its map cell (an edge's other side)
+        legs, g = legs[kept], g[kept]
         if legs.size == 0:
             return
-        points = self.p[legs]
-        g = terrain.height_above(points) - radius_m
-        normals = terrain.heights_and_normals(points[:, :2])[1]
+        normals = terrain.heights_and_normals(self.p[legs, :2])[1]
         H = np.zeros((legs.size, DIM))
         for j, leg in enumerate(legs):
             H[j, foot_slice(int(leg))] = normals[j]

@@ -2,10 +2,10 @@
 
 * IMU: a strapdown unit's outputs over the tick (the "delta velocity" and "delta angle" that high-end MEMS IMUs
   integrate internally, over the control period dt): the mean specific force in the base frame at the tick's start,
-  f = R_kᵀ ((v_{k+1} − v_k) / dt − g), and the mean rate ω = Log(R_kᵀ R_{k+1}) / dt, both at the base origin, from the
-  simulator's exact base states (the free joint's world-frame velocity). Each axis then gets a bias and white noise:
-  y = x + b + σ / √dt · n, n ~ N(0, 1), with σ the noise density; the bias starts at N(0, turn-on²) and walks by
-  ``bias_walk`` · √dt · n each tick.
+  f = R_kᵀ ((v_{k+1} − v_k) / dt − g) with g the simulated world's gravity, and the mean rate
+  ω = Log(R_kᵀ R_{k+1}) / dt, both at the base origin, from the simulator's exact base states (the free joint's
+  world-frame velocity). Each axis then gets a bias and white noise: y = x + b + σ / √dt · n, n ~ N(0, 1), with σ
+  the noise density; the bias starts at N(0, turn-on²) and walks by ``bias_walk`` · √dt · n each tick.
 * Encoders: the joint angle rounded to the encoder's quantum, plus N(0, σ²); joint velocities are what a robot without
   a velocity sensor gets, the encoders' difference over the tick.
 * Joint torques: the torques applied (ideal actuators) plus N(0, σ²).
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from controllers.dynamics.checks import refuse_bad_numbers
 from quad_env.sim.conventions import rotation_from_wxyz
 
-GRAVITY_W = np.array([0.0, 0.0, -9.81])
 G0 = 9.80665
 """Standard gravity for the datasheets' µg [m/s²]."""
 
@@ -52,9 +52,7 @@ class ImuSpec:
     gyro_turn_on_bias: float
 
     def __post_init__(self) -> None:
-        for key, value in vars(self).items():
-            if key != "name" and not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"ImuSpec.{key} must be a finite number >= 0, got {value!r}")
+        refuse_bad_numbers(self, strictly_positive=False, skip=("name",))
 
 
 BIAS_CORRELATION_S = 100.0
@@ -95,9 +93,7 @@ class EncoderSpec:
     torque_noise_Nm: float = 0.2
 
     def __post_init__(self) -> None:
-        for key, value in vars(self).items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"EncoderSpec.{key} must be a finite number >= 0, got {value!r}")
+        refuse_bad_numbers(self, strictly_positive=False)
 
     @property
     def sigma_rad(self) -> float:
@@ -167,7 +163,7 @@ class Sensors:
         qpos, qvel = self.sim.data.qpos, self.sim.data.qvel
         R0 = rotation_from_wxyz(self._qpos[3:7])
         R1 = rotation_from_wxyz(qpos[3:7])
-        f = R0.T @ ((qvel[:3] - self._qvel[:3]) / dt - GRAVITY_W)
+        f = R0.T @ ((qvel[:3] - self._qvel[:3]) / dt - self.sim.model.opt.gravity)
         w = pin.log3(R0.T @ R1) / dt
         return f, w
 

@@ -2,8 +2,8 @@
 
 The controller still runs on the simulator's state (this measures the estimator, not the closed loop); beside it the
 EKF (:mod:`controllers.state_estimation`) reads the simulated IMU, encoders and joint torques
-(:mod:`quad_env.estimated_state`, ideal actuators) and the terrain map its stance feet stand on, nothing else. Per run (flat floor, ANYmal B, 20 s, the sensors'
-and the reset's seed ``settings.seed + k``), against the simulator's truth:
+(:mod:`quad_env.estimated_state`, ideal actuators) and the terrain map its stance feet stand on, nothing else. Per run
+(flat floor, ANYmal B, 20 s, the sensors' and the reset's seed ``settings.seed + k``), against the simulator's truth:
 
 * ``velocity_rmse_mps``: RMSE of the base velocity's error vector (world frame), over the whole run;
 * ``roll_rmse_deg``, ``pitch_rmse_deg``: RMSE of the roll and pitch errors;
@@ -45,6 +45,7 @@ from quad_env.eval.experiments.common import (  # noqa: E402
     write_json,
 )
 from quad_env.eval.experiments.walk import run_jobs  # noqa: E402
+from quad_env.metrics import rmse  # noqa: E402
 from quad_env.sim.sensors import XSENS_MTI_300, EncoderSpec  # noqa: E402
 
 PC_ONLY = "the estimator is measured beside the proposed controller"
@@ -79,13 +80,12 @@ class EstimatorJob:
         sim = env.unwrapped.sim
         estimator = EstimatedState(sim, gait.robot, seed=self.seed, terrain=scenario.ground if self.use_map else None)
         estimator.reset()
-        limit = scenario.motor_torque_limit_Nm
         rows, agree, tick_us = [], [], []
 
         def each(tick) -> None:
             _, ref, out, (_, _, _, _, info) = tick
             t0 = time.perf_counter()
-            estimator.update(np.clip(out.tau, -limit, limit), ref.stance)
+            estimator.update(out.tau, ref.stance)  # clipped there to the motors' limit
             tick_us.append(1e6 * (time.perf_counter() - t0))
             truth = sim.robot_state()
             R = pin.Quaternion(np.array(truth.q[3:7])).toRotationMatrix()
@@ -151,9 +151,6 @@ class ClosedLoopJob:
 
 def _metrics(a: np.ndarray, agree: np.ndarray, tick_us: np.ndarray, fell: bool, seed: int) -> dict[str, Any]:
     """The module docstring's figures of one run's rows (t, velocity error, position error, rpy error, true position)."""
-    def rmse(x: np.ndarray) -> float:
-        return float(np.sqrt(np.mean(x ** 2)))
-
     distance = float(np.sum(np.linalg.norm(np.diff(a[:, 10:13], axis=0), axis=1)))
     end = a[-1]
     drift = float(np.linalg.norm(end[4:7]))
@@ -163,7 +160,7 @@ def _metrics(a: np.ndarray, agree: np.ndarray, tick_us: np.ndarray, fell: bool, 
         "duration_s": float(a[-1, 0] - a[0, 0]),
         "distance_m": distance,
         "velocity_rmse_mps": float(np.sqrt(np.mean(np.sum(a[:, 1:4] ** 2, axis=1)))),
-        "velocity_rmse_xyz_mps": [rmse(a[:, 1 + k]) for k in range(3)],
+        "velocity_rmse_xyz_mps": [float(rmse(a[:, 1 + k])) for k in range(3)],
         "roll_rmse_deg": float(np.degrees(rmse(a[:, 7]))),
         "pitch_rmse_deg": float(np.degrees(rmse(a[:, 8]))),
         "yaw_drift_deg": float(np.degrees(abs(end[9]))),
