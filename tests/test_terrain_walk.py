@@ -139,6 +139,45 @@ def test_the_trot_on_stairs_raises_and_pitches_its_torso_with_the_footholds_and_
     assert not _trot(robot, plane(), 0.3).terrain_aware
 
 
+def test_a_trot_swings_foothold_stays_on_the_tread_it_chose_at_lift_off_while_the_velocity_wobbles(robot, monkeypatch):
+    """The Raibert foothold follows the measured velocity, so it drifts during a swing. On 15 cm stairs a drift across
+    a riser used to move the goal to the other tread mid-swing (seed 0 up: at 46 % of the swing, 15 cm down, onto the
+    nosing). Here the measured velocity wobbles by 0.3 m/s: planned points do cross risers, and no goal changes level."""
+    import controllers.gaits.trot as trot_module
+
+    calls = []
+    planned = trot_module.foothold_on
+
+    def recorded(terrain, xy, margin_m, level_m=None):
+        out = planned(terrain, xy, margin_m, level_m)
+        calls.append((terrain.height(*xy), level_m, out[2]))
+        return out
+
+    monkeypatch.setattr(trot_module, "foothold_on", recorded)
+    terrain = stairs(0.15, 0.3, 6, "up", start_x_m=1.0)
+    gait = _trot(robot, terrain, 0.3)
+    rng = np.random.default_rng(0)
+    q = np.array(robot.nominal_q)
+    first_goal = {}
+    changed = 0
+    for t in np.arange(0.0, 8.0, 0.0025):
+        q[:3] = gait._pos
+        v = np.zeros(18)
+        v[:2] = [0.3 + rng.normal(0.0, 0.3), rng.normal(0.0, 0.1)]
+        gait.reference(t, RobotState(q=q.copy(), v=v, t=t))
+        for leg in range(4):
+            if not gait._swinging[leg]:
+                first_goal.pop(leg, None)
+                continue
+            z = first_goal.setdefault(leg, gait._goal[leg][2])
+            changed += abs(gait._goal[leg][2] - z) > 1e-9
+    crossed = [c for c in calls if c[1] is not None and abs(c[0] - c[1]) > 1e-3]
+    assert len(crossed) > 0  # the wobble did carry planned points onto another tread
+    bad = [c for c in calls if c[1] is not None and abs(c[2] - c[1]) > 1e-9]
+    assert not bad
+    assert changed == 0
+
+
 def test_a_foothold_near_an_edge_moves_to_the_nearest_safe_spot_on_its_own_level():
     terrain = stairs(0.1, 0.3, 6, "up", start_x_m=1.0)
     moved = safe_foothold_of(terrain, np.array([0.98, 0.1]), 0.05)
@@ -252,10 +291,11 @@ def test_rough_ground_and_blocks_are_crossed_without_a_fall(terrain, gait, vx, d
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("direction, at_least", [("up", 6), ("down", 9)])
+@pytest.mark.parametrize("direction, at_least", [("up", 9), ("down", 9)])
 def test_the_trot_goes_up_and_down_six_10_cm_stairs_at_0_3_mps_on_most_unseen_reset_seeds(direction, at_least):
-    """Measured on reset seeds 0-39 (docs/results.md): up 33 of 40 without a fall, down 40 of 40. These are seeds
-    40-49, which no choice of the gait's constants saw; the bounds were set from those rates before these ran."""
+    """Measured on reset seeds 0-39 (docs/results.md): up 40 of 40 without a fall, down 40 of 40, since the swing's
+    tread is latched and the torso keeps the feet in reach (before: up 33 of 40, and the bound here was 6). These are
+    seeds 40-49, which no choice of the gait's constants saw; the bounds were set from those rates before these ran."""
     from quad_env.eval.experiments.common import Settings
     from quad_env.eval.experiments.terrain import TROT_STAIRS_VX_MPS
 

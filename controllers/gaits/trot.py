@@ -54,6 +54,7 @@ from controllers.gaits.geometry import (
     rot_z,
     terrain_rotation,
 )
+from controllers.gaits.leg_reach import leg_reach, reach_caps, reach_correction
 from controllers.gaits.trajectories import bump, swing_profile
 from controllers.gaits.trot_command_grid import TROT_COMMAND_GRID
 from controllers.gaits.trot_reference import (
@@ -115,7 +116,11 @@ at 0.91 m/s (measured, 20 s). Higher damping alone (400 N·s/m on every axis) di
 
 
 TERRAIN_FREEZE_SHARE = 0.6
-"""On terrain a swing's foothold is replanned until this share of the swing, then held (the foot descends onto it)."""
+"""On terrain a swing's foothold is replanned until this share of the swing, then held (the foot descends onto it).
+Replanning moves it within one level: the tread or block top of the swing's first foothold (latched at lift-off).
+When it could change level, a Raibert foothold drifting across a riser mid-swing moved the goal to the tread behind
+it; the foot, by then above the riser, came down on the nosing 14 cm above its new goal and was made a stance foot
+there (15 cm stairs up, seed 0, 3.62 s: the goal jumped from x 1.374 to 1.227 at 46 % of the swing; measured)."""
 TERRAIN_LEVEL_TAU_S = 0.15
 """On terrain the torso's height and pitch references follow the support's through a first-order filter of this
 time constant [s]."""
@@ -262,6 +267,8 @@ class TrotGait:
         self.terrain = terrain
         self.terrain_aware = terrain is not None and not terrain.constant_tangent_plane
         """Whether the trot plans on the terrain itself (see the module docstring) or on its tangent plane."""
+        if self.terrain_aware:
+            self._shoulders, self._reach = leg_reach(robot)
         self.normal, ground_point = ground_plane_of(terrain, (0.0, 0.0, 1.0), None)
         self.ground_point = np.zeros(3) if ground_point is None else ground_point
         self.Rt = terrain_rotation(self.normal)
@@ -431,8 +438,11 @@ class TrotGait:
             self._goal = feet.copy()  # each swing's foothold (world), held once frozen
             self._apex = np.full(4, self.config.apex_m)
             self._apex_inputs = np.full((4, 4), np.nan)  # per swing: the foothold and the apex the raise was for
+            self._tread = np.full(4, np.nan)  # per swing: the level its footholds stay on (its first foothold's)
             self._level = support_level_and_pitch(feet, self._yaw)[0]  # the torso starts level
             self._pitch = 0.0
+            self._reach_drop = 0.0  # how far the torso stands lower, and pitches nose down, to keep the feet in reach
+            self._reach_tilt = 0.0
         self._stop_requested = False
         self._stopped_at = None
         self._ready = True
@@ -539,6 +549,7 @@ class TrotGait:
         foot_vel = np.zeros((4, 3))
         foot_acc = np.zeros((4, 3))
         f_max = np.empty(4)
+        to_touchdown = np.zeros(4)  # per swing leg, the time to its touchdown [s]
         v_meas = v_w if state is None else _world_base_velocity(state)
         raibert = None  # the footholds' offset from the hips, the same for every leg this tick (_raibert_offset)
         feet_now = None  # the feet's contact points, computed when a descending swing foot needs them
@@ -568,17 +579,23 @@ class TrotGait:
                     liftoff[leg] = feet[leg]
                 apexes[leg] = self._leg_apex(leg)
                 self._apex_inputs[leg] = np.nan
+                self._tread[leg] = np.nan
                 swing_adj[leg] = leg_adj[leg, ADJ_SWING_S]  # the step's duration, latched
             stance[leg] = False
             f_max[leg] = 0.0
             T = swing_s + swing_adj[leg]
+            to_touchdown[leg] = T - ts
             s = ts / T
             p0 = liftoff[leg]
             if s < TERRAIN_FREEZE_SHARE:
                 if raibert is None:
                     raibert = self._raibert_offset(v_meas, v_plane, w_yaw)
                 xy = self._foothold(leg, Rh, v_plane, raibert, T - ts)[:2]
-                goals[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius)
+                tread = self._tread[leg]
+                goals[leg] = foothold_on(self.terrain, xy, TERRAIN_EDGE_MARGIN_M + self.robot.foot_radius,
+                                         None if math.isnan(tread) else tread)
+                if math.isnan(tread):
+                    self._tread[leg] = goals[leg][2]
             goal = goals[leg]
             rise = goal[2] - p0[2]
             mode = level_mode(rise)
@@ -615,9 +632,20 @@ class TrotGait:
                     foot_pos[leg] += (actual - zr) * normal
                     foot_vel[leg] -= (normal @ foot_vel[leg]) * normal
                     foot_acc[leg] -= (normal @ foot_acc[leg]) * normal
+        # the torso comes down and pitches where a support would be out of its leg's reach (controllers.gaits.leg_reach),
+        # each swing's foothold judged from where the torso will be at its touchdown
+        caps = reach_caps(pos + to_touchdown[:, None] * v_plane, Rh @ rot_y(self._pitch),
+                          np.where(swinging[:, None], goals, feet), self._shoulders, self._reach)
+        drop, tilt = reach_correction(pos[2], self._pitch, caps, self._shoulders)
+        drop_rate = (drop - self._reach_drop) / TERRAIN_LEVEL_TAU_S
+        tilt_rate = (tilt - self._reach_tilt) / TERRAIN_LEVEL_TAU_S
+        self._reach_drop += gain * (drop - self._reach_drop)
+        self._reach_tilt += gain * (tilt - self._reach_tilt)
+        pos[2] -= self._reach_drop
+        v_w[2] -= drop_rate
+        R_ref = Rh @ rot_y(self._pitch + self._reach_tilt)
         f_min = np.minimum(np.full(4, c.f_min_N), f_max)
-        R_ref = Rh @ rot_y(self._pitch)
-        w_ref = w_yaw + Rh[:, 1] * pitch_rate
+        w_ref = w_yaw + Rh[:, 1] * (pitch_rate + tilt_rate)
         support = np.where(swinging[:, None], goals, feet)
         normals = self.terrain.heights_and_normals(support[:, :2])[1]
         return Reference.trusted(tuple(stance), torso_pos=pos.copy(), torso_rot=R_ref.copy(), torso_vel=v_w,

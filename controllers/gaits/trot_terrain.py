@@ -35,10 +35,11 @@ SAMPLES = np.linspace(0.05, 0.95, 91)
 whose riser the foot crossed between two samples passed 1.2 cm inside the riser's edge (its reference)."""
 
 
-def foothold_on(terrain, xy: np.ndarray, margin_m: float) -> np.ndarray:
+def foothold_on(terrain, xy: np.ndarray, margin_m: float, level_m: float | None = None) -> np.ndarray:
     """The foothold (world, 3) [m] for the planned ``xy`` (2): moved to the nearest point at least ``margin_m``
-    from an edge (same level first, see :func:`~controllers.terrain.edges.safe_foothold`), on the surface."""
-    p = safe_foothold(terrain, xy, margin_m)
+    from an edge and on the level ``level_m`` [m] (None: the level of ``xy``; see
+    :func:`~controllers.terrain.edges.safe_foothold`), on the surface."""
+    p = safe_foothold(terrain, xy, margin_m, level_m)
     return np.array([p[0], p[1], terrain.heights_and_normals(p)[0][0]])
 
 

@@ -6,19 +6,26 @@ import numpy as np
 
 RINGS_M = np.arange(0.005, 0.2001, 0.005)
 """Search radii around a foothold too close to an edge [m]."""
+LEVEL_RINGS_M = np.arange(0.21, 0.6001, 0.01)
+"""Further radii searched when a given level has no point within :data:`RINGS_M` [m]."""
 ANGLES = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
 
 
-def safe_foothold(terrain, xy: np.ndarray, margin_m: float) -> np.ndarray:
-    """``xy`` (2) [m] when the terrain has no edges there (no ``edge_distance``, or it is ≥ ``margin_m``); else the
-    nearest point of rings around it (radii up to 0.2 m, 24 directions) that is at least ``margin_m`` from every edge
-    and on the same level as ``xy`` (the same tread or block top: a moved foothold does not add a step), else the
-    nearest such point on any level, or ``xy`` itself when there is none."""
+def safe_foothold(terrain, xy: np.ndarray, margin_m: float, level_m: float | None = None) -> np.ndarray:
+    """``xy`` (2) [m] when the terrain has no edges there (no ``edge_distance``, or it is ≥ ``margin_m``) and, with
+    ``level_m`` given, ``xy`` lies on that level; else the nearest point of rings around it (radii up to 0.2 m, 24
+    directions) that is at least ``margin_m`` from every edge and on the level ``level_m`` [m] (None: the level of
+    ``xy``; the same tread or block top: a moved foothold does not add a step). A given level is searched on out to
+    0.6 m (:data:`LEVEL_RINGS_M`). Else the nearest such point on any level within 0.2 m, or ``xy`` itself when
+    there is none."""
     xy = np.asarray(xy, dtype=float).reshape(2)
     distance = getattr(terrain, "edge_distance", None)
-    if distance is None or distance(xy[None, :])[0] >= margin_m:
+    if distance is None:
         return xy
-    level = terrain.heights_and_normals(xy[None, :])[0][0]
+    here = terrain.heights_and_normals(xy[None, :])[0][0]
+    level = here if level_m is None else float(level_m)
+    if abs(here - level) < 1e-3 and distance(xy[None, :])[0] >= margin_m:
+        return xy
     fallback = None
     for r in RINGS_M:
         candidates = xy + r * np.c_[np.cos(ANGLES), np.sin(ANGLES)]
@@ -30,4 +37,10 @@ def safe_foothold(terrain, xy: np.ndarray, margin_m: float) -> np.ndarray:
             return candidates[np.flatnonzero(same)[0]]
         if fallback is None:
             fallback = candidates[np.flatnonzero(ok)[0]]
+    if level_m is not None:
+        for r in LEVEL_RINGS_M:
+            candidates = xy + r * np.c_[np.cos(ANGLES), np.sin(ANGLES)]
+            same = (np.abs(terrain.heights_and_normals(candidates)[0] - level) < 1e-3) & (distance(candidates) >= margin_m)
+            if same.any():
+                return candidates[np.flatnonzero(same)[0]]
     return xy if fallback is None else fallback
