@@ -210,7 +210,7 @@ def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
     keys = {"name", "terrain", "gait", "command_vx_mps", "duration_s", "fell", "fall_time_s", "distance_m",
             "progress_ratio", "max_stance_slip_speed_mps", "foothold_edge_distance_min_m", "swing_collisions",
             "qp_failures"}
-    assert len(result["runs"]) == 20 and all(keys <= set(r) for r in result["runs"])
+    assert len(result["runs"]) == 24 and all(keys <= set(r) for r in result["runs"])
     steep = [r for r in result["runs"] if r["terrain"]["kind"] == "stairs" and r["terrain"]["rise_m"] > 0.1
              and r["gait"] == "walk"]
     up = [r for r in steep if r["terrain"]["direction"] == "up"]
@@ -219,9 +219,13 @@ def test_the_terrain_experiment_writes_every_run_with_the_issue_keys(tmp_path):
     assert len(down) == 4 and all(r["torso_height_m"] == 0.44 and r["command_vx_mps"] == 0.07 for r in down)
     assert {"max_rise_climbed_m", "max_rise_descended_m", "descent_scan_m"} <= set(result)
     assert result["descent_scan_m"] == [0.1, 0.13, 0.15, 0.17, 0.18]
+    assert result["trot_rise_scan_m"] == [0.1, 0.12, 0.15] and set(result["max_rise_by_gait"]) == {"walk", "trot"}
+    assert result["max_rise_by_gait"]["walk"] == {"up": result["max_rise_climbed_m"],
+                                                  "down": result["max_rise_descended_m"]}
     assert (tmp_path / "terrain.png").exists()
     report = (tmp_path / "report.md").read_text()
     assert "terrain, walk stairs up 10cm" in report and "terrain, walk stairs down 17cm" in report
+    assert "terrain, trot largest rise" in report
 
 
 def test_the_largest_rise_held_stops_at_the_first_rise_that_fell():

@@ -367,6 +367,17 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
         r = runs[name]
         rows.append(_row(f"terrain, {name.replace('_', ' ')}", claim, v(r),
                          not r["fell"] and (r["progress_ratio"] or 0) >= 0.8, "terrain.png"))
+    trot = t.get("max_rise_by_gait", {}).get("trot")
+    if trot is not None:  # a terrain.json from before the trot's rise scan
+        scan = t["trot_rise_scan_m"]
+        falls = "; ".join(f"{d} {round(100 * r['terrain']['rise_m'])} cm fell at {r['fall_time_s']:.1f} s"
+                          for r in t["runs"] for d in ("up", "down") if r["gait"] == "trot" and r["fell"]
+                          and r["terrain"]["kind"] == "stairs" and r["terrain"]["direction"] == d)
+        rows.append(_row("terrain, trot largest rise", f"trot {t['trot_stairs_vx_mps']:g} m/s up and down 6 stairs "
+                         "(30 cm treads), 20 s, this run's seed: the largest rise below which none fell, up and down "
+                         "(issue #39 asks 15 cm)", f"up {trot['up']} m, down {trot['down']} m (scan "
+                         f"{', '.join(format(x, 'g') for x in scan)} m)" + (f"; {falls}" if falls else ""),
+                         (trot["up"] or 0) >= 0.15 and (trot["down"] or 0) >= 0.15, "terrain.png"))
     return rows
 
 

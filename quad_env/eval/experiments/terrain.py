@@ -90,6 +90,10 @@ DESCENT_SCAN_M = (0.13, 0.18)
 """Rises [m] walked down (6 steps, the steep descent above) besides the runs' 10, 15 and 17 cm:
 ``max_rise_descended_m`` is the largest rise of the scan and the rows below which every rise was descended without a
 fall (coarser than the climb's scan: each run is 46 s)."""
+TROT_RISE_SCAN_M = (0.12, 0.15)
+"""Rises [m] trotted up and down (6 steps, at :data:`TROT_STAIRS_VX_MPS` for :data:`TROT_S`) besides the runs' 10 cm:
+``max_rise_by_gait["trot"]`` is the largest rise below which every rise was trotted without a fall (the issue asks
+15 cm up and down)."""
 SWING_WINDOW = (0.1, 0.9)
 """A leg touching the terrain between these shares of its swing counts as a swing collision (before them it is
 still lifting off, after them landing)."""
@@ -180,6 +184,8 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     jobs += [TerrainJob(pc, f"walk_stairs_down_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": "down"},
                         "walk", STEEP_STAIRS_VX_MPS, min(STEEP_STAIRS_S, cap), None, STEEP_DESCENT_HEIGHT_M)
              for r in DESCENT_SCAN_M]
+    jobs += [TerrainJob(pc, f"trot_stairs_{d}_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": d}, "trot",
+                        TROT_STAIRS_VX_MPS, min(TROT_S, cap)) for r in TROT_RISE_SCAN_M for d in ("up", "down")]
     results = run_jobs(jobs, settings.jobs, "terrain")
     runs, logs = [], {}
     for job, (log, m) in zip(jobs, results, strict=True):
@@ -192,8 +198,13 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         logs[job.name] = (log, steps, job)
     climbed, climb_scan = largest_rise_held(runs, "up")
     descended, descent_scan = largest_rise_held(runs, "down")
+    trot_up, trot_scan = largest_rise_held(runs, "up", "trot")
+    trot_down, _ = largest_rise_held(runs, "down", "trot")
     result = {"runs": runs, "max_rise_climbed_m": climbed, "rise_scan_m": climb_scan,
               "max_rise_descended_m": descended, "descent_scan_m": descent_scan,
+              "max_rise_by_gait": {CLIMBING_GAIT: {"up": climbed, "down": descended}, "trot": {"up": trot_up,
+                                                                                            "down": trot_down}},
+              "trot_rise_scan_m": trot_scan, "trot_stairs_vx_mps": TROT_STAIRS_VX_MPS,
               "steep_stairs_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_STAIRS_HEIGHT_M,
                                     "command_vx_mps": STEEP_STAIRS_VX_MPS, "duration_s": STEEP_STAIRS_S},
               "steep_descent_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_DESCENT_HEIGHT_M,
@@ -210,13 +221,14 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     return result
 
 
-def largest_rise_held(runs: list[dict[str, Any]], direction: str) -> tuple[float | None, list[float]]:
-    """The largest stair rise [m] of the climbing gait's ``direction`` ("up" or "down") rows below which no row fell
-    (None when the lowest fell), and the rises those rows cover, sorted."""
+def largest_rise_held(runs: list[dict[str, Any]], direction: str,
+                      gait: str = CLIMBING_GAIT) -> tuple[float | None, list[float]]:
+    """The largest stair rise [m] of ``gait``'s ``direction`` ("up" or "down") rows below which no row fell (None
+    when the lowest fell), and the rises those rows cover, sorted."""
     by_rise: dict[float, bool] = {}
     for row in runs:
         t = row["terrain"]
-        if row["gait"] == CLIMBING_GAIT and t["kind"] == "stairs" and t["direction"] == direction:
+        if row["gait"] == gait and t["kind"] == "stairs" and t["direction"] == direction:
             rise = round(t["rise_m"], 3)
             by_rise[rise] = by_rise.get(rise, True) and not row["fell"]
     held = None
