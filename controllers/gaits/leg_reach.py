@@ -45,17 +45,14 @@ def leg_reach(robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         if shoulder_joint >= model.njoints or knee_joint >= model.njoints:
             raise ValueError(f"robot {spec.name!r}: leg {leg} has no joint {leg}_{spec.joints_per_leg[1]} or "
                              f"{leg}_{spec.joints_per_leg[-1]} in its URDF")
+        pin.framesForwardKinematics(model, data, q)
+        base = data.oMi[1]  # the floating base
+        shoulders[i] = base.actInv(data.oMi[shoulder_joint].translation)
         straight = q.copy()
         straight[model.joints[knee_joint].idx_q] = 0.0
-        for config, out in ((q, shoulders), (straight, None)):
-            pin.framesForwardKinematics(model, data, config)
-            base = data.oMi[1]  # the floating base
-            shoulder = base.actInv(data.oMi[shoulder_joint].translation)
-            if out is not None:
-                out[i] = shoulder
-                continue
-            foot = base.actInv(data.oMf[robot.foot_center_frame_ids[leg]].translation) - [0.0, 0.0, robot.foot_radius]
-            reach[i] = REACH_SHARE * float(np.linalg.norm(foot - shoulder))
+        pin.framesForwardKinematics(model, data, straight)  # the knee alone moved: base and shoulder stay
+        foot = base.actInv(data.oMf[robot.foot_center_frame_ids[leg]].translation) - [0.0, 0.0, robot.foot_radius]
+        reach[i] = REACH_SHARE * float(np.linalg.norm(foot - shoulders[i]))
     return shoulders, reach
 
 

@@ -23,12 +23,13 @@ to zero, and a landed leg is loaded by ramping it up (the paper's normal-force b
 
 On a plane (the flat floor, a slope) the trot plans on it. On any other terrain (stairs, blocks, height fields,
 composites: ``terrain_aware``) it plans on the terrain itself (:mod:`controllers.gaits.trot_terrain`): each foothold is
-moved to the nearest point ``TERRAIN_EDGE_MARGIN_M`` + the foot radius from an edge and put on the surface (and
-frozen from ``TERRAIN_FREEZE_SHARE`` of the swing, so the foot descends onto one spot), the swing reaches the new
-level early going up and late going down, its apex is raised to clear the ground under its path, the early-touchdown
-rule holds a foot only where it touches the ground, the torso's height and pitch follow the support (the stance feet
-and the swing footholds) through a first-order filter of ``TERRAIN_LEVEL_TAU_S``, and each foot gets the terrain's
-normal at its foothold.
+moved to the nearest point ``TERRAIN_EDGE_MARGIN_M`` + the foot radius from an edge and put on the surface, on the
+level (tread, block top) of the swing's first foothold (and frozen from ``TERRAIN_FREEZE_SHARE`` of the swing, so the
+foot descends onto one spot), the swing reaches the new level early going up and late going down, its apex is raised
+to clear the ground under its path, the early-touchdown rule holds a foot only where it touches the ground, the
+torso's height and pitch follow the support (the stance feet and the swing footholds) through a first-order filter of
+``TERRAIN_LEVEL_TAU_S`` and come down and pitch where a support would be out of its leg's reach
+(:mod:`controllers.gaits.leg_reach`), and each foot gets the terrain's normal at its foothold.
 
 On a plane the reference is one compiled call (:mod:`controllers.gaits.trot_reference`, 0.13 ms a tick against 0.8 ms in
 NumPy, measured in the residual trot env); the gait's mutable state is one vector that kernel advances in place.
