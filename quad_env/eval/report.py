@@ -370,9 +370,9 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
     trot = t.get("max_rise_by_gait", {}).get("trot")
     if trot is not None:  # a terrain.json from before the trot's rise scan
         scan = t["trot_rise_scan_m"]
-        falls = "; ".join(f"{d} {round(100 * r['terrain']['rise_m'])} cm fell at {r['fall_time_s']:.1f} s"
-                          for r in t["runs"] for d in ("up", "down") if r["gait"] == "trot" and r["fell"]
-                          and r["terrain"]["kind"] == "stairs" and r["terrain"]["direction"] == d)
+        scan_runs = set(t.get("trot_rise_scan_runs", ()))
+        falls = "; ".join(f"{r['terrain']['direction']} {round(100 * r['terrain']['rise_m'])} cm fell at "
+                          f"{r['fall_time_s']:.1f} s" for r in t["runs"] if r["name"] in scan_runs and r["fell"])
         rows.append(_row("terrain, trot largest rise", f"trot {t['trot_stairs_vx_mps']:g} m/s up and down 6 stairs "
                          "(30 cm treads), 20 s, this run's seed: the largest rise below which none fell, up and down "
                          "(issue #39 asks 15 cm)", f"up {trot['up']} m, down {trot['down']} m (scan "

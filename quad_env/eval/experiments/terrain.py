@@ -99,6 +99,8 @@ SWING_WINDOW = (0.1, 0.9)
 still lifting off, after them landing)."""
 PC_ONLY = "the terrain experiment runs the proposed controller"
 CLIMBING_GAIT = "walk"
+TROT_GAIT = "trot"
+"""The gait of the trot's rise scan (:data:`TROT_RISE_SCAN_M`)."""
 """The gait whose stair climb the rise scan measures (its rows also report the torso height above the footholds)."""
 
 
@@ -184,7 +186,7 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     jobs += [TerrainJob(pc, f"walk_stairs_down_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": "down"},
                         "walk", STEEP_STAIRS_VX_MPS, min(STEEP_STAIRS_S, cap), None, STEEP_DESCENT_HEIGHT_M)
              for r in DESCENT_SCAN_M]
-    jobs += [TerrainJob(pc, f"trot_stairs_{d}_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": d}, "trot",
+    jobs += [TerrainJob(pc, f"trot_stairs_{d}_{round(r * 100)}cm", {**STAIRS, "rise_m": r, "direction": d}, TROT_GAIT,
                         TROT_STAIRS_VX_MPS, min(TROT_S, cap)) for r in TROT_RISE_SCAN_M for d in ("up", "down")]
     results = run_jobs(jobs, settings.jobs, "terrain")
     runs, logs = [], {}
@@ -198,13 +200,14 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
         logs[job.name] = (log, steps, job)
     climbed, climb_scan = largest_rise_held(runs, "up")
     descended, descent_scan = largest_rise_held(runs, "down")
-    trot_up, trot_scan = largest_rise_held(runs, "up", "trot")
-    trot_down, _ = largest_rise_held(runs, "down", "trot")
+    trot_up, trot_scan = largest_rise_held(runs, "up", TROT_GAIT)
+    trot_down, _ = largest_rise_held(runs, "down", TROT_GAIT)
     result = {"runs": runs, "max_rise_climbed_m": climbed, "rise_scan_m": climb_scan,
               "max_rise_descended_m": descended, "descent_scan_m": descent_scan,
-              "max_rise_by_gait": {CLIMBING_GAIT: {"up": climbed, "down": descended}, "trot": {"up": trot_up,
-                                                                                            "down": trot_down}},
+              "max_rise_by_gait": {CLIMBING_GAIT: {"up": climbed, "down": descended},
+                                   TROT_GAIT: {"up": trot_up, "down": trot_down}},
               "trot_rise_scan_m": trot_scan, "trot_stairs_vx_mps": TROT_STAIRS_VX_MPS,
+              "trot_rise_scan_runs": [job.name for job in jobs if job.gait == TROT_GAIT and job.terrain["kind"] == "stairs"],
               "steep_stairs_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_STAIRS_HEIGHT_M,
                                     "command_vx_mps": STEEP_STAIRS_VX_MPS, "duration_s": STEEP_STAIRS_S},
               "steep_descent_walk": {"above_rise_m": 0.10, "torso_height_m": STEEP_DESCENT_HEIGHT_M,
