@@ -22,12 +22,17 @@ def safe_foothold(terrain, xy: np.ndarray, margin_m: float, level_m: float | Non
     distance = getattr(terrain, "edge_distance", None)
     if distance is None:
         return xy
-    here = terrain.heights_and_normals(xy[None, :])[0][0]
-    level = here if level_m is None else float(level_m)
-    if abs(here - level) < 1e-3 and distance(xy[None, :])[0] >= margin_m:
-        return xy
+    clear = distance(xy[None, :])[0] >= margin_m
+    if level_m is None:
+        if clear:
+            return xy
+        level = terrain.heights_and_normals(xy[None, :])[0][0]
+    else:
+        level = float(level_m)
+        if clear and abs(terrain.heights_and_normals(xy[None, :])[0][0] - level) < 1e-3:
+            return xy
     fallback = None
-    for r in RINGS_M:
+    for r in RINGS_M if level_m is None else np.concatenate([RINGS_M, LEVEL_RINGS_M]):
         candidates = xy + r * np.c_[np.cos(ANGLES), np.sin(ANGLES)]
         ok = distance(candidates) >= margin_m
         if not ok.any():
@@ -35,12 +40,6 @@ def safe_foothold(terrain, xy: np.ndarray, margin_m: float, level_m: float | Non
         same = ok & (np.abs(terrain.heights_and_normals(candidates)[0] - level) < 1e-3)
         if same.any():
             return candidates[np.flatnonzero(same)[0]]
-        if fallback is None:
+        if fallback is None and r <= RINGS_M[-1]:  # any level counts within RINGS_M only
             fallback = candidates[np.flatnonzero(ok)[0]]
-    if level_m is not None:
-        for r in LEVEL_RINGS_M:
-            candidates = xy + r * np.c_[np.cos(ANGLES), np.sin(ANGLES)]
-            same = (np.abs(terrain.heights_and_normals(candidates)[0] - level) < 1e-3) & (distance(candidates) >= margin_m)
-            if same.any():
-                return candidates[np.flatnonzero(same)[0]]
     return xy if fallback is None else fallback
