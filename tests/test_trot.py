@@ -36,6 +36,45 @@ def test_the_compiled_plane_reference_reproduces_the_numpy_trot_it_replaced_on_a
     np.testing.assert_allclose(replayed, recorded, rtol=0, atol=1e-10)
 
 
+def _trotting_state(robot, t, v_world):
+    """The nominal posture at its standing height, moving at ``v_world`` [m/s] (level, so base frame = world)."""
+    q = np.array(robot.nominal_q)
+    q[2] = robot.spec.standing_height_m
+    v = np.zeros(18)
+    v[:3] = v_world
+    return RobotState(q=q, v=v, t=t)
+
+
+@pytest.mark.parametrize("terrain_aware", [False, True])
+def test_a_pushed_torsos_reference_velocity_stays_within_its_lead_of_the_measured_one(robot, terrain_aware):
+    """A body pushed to 1.5 m/s sideways while the command is 0.5 m/s forward: the torso's reference velocity is the
+    command moved towards the body's until they differ by max_velocity_lead_mps, on the plane (compiled) and on terrain
+    (NumPy) alike; a body at the commanded velocity gets the command itself."""
+    from controllers.terrain import stairs
+
+    terrain = stairs(rise_m=0.1, n_steps=2, start_x_m=5.0) if terrain_aware else None
+    gait = _gait(robot, terrain=terrain, vx_mps=0.5)
+    assert gait.terrain_aware == terrain_aware
+    lead = gait.config.max_velocity_lead_mps
+    t = gait.config.start_s + 1.0  # the command's ramp (1 m/s²) is over
+    for k in range(1, int(t / DT)):
+        gait.reference(k * DT, _trotting_state(robot, k * DT, (0.5, 0.0, 0.0)))
+    ref = gait.reference(t, _trotting_state(robot, t, (0.5, 0.0, 0.0)))
+    np.testing.assert_allclose(ref.torso_vel[:2], [0.5, 0.0], atol=1e-12)
+    pushed = np.array([0.5, -1.5, 0.0])
+    ref = gait.reference(t + DT, _trotting_state(robot, t + DT, pushed))
+    gap = ref.torso_vel[:2] - pushed[:2]
+    assert np.linalg.norm(gap) == pytest.approx(lead, abs=1e-9)
+    np.testing.assert_allclose(gap / np.linalg.norm(gap), [0.0, 1.0], atol=1e-9)  # towards the command
+
+
+def test_a_velocity_lead_that_is_not_positive_is_refused():
+    for bad in (0.0, -0.1, math.nan):
+        with pytest.raises(ValueError, match="max_velocity_lead_mps"):
+            TrotConfig(max_velocity_lead_mps=bad)
+    TrotConfig(max_velocity_lead_mps=math.inf)  # no limit
+
+
 def test_the_diagonal_pairs_swing_in_turn_with_four_foot_phases_between(robot):
     gait = _gait(robot, vx_mps=0.3)
     c = gait.config

@@ -5,7 +5,9 @@ changes, period / apex / feedback-gain residuals and a stop, and the references 
 trot's reference that the compiled kernel (:mod:`controllers.gaits.trot_reference`) replaced; ``test_trot.py`` replays the
 drive and compares. Regenerate it only for an intended change of the trot's rules: ``python -m tests.trot_trace``.
 The slope drive was regenerated from the compiled kernel when the trot's torso came to stand above its support along
-gravity on slopes (``TrotConfig.stand_along_gravity``); the flat drive is still the NumPy implementation's.
+gravity on slopes (``TrotConfig.stand_along_gravity``); the flat drive is still the NumPy implementation's. Both
+drives run without the velocity lead (``TrotConfig.max_velocity_lead_mps`` = inf), which came later: their synthetic
+base lags by more than it, and ``test_trot.py`` tests the lead on its own.
 """
 
 from __future__ import annotations
@@ -75,7 +77,7 @@ def drive(robot: RobotModel, slope: bool) -> np.ndarray:
     a = math.radians(SLOPE_DEG) if slope else 0.0
     normal = np.array([-math.sin(a), 0.0, math.cos(a)])
     terrain = plane(point=(0.0, 0.0, 0.02 if slope else 0.0), normal=normal)
-    gait = TrotGait(robot, TrotConfig(beyond_envelope=True), terrain=terrain)
+    gait = TrotGait(robot, TrotConfig(beyond_envelope=True, max_velocity_lead_mps=math.inf), terrain=terrain)
     gait.reset(measured_state(robot, 0, normal))
     rows = []
     for k in range(TICKS):

@@ -7,7 +7,8 @@ to zero, and a landed leg is loaded by ramping it up (the paper's normal-force b
 
 * Torso: the heading frame follows the commanded yaw rate; the commanded body velocity (heading frame) is
   rate-limited (``accel_mps2``, ``yaw_accel_radps2``) and integrated into the torso's reference position, which is
-  kept within ``max_position_lead_m`` of the measured torso (no wind-up when the body lags); height and the
+  kept within ``max_position_lead_m`` of the measured torso (no wind-up when the body lags); the torso's reference
+  velocity is kept within ``max_velocity_lead_mps`` of the measured (a push is not undone at once); height and the
   roll/pitch references are constant.
 * Footholds (Raibert with velocity feedback and the centrifugal term), replanned at every tick of the swing:
   p = p_hip + v T_st / 2 + k (v − v_cmd) + (h / 2g) (v × ω_cmd), with p_hip the hip's nominal foot position at
@@ -135,6 +136,18 @@ a constant 0.45 m torso: 1 fall down and 6 (of 20) up, so climbing keeps its hei
 choice never saw: no fall (measured)."""
 
 
+TROT_VELOCITY_LEAD_MPS = 0.3
+"""How far the torso's reference velocity may differ from the measured base velocity [m/s]: after a push the torso's
+impedance asks for at most D × 0.3 m/s (75 N on ANYmal B) to bring the body back to the commanded velocity, and the
+reference velocity returns to the command as the body does. Without the limit a push against the motion (backward,
+back-left, back-right during a 1 m/s trot, 20 N·s over 0.15 s) asked for 175 N at once through the two stance feet of
+a trot; with the friction the QP is told (0.5) and a two-foot support that cannot hold the moment of that force about
+the torso's height, the stance legs reached their 40 N·m limits and their straight knees, and it fell in 12 of 15
+runs (reset seeds 0-4). With it none of those fell; over all eight directions at 1 m/s (20 N·s) and 0.5 m/s (30 N·s)
+the falls went from 40 to 21 of 80 on seeds 0-4 (where 0.15, 0.3 and 0.5 m/s were tried: 35, 21, 33 falls) and from
+74 to 48 of 160 on seeds 5-14, which the choice never saw. Pushes along or across the motion are not helped: there a
+stance leg reaches its straight knee (measured)."""
+
 TROT_QP_MAX_ITER = 1000
 """The trot's QP iteration bound: a few two-stance QPs need more than the default 200 (4 fallbacks in the 40 s
 stand → walk → stand → trot → stand run at 200, 1 at 400, none at 1000; measured)."""
@@ -178,6 +191,8 @@ class TrotConfig:
         max_step_m: the foothold's largest offset from the hip's nominal position, per axis [m].
         accel_mps2, yaw_accel_radps2: rate limits of the commanded velocity and yaw rate.
         max_position_lead_m: how far the torso's reference position may run ahead of the measured torso [m].
+        max_velocity_lead_mps: how far the torso's reference velocity may differ from the measured base velocity in
+            the plane [m/s] (``math.inf``: no limit); see :data:`TROT_VELOCITY_LEAD_MPS`.
         unload_s: the normal-force ramp before lift-off and after touchdown [s] (inside the four-foot phase).
         touchdown_depth_m: the swing target ends this far below the ground [m].
         f_min_N, f_max_N: the normal-force bounds of a loaded stance foot [N]. A leading foot is unloaded by the
@@ -203,6 +218,7 @@ class TrotConfig:
     accel_mps2: float = 1.0
     yaw_accel_radps2: float = 2.0
     max_position_lead_m: float = 0.05
+    max_velocity_lead_mps: float = TROT_VELOCITY_LEAD_MPS
     unload_s: float = 0.025
     touchdown_depth_m: float = 0.002
     f_min_N: float = 20.0
@@ -222,6 +238,9 @@ class TrotConfig:
         if not (math.isfinite(self.duty) and 0.5 < self.duty < 0.8):
             raise ValueError(f"duty must be in (0.5, 0.8): above 0.5 so that a four-foot phase of (duty − 0.5)·period "
                              f"separates the pairs' swings, got {self.duty}")
+        if not (self.max_velocity_lead_mps > 0):  # NaN fails too; math.inf is allowed (no limit)
+            raise ValueError(f"max_velocity_lead_mps must be > 0 m/s (math.inf: no limit), got "
+                             f"{self.max_velocity_lead_mps}")
         if not (math.isfinite(self.horizontal_share) and 0.5 <= self.horizontal_share <= 1.0):
             raise ValueError(f"horizontal_share must be in [0.5, 1], got {self.horizontal_share}")
         if not 0 < 2 * self.unload_s <= (self.duty - 0.5) * self.period_s + 1e-12:
@@ -528,7 +547,9 @@ class TrotGait:
         v_plane = Rh @ np.array([vel_cmd[0], vel_cmd[1], 0.0])  # the commanded velocity in the plane (world)
         w_yaw = Rh[:, 2] * vel_cmd[2]
         a_w = Rh @ np.array([acc_cmd[0], acc_cmd[1], 0.0]) + cross3(w_yaw, v_plane)
-        pos[:] = pos + v_plane * dt
+        v_base = None if state is None else _world_base_velocity(state)
+        v_ref = v_plane if v_base is None else velocity_within_lead(v_plane, v_base, normal, c.max_velocity_lead_mps)
+        pos[:] = pos + v_ref * dt
         if state is not None:  # the reference never runs more than max_position_lead_m ahead of the torso
             lead = pos - state.q[:3]
             lead -= normal * (normal @ lead)
@@ -544,14 +565,14 @@ class TrotGait:
         self._pitch += gain * (pitch - self._pitch)
         pos[2] = self._level + self._height - TERRAIN_DESCENT_CROUCH_M_PER_RAD * max(0.0, self._pitch)
         crouch_rate = -TERRAIN_DESCENT_CROUCH_M_PER_RAD * pitch_rate if self._pitch > 0.0 else 0.0
-        v_w = v_plane + np.array([0.0, 0.0, level_rate + crouch_rate])
+        v_w = v_ref + np.array([0.0, 0.0, level_rate + crouch_rate])
         stance = [True, True, True, True]
         foot_pos = np.zeros((4, 3))
         foot_vel = np.zeros((4, 3))
         foot_acc = np.zeros((4, 3))
         f_max = np.empty(4)
         to_touchdown = np.zeros(4)  # per swing leg, the time to its touchdown [s]
-        v_meas = v_w if state is None else _world_base_velocity(state)
+        v_meas = v_w if v_base is None else v_base
         raibert = None  # the footholds' offset from the hips, the same for every leg this tick (_raibert_offset)
         feet_now = None  # the feet's contact points, computed when a descending swing foot needs them
         tc = t - t0 - c.start_s  # time into the trot [s]
@@ -694,7 +715,8 @@ def plane_params(c: TrotConfig, height_along_normal_m: float, shift_m: np.ndarra
     shift = np.zeros(3) if shift_m is None else np.asarray(shift_m, dtype=float)
     return np.array([c.period_s, c.swing_s, c.stance_s, c.start_s, c.apex_m, c.horizontal_share, c.feedback_gain_s,
                      c.max_step_m, c.accel_mps2, c.yaw_accel_radps2, c.max_position_lead_m, c.unload_s,
-                     c.touchdown_depth_m, c.f_min_N, c.f_max_N, height_along_normal_m, *shift], dtype=float)
+                     c.touchdown_depth_m, c.f_min_N, c.f_max_N, height_along_normal_m, *shift, c.max_velocity_lead_mps],
+                    dtype=float)
 
 
 def gravity_shift(normal: np.ndarray, height_along_normal_m: float) -> np.ndarray:
@@ -708,6 +730,17 @@ def gravity_shift(normal: np.ndarray, height_along_normal_m: float) -> np.ndarra
     if n[0] == 0.0 and n[1] == 0.0:
         return np.zeros(3)
     return height_along_normal_m * (np.array([0.0, 0.0, 1.0]) / n[2] - n)
+
+
+def velocity_within_lead(v_cmd: np.ndarray, v_base: np.ndarray, normal: np.ndarray, lead_mps: float) -> np.ndarray:
+    """The torso's reference velocity (world) [m/s]: the commanded ``v_cmd`` (in the plane of unit ``normal``) moved
+    towards the measured base velocity ``v_base``'s component in that plane until they differ by at most ``lead_mps``
+    (:attr:`TrotConfig.max_velocity_lead_mps`; ``v_cmd`` itself when they already do, or when the lead is infinite)."""
+    if lead_mps == math.inf:
+        return v_cmd
+    e = v_cmd - (v_base - normal * (normal @ v_base))
+    n = math.sqrt(e.dot(e))
+    return v_cmd if n <= lead_mps else v_cmd - e * (1.0 - lead_mps / n)
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:

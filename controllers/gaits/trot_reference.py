@@ -3,8 +3,8 @@
 :class:`controllers.gaits.trot.TrotGait` keeps its mutable state in one float64 vector (layout :data:`MEM`) and, on a
 plane, hands it to :func:`trot_plane_reference`, which advances it to ``t`` and writes the reference packed as
 :data:`controllers.gaits.walk_reference.LAYOUT`. The rules are the trot's (its module docstring): the rate-limited command
-integrated into the torso reference (kept within the lead limit of the measured torso, on the plane at the trot's
-height), the schedule of the diagonal pairs with the normal-force ramps, the Raibert footholds replanned every tick,
+integrated into the torso reference (kept within the lead limits of the measured torso's position and velocity, on
+the plane at the trot's height), the schedule of the diagonal pairs with the normal-force ramps, the Raibert footholds replanned every tick,
 the quintic + bump swing along the plane's normal, and the early-touchdown rule of a descending foot. On other
 terrain the gait plans in Python (terrain queries per foot); the schedule functions here serve both.
 
@@ -44,9 +44,12 @@ analytic trot, bit for bit (no arithmetic is done with a zero row)."""
 # The trot's parameters (TrotConfig and the gait's plane), one float64 vector.
 (P_PERIOD, P_SWING, P_STANCE, P_START, P_APEX, P_HSHARE, P_K, P_MAX_STEP, P_ACCEL, P_YAW_ACCEL, P_MAX_LEAD, P_UNLOAD,
  P_TD_DEPTH, P_F_MIN, P_F_MAX, P_HEIGHT, P_SHIFT) = range(17)
-P_SIZE = 19
+P_MAX_VEL_LEAD = 19
+P_SIZE = 20
 """P_SHIFT … P_SHIFT + 2: the torso's offset from its support centre's normal line on a slope (world) [m]
-(:func:`controllers.gaits.trot.gravity_shift`), reached over the start's stand; zero on flat ground."""
+(:func:`controllers.gaits.trot.gravity_shift`), reached over the start's stand; zero on flat ground. P_MAX_VEL_LEAD:
+how far the torso's reference velocity may differ from the measured base velocity in the plane [m/s] (inf: no
+limit; :func:`controllers.gaits.trot.velocity_within_lead`)."""
 
 PAIR_OFFSET_SHARE = np.array([0.0, 0.5, 0.5, 0.0])
 """Each leg's lift-off in the cycle, as a share of the period (LF + RH at 0, LH + RF at ½)."""
@@ -203,9 +206,26 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
         w_ref[i] = Rh[i, 2] * vel[2]
     wxv = np.empty(3)
     _cross(w_ref, v_w, wxv)
+    v_meas = v_w.copy()
+    if have_state:  # the base origin's velocity in world (the state's is in the base frame)
+        x, y, z, w = quat_xyzw[0], quat_xyzw[1], quat_xyzw[2], quat_xyzw[3]
+        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        _mat_vec(R, v_lin_body[0], v_lin_body[1], v_lin_body[2], v_meas)
+    v_ref = v_w.copy()
+    if have_state and P[P_MAX_VEL_LEAD] < np.inf:  # the reference velocity within the lead of the measured one
+        nv = _dot(normal, v_meas)
+        e = np.empty(3)
+        for i in range(3):
+            e[i] = v_w[i] - (v_meas[i] - normal[i] * nv)
+        ne = np.sqrt(_dot(e, e))
+        if ne > P[P_MAX_VEL_LEAD]:
+            for i in range(3):
+                v_ref[i] = v_w[i] - e[i] * (1.0 - P[P_MAX_VEL_LEAD] / ne)
     for i in range(3):
         a_w[i] += wxv[i]
-        pos[i] = pos[i] + v_w[i] * dt
+        pos[i] = pos[i] + v_ref[i] * dt
     # On a slope the torso stands above its support centre along gravity: the offset P_SHIFT from the support's
     # normal line, eased in over the start's stand from the share the torso stood at (r = r0 + (1 − r0)(3x² − 2x³) of
     # x = time into the stand / its length).
@@ -234,14 +254,6 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
     gap = _dot_diff(normal, pos, ground_point) - P[P_HEIGHT]
     for i in range(3):
         pos[i] = pos[i] - normal[i] * gap  # on the plane at the trot's height
-    v_meas = v_w.copy()
-    if have_state:  # the base origin's velocity in world (the state's is in the base frame)
-        x, y, z, w = quat_xyzw[0], quat_xyzw[1], quat_xyzw[2], quat_xyzw[3]
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-        _mat_vec(R, v_lin_body[0], v_lin_body[1], v_lin_body[2], v_meas)
-
     period, swing = P[P_PERIOD], P[P_SWING]
     tc = t - mem[MEM_T0] - P[P_START]
     if stop_requested and np.isnan(mem[MEM_STOPPED_AT]) and vel[0] == 0.0 and vel[1] == 0.0 and vel[2] == 0.0:
@@ -318,7 +330,7 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
     for leg in range(4):
         out[57 + leg] = min(P[P_F_MIN], out[61 + leg])
     out[0:3] = pos
-    out[3:6] = v_w
+    out[3:6] = v_ref
     out[6:9] = a_w
     if shifted:
         for i in range(3):
