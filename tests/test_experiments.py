@@ -261,6 +261,42 @@ def test_the_torque_env_exposes_mujocos_model_and_data_like_gymnasiums_mujoco_en
         env.close()
 
 
+def test_the_pushes_at_speed_come_from_8_directions_on_5_seeds_at_a_seeded_phase_within_one_cycle():
+    from quad_env.eval.envelope.rollout import DIRECTIONS_DEG
+    from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.trot import PUSH_AT_SPEED_START_S, push_at_speed_jobs, push_at_speed_start_s, push_axis
+
+    jobs = push_at_speed_jobs(Settings(seed=3, progress=False))
+    assert len(jobs) == 2 * 8 * 5
+    assert {(j.command[0], j.push[0]) for j in jobs} == {(1.0, 20.0), (0.5, 30.0)}
+    assert {j.settings.seed for j in jobs} == set(range(3, 8)) and {j.push[1] for j in jobs} == set(DIRECTIONS_DEG)
+    assert all(j.push[2] == 0.15 and j.settings.controller == "pc" for j in jobs)
+    for j in jobs:  # the same phase for every direction and speed of a seed, within one 0.6 s cycle
+        assert j.push_start_s == push_at_speed_start_s(j.settings.seed)
+        assert PUSH_AT_SPEED_START_S <= j.push_start_s < PUSH_AT_SPEED_START_S + 0.6
+    assert len({push_at_speed_start_s(s) for s in range(5)}) == 5
+    np.testing.assert_allclose(push_axis("back_right"), [-np.sqrt(0.5), -np.sqrt(0.5), 0.0], atol=1e-12)
+    np.testing.assert_allclose(push_axis("lateral"), [0.0, 1.0, 0.0])
+
+
+@pytest.mark.parametrize("falls_against_motion", [0, 1])
+def test_the_pushes_at_speed_row_passes_only_when_no_push_against_a_1_m_s_trot_fell(falls_against_motion):
+    from quad_env.eval.experiments.common import Settings
+    from quad_env.eval.experiments.trot import push_at_speed_jobs, pushes_at_speed
+    from quad_env.eval.report import _pushes_at_speed_row
+
+    jobs = push_at_speed_jobs(Settings(seed=0, progress=False))
+    fell = [job.push[1] in ("forward", "right") or (falls_against_motion and job.command[0] == 1.0
+                                                    and job.push[1] == "backward" and job.settings.seed == 4)
+            for job in jobs]
+    result = pushes_at_speed(jobs, [{"fell": f, "fall_time_s": 4.0 if f else None, "qp_failures": 0} for f in fell])
+    assert result["falls"] == {"1_mps_20Ns": 10 + falls_against_motion, "0.5_mps_30Ns": 10}
+    assert result["seeds"] == [0, 1, 2, 3, 4]
+    row = _pushes_at_speed_row(result)
+    assert ("| PASS |" in row) == (falls_against_motion == 0) and "not met" in row
+    assert f"backward {falls_against_motion}/5" in row
+
+
 def test_the_trot_experiment_writes_every_key_the_trot_issue_names(tmp_path):
     assert quad_eval(["--experiment", "trot", "--duration", "3", "--out", str(tmp_path), "--no-progress"]) == 2
     assert quad_eval(["--experiment", "trot", "--duration", "6", "--out", str(tmp_path), "--no-progress",

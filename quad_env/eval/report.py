@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.wbc.registry import DEFAULT_CONTROLLER, controller_entry
+from quad_env.eval.experiments.trot import AGAINST_MOTION
 from quad_env.eval.experiments.walk import claim as walk_claim
 from quad_env.metrics import walked
 from quad_env.outputs import write_text_atomic
@@ -299,6 +300,9 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
                      + "; largest held: " + ", ".join(f"{d} {'none' if v is None else f'{v:g} N·s'}"
                                                       for d, v in best.items()),
                      bool(base) and all(not p["fell"] for p in base), "trot.png"))
+    at_speed = t.get("pushes_at_speed")
+    if at_speed:
+        rows.append(_pushes_at_speed_row(at_speed))
     sw = t.get("switching")
     if sw:
         steps = ", ".join(f"{x['from']}→{x['to']} at {x['t_s']:.1f} s" for x in sw["switches"])
@@ -310,6 +314,27 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
                          not sw["fell"] and sw["qp_failures_at_switches"] == 0
                          and len(sw["switches"]) == len(sw["phases"]) - 1, "trot.png"))
     return rows
+
+
+def _pushes_at_speed_row(p: dict[str, Any]) -> str:
+    """The trot issue's pushes at speed: the claim is what holds (pushes against the motion of a 1 m/s trot); the
+    issue's target (every direction at 1 m/s and at 0.5 m/s) is named, and each case's falls are listed."""
+    seeds = p["seeds"]
+    scope = f"reset seeds {seeds[0]}–{seeds[-1]}" if len(seeds) > 1 else f"reset seed {seeds[0]}"
+    against = [c for c in p["cases"] if c["speed_mps"] == 1.0 and c["direction"] in AGAINST_MOTION]
+    n = len(seeds)
+    parts = []
+    for key, falls in p["falls"].items():
+        cases = [c for c in p["cases"] if f"{c['speed_mps']:g}_mps_{c['impulse_Ns']:g}Ns" == key]
+        c0 = cases[0]
+        parts.append(f"{c0['speed_mps']:g} m/s, {c0['impulse_Ns']:g} N·s: falls " + ", ".join(
+            f"{c['direction']} {c['falls']}/{n}" for c in cases) + f" (total {falls}/{n * len(cases)})")
+    met = all(falls == 0 for falls in p["falls"].values())
+    claim = (f"{p['duration_s']:g} s pushes at a random phase, {scope}: 20 N·s against the motion (back-left, backward, "
+             "back-right) of a 1 m/s trot, no fall; the issue's target, 20 N·s from all 8 directions at 1 m/s and "
+             f"30 N·s at 0.5 m/s without a fall, {'met' if met else 'not met'}")
+    return _row("trot, pushes at speed", claim, "; ".join(parts),
+                bool(against) and all(c["falls"] == 0 for c in against), "trot.png")
 
 
 def _terrain_rows(t: dict[str, Any]) -> list[str]:

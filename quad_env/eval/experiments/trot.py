@@ -8,6 +8,7 @@ command beyond the trot's measured envelope (``TrotConfig.beyond_envelope``): th
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,10 +20,12 @@ import imageio.v2 as imageio
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controllers.gaits.registry import gait_entry
 from controllers.gaits.schedule import GaitSchedule, Phase
 from controllers.gaits.trot import TROT_ENVELOPE  # noqa: E402
 from controllers.robots.legs import LEGS
 from quad_env.eval.driver import run_controller  # noqa: E402
+from quad_env.eval.envelope.rollout import DIRECTIONS_DEG  # noqa: E402
 from quad_env.eval.experiments.common import (  # noqa: E402
     Settings,
     make_controller,
@@ -73,6 +76,19 @@ reported as its mean during the push (``estimated_force_N``) and its peak up to 
 (``estimated_force_peak_N``) [s]. Neither is a force measurement for a push this short: the body takes most of the
 impulse as momentum, and the trot keeps its torso reference within ``max_position_lead_m`` of the body, so Kd·e
 cannot exceed Kd × 5 cm = 50 N."""
+PUSH_AT_SPEED_CASES = ((1.0, 20.0), (0.5, 30.0))
+"""(trot speed [m/s], impulse [N·s]) of the trot issue's pushes at speed: 0.15 s pushes from each of the eight
+horizontal directions (:data:`quad_env.eval.envelope.rollout.DIRECTIONS_DEG`) on :data:`PUSH_AT_SPEED_SEEDS` reset
+seeds (from ``--seed`` on); run by the full-length experiment only (``--duration`` ≥ 20 s, as ``make eval``)."""
+PUSH_AT_SPEED_SEEDS = 5
+PUSH_AT_SPEED_START_S = 3.0
+"""A push at speed starts at a seeded random time within one gait cycle after this [s] (the envelope's random phase:
+the same time for every direction and speed of a seed)."""
+PUSH_AT_SPEED_DURATION_S = 8.0
+"""How long each push-at-speed run trots [s]; every fall measured came within 1.5 s of the push."""
+AGAINST_MOTION = ("back_left", "backward", "back_right")
+"""The pushes against a forward trot's motion: the report claims that these hold at 1 m/s (the velocity lead,
+``TrotConfig.max_velocity_lead_mps``); the issue's target is all eight."""
 SWITCHING = (  # gait, duration [s], command (vx, vy, yaw rate): the trot issue's stand → walk → stand → trot → stand
     ("stand", 3.0, (0.0, 0.0, 0.0)),
     ("walk", 10.0, (0.1, 0.0, 0.0)),
@@ -95,6 +111,7 @@ class TrotJob:
     duration_s: float
     push: tuple[float, str, float] | None = None
     out: Path | None = None  # where the run's video goes with --video
+    push_start_s: float = PUSH_START_S
 
     def __call__(self):
         if self.name == "switching":
@@ -102,8 +119,7 @@ class TrotJob:
         pushes = ()
         if self.push is not None:
             impulse, direction, dur = self.push
-            force = impulse / dur * (np.array([0.0, 1.0, 0.0]) if direction == "lateral" else np.array([1.0, 0.0, 0.0]))
-            pushes = (Push(start_s=PUSH_START_S, duration_s=dur, force_N=tuple(force)),)
+            pushes = (Push(start_s=self.push_start_s, duration_s=dur, force_N=tuple(impulse / dur * push_axis(direction))),)
         scenario = scenario_for(self.settings, floor_mu=self.floor_mu, pushes=pushes)
         vx, vy, w = self.command
         settings = self.settings.replace(gait=GAIT, command_vx_mps=vx, command_vy_mps=vy, yaw_rate_radps=w)
@@ -190,6 +206,47 @@ def trot_metrics(log, command, period_s: float, dt: float) -> dict[str, Any]:
     }
 
 
+def push_axis(direction: str) -> np.ndarray:
+    """The unit push direction (world) of ``direction``: "lateral" (+y), "forward" (+x) or a key of
+    :data:`quad_env.eval.envelope.rollout.DIRECTIONS_DEG`."""
+    if direction == "lateral":
+        return np.array([0.0, 1.0, 0.0])
+    a = math.radians(DIRECTIONS_DEG[direction])
+    return np.array([math.cos(a), math.sin(a), 0.0])
+
+
+def push_at_speed_start_s(seed: int) -> float:
+    """When a push at speed starts for reset seed ``seed`` [s]: :data:`PUSH_AT_SPEED_START_S` plus a seeded time
+    within one cycle of the trot (the envelope's random phase)."""
+    return PUSH_AT_SPEED_START_S + float(np.random.default_rng([seed, 7]).uniform(0.0, gait_entry(GAIT).cycle_s))
+
+
+def push_at_speed_jobs(settings: Settings) -> list[TrotJob]:
+    """The runs of :data:`PUSH_AT_SPEED_CASES`: every case, direction and seed."""
+    return [TrotJob(dataclasses.replace(settings, controller="pc", seed=seed), f"push_at_{speed:g}_{direction}_s{seed}",
+                    1.0, (speed, 0.0, 0.0), PUSH_AT_SPEED_DURATION_S, (impulse, direction, PUSH_DURATION_S),
+                    push_start_s=push_at_speed_start_s(seed))
+            for speed, impulse in PUSH_AT_SPEED_CASES for direction in DIRECTIONS_DEG
+            for seed in range(settings.seed, settings.seed + PUSH_AT_SPEED_SEEDS)]
+
+
+def pushes_at_speed(jobs: list[TrotJob], metrics: list[dict[str, Any]]) -> dict[str, Any]:
+    """``trot.json``'s ``pushes_at_speed``: per case and direction every seed's run and the falls."""
+    cases = []
+    for speed, impulse in PUSH_AT_SPEED_CASES:
+        for direction in DIRECTIONS_DEG:
+            runs = [{"seed": job.settings.seed, "push_start_s": job.push_start_s, "fell": m["fell"],
+                     "fall_time_s": m["fall_time_s"], "qp_failures": m["qp_failures"]}
+                    for job, m in zip(jobs, metrics, strict=True)
+                    if job.command[0] == speed and job.push[0] == impulse and job.push[1] == direction]
+            cases.append({"speed_mps": speed, "impulse_Ns": impulse, "direction": direction, "runs": runs,
+                          "falls": sum(r["fell"] for r in runs)})
+    return {"duration_s": PUSH_DURATION_S, "run_s": PUSH_AT_SPEED_DURATION_S, "start_after_s": PUSH_AT_SPEED_START_S,
+            "seeds": sorted({j.settings.seed for j in jobs}), "cases": cases,
+            "falls": {f"{speed:g}_mps_{impulse:g}Ns": sum(c["falls"] for c in cases if c["speed_mps"] == speed)
+                      for speed, impulse in PUSH_AT_SPEED_CASES}}
+
+
 def run(settings: Settings, out: Path) -> dict[str, Any]:
     """The runs of :data:`RUNS` and the pushes of :data:`PUSHES`; write ``trot.json`` and ``trot.png``."""
     duration = settings.duration_s or DEFAULT_DURATION_S
@@ -206,7 +263,11 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
     if duration >= DEFAULT_DURATION_S:  # the 40 s switching run belongs to the full-length experiment
         jobs.append(TrotJob(dataclasses.replace(settings, controller="pc"), "switching", 1.0, (0.0, 0.0, 0.0), switching_s,
                             out=out))
-    results = run_jobs(jobs, settings.jobs, "trot")
+    # the pushes at speed belong to the full-length experiment, as the switching run does
+    at_speed = push_at_speed_jobs(settings) if duration >= DEFAULT_DURATION_S else []
+    results = run_jobs(jobs + at_speed, settings.jobs, "trot")
+    at_speed_metrics = [m for _, m in results[len(jobs):]]
+    results = results[:len(jobs)]
     dt = scenario_for(settings).control_dt_s
     runs, pushes, traces, switching = [], [], {}, None
     for job, (log, m) in zip(jobs, results, strict=True):
@@ -234,7 +295,9 @@ def run(settings: Settings, out: Path) -> dict[str, Any]:
                        "applied_force_N": impulse / dur})
     survived = {d: max((p["impulse_Ns"] for p in pushes if p["direction"] == d and not p["fell"]), default=None)
                 for d in ("lateral", "forward")}
-    result = {"runs": runs, "pushes": pushes, "max_impulse_survived_Ns": survived, "switching": switching,
+    result = {"runs": runs, "pushes": pushes, "max_impulse_survived_Ns": survived,
+              "pushes_at_speed": pushes_at_speed(at_speed, at_speed_metrics) if at_speed else None,
+              "switching": switching,
               "duration_s": duration, "seed": settings.seed, "robot": settings.robot,
               "envelope": TROT_ENVELOPE.to_json(), "measure_after_s": MEASURE_AFTER_S}
     write_json(out, "trot", result)
@@ -307,4 +370,6 @@ def summary(result: dict[str, Any]) -> str:
         m = r["mean_velocity"]
         return "fell" if r["fell"] else f"v=({m['vx_mps']:.2f}, {m['vy_mps']:.2f}, {m['yaw_rate_radps']:.2f})"
     return "trot   " + "  ".join(f"{r['name']}: {v(r)}" for r in result["runs"]) + "  pushes: " + "  ".join(
-        f"{p['impulse_Ns']:g} N·s {p['direction']}: {'fell' if p['fell'] else 'held'}" for p in result["pushes"])
+        f"{p['impulse_Ns']:g} N·s {p['direction']}: {'fell' if p['fell'] else 'held'}" for p in result["pushes"]) + (
+        "  pushes at speed, falls: " + "  ".join(f"{k}: {v}" for k, v in result["pushes_at_speed"]["falls"].items())
+        if result.get("pushes_at_speed") else "")
