@@ -68,6 +68,27 @@ def test_a_pushed_torsos_reference_velocity_stays_within_its_lead_of_the_measure
     np.testing.assert_allclose(gap / np.linalg.norm(gap), [0.0, 1.0], atol=1e-9)  # towards the command
 
 
+@pytest.mark.parametrize("terrain_aware", [False, True])
+def test_the_torso_eases_from_where_it_stood_down_to_the_trots_height_over_the_start_stand(robot, terrain_aware):
+    """Reset standing at the robot's standing height: the torso reference starts there, reaches TROT_HEIGHT_SHARE of
+    it by the end of the start's stand and stays; its vertical velocity is the derivative of its height, on the plane
+    (compiled) and on terrain (NumPy) alike."""
+    from controllers.gaits.trot import TROT_HEIGHT_SHARE
+    from controllers.terrain import stairs
+
+    terrain = stairs(rise_m=0.1, n_steps=2, start_x_m=5.0) if terrain_aware else None
+    gait = _gait(robot, terrain=terrain)
+    h0, start = robot.spec.standing_height_m, gait.config.start_s
+    n = int(round(start / DT)) + 40
+    refs = [gait.reference(k * DT, _trotting_state(robot, k * DT, (0.0, 0.0, 0.0))) for k in range(n)]
+    z = np.array([r.torso_pos[2] for r in refs])
+    vz = np.array([r.torso_vel[2] for r in refs])
+    assert z[0] == pytest.approx(h0, abs=1e-9)
+    assert np.all(np.diff(z[: int(start / DT) + 1]) <= 1e-12)  # down, never up
+    np.testing.assert_allclose(z[int(start / DT) + 1:], TROT_HEIGHT_SHARE * h0, atol=2e-4)  # terrain: the support level
+    np.testing.assert_allclose(np.gradient(z, DT)[1:-1], vz[1:-1], atol=2e-3)
+
+
 def test_a_velocity_lead_that_is_not_positive_is_refused():
     for bad in (0.0, -0.1, math.nan):
         with pytest.raises(ValueError, match="max_velocity_lead_mps"):

@@ -7,7 +7,8 @@ drive and compares. Regenerate it only for an intended change of the trot's rule
 The slope drive was regenerated from the compiled kernel when the trot's torso came to stand above its support along
 gravity on slopes (``TrotConfig.stand_along_gravity``); the flat drive is still the NumPy implementation's. Both
 drives run without the velocity lead (``TrotConfig.max_velocity_lead_mps`` = inf), which came later: their synthetic
-base lags by more than it, and ``test_trot.py`` tests the lead on its own.
+base lags by more than it, and ``test_trot.py`` tests the lead on its own. They also keep the torso at the robot's
+standing height, at once from the reset (the trot's lower height, ``TROT_HEIGHT_SHARE``, and its start ease came later).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 
 from controllers.dynamics.model import RobotModel
 from controllers.gaits.trot import TrotConfig, TrotGait
+from controllers.gaits.trot_reference import MEM_HEIGHT_EASE
 from controllers.state import RobotState
 from controllers.terrain import plane
 
@@ -77,8 +79,10 @@ def drive(robot: RobotModel, slope: bool) -> np.ndarray:
     a = math.radians(SLOPE_DEG) if slope else 0.0
     normal = np.array([-math.sin(a), 0.0, math.cos(a)])
     terrain = plane(point=(0.0, 0.0, 0.02 if slope else 0.0), normal=normal)
-    gait = TrotGait(robot, TrotConfig(beyond_envelope=True, max_velocity_lead_mps=math.inf), terrain=terrain)
+    gait = TrotGait(robot, TrotConfig(beyond_envelope=True, max_velocity_lead_mps=math.inf,
+                                      height_m=robot.spec.standing_height_m), terrain=terrain)
     gait.reset(measured_state(robot, 0, normal))
+    gait._mem[MEM_HEIGHT_EASE] = 0.0  # the recorded rules stood the torso at its height at once (no start ease)
     rows = []
     for k in range(TICKS):
         _events(gait, k)

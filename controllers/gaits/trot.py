@@ -66,6 +66,7 @@ from controllers.gaits.trot_reference import (
     ADJ_SIZE,
     ADJ_SWING_S,
     MEM_FEET,
+    MEM_HEIGHT_EASE,
     MEM_LIFTOFF,
     MEM_POS,
     MEM_SHIFT0,
@@ -128,12 +129,25 @@ TERRAIN_LEVEL_TAU_S = 0.15
 time constant [s]."""
 TERRAIN_TOUCH_M = 0.01
 """On terrain the early-touchdown rule holds a descending foot only within this height of the ground under it [m]."""
-TERRAIN_DESCENT_CROUCH_M_PER_RAD = 0.2
-"""On terrain that descends along the heading (the torso pitched nose down by θ > 0 with its support) the torso
-stands lower by this much per radian [m/rad]: 6.5 cm below the robot's height on 10 cm stairs (θ ≈ 0.32 rad). 10 cm
-stairs down at 0.3 m/s on reset seeds 0-19: 7 falls at the standing height, 2 at 0.1 m/rad, none at 0.15 and 0.2;
-a constant 0.45 m torso: 1 fall down and 6 (of 20) up, so climbing keeps its height. Then on seeds 20-39, which the
-choice never saw: no fall (measured)."""
+TROT_HEIGHT_SHARE = 0.92
+"""The trot's torso stands at this share of the robot's standing height (ANYmal B: 0.44 m for 0.48, ANYmal C: 0.48 m
+for 0.52) unless ``TrotConfig.height_m`` says otherwise, reached over the start's stand. At the standing height a 1 m/s
+trot's stance legs stretched to 0.96 of their straight-knee length (1.06 × the 90 % reach of
+:mod:`controllers.gaits.leg_reach`), and every push that fell, every command-grid point that fell and the 15 cm climb
+had a stance leg at its straight knee and its joints at 40 N·m when the QP first failed. At 0.44 m on ANYmal B, against
+0.48 (all measured, reset seeds as given):
+
+* pushes of 0.15 s from 8 directions, 20 N·s at 1 m/s and 30 N·s at 0.5 m/s: 21 → 0 falls of 80 on seeds 0-4 and
+  48 → 0 of 160 on seeds 5-14 (0.46 m: 6 of 80; without the velocity lead: 2 of 80 and 6 of 160);
+* the command grid's failed corners (0.8, ∓0.3, ±0.8), (1, 0, 0.8), (1, 0.4, 0) and 1.25 m/s hold on seeds 0-4, and
+  1.5 m/s on 3 of 5; tracking is unchanged to 0.005 m/s (1.0 → 0.919, 0.5 → 0.498, 0.4 sideways → 0.295);
+* 20° slopes at 0.5 m/s rising ahead, behind, left and right: no fall on seeds 0-4 (the rise to the left fell on
+  seed 1 before);
+* 15 cm stairs at 0.3 m/s: up on 5 of 5 (3 of 5 before), down on 5 of 5 (none before) once the descent crouch went
+  (below); then on seeds 5-14, never used: up 10 of 10, down 9 of 10.
+
+The descent crouch it replaces (0.2 m per radian of nose-down pitch on terrain, tuned at the standing height) made the
+lower trot fall on every 12 cm descent (5 of 5); without it 10, 12 and 15 cm descents hold on seeds 0-4."""
 
 
 TROT_VELOCITY_LEAD_MPS = 0.3
@@ -182,7 +196,8 @@ class TrotConfig:
         vx_mps, vy_mps, yaw_rate_radps: the command [m/s, rad/s] (``TrotGait.set_command`` changes it).
         period_s: one cycle, both pairs swinging once [s] (ANYmal-class trots: 0.6–0.7 s).
         duty: share of the period a foot is in stance, in (0.5, 0.8) (ANYmal-class: 0.5–0.6).
-        height_m: base height above flat ground [m], None for the robot's standing height.
+        height_m: base height above flat ground [m], None for :data:`TROT_HEIGHT_SHARE` of the robot's standing
+            height; the torso eases to it from where it stood over the start's stand.
         start_s: standing time before the first lift-off [s].
         apex_m: swing apex along the normal [m].
         horizontal_share: share of the swing in which the foot's motion along the ground reaches the foothold; it
@@ -293,7 +308,7 @@ class TrotGait:
         self.ground_point = np.zeros(3) if ground_point is None else ground_point
         self.Rt = terrain_rotation(self.normal)
         self._normals = np.tile(self.normal, (4, 1))
-        h = robot.spec.standing_height_m if self.config.height_m is None else self.config.height_m
+        h = trot_height(robot, self.config)
         self._height = height_along_normal(h, self.normal)
         self.command = np.array([self.config.vx_mps, self.config.vy_mps, self.config.yaw_rate_radps])
         self._mem = np.zeros(MEM_SIZE)
@@ -447,6 +462,7 @@ class TrotGait:
             # there already): the share of the offset, from which the reference eases to the whole of it
             self._mem[MEM_SHIFT0] = min(1.0, max(0.0, float((np.asarray(state.q[:3]) - self._pos) @ shift
                                                              / (shift @ shift))))
+        self._mem[MEM_HEIGHT_EASE] = float(self.normal @ (np.asarray(state.q[:3]) - self._pos))
         self._vel_cmd = np.zeros(3)  # rate-limited (vx, vy, yaw rate), heading frame
         self._t_last = state.t
         self._t0 = state.t
@@ -460,6 +476,7 @@ class TrotGait:
             self._apex_inputs = np.full((4, 4), np.nan)  # per swing: the foothold and the apex the raise was for
             self._tread = np.full(4, np.nan)  # per swing: the level its footholds stay on (its first foothold's)
             self._level = support_level_and_pitch(feet, self._yaw)[0]  # the torso starts level
+            self._mem[MEM_HEIGHT_EASE] = float(state.q[2] - (self._level + self._height))
             self._pitch = 0.0
             self._reach_drop = 0.0  # how far the torso stands lower, and pitches nose down, to keep the feet in reach
             self._reach_tilt = 0.0
@@ -563,9 +580,10 @@ class TrotGait:
         pitch_rate = (pitch - self._pitch) / TERRAIN_LEVEL_TAU_S
         self._level += gain * (level - self._level)
         self._pitch += gain * (pitch - self._pitch)
-        pos[2] = self._level + self._height - TERRAIN_DESCENT_CROUCH_M_PER_RAD * max(0.0, self._pitch)
-        crouch_rate = -TERRAIN_DESCENT_CROUCH_M_PER_RAD * pitch_rate if self._pitch > 0.0 else 0.0
-        v_w = v_ref + np.array([0.0, 0.0, level_rate + crouch_rate])
+        ease, ease_rate, ease_acc = start_height_ease(mem[MEM_HEIGHT_EASE], t - t0, c.start_s)
+        pos[2] = self._level + self._height + ease
+        v_w = v_ref + np.array([0.0, 0.0, level_rate + ease_rate])
+        a_w = a_w + np.array([0.0, 0.0, ease_acc])
         stance = [True, True, True, True]
         foot_pos = np.zeros((4, 3))
         foot_vel = np.zeros((4, 3))
@@ -730,6 +748,23 @@ def gravity_shift(normal: np.ndarray, height_along_normal_m: float) -> np.ndarra
     if n[0] == 0.0 and n[1] == 0.0:
         return np.zeros(3)
     return height_along_normal_m * (np.array([0.0, 0.0, 1.0]) / n[2] - n)
+
+
+def trot_height(robot: RobotModel, config: TrotConfig) -> float:
+    """The trot's base height above flat ground [m]: ``config.height_m``, or :data:`TROT_HEIGHT_SHARE` of the robot's
+    standing height."""
+    return TROT_HEIGHT_SHARE * robot.spec.standing_height_m if config.height_m is None else config.height_m
+
+
+def start_height_ease(offset_m: float, since_reset_s: float, start_s: float) -> tuple[float, float, float]:
+    """The torso's height offset from the trot's height, its rate and acceleration, ``since_reset_s`` into the trot
+    [m, m/s, m/s²]: ``offset_m`` (where the torso stood at the reset) eased to zero over the start's stand of
+    ``start_s``, o(x) = offset (1 − 3x² + 2x³) of x = since_reset / start (the compiled plane kernel's rule)."""
+    if offset_m == 0.0 or start_s <= 0.0 or since_reset_s >= start_s:
+        return 0.0, 0.0, 0.0
+    x = max(since_reset_s / start_s, 0.0)
+    return (offset_m * (1.0 - x * x * (3.0 - 2.0 * x)), -offset_m * 6.0 * x * (1.0 - x) / start_s,
+            -offset_m * (6.0 - 12.0 * x) / (start_s * start_s))
 
 
 def velocity_within_lead(v_cmd: np.ndarray, v_base: np.ndarray, normal: np.ndarray, lead_mps: float) -> np.ndarray:

@@ -26,14 +26,15 @@ GRAVITY = 9.81
 
 # The gait's state vector.
 (MEM_VEL_CMD, MEM_YAW, MEM_POS, MEM_T_LAST, MEM_T0, MEM_FEET, MEM_LIFTOFF, MEM_SWINGING, MEM_STOPPED_AT, MEM_SWING_ADJ,
- MEM_SHIFT0) = (0, 3, 4, 7, 8, 9, 21, 33, 37, 38, 42)
-MEM_SIZE = 43
+ MEM_SHIFT0, MEM_HEIGHT_EASE) = (0, 3, 4, 7, 8, 9, 21, 33, 37, 38, 42, 43)
+MEM_SIZE = 44
 """(vx, vy, yaw rate) rate-limited command [m/s, rad/s]; heading yaw [rad]; torso reference position (world) [m];
 the latest reference's time [s]; the clock's origin [s]; where each foot stands (4×3, world) [m]; where each swing
 lifted off (4×3) [m]; swinging flags (1.0 / 0.0); the time the trot stopped [s] (NaN: not stopped); each leg's
 swing-duration offset [s], latched at its lift-off from column :data:`ADJ_SWING_S` of the leg adjustments (0: the
 configured swing); the share of the slope's torso offset P_SHIFT the torso stood at when the gait reset (0: on the
-support's normal line, 1: above the support along gravity)."""
+support's normal line, 1: above the support along gravity); the torso's height along the normal at the reset less
+the trot's height [m], eased to zero over the start's stand (:func:`controllers.gaits.trot.start_height_ease`)."""
 
 ADJ_DX, ADJ_DY, ADJ_APEX, ADJ_SWING_S = range(4)
 ADJ_SIZE = 4
@@ -337,6 +338,16 @@ def trot_plane_reference(mem, P, Rt, normal, ground_point, hip_offsets, command,
             out[i] += r * P[P_SHIFT + i]
             out[3 + i] += dr * P[P_SHIFT + i]
             out[6 + i] += ddr * P[P_SHIFT + i]
+    ease = mem[MEM_HEIGHT_EASE]
+    if ease != 0.0 and P[P_START] > 0.0 and t - mem[MEM_T0] < P[P_START]:  # from where the torso stood at the reset
+        x = max((t - mem[MEM_T0]) / P[P_START], 0.0)
+        o = ease * (1.0 - x * x * (3.0 - 2.0 * x))
+        do = -ease * 6.0 * x * (1.0 - x) / P[P_START]
+        ddo = -ease * (6.0 - 12.0 * x) / (P[P_START] * P[P_START])
+        for i in range(3):
+            out[i] += o * normal[i]
+            out[3 + i] += do * normal[i]
+            out[6 + i] += ddo * normal[i]
     out[9:18] = Rh.ravel()
     out[18:21] = w_ref
     return out, stance_code
