@@ -357,8 +357,10 @@ def test_the_shipped_run_over_the_friction_estimate_evaluates_with_the_estimate_
     r = evaluate(runs[:1], "velocity_hard", 1, tmp_path, progress=False,
                  constant_action="period=-0.75,swing_apex=-1,torso_stiffness=1")
     assert r["runs"][0]["episodes"] == 1 and r["constant_action"]["friction_estimate"] is True
-    # The baseline is the analytic trot without the estimate: the same first episode as the shipped residual trot's.
-    shipped = json.loads((runs[0].parent.parent / "learning_residual_trot" / "eval_100" /
-                          "policy_eval.json").read_text())
+    # The baseline is the analytic trot without the estimate: the same first episode as the residual trot's baseline
+    # (both evaluated now: the shipped JSON is the trot of its date, the trot has changed since).
+    plain = evaluate(_shipped_runs("learning_residual_trot")[:1], "velocity_hard", 1, tmp_path / "plain",
+                     progress=False)
+    assert plain["runs"][0]["env_kwargs"].get("friction_estimate", False) is False
     assert r["baseline"]["per_episode"]["velocity_error_mps"][0] == \
-        shipped["baseline"]["per_episode"]["velocity_error_mps"][0]
+        plain["baseline"]["per_episode"]["velocity_error_mps"][0]
