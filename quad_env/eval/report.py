@@ -400,7 +400,11 @@ def _terrain_rows(t: dict[str, Any]) -> list[str]:
                           f"{r['fall_time_s']:.1f} s" for r in t["runs"] if r["name"] in scan_runs and r["fell"])
         rows.append(_row("terrain, trot largest rise", f"trot {t['trot_stairs_vx_mps']:g} m/s up and down 6 stairs "
                          "(30 cm treads), 20 s, this run's seed: the largest rise below which none fell is at least "
-                         "12 cm each way (issue #39 asks 15 cm, not met: docs/results.md, the trot on stairs)", f"up {trot['up']} m, down "
+                         "12 cm each way (issue #39 asks 15 cm: "
+                         + ("held on this seed" if (trot["up"] or 0) >= 0.15 and (trot["down"] or 0) >= 0.15 else
+                            "not held on this seed")
+                         + "; other seeds: docs/results.md, pushes at speed and the trot's height)",
+                         f"up {trot['up']} m, down "
                          f"{trot['down']} m (scan {', '.join(format(x, 'g') for x in scan)} m)"
                          + (f"; {falls}" if falls else ""),
                          (trot["up"] or 0) >= 0.12 and (trot["down"] or 0) >= 0.12, "terrain.png"))
