@@ -279,22 +279,20 @@ def test_the_pushes_at_speed_come_from_8_directions_on_5_seeds_at_a_seeded_phase
     np.testing.assert_allclose(push_axis("lateral"), [0.0, 1.0, 0.0])
 
 
-@pytest.mark.parametrize("falls_against_motion", [0, 1])
-def test_the_pushes_at_speed_row_passes_only_when_no_push_against_a_1_m_s_trot_fell(falls_against_motion):
+@pytest.mark.parametrize("one_fell", [False, True])
+def test_the_pushes_at_speed_row_passes_only_when_no_push_fell(one_fell):
     from quad_env.eval.experiments.common import Settings
     from quad_env.eval.experiments.trot import push_at_speed_jobs, pushes_at_speed
     from quad_env.eval.report import _pushes_at_speed_row
 
     jobs = push_at_speed_jobs(Settings(seed=0, progress=False))
-    fell = [job.push[1] in ("forward", "right") or (falls_against_motion and job.command[0] == 1.0
-                                                    and job.push[1] == "backward" and job.settings.seed == 4)
-            for job in jobs]
+    fell = [one_fell and job.command[0] == 1.0 and job.push[1] == "backward" and job.settings.seed == 4 for job in jobs]
     result = pushes_at_speed(jobs, [{"fell": f, "fall_time_s": 4.0 if f else None, "qp_failures": 0} for f in fell])
-    assert result["falls"] == {"1_mps_20Ns": 10 + falls_against_motion, "0.5_mps_30Ns": 10}
+    assert result["falls"] == {"1_mps_20Ns": int(one_fell), "0.5_mps_30Ns": 0}
     assert result["seeds"] == [0, 1, 2, 3, 4]
     row = _pushes_at_speed_row(result)
-    assert ("| PASS |" in row) == (falls_against_motion == 0) and "not met" in row
-    assert f"backward {falls_against_motion}/5" in row
+    assert ("| PASS |" in row) != one_fell and ("| FAIL |" in row) == one_fell
+    assert f"backward {int(one_fell)}/5" in row and "forward_right 0/5" in row
 
 
 def test_the_trot_experiment_writes_every_key_the_trot_issue_names(tmp_path):

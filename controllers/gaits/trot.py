@@ -134,17 +134,18 @@ TROT_HEIGHT_SHARE = 0.92
 for 0.52) unless ``TrotConfig.height_m`` says otherwise, reached over the start's stand. At the standing height a 1 m/s
 trot's stance legs stretched to 0.96 of their straight-knee length (1.06 × the 90 % reach of
 :mod:`controllers.gaits.leg_reach`), and every push that fell, every command-grid point that fell and the 15 cm climb
-had a stance leg at its straight knee and its joints at 40 N·m when the QP first failed. At 0.44 m on ANYmal B, against
-0.48 (all measured, reset seeds as given):
+had a stance leg at its straight knee and its joints at 40 N·m when the QP first failed. At 0.92 (0.4416 m) on ANYmal B,
+against 0.48, with the velocity lead (the grid, speed and tracking figures at 0.44 m; all measured, reset seeds as
+given):
 
 * pushes of 0.15 s from 8 directions, 20 N·s at 1 m/s and 30 N·s at 0.5 m/s: 21 → 0 falls of 80 on seeds 0-4 and
-  48 → 0 of 160 on seeds 5-14 (0.46 m: 6 of 80; without the velocity lead: 2 of 80 and 6 of 160);
+  48 → 1 of 160 on seeds 5-14 (0.44 m without the velocity lead: 2 of 80 and 6 of 160; 0.46 m with it: 6 of 80);
 * the command grid's failed corners (0.8, ∓0.3, ±0.8), (1, 0, 0.8), (1, 0.4, 0) and 1.25 m/s hold on seeds 0-4, and
-  1.5 m/s on 3 of 5; tracking is unchanged to 0.005 m/s (1.0 → 0.919, 0.5 → 0.498, 0.4 sideways → 0.295);
+  1.5 m/s on 3 of 5; tracking moves by at most 0.006 m/s (1.0 → 0.919, 0.5 → 0.498, 0.4 sideways → 0.296);
 * 20° slopes at 0.5 m/s rising ahead, behind, left and right: no fall on seeds 0-4 (the rise to the left fell on
   seed 1 before);
-* 15 cm stairs at 0.3 m/s: up on 5 of 5 (3 of 5 before), down on 5 of 5 (none before) once the descent crouch went
-  (below); then on seeds 5-14, never used: up 10 of 10, down 9 of 10.
+* 15 cm stairs at 0.3 m/s: up on 5 of 5 (2 of 5 before), down on 4 of 5 (none before) once the descent crouch went
+  (below); then on seeds 5-14, never used: up 10 of 10, down 8 of 10.
 
 The descent crouch it replaces (0.2 m per radian of nose-down pitch on terrain, tuned at the standing height) made the
 lower trot fall on every 12 cm descent (5 of 5); without it 10, 12 and 15 cm descents hold on seeds 0-4."""
@@ -160,7 +161,7 @@ the torso's height, the stance legs reached their 40 N·m limits and their strai
 runs (reset seeds 0-4). With it none of those fell; over all eight directions at 1 m/s (20 N·s) and 0.5 m/s (30 N·s)
 the falls went from 40 to 21 of 80 on seeds 0-4 (where 0.15, 0.3 and 0.5 m/s were tried: 35, 21, 33 falls) and from
 74 to 48 of 160 on seeds 5-14, which the choice never saw. Pushes along or across the motion are not helped: there a
-stance leg reaches its straight knee (measured)."""
+stance leg reaches its straight knee (measured at the standing height, before :data:`TROT_HEIGHT_SHARE`)."""
 
 TROT_QP_MAX_ITER = 1000
 """The trot's QP iteration bound: a few two-stance QPs need more than the default 200 (4 fallbacks in the 40 s

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Any
 
 from controllers.wbc.registry import DEFAULT_CONTROLLER, controller_entry
-from quad_env.eval.experiments.trot import AGAINST_MOTION
 from quad_env.eval.experiments.walk import claim as walk_claim
 from quad_env.metrics import walked
 from quad_env.outputs import write_text_atomic
@@ -317,11 +316,10 @@ def _trot_rows(t: dict[str, Any]) -> list[str]:
 
 
 def _pushes_at_speed_row(p: dict[str, Any]) -> str:
-    """The trot issue's pushes at speed: the claim is what holds (pushes against the motion of a 1 m/s trot); the
-    issue's target (every direction at 1 m/s and at 0.5 m/s) is named, and each case's falls are listed."""
+    """The trot issue's pushes at speed (acceptance 3) on the run's seeds: every direction, both cases, no fall; each
+    case's falls per direction are listed."""
     seeds = p["seeds"]
     scope = f"reset seeds {seeds[0]}–{seeds[-1]}" if len(seeds) > 1 else f"reset seed {seeds[0]}"
-    against = [c for c in p["cases"] if c["speed_mps"] == 1.0 and c["direction"] in AGAINST_MOTION]
     n = len(seeds)
     parts = []
     for key, falls in p["falls"].items():
@@ -329,12 +327,10 @@ def _pushes_at_speed_row(p: dict[str, Any]) -> str:
         c0 = cases[0]
         parts.append(f"{c0['speed_mps']:g} m/s, {c0['impulse_Ns']:g} N·s: falls " + ", ".join(
             f"{c['direction']} {c['falls']}/{n}" for c in cases) + f" (total {falls}/{n * len(cases)})")
-    met = all(falls == 0 for falls in p["falls"].values())
-    claim = (f"{p['duration_s']:g} s pushes at a random phase, {scope}: 20 N·s against the motion (back-left, backward, "
-             "back-right) of a 1 m/s trot, no fall; the issue's target, 20 N·s from all 8 directions at 1 m/s and "
-             f"30 N·s at 0.5 m/s without a fall, {'met' if met else 'not met'}")
+    claim = (f"{p['duration_s']:g} s pushes at a random phase from all 8 directions, {scope}: 20 N·s during a 1 m/s "
+             "trot and 30 N·s during a 0.5 m/s trot, no fall (issue #39; unseen seeds: docs/results.md)")
     return _row("trot, pushes at speed", claim, "; ".join(parts),
-                bool(against) and all(c["falls"] == 0 for c in against), "trot.png")
+                bool(p["cases"]) and all(falls == 0 for falls in p["falls"].values()), "trot.png")
 
 
 def _terrain_rows(t: dict[str, Any]) -> list[str]:

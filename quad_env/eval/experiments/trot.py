@@ -86,9 +86,6 @@ PUSH_AT_SPEED_START_S = 3.0
 the same time for every direction and speed of a seed)."""
 PUSH_AT_SPEED_DURATION_S = 8.0
 """How long each push-at-speed run trots [s]; every fall measured came within 1.5 s of the push."""
-AGAINST_MOTION = ("back_left", "backward", "back_right")
-"""The pushes against a forward trot's motion: the report claims that these hold at 1 m/s (the velocity lead,
-``TrotConfig.max_velocity_lead_mps``); the issue's target is all eight."""
 SWITCHING = (  # gait, duration [s], command (vx, vy, yaw rate): the trot issue's stand → walk → stand → trot → stand
     ("stand", 3.0, (0.0, 0.0, 0.0)),
     ("walk", 10.0, (0.1, 0.0, 0.0)),
