@@ -51,8 +51,10 @@ def test_the_envelope_accepts_the_diamond_and_the_held_cells_and_names_both_when
 def test_the_trot_accepts_combined_commands_its_grid_held_and_refuses_those_that_fell():
     TrotConfig(vx_mps=0.8, vy_mps=0.0, yaw_rate_radps=0.4)  # the diamond alone refused it; its cell's corners held
     TrotConfig(vx_mps=0.8, vy_mps=0.3, yaw_rate_radps=0.8)
+    TrotConfig(vx_mps=0.8, vy_mps=-0.3, yaw_rate_radps=0.8)  # fell at the standing height; held at the trot's height
+    TrotConfig(vx_mps=0.9, vy_mps=0.35, yaw_rate_radps=0.5)  # in the cell (0.8…1, 0.3…0.4, 0…0.8): its corners held
     with pytest.raises(ValueError, match="outside the trot's measured envelope"):
-        TrotConfig(vx_mps=0.8, vy_mps=-0.3, yaw_rate_radps=0.8)  # fell on 2 of 3 seeds
+        TrotConfig(vx_mps=0.9, vy_mps=0.35, yaw_rate_radps=-0.9)  # a corner of its cell, (1, 0.4, -1), fell
     for c in TROT_ENVELOPE.corners() + TROT_ENVELOPE.edge_midpoints():  # the diamond stays accepted
         assert TROT_ENVELOPE.contains(*c)
 
