@@ -104,10 +104,11 @@ TROT_ENVELOPE = CommandEnvelope(vx_forward_mps=1.0, vx_backward_mps=1.0, vy_mps=
 """The commands this trot was measured to hold. The diamond: its six corners (±1 m/s, ±0.4 m/s sideways, ±1 rad/s in
 place) on reset seeds 0–2 and the midpoints of its edges on seed 0 (30 runs; the slow tests trot them): no fall, no
 QP failure, stance slip ≤ 0.021 m/s, mean velocity within 0.1 m/s of the command (sideways 0.4 m/s gives 0.30). And
-every cell of the 7 × 5 × 5 command grid whose corners all held on seeds 0–2
-(:data:`controllers.gaits.trot_command_grid.TROT_COMMAND_GRID`; every grid point inside the diamond held too): e.g.
-(0.8, 0, 0.4) and (0.8, 0.3, 0.8), which the diamond alone refused. The velocity tasks still draw their commands from
-the diamond (:func:`quad_env.envs.tasks.sample_velocity_command`)."""
+every cell of the 7 × 5 × 5 command grid whose corners all held on seeds 0–4
+(:data:`controllers.gaits.trot_command_grid.TROT_COMMAND_GRID`, measured on the trot at :data:`TROT_HEIGHT_SHARE`;
+every grid point inside the diamond held too): e.g. (0.8, −0.3, 0.8) and (0.9, 0.35, 0.5), which the diamond alone
+refused. The velocity tasks still draw their commands from the diamond
+(:func:`quad_env.envs.tasks.sample_velocity_command`)."""
 
 
 TROT_VERTICAL_STIFFNESS_SCALE = 3.0
