@@ -172,7 +172,7 @@ def test_a_descending_swing_foot_that_met_the_ground_early_is_not_pulled_back_up
         assert low.foot_vel[leg][2] == 0.0 and low.foot_acc[leg][2] == 0.0
 
 
-@pytest.mark.parametrize("command", [(1.1, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 1.5), (0.6, -0.2, 0.5),
+@pytest.mark.parametrize("command", [(1.1, 0.0, 0.0), (0.0, 0.5, 0.0), (0.0, 0.0, 1.5), (0.95, 0.35, -0.85),
                                      (math.nan, 0.0, 0.0)])
 def test_a_command_outside_the_measured_envelope_or_nan_is_refused(robot, command):
     with pytest.raises(ValueError, match="envelope|finite"):
@@ -225,7 +225,7 @@ def test_quad_eval_walks_with_the_trot_and_refuses_a_command_outside_its_envelop
     from quad_env.eval.cli import main as quad_eval
 
     args = ["--experiment", "walk", "--gait", "trot", "--no-progress", "--out", str(tmp_path)]
-    assert quad_eval([*args, "--command-vx", "0.9", "--command-vy", "-0.3", "--yaw-rate", "0.5"]) == 2
+    assert quad_eval([*args, "--command-vx", "0.9", "--command-vy", "0.35", "--yaw-rate", "-0.9"]) == 2
     err = capsys.readouterr().err
     assert "outside the trot's measured envelope" in err and "0.4 m/s" in err
     assert quad_eval([*args, "--command-vx", "0.5", "--command-vy", "0.1", "--yaw-rate", "0.2", "--duration", "2"]) == 0
