@@ -322,11 +322,11 @@ def _pushes_at_speed_row(p: dict[str, Any]) -> str:
     scope = f"reset seeds {seeds[0]}–{seeds[-1]}" if len(seeds) > 1 else f"reset seed {seeds[0]}"
     n = len(seeds)
     parts = []
-    for key, falls in p["falls"].items():
-        cases = [c for c in p["cases"] if f"{c['speed_mps']:g}_mps_{c['impulse_Ns']:g}Ns" == key]
-        c0 = cases[0]
-        parts.append(f"{c0['speed_mps']:g} m/s, {c0['impulse_Ns']:g} N·s: falls " + ", ".join(
-            f"{c['direction']} {c['falls']}/{n}" for c in cases) + f" (total {falls}/{n * len(cases)})")
+    for speed, impulse in dict.fromkeys((c["speed_mps"], c["impulse_Ns"]) for c in p["cases"]):
+        cases = [c for c in p["cases"] if (c["speed_mps"], c["impulse_Ns"]) == (speed, impulse)]
+        parts.append(f"{speed:g} m/s, {impulse:g} N·s: falls " + ", ".join(
+            f"{c['direction']} {c['falls']}/{n}" for c in cases)
+            + f" (total {sum(c['falls'] for c in cases)}/{n * len(cases)})")
     claim = (f"{p['duration_s']:g} s pushes at a random phase from all 8 directions, {scope}: 20 N·s during a 1 m/s "
              "trot and 30 N·s during a 0.5 m/s trot, no fall (issue #39; unseen seeds: docs/results.md)")
     return _row("trot, pushes at speed", claim, "; ".join(parts),

@@ -90,6 +90,18 @@ DIRECTIONS_DEG = {"forward": 0.0, "forward_left": 45.0, "left": 90.0, "back_left
                   "back_right": 225.0, "right": 270.0, "forward_right": 315.0}
 """The eight horizontal push directions: angle from the robot's initial heading (+x), counter-clockwise [deg]."""
 
+def push_axis(direction: str) -> np.ndarray:
+    """The unit horizontal vector (world) of a key of :data:`DIRECTIONS_DEG`."""
+    a = math.radians(DIRECTIONS_DEG[direction])
+    return np.array([math.cos(a), math.sin(a), 0.0])
+
+
+def random_phase_offset_s(seed: int, gait: str) -> float:
+    """A push's seeded start within one cycle of ``gait`` after its fixed start [s]: the same for every impulse and
+    direction of a reset seed, so a bisection over impulses stays monotone."""
+    return float(np.random.default_rng([seed, 7]).uniform(0.0, gait_entry(gait).cycle_s))
+
+
 DURATION_S = 10.0
 PUSH_START_S = 3.0
 """A push at the fixed phase starts here [s] (the gaits start at 0.5 s); at a random phase, up to a cycle later."""
@@ -175,11 +187,10 @@ class RolloutSpec:
 def _scenario(spec: RolloutSpec):
     pushes = ()
     if spec.push_Ns > 0.0:
-        a = math.radians(DIRECTIONS_DEG[spec.push_dir])
-        force = spec.push_Ns / PUSH_DURATION_S * np.array([math.cos(a), math.sin(a), 0.0])
+        force = spec.push_Ns / PUSH_DURATION_S * push_axis(spec.push_dir)
         start = PUSH_START_S
-        if spec.random_phase:  # the same phase for every impulse of a seed: the bisection stays monotone
-            start += float(np.random.default_rng([spec.seed, 7]).uniform(0.0, gait_entry(row_kind(spec.row)[1]).cycle_s))
+        if spec.random_phase:
+            start += random_phase_offset_s(spec.seed, row_kind(spec.row)[1])
         pushes = (Push(start_s=start, duration_s=PUSH_DURATION_S, force_N=tuple(force)),)
     fields: dict[str, Any] = {"floor_mu": spec.floor_mu, "pushes": pushes}
     if spec.payload_kg > 0.0:

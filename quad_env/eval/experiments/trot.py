@@ -8,7 +8,6 @@ command beyond the trot's measured envelope (``TrotConfig.beyond_envelope``): th
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,12 +19,12 @@ import imageio.v2 as imageio
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from controllers.gaits.registry import gait_entry
 from controllers.gaits.schedule import GaitSchedule, Phase
 from controllers.gaits.trot import TROT_ENVELOPE  # noqa: E402
 from controllers.robots.legs import LEGS
 from quad_env.eval.driver import run_controller  # noqa: E402
-from quad_env.eval.envelope.rollout import DIRECTIONS_DEG  # noqa: E402
+from quad_env.eval.envelope.rollout import DIRECTIONS_DEG, random_phase_offset_s  # noqa: E402
+from quad_env.eval.envelope.rollout import push_axis as envelope_push_axis  # noqa: E402
 from quad_env.eval.experiments.common import (  # noqa: E402
     Settings,
     make_controller,
@@ -204,18 +203,15 @@ def trot_metrics(log, command, period_s: float, dt: float) -> dict[str, Any]:
 
 
 def push_axis(direction: str) -> np.ndarray:
-    """The unit push direction (world) of ``direction``: "lateral" (+y), "forward" (+x) or a key of
-    :data:`quad_env.eval.envelope.rollout.DIRECTIONS_DEG`."""
-    if direction == "lateral":
-        return np.array([0.0, 1.0, 0.0])
-    a = math.radians(DIRECTIONS_DEG[direction])
-    return np.array([math.cos(a), math.sin(a), 0.0])
+    """The unit push direction (world) of ``direction``: "lateral" (+y) or a key of
+    :data:`quad_env.eval.envelope.rollout.DIRECTIONS_DEG` ("forward" is +x)."""
+    return np.array([0.0, 1.0, 0.0]) if direction == "lateral" else envelope_push_axis(direction)
 
 
 def push_at_speed_start_s(seed: int) -> float:
-    """When a push at speed starts for reset seed ``seed`` [s]: :data:`PUSH_AT_SPEED_START_S` plus a seeded time
-    within one cycle of the trot (the envelope's random phase)."""
-    return PUSH_AT_SPEED_START_S + float(np.random.default_rng([seed, 7]).uniform(0.0, gait_entry(GAIT).cycle_s))
+    """When a push at speed starts for reset seed ``seed`` [s]: :data:`PUSH_AT_SPEED_START_S` plus the envelope's
+    seeded random phase within one cycle of the trot."""
+    return PUSH_AT_SPEED_START_S + random_phase_offset_s(seed, GAIT)
 
 
 def push_at_speed_jobs(settings: Settings) -> list[TrotJob]:
@@ -240,7 +236,8 @@ def pushes_at_speed(jobs: list[TrotJob], metrics: list[dict[str, Any]]) -> dict[
                           "falls": sum(r["fell"] for r in runs)})
     return {"duration_s": PUSH_DURATION_S, "run_s": PUSH_AT_SPEED_DURATION_S, "start_after_s": PUSH_AT_SPEED_START_S,
             "seeds": sorted({j.settings.seed for j in jobs}), "cases": cases,
-            "falls": {f"{speed:g}_mps_{impulse:g}Ns": sum(c["falls"] for c in cases if c["speed_mps"] == speed)
+            "falls": {f"{speed:g}_mps_{impulse:g}Ns": sum(c["falls"] for c in cases
+                                                            if (c["speed_mps"], c["impulse_Ns"]) == (speed, impulse))
                       for speed, impulse in PUSH_AT_SPEED_CASES}}
 
 
